@@ -1,0 +1,40 @@
+cmake_minimum_required(VERSION 3.22)
+project(octomesh VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(OCTOMESH_BUILD_TESTS "Build the tests" ON)
+option(OCTOMESH_WITH_CGAL "Build verify/ (CGAL distance checks)" ON)
+
+find_package(embree 3 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(TBB REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+add_subdirectory(io)
+add_subdirectory(qef)
+add_subdirectory(octree)
+add_subdirectory(contour)
+if(OCTOMESH_WITH_CGAL)
+  # add_subdirectory(verify)  (added with the verify library)
+endif()
+add_subdirectory(apps)
+
+if(OCTOMESH_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,257 @@
+// octomesh: triangle-mesh CAD models to dual-contoured surface meshes.
+//
+// Exit codes: 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not written,
+// 5 out of memory or internal error.
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <tbb/global_control.h>
+
+#include "octomesh/contour.h"
+#include "octomesh/io.h"
+#include "octomesh/octree.h"
+
+namespace {
+
+using octomesh::Frame;
+using Json = nlohmann::ordered_json;
+
+enum Exit { ok = 0, usage = 1, bad_input = 2, bad_output = 3, internal = 5 };
+
+struct MeshArgs {
+  std::string input, output, mesh_lines, stats_file, method = "dc";
+  int resolution = 256;
+  double voxel_size = 0;
+  int threads = 0;
+  double eigen_threshold = octomesh::QefOptions{}.eigen_threshold;
+  bool verbose = false, quiet = false;
+};
+
+double peak_memory_mb() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<double>(ru.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+class Stopwatch {
+ public:
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+/// Reads the mesh-lines JSON ({"x": [...], "y": [...], "z": [...]}); throws InputError.
+std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw octomesh::InputError(path, 0, "cannot open the mesh-lines file");
+  Json j;
+  try {
+    j = Json::parse(in);
+  } catch (const Json::parse_error& e) {
+    throw octomesh::InputError(path, 0, std::string("invalid JSON: ") + e.what());
+  }
+  std::array<std::vector<double>, 3> planes;
+  const char* names[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    if (!j.is_object() || !j.contains(names[a]) || !j[names[a]].is_array())
+      throw octomesh::InputError(path, 0, std::string("expected an array '") + names[a] + "' of plane coordinates");
+    for (const auto& v : j[names[a]]) {
+      if (!v.is_number()) throw octomesh::InputError(path, 0, std::string("'") + names[a] + "' holds a non-number");
+      planes[a].push_back(v.get<double>());
+    }
+  }
+  return planes;
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::exists(b, ec) && std::filesystem::equivalent(a, b, ec);
+}
+
+int run_mesh(const MeshArgs& args) {
+  const bool progress = !args.quiet && isatty(STDERR_FILENO);
+  auto note = [&](const char* stage) {
+    if (progress) std::fprintf(stderr, "\r\033[K%s...", stage);
+  };
+  std::optional<tbb::global_control> threads;
+  if (args.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, args.threads);
+
+  if (same_file(args.input, args.output)) {
+    std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", args.output.c_str());
+    return usage;
+  }
+  try {
+    octomesh::format_of(args.output);
+  } catch (const octomesh::InputError&) {
+    std::fprintf(stderr, "octomesh: %s: unknown output format (use .obj, .ply, .stl or .off)\n", args.output.c_str());
+    return usage;
+  }
+
+  Json stats;
+  Json times;
+  Stopwatch clock, total;
+  note("reading");
+  octomesh::ReadResult in = octomesh::read_mesh(args.input);
+  times["read"] = clock.lap();
+  const bool flipped = octomesh::orient_outward(in.mesh);
+
+  const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
+  Frame frame;
+  try {
+    frame = args.mesh_lines.empty()
+                ? Frame::uniform(bounds, {args.resolution, args.voxel_size, 1})
+                : Frame::from_planes(read_mesh_lines(args.mesh_lines), bounds);
+  } catch (const octomesh::GridError& e) {
+    std::fprintf(stderr, "octomesh: %s%s%s\n", args.mesh_lines.empty() ? "" : args.mesh_lines.c_str(),
+                 args.mesh_lines.empty() ? "" : ": ", e.what());
+    return args.mesh_lines.empty() ? usage : bad_input;
+  }
+
+  note("building the BVH");
+  octomesh::Scene scene(in.mesh, frame.centre());
+  times["bvh"] = clock.lap();
+  note("casting rays");
+  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
+  times["sample"] = clock.lap();
+  note("contouring");
+  octomesh::ContourStats cs;
+  octomesh::ContourOptions copt;
+  copt.qef.eigen_threshold = args.eigen_threshold;
+  const octomesh::TriangleMesh out =
+      args.method == "mc" ? octomesh::marching_cubes(grid, &cs) : octomesh::dual_contour(grid, copt, &cs);
+  times["contour"] = clock.lap();
+  note("writing");
+  octomesh::write_mesh(args.output, out);
+  times["write"] = clock.lap();
+  times["total"] = total.lap();
+  if (progress) std::fprintf(stderr, "\r\033[K");
+
+  const auto& ss = grid.stats();
+  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
+  stats["input"] = {{"file", args.input},
+                    {"triangles", in.mesh.triangle_count()},
+                    {"vertices", in.mesh.vertex_count()},
+                    {"degenerate_dropped", in.stats.degenerate_dropped},
+                    {"duplicates_dropped", in.stats.duplicates_dropped},
+                    {"orientation_flipped", flipped}};
+  stats["grid"] = {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}},
+                   {"uniform", frame.is_uniform()},
+                   {"min_spacing", frame.min_spacing()},
+                   {"max_spacing", frame.max_spacing()}};
+  stats["sampling"] = {{"rays", sum3(ss.rays)},
+                       {"raw_hits", sum3(ss.raw_hits)},
+                       {"crossings", sum3(ss.crossings)},
+                       {"crossings_per_axis", ss.crossings},
+                       {"tangent_dropped", sum3(ss.tangent_dropped)},
+                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
+                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
+                       {"repaired_vertices", ss.repaired_vertices},
+                       {"hermite_bytes", grid.memory_bytes()}};
+  stats["output"] = {{"file", args.output},
+                     {"method", args.method},
+                     {"vertices", out.vertex_count()},
+                     {"triangles", out.triangle_count()},
+                     {"sign_edges", cs.sign_edges},
+                     {"cells", cs.cells},
+                     {"cells_without_data", cs.cells_without_data},
+                     {"constrained_vertices", cs.constrained}};
+  stats["seconds"] = times;
+  stats["peak_memory_mb"] = peak_memory_mb();
+  stats["threads"] = args.threads;
+
+  if (!args.stats_file.empty()) {
+    try {
+      std::filesystem::path tmp = args.stats_file + ".tmp";
+      {
+        std::ofstream f(tmp);
+        f << stats.dump(2) << '\n';
+        if (!f) throw octomesh::OutputError(args.stats_file, "write failed");
+      }
+      std::filesystem::rename(tmp, args.stats_file);
+    } catch (const std::filesystem::filesystem_error& e) {
+      throw octomesh::OutputError(args.stats_file, e.what());
+    }
+  }
+  if (!args.quiet) {
+    std::fprintf(stderr,
+                 "octomesh %s: %zu input triangles -> %zu vertices, %zu triangles (%s)\n"
+                 "  grid %u x %u x %u cells, %zu rays, %zu crossings, %zu inconsistent lines\n"
+                 "  seconds: read %.3f, bvh %.3f, sample %.3f, contour %.3f, write %.3f, total %.3f\n"
+                 "  peak memory %.1f MB\n",
+                 args.method.c_str(), in.mesh.triangle_count(), out.vertex_count(), out.triangle_count(),
+                 args.output.c_str(), frame.cells(0), frame.cells(1), frame.cells(2), sum3(ss.rays),
+                 sum3(ss.crossings), sum3(ss.inconsistent_lines), times["read"].get<double>(),
+                 times["bvh"].get<double>(), times["sample"].get<double>(), times["contour"].get<double>(),
+                 times["write"].get<double>(), times["total"].get<double>(), peak_memory_mb());
+    if (args.verbose) std::fprintf(stderr, "%s\n", stats.dump(2).c_str());
+  }
+  return ok;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"octomesh: watertight surface meshes from triangle-mesh CAD models by dual contouring"};
+  app.require_subcommand(1);
+  MeshArgs m;
+  CLI::App* mesh = app.add_subcommand("mesh", "mesh a model (STL, OBJ, PLY, OFF)");
+  mesh->add_option("input", m.input, "input mesh")->required();
+  mesh->add_option("-o,--output", m.output, "output mesh (.obj, .ply, .stl, .off)")->required();
+  auto* res = mesh->add_option("--resolution", m.resolution, "cells along the longest side")
+                  ->capture_default_str()
+                  ->check(CLI::Range(1, 1 << 20));
+  auto* vox = mesh->add_option("--voxel-size", m.voxel_size, "cell size (instead of --resolution)")
+                  ->check(CLI::PositiveNumber);
+  auto* lines = mesh->add_option("--mesh-lines", m.mesh_lines, "JSON file with x, y, z arrays of grid planes");
+  res->excludes(vox);
+  lines->excludes(res)->excludes(vox);
+  mesh->add_option("--method", m.method, "dc (dual contouring) or mc (marching cubes)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dc", "mc"}));
+  mesh->add_option("--threads", m.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  mesh->add_option("--eigen-threshold", m.eigen_threshold, "QEF: relative eigenvalue cut-off")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
+  mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
+  mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? ok : usage;
+  }
+  try {
+    if (*mesh) return run_mesh(m);
+  } catch (const octomesh::InputError& e) {
+    std::fprintf(stderr, "octomesh: %s\n", e.what());
+    return bad_input;
+  } catch (const octomesh::OutputError& e) {
+    std::fprintf(stderr, "octomesh: cannot write %s\n", e.what());
+    return bad_output;
+  } catch (const octomesh::GridError& e) {
+    std::fprintf(stderr, "octomesh: %s\n", e.what());
+    return usage;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "octomesh: out of memory\n");
+    return internal;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "octomesh: internal error: %s\n", e.what());
+    return internal;
+  }
+  return usage;
+}

@@ -1,0 +1,78 @@
+// Reading and writing triangle meshes: STL (ASCII and binary), OBJ, PLY (ASCII,
+// binary little and big endian), OFF. The format is chosen by the file extension.
+//
+// Readers are our own (see README: CGAL's reader reports no line numbers and
+// accepts non-finite coordinates). Every failure throws InputError naming the file
+// and, for text formats, the line.
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "octomesh/mesh.h"
+
+namespace octomesh {
+
+/// The input file cannot be read or is not a valid mesh.
+class InputError : public std::runtime_error {
+ public:
+  InputError(const std::filesystem::path& file, std::size_t line, const std::string& what);
+  const std::filesystem::path& file() const { return file_; }
+  std::size_t line() const { return line_; }  ///< 1-based; 0 when the error has no line
+
+ private:
+  std::filesystem::path file_;
+  std::size_t line_;
+};
+
+/// The output file cannot be written; the target is left as it was.
+class OutputError : public std::runtime_error {
+ public:
+  OutputError(const std::filesystem::path& file, const std::string& what);
+  const std::filesystem::path& file() const { return file_; }
+
+ private:
+  std::filesystem::path file_;
+};
+
+enum class MeshFormat { stl, obj, ply, off };
+
+/// The format named by a path's extension (case-insensitive); throws InputError when unknown.
+MeshFormat format_of(const std::filesystem::path& path);
+
+struct ReadStats {
+  std::size_t faces_read = 0;            ///< polygons in the file (before fan triangulation)
+  std::size_t triangles_read = 0;        ///< triangles after fan triangulation
+  std::size_t degenerate_dropped = 0;    ///< repeated vertex or zero area
+  std::size_t duplicates_dropped = 0;    ///< same three vertices as an earlier triangle
+  std::size_t vertices_welded = 0;       ///< STL: vertices merged by equal position
+};
+
+struct ReadResult {
+  TriangleMesh mesh;
+  ReadStats stats;
+};
+
+struct ReadOptions {
+  /// Coordinates whose magnitude exceeds this are rejected (the sampler works in
+  /// floats around the model centre, and the frame's arithmetic must not overflow).
+  double max_abs_coordinate = 1e15;
+};
+
+/// Reads a mesh file; degenerate and duplicate triangles are dropped and counted.
+/// Throws InputError when the file is unreadable, malformed, or holds no triangle.
+ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& options = {});
+
+/// Writes a mesh (format by extension: OBJ and OFF text with round-trip doubles,
+/// PLY and STL binary in floats) to a temporary file beside `path`, then renames
+/// it into place. On failure the target is untouched and no temporary is left.
+void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh);
+
+namespace detail {
+/// Removes degenerate and duplicate triangles and unused vertices, counting them.
+void clean_triangles(TriangleMesh& mesh, ReadStats& stats);
+}  // namespace detail
+
+}  // namespace octomesh

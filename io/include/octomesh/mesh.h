@@ -1,0 +1,31 @@
+// The triangle mesh every octomesh module exchanges: positions in doubles and
+// indexed triangles. Used for the input soup and the output mesh alike.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace octomesh {
+
+struct TriangleMesh {
+  std::vector<double> xyz;         ///< 3 coordinates per vertex
+  std::vector<std::uint32_t> tri;  ///< 3 vertex indices per triangle, counter-clockwise seen from outside
+
+  std::size_t vertex_count() const { return xyz.size() / 3; }
+  std::size_t triangle_count() const { return tri.size() / 3; }
+  std::array<double, 3> vertex(std::size_t v) const { return {xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]}; }
+};
+
+/// Axis-aligned bounding box of the vertices used by triangles.
+struct Bounds {
+  std::array<double, 3> lo{0, 0, 0};
+  std::array<double, 3> hi{0, 0, 0};
+  double diagonal() const;
+  double longest_side() const;
+};
+
+Bounds bounds_of(const TriangleMesh& mesh);
+
+}  // namespace octomesh

@@ -1,0 +1,288 @@
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "readers.h"
+
+namespace octomesh {
+
+InputError::InputError(const std::filesystem::path& file, std::size_t line, const std::string& what)
+    : std::runtime_error(file.string() + (line ? ":" + std::to_string(line) : std::string()) + ": " + what),
+      file_(file),
+      line_(line) {}
+
+OutputError::OutputError(const std::filesystem::path& file, const std::string& what)
+    : std::runtime_error(file.string() + ": " + what), file_(file) {}
+
+double Bounds::diagonal() const {
+  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                   (hi[2] - lo[2]) * (hi[2] - lo[2]));
+}
+
+double Bounds::longest_side() const { return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}); }
+
+Bounds bounds_of(const TriangleMesh& mesh) {
+  Bounds b;
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  b.lo = {inf, inf, inf};
+  b.hi = {-inf, -inf, -inf};
+  for (std::uint32_t v : mesh.tri)
+    for (int a = 0; a < 3; ++a) {
+      b.lo[a] = std::min(b.lo[a], mesh.xyz[3 * v + a]);
+      b.hi[a] = std::max(b.hi[a], mesh.xyz[3 * v + a]);
+    }
+  if (mesh.tri.empty()) b = Bounds{};
+  return b;
+}
+
+MeshFormat format_of(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".stl") return MeshFormat::stl;
+  if (ext == ".obj") return MeshFormat::obj;
+  if (ext == ".ply") return MeshFormat::ply;
+  if (ext == ".off") return MeshFormat::off;
+  throw InputError(path, 0, "unknown mesh format '" + ext + "' (expected .stl, .obj, .ply or .off)");
+}
+
+namespace detail {
+
+void append_fan(TriangleMesh& mesh, const std::uint32_t* poly, std::size_t n) {
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    mesh.tri.push_back(poly[0]);
+    mesh.tri.push_back(poly[i]);
+    mesh.tri.push_back(poly[i + 1]);
+  }
+}
+
+namespace {
+
+bool zero_area(const TriangleMesh& m, std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+  const double* p = &m.xyz[3 * a];
+  const double* q = &m.xyz[3 * b];
+  const double* r = &m.xyz[3 * c];
+  const double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
+  const double v[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]};
+  const double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+  const double n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+  const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+  const double vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+  // |u x v|^2 = |u|^2 |v|^2 sin^2: zero area up to rounding of the products.
+  return n2 <= 1e-24 * uu * vv;
+}
+
+struct TripleHash {
+  std::size_t operator()(const std::array<std::uint32_t, 3>& t) const {
+    std::uint64_t h = t[0];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+};
+
+}  // namespace
+
+void clean_triangles(TriangleMesh& mesh, ReadStats& stats) {
+  std::unordered_set<std::array<std::uint32_t, 3>, TripleHash> seen;
+  seen.reserve(mesh.tri.size() / 3);
+  std::size_t out = 0;
+  for (std::size_t t = 0; t + 2 < mesh.tri.size(); t += 3) {
+    const std::uint32_t a = mesh.tri[t], b = mesh.tri[t + 1], c = mesh.tri[t + 2];
+    if (a == b || b == c || a == c || zero_area(mesh, a, b, c)) {
+      ++stats.degenerate_dropped;
+      continue;
+    }
+    std::array<std::uint32_t, 3> key{a, b, c};
+    std::sort(key.begin(), key.end());
+    if (!seen.insert(key).second) {
+      ++stats.duplicates_dropped;
+      continue;
+    }
+    mesh.tri[out++] = a;
+    mesh.tri[out++] = b;
+    mesh.tri[out++] = c;
+  }
+  mesh.tri.resize(out);
+  // Drop vertices no triangle uses, so bounds and outputs see only the surface.
+  std::vector<std::uint32_t> remap(mesh.vertex_count(), std::numeric_limits<std::uint32_t>::max());
+  std::vector<double> xyz;
+  xyz.reserve(mesh.xyz.size());
+  for (std::uint32_t& v : mesh.tri) {
+    if (remap[v] == std::numeric_limits<std::uint32_t>::max()) {
+      remap[v] = static_cast<std::uint32_t>(xyz.size() / 3);
+      xyz.insert(xyz.end(), mesh.xyz.begin() + 3 * v, mesh.xyz.begin() + 3 * v + 3);
+    }
+    v = remap[v];
+  }
+  mesh.xyz = std::move(xyz);
+}
+
+// ---- STL ------------------------------------------------------------------
+
+namespace {
+
+struct PositionHash {
+  std::size_t operator()(const std::array<double, 3>& p) const {
+    std::uint64_t h = 0;
+    for (double v : p) {
+      if (v == 0) v = 0;  // -0 and +0 weld
+      h = (h ^ std::bit_cast<std::uint64_t>(v)) * 0x100000001B3ull + 0x9E3779B97F4A7C15ull;
+    }
+    return static_cast<std::size_t>(h ^ (h >> 31));
+  }
+};
+
+/// Builds an indexed mesh from STL's independent triangles by welding equal positions.
+class Welder {
+ public:
+  explicit Welder(std::size_t triangles) { map_.reserve(triangles); }
+  std::uint32_t add(TriangleMesh& mesh, std::array<double, 3> p, ReadStats& stats) {
+    for (double& v : p)
+      if (v == 0) v = 0;
+    auto [it, inserted] = map_.try_emplace(p, static_cast<std::uint32_t>(mesh.vertex_count()));
+    if (inserted)
+      mesh.xyz.insert(mesh.xyz.end(), p.begin(), p.end());
+    else
+      ++stats.vertices_welded;
+    return it->second;
+  }
+
+ private:
+  std::unordered_map<std::array<double, 3>, std::uint32_t, PositionHash> map_;
+};
+
+TriangleMesh read_stl_binary(const std::filesystem::path& file, std::string_view data, const ReadOptions& o,
+                             ReadStats& stats) {
+  std::uint32_t n = 0;
+  std::memcpy(&n, data.data() + 80, 4);
+  TriangleMesh mesh;
+  mesh.tri.reserve(3ull * n);
+  Welder weld(n);
+  for (std::uint32_t t = 0; t < n; ++t) {
+    const char* rec = data.data() + 84 + 50ull * t;
+    std::uint32_t idx[3];
+    for (int v = 0; v < 3; ++v) {
+      float f[3];
+      std::memcpy(f, rec + 12 + 12 * v, 12);
+      std::array<double, 3> p{f[0], f[1], f[2]};
+      for (double c : p)
+        if (!coordinate_ok(c, o.max_abs_coordinate))
+          throw InputError(file, 0,
+                           "triangle " + std::to_string(t) + ": coordinate " + std::to_string(c) +
+                               " is not finite or out of range");
+      idx[v] = weld.add(mesh, p, stats);
+    }
+    mesh.tri.insert(mesh.tri.end(), idx, idx + 3);
+  }
+  stats.faces_read = stats.triangles_read = n;
+  return mesh;
+}
+
+TriangleMesh read_stl_ascii(const std::filesystem::path& file, std::string_view data, const ReadOptions& o,
+                            ReadStats& stats) {
+  TextCursor cur(file, data, false);
+  TriangleMesh mesh;
+  Welder weld(data.size() / 200);
+  auto expect = [&](std::string_view word) {
+    std::string_view tok = cur.token();
+    if (tok != word)
+      cur.fail("expected '" + std::string(word) + "', found '" +
+               std::string(tok.empty() ? std::string_view("end of file") : tok) + "'");
+  };
+  expect("solid");
+  cur.skip_line();  // the solid's name
+  for (;;) {
+    std::string_view tok = cur.token();
+    if (tok == "endsolid") break;
+    if (tok.empty()) cur.fail("file ends before 'endsolid'");
+    if (tok != "facet") cur.fail("expected 'facet' or 'endsolid', found '" + std::string(tok) + "'");
+    expect("normal");
+    for (int i = 0; i < 3; ++i) cur.number(cur.token(), "facet normal component");
+    expect("outer");
+    expect("loop");
+    std::uint32_t idx[3];
+    for (int v = 0; v < 3; ++v) {
+      expect("vertex");
+      std::array<double, 3> p;
+      for (double& c : p) c = cur.coordinate(cur.token(), o.max_abs_coordinate);
+      idx[v] = weld.add(mesh, p, stats);
+    }
+    tok = cur.token();
+    if (tok == "vertex") cur.fail("facet has more than three vertices (STL facets are triangles)");
+    if (tok != "endloop") cur.fail("expected 'endloop', found '" + std::string(tok) + "'");
+    expect("endfacet");
+    mesh.tri.insert(mesh.tri.end(), idx, idx + 3);
+    ++stats.faces_read;
+  }
+  stats.triangles_read = stats.faces_read;
+  return mesh;
+}
+
+}  // namespace
+
+TriangleMesh read_stl(const std::filesystem::path& file, std::string_view data, const ReadOptions& o,
+                      ReadStats& stats) {
+  // A binary STL is 84 + 50 N bytes; its 80-byte header may well start with "solid",
+  // so the size decides, and only a file of another size that starts with "solid" is text.
+  if (data.size() >= 84) {
+    std::uint32_t n = 0;
+    std::memcpy(&n, data.data() + 80, 4);
+    if (data.size() == 84 + 50ull * n) return read_stl_binary(file, data, o, stats);
+  }
+  std::size_t first = data.find_first_not_of(" \t\r\n");
+  if (first != std::string_view::npos && data.substr(first, 5) == "solid") {
+    return read_stl_ascii(file, data, o, stats);
+  }
+  if (data.size() < 84)
+    throw InputError(file, 0, "not an STL file: " + std::to_string(data.size()) +
+                                  " bytes is shorter than a binary STL header (84 bytes)");
+  std::uint32_t n = 0;
+  std::memcpy(&n, data.data() + 80, 4);
+  throw InputError(file, 0,
+                   "truncated or corrupt binary STL: the header declares " + std::to_string(n) +
+                       " triangles (" + std::to_string(84 + 50ull * n) + " bytes) but the file has " +
+                       std::to_string(data.size()) + " bytes");
+}
+
+}  // namespace detail
+
+ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& options) {
+  const MeshFormat format = format_of(path);
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(path, 0, std::filesystem::exists(path, ec) ? "not a regular file" : "no such file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, 0, "cannot open for reading");
+  std::string data;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw InputError(path, 0, "cannot read its size: " + ec.message());
+  data.resize(size);
+  if (size && !in.read(data.data(), static_cast<std::streamsize>(size)))
+    throw InputError(path, 0, "read error");
+  if (data.empty()) throw InputError(path, 0, "file is empty");
+
+  ReadResult result;
+  switch (format) {
+    case MeshFormat::stl: result.mesh = detail::read_stl(path, data, options, result.stats); break;
+    case MeshFormat::obj: result.mesh = detail::read_obj(path, data, options, result.stats); break;
+    case MeshFormat::off: result.mesh = detail::read_off(path, data, options, result.stats); break;
+    case MeshFormat::ply: result.mesh = detail::read_ply(path, data, options, result.stats); break;
+  }
+  detail::clean_triangles(result.mesh, result.stats);
+  if (result.mesh.tri.empty()) {
+    const auto& s = result.stats;
+    throw InputError(path, 0,
+                     s.triangles_read == 0
+                         ? std::string("the file holds no triangles")
+                         : "no valid triangle: all " + std::to_string(s.triangles_read) +
+                               " triangles are degenerate or duplicates");
+  }
+  return result;
+}
+
+}  // namespace octomesh

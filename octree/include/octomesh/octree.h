@@ -1,0 +1,195 @@
+// The grid frame, the Embree scene and the Hermite data sampled on the grid lines.
+//
+//   Frame        padded domain and the per-axis coordinates of its grid planes
+//                (uniform, or user mesh lines), plus the re-centring origin.
+//   Scene        an Embree 3 BVH over the input triangles (robust mode, no globals).
+//   HermiteGrid  the exact surface crossings of every grid line (position and unit
+//                normal, every crossing kept) and the inside/outside state of every
+//                grid vertex, stored sparsely: memory grows with the crossings.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "octomesh/mesh.h"
+#include "octomesh/qef.h"
+
+namespace octomesh {
+
+/// Invalid grid settings (resolution, voxel size, mesh lines).
+class GridError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Embree reported an error (out of memory, invalid arguments).
+class SceneError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct FrameOptions {
+  int resolution = 256;    ///< cells along the longest side of the bounding box
+  double voxel_size = 0;   ///< when > 0, overrides resolution
+  int padding = 1;         ///< empty cells added beyond the bounding box on every side
+};
+
+/// Largest number of cells along one axis (keys pack 21 bits per axis).
+inline constexpr std::uint32_t max_cells_per_axis = (1u << 21) - 2;
+
+class Frame {
+ public:
+  /// Uniform planes: spacing h = longest side / resolution (or voxel_size), starting
+  /// `padding` cells below the box minimum, so a box corner lies on a grid vertex.
+  static Frame uniform(const Bounds& bounds, const FrameOptions& options);
+  /// User planes (strictly increasing per axis); they must enclose the bounding box
+  /// with at least one cell of margin on each side.
+  static Frame from_planes(std::array<std::vector<double>, 3> planes, const Bounds& bounds);
+
+  std::uint32_t cells(int axis) const { return static_cast<std::uint32_t>(planes_[axis].size() - 1); }
+  std::uint32_t plane_count(int axis) const { return static_cast<std::uint32_t>(planes_[axis].size()); }
+  double plane(int axis, std::uint32_t i) const { return planes_[axis][i]; }
+  const std::vector<double>& planes(int axis) const { return planes_[axis]; }
+  bool is_uniform() const { return uniform_; }
+  double min_spacing() const { return min_spacing_; }
+  double max_spacing() const { return max_spacing_; }
+  /// Origin of the local coordinates used for Embree's floats.
+  const Vec3& centre() const { return centre_; }
+  /// Grid vertices are treated as shifted by this amount along +x, +y and +z, so a
+  /// surface lying exactly on a grid plane or line is on a well-defined side of it.
+  double perturbation() const { return perturbation_; }
+  Box cell_box(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  Vec3 vertex(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return {planes_[0][i], planes_[1][j], planes_[2][k]};
+  }
+  Bounds domain() const;
+
+ private:
+  void finish();
+  std::array<std::vector<double>, 3> planes_;
+  Vec3 centre_ = Vec3::Zero();
+  double perturbation_ = 0;
+  double min_spacing_ = 0;
+  double max_spacing_ = 0;
+  bool uniform_ = false;
+};
+
+/// A hit of a ray with one input triangle.
+struct RawHit {
+  float t;
+  std::uint32_t prim;
+};
+
+class Scene {
+ public:
+  /// Builds the BVH over the mesh in coordinates relative to `centre`.
+  Scene(const TriangleMesh& mesh, const Vec3& centre);
+  ~Scene();
+  Scene(const Scene&) = delete;
+  Scene& operator=(const Scene&) = delete;
+
+  /// Every hit of the ray origin + t * e_axis, t in [0, length]; origin in local coordinates.
+  void line_hits(int axis, const Vec3& local_origin, double length, std::vector<RawHit>& hits) const;
+  const TriangleMesh& mesh() const { return mesh_; }
+  const Vec3& centre() const { return centre_; }
+  /// Unit normal of a triangle, from the double coordinates.
+  Vec3 normal(std::uint32_t tri) const;
+  /// Vertex of a triangle in local coordinates (double).
+  Vec3 local_vertex(std::uint32_t tri, int corner) const;
+
+ private:
+  struct Impl;
+  const TriangleMesh& mesh_;
+  Vec3 centre_;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// One surface crossing of a grid line.
+struct Crossing {
+  double t;            ///< coordinate along the line's axis (absolute)
+  float n[3];          ///< unit outward normal
+  std::int8_t sign;    ///< +1 entering the solid along +axis, -1 leaving
+};
+
+/// A grid edge whose end vertices differ in inside/outside state.
+struct SignEdge {
+  std::uint32_t i, j, k;   ///< lower vertex
+  std::uint8_t axis;
+  bool inside_first;       ///< the lower vertex is inside
+};
+
+struct SamplingOptions {
+  /// Hits closer than this fraction of the grid perturbation are one crossing
+  /// (rays through shared edges and vertices hit two or more triangles there).
+  double merge_fraction = 0.25;
+};
+
+struct SamplingStats {
+  std::array<std::size_t, 3> rays{};
+  std::array<std::size_t, 3> raw_hits{};
+  std::array<std::size_t, 3> crossings{};
+  std::array<std::size_t, 3> tangent_dropped{};   ///< coincident hits whose signs cancel
+  std::array<std::size_t, 3> inconsistent_lines{};  ///< crossings that do not pair up
+  std::size_t repaired_vertices = 0;                ///< x-line vertices decided by the y and z lines
+};
+
+class HermiteGrid {
+ public:
+  const Frame& frame() const { return frame_; }
+  const SamplingStats& stats() const { return stats_; }
+
+  /// Crossings of the line along `axis` through plane u of axis (axis+1)%3 and plane v
+  /// of axis (axis+2)%3, sorted by t.
+  std::span<const Crossing> line(int axis, std::uint32_t u, std::uint32_t v) const;
+  /// Crossings on the grid edge from vertex (i,j,k) to its neighbour along `axis`.
+  std::span<const Crossing> edge(int axis, std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// The 3D point of a crossing of the line (axis, u, v).
+  Vec3 point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const;
+  /// Adds the planes of every crossing on the 12 edges of cell (i,j,k) to `qef`, and
+  /// their normals to `normal_sum`.
+  void accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef, Vec3& normal_sum) const;
+  /// Inside/outside state of a grid vertex.
+  bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// Every sign-changing grid edge, in a fixed order.
+  std::vector<SignEdge> sign_edges() const;
+  std::size_t crossing_count() const;
+  std::size_t memory_bytes() const;
+
+ private:
+  friend HermiteGrid sample_hermite(const Scene&, const Frame&, const SamplingOptions&);
+  struct Lines {
+    std::uint32_t nu = 0, nv = 0;
+    std::vector<std::uint32_t> offset;  // nu * nv + 1
+    std::vector<Crossing> crossings;
+    std::vector<std::uint8_t> consistent;  // per line
+  };
+  std::uint32_t line_id(int axis, std::uint32_t u, std::uint32_t v) const { return u + lines_[axis].nu * v; }
+  bool line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const;
+  void build_sign_field();
+  void runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std::uint32_t>& out) const;
+
+  Frame frame_;
+  SamplingStats stats_;
+  std::array<Lines, 3> lines_;
+  // Sign field: for each x-line, sorted half-open runs [begin, end) of inside vertex indices.
+  std::vector<std::uint32_t> run_offset_;
+  std::vector<std::uint32_t> runs_;
+};
+
+/// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
+/// crossings and derives the inside/outside state of every grid vertex. Parallel over
+/// lines with TBB; the result is identical for any number of threads.
+HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+
+/// Total signed volume of the mesh (positive when it faces outward).
+double signed_volume(const TriangleMesh& mesh);
+/// Reverses every triangle when the signed volume is negative (an input that faces
+/// inward as a whole); returns whether it did.
+bool orient_outward(TriangleMesh& mesh);
+
+}  // namespace octomesh

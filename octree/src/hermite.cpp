@@ -1,0 +1,346 @@
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "octomesh/octree.h"
+
+namespace octomesh {
+namespace {
+
+constexpr std::size_t lines_per_block = 512;
+
+struct Hit {
+  double t;  // absolute coordinate along the axis
+  std::uint32_t prim;
+};
+
+/// Turns the raw hits of one line into crossings: the hit positions are recomputed in
+/// double from the triangle's plane, hits within `merge` of each other are one event,
+/// and an event whose entering and leaving triangles cancel (the ray grazes a ridge
+/// or passes between two touching solids) is no crossing at all.
+void crossings_of_line(const Scene& scene, int axis, const Vec3& local_origin, double origin_t,
+                       const std::vector<RawHit>& raw, double merge, std::vector<Hit>& hits,
+                       std::vector<Crossing>& out, std::size_t& tangent) {
+  hits.clear();
+  for (const RawHit& r : raw) {
+    const Vec3 n = scene.normal(r.prim);
+    double t = static_cast<double>(r.t);
+    if (std::fabs(n[axis]) > 1e-9) {
+      const Vec3 p0 = scene.local_vertex(r.prim, 0);
+      t = n.dot(p0 - local_origin) / n[axis];
+    }
+    hits.push_back({origin_t + t, r.prim});
+  }
+  std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.prim < b.prim); });
+  for (std::size_t g = 0; g < hits.size();) {
+    std::size_t e = g + 1;
+    while (e < hits.size() && hits[e].t - hits[e - 1].t <= merge) ++e;
+    auto entering = [&](std::size_t h) {
+      const double na = scene.normal(hits[h].prim)[axis];
+      return na < 0 ? 1 : (na > 0 ? -1 : 0);
+    };
+    int sum = 0;
+    for (std::size_t h = g; h < e; ++h) {
+      bool repeat = false;  // the same triangle reported twice
+      for (std::size_t q = g; q < h; ++q) repeat = repeat || hits[q].prim == hits[h].prim;
+      if (!repeat) sum += entering(h);
+    }
+    if (sum == 0) {
+      ++tangent;
+    } else {
+      const int sign = sum > 0 ? 1 : -1;
+      Vec3 nsum = Vec3::Zero();
+      double tsum = 0;
+      int used = 0;
+      for (std::size_t h = g; h < e; ++h) {
+        if (entering(h) != sign) continue;
+        nsum += scene.normal(hits[h].prim);
+        tsum += hits[h].t;
+        ++used;
+      }
+      const Vec3 n = nsum.normalized();
+      out.push_back({tsum / used, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])},
+                     static_cast<std::int8_t>(sign)});
+    }
+    g = e;
+  }
+}
+
+}  // namespace
+
+HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options) {
+  HermiteGrid grid;
+  grid.frame_ = frame;
+  const double delta = frame.perturbation();
+  const double merge = options.merge_fraction * delta;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    HermiteGrid::Lines& L = grid.lines_[axis];
+    L.nu = frame.plane_count(au);
+    L.nv = frame.plane_count(av);
+    const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
+    const double start = frame.plane(axis, 0);
+    const double length = frame.plane(axis, frame.cells(axis)) - start;
+    const std::size_t nblocks = (nlines + lines_per_block - 1) / lines_per_block;
+    std::vector<std::vector<Crossing>> block_out(nblocks);
+    std::vector<std::uint32_t> counts(nlines);
+    std::vector<std::size_t> block_raw(nblocks), block_tangent(nblocks);
+    tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
+      std::vector<RawHit> raw;
+      std::vector<Hit> hits;
+      std::vector<Crossing>& out = block_out[b];
+      const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
+      for (std::size_t id = b * lines_per_block; id < end; ++id) {
+        const auto u = static_cast<std::uint32_t>(id % L.nu), v = static_cast<std::uint32_t>(id / L.nu);
+        Vec3 o;
+        o[axis] = start;
+        o[au] = frame.plane(au, u) + delta;  // the perturbed grid line
+        o[av] = frame.plane(av, v) + delta;
+        const Vec3 local = o - frame.centre();
+        raw.clear();
+        scene.line_hits(axis, local, length, raw);
+        block_raw[b] += raw.size();
+        const std::size_t before = out.size();
+        crossings_of_line(scene, axis, local, start, raw, merge, hits, out, block_tangent[b]);
+        counts[id] = static_cast<std::uint32_t>(out.size() - before);
+      }
+    });
+    L.offset.resize(nlines + 1);
+    L.offset[0] = 0;
+    std::size_t total = 0;
+    for (std::size_t id = 0; id < nlines; ++id) {
+      total += counts[id];
+      if (total > 0xFFFFFFFFull) throw GridError("more than 4 billion crossings along one axis");
+      L.offset[id + 1] = static_cast<std::uint32_t>(total);
+    }
+    L.crossings.reserve(total);
+    for (auto& bo : block_out) {
+      L.crossings.insert(L.crossings.end(), bo.begin(), bo.end());
+      std::vector<Crossing>().swap(bo);
+    }
+    L.consistent.resize(nlines);
+    std::size_t inconsistent = 0;
+    for (std::size_t id = 0; id < nlines; ++id) {
+      int sum = 0;
+      for (std::uint32_t c = L.offset[id]; c < L.offset[id + 1]; ++c) sum += L.crossings[c].sign;
+      L.consistent[id] = sum == 0;
+      inconsistent += sum != 0;
+    }
+    SamplingStats& s = grid.stats_;
+    s.rays[axis] = nlines;
+    s.crossings[axis] = total;
+    s.inconsistent_lines[axis] = inconsistent;
+    for (std::size_t b = 0; b < nblocks; ++b) {
+      s.raw_hits[axis] += block_raw[b];
+      s.tangent_dropped[axis] += block_tangent[b];
+    }
+  }
+  grid.build_sign_field();
+  return grid;
+}
+
+std::span<const Crossing> HermiteGrid::line(int axis, std::uint32_t u, std::uint32_t v) const {
+  const Lines& L = lines_[axis];
+  const std::uint32_t id = line_id(axis, u, v);
+  return {L.crossings.data() + L.offset[id], L.crossings.data() + L.offset[id + 1]};
+}
+
+std::span<const Crossing> HermiteGrid::edge(int axis, std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+  const std::uint32_t idx[3] = {i, j, k};
+  const std::span<const Crossing> all = line(axis, idx[(axis + 1) % 3], idx[(axis + 2) % 3]);
+  const double d = frame_.perturbation();
+  const double lo = frame_.plane(axis, idx[axis]) + d, hi = frame_.plane(axis, idx[axis] + 1) + d;
+  // A crossing belongs to the edge whose perturbed end vertices enclose it: (lo, hi].
+  auto first = std::upper_bound(all.begin(), all.end(), lo, [](double x, const Crossing& c) { return x < c.t; });
+  auto last = std::upper_bound(first, all.end(), hi, [](double x, const Crossing& c) { return x < c.t; });
+  return {first, last};
+}
+
+Vec3 HermiteGrid::point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const {
+  Vec3 p;
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  p[axis] = c.t;
+  p[au] = frame_.plane(au, u) + frame_.perturbation();
+  p[av] = frame_.plane(av, v) + frame_.perturbation();
+  return p;
+}
+
+void HermiteGrid::accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef,
+                                  Vec3& normal_sum) const {
+  const std::uint32_t c[3] = {i, j, k};
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    for (std::uint32_t du = 0; du < 2; ++du)
+      for (std::uint32_t dv = 0; dv < 2; ++dv) {
+        std::uint32_t v[3] = {c[0], c[1], c[2]};
+        v[au] += du;
+        v[av] += dv;
+        for (const Crossing& x : edge(axis, v[0], v[1], v[2])) {
+          const Vec3 n(x.n[0], x.n[1], x.n[2]);
+          qef.add(point(axis, v[au], v[av], x), n);
+          normal_sum += n;
+        }
+      }
+  }
+}
+
+bool HermiteGrid::line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const {
+  int w = 0;
+  for (const Crossing& c : line(axis, u, v)) {
+    if (c.t > x + frame_.perturbation()) break;
+    w += c.sign;
+  }
+  return w >= 1;
+}
+
+void HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std::uint32_t>& out) const {
+  const std::vector<double>& px = frame_.planes(0);
+  const double d = frame_.perturbation();
+  const std::uint32_t n = frame_.plane_count(0);
+  const std::uint32_t id = line_id(0, j, k);
+  auto push_state = [&out](std::uint32_t a, std::uint32_t b) {
+    if (a >= b) return;
+    if (!out.empty() && out.back() == a)
+      out.back() = b;
+    else
+      out.insert(out.end(), {a, b});
+  };
+  if (lines_[0].consistent[id]) {
+    int w = 0;
+    std::uint32_t prev = 0;
+    for (const Crossing& c : line(0, j, k)) {
+      // The crossing lies before every vertex b with x_b + d >= t.
+      const auto b = static_cast<std::uint32_t>(std::lower_bound(px.begin(), px.end(), c.t - d) - px.begin());
+      if (w >= 1) push_state(prev, b);
+      prev = std::max(prev, b);
+      w += c.sign;
+    }
+    if (w >= 1) push_state(prev, n);
+    return;
+  }
+  // The x-line's crossings do not pair up: each vertex follows the consistent y and z
+  // lines through it (majority), or this line's own count where they cannot decide.
+  for (std::uint32_t i = 0; i < n; ++i) {
+    int votes = 0, inside_votes = 0;
+    if (lines_[1].consistent[line_id(1, k, i)]) {
+      ++votes;
+      inside_votes += line_state(1, k, i, frame_.plane(1, j));
+    }
+    if (lines_[2].consistent[line_id(2, i, j)]) {
+      ++votes;
+      inside_votes += line_state(2, i, j, frame_.plane(2, k));
+    }
+    bool in;
+    if (2 * inside_votes > votes) in = true;
+    else if (2 * inside_votes < votes) in = false;
+    else in = line_state(0, j, k, px[i]);
+    if (in) push_state(i, i + 1);
+  }
+}
+
+void HermiteGrid::build_sign_field() {
+  const Lines& L = lines_[0];
+  const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
+  const std::size_t nblocks = (nlines + lines_per_block - 1) / lines_per_block;
+  std::vector<std::vector<std::uint32_t>> block_runs(nblocks);
+  std::vector<std::uint32_t> counts(nlines);
+  std::vector<std::size_t> repaired(nblocks);
+  tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
+    std::vector<std::uint32_t> runs;
+    const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
+    for (std::size_t id = b * lines_per_block; id < end; ++id) {
+      runs.clear();
+      runs_of_line(static_cast<std::uint32_t>(id % L.nu), static_cast<std::uint32_t>(id / L.nu), runs);
+      if (!L.consistent[id]) repaired[b] += frame_.plane_count(0);
+      counts[id] = static_cast<std::uint32_t>(runs.size());
+      block_runs[b].insert(block_runs[b].end(), runs.begin(), runs.end());
+    }
+  });
+  run_offset_.resize(nlines + 1);
+  run_offset_[0] = 0;
+  for (std::size_t id = 0; id < nlines; ++id) run_offset_[id + 1] = run_offset_[id] + counts[id];
+  runs_.clear();
+  runs_.reserve(run_offset_.back());
+  for (auto& br : block_runs) runs_.insert(runs_.end(), br.begin(), br.end());
+  stats_.repaired_vertices = 0;
+  for (std::size_t r : repaired) stats_.repaired_vertices += r;
+}
+
+bool HermiteGrid::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+  const std::uint32_t id = line_id(0, j, k);
+  const std::uint32_t* first = runs_.data() + run_offset_[id];
+  const std::uint32_t* last = runs_.data() + run_offset_[id + 1];
+  // Runs are [begin, end) pairs flattened: i is inside when an odd number of bounds are <= i.
+  const auto pos = std::upper_bound(first, last, i) - first;
+  return (pos & 1) != 0;
+}
+
+namespace {
+
+/// Indices where two run lists (flattened [begin, end) pairs) differ in state.
+template <class F>
+void for_each_difference(std::span<const std::uint32_t> a, std::span<const std::uint32_t> b, F&& f) {
+  // Merge the bounds: the state of each list toggles at its bounds; report the spans
+  // where exactly one list is inside, index by index.
+  std::size_t ia = 0, ib = 0;
+  bool sa = false, sb = false;
+  std::uint32_t pos = 0;
+  while (ia < a.size() || ib < b.size()) {
+    const std::uint32_t next = std::min(ia < a.size() ? a[ia] : UINT32_MAX, ib < b.size() ? b[ib] : UINT32_MAX);
+    if (sa != sb)
+      for (std::uint32_t i = pos; i < next; ++i) f(i, sa);
+    while (ia < a.size() && a[ia] == next) sa = !sa, ++ia;
+    while (ib < b.size() && b[ib] == next) sb = !sb, ++ib;
+    pos = next;
+  }
+}
+
+}  // namespace
+
+std::vector<SignEdge> HermiteGrid::sign_edges() const {
+  const Lines& L = lines_[0];
+  const std::uint32_t ny = L.nu, nz = L.nv;
+  std::vector<std::vector<SignEdge>> per_k(nz);
+  auto runs = [&](std::uint32_t j, std::uint32_t k) {
+    const std::uint32_t id = line_id(0, j, k);
+    return std::span<const std::uint32_t>(runs_.data() + run_offset_[id], runs_.data() + run_offset_[id + 1]);
+  };
+  tbb::parallel_for(std::uint32_t(0), nz, [&](std::uint32_t k) {
+    std::vector<SignEdge>& out = per_k[k];
+    for (std::uint32_t j = 0; j < ny; ++j) {
+      const auto r = runs(j, k);
+      for (std::size_t q = 0; q < r.size(); q += 2) {
+        if (r[q] > 0) out.push_back({r[q] - 1, j, k, 0, false});
+        if (r[q + 1] < frame_.plane_count(0)) out.push_back({r[q + 1] - 1, j, k, 0, true});
+      }
+      if (j + 1 < ny)
+        for_each_difference(r, runs(j + 1, k), [&](std::uint32_t i, bool lower_in) {
+          out.push_back({i, j, k, 1, lower_in});
+        });
+      if (k + 1 < nz)
+        for_each_difference(r, runs(j, k + 1), [&](std::uint32_t i, bool lower_in) {
+          out.push_back({i, j, k, 2, lower_in});
+        });
+    }
+  });
+  std::vector<SignEdge> all;
+  std::size_t total = 0;
+  for (const auto& v : per_k) total += v.size();
+  all.reserve(total);
+  for (const auto& v : per_k) all.insert(all.end(), v.begin(), v.end());
+  return all;
+}
+
+std::size_t HermiteGrid::crossing_count() const {
+  return lines_[0].crossings.size() + lines_[1].crossings.size() + lines_[2].crossings.size();
+}
+
+std::size_t HermiteGrid::memory_bytes() const {
+  std::size_t b = (runs_.capacity() + run_offset_.capacity()) * sizeof(std::uint32_t);
+  for (const Lines& L : lines_)
+    b += L.offset.capacity() * sizeof(std::uint32_t) + L.crossings.capacity() * sizeof(Crossing) + L.consistent.capacity();
+  return b;
+}
+
+}  // namespace octomesh

@@ -1,0 +1,5 @@
+find_package(GTest REQUIRED)
+add_executable(octomesh_tests test_qef.cpp)
+target_link_libraries(octomesh_tests PRIVATE octomesh::io octomesh::qef octomesh::octree octomesh::contour GTest::gtest_main)
+include(GoogleTest)
+gtest_discover_tests(octomesh_tests)

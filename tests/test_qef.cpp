@@ -1,0 +1,3 @@
+#include <gtest/gtest.h>
+#include "octomesh/qef.h"
+TEST(Qef, Placeholder) { octomesh::Qef q; EXPECT_TRUE(q.empty()); }
