@@ -53,6 +53,7 @@ McCase make_case(int signs) {
       }
     }
   McCase result;
+  result.polygon_of_edge.fill(-1);
   bool used[12] = {};
   for (int start = 0; start < 12; ++start) {
     if (next[start] < 0 || used[start]) continue;
@@ -60,6 +61,7 @@ McCase make_case(int signs) {
     for (int e = start; !used[e]; e = next[e]) {
       used[e] = true;
       loop.push_back(static_cast<std::uint8_t>(e));
+      result.polygon_of_edge[e] = static_cast<std::int8_t>(result.polygons.size());
     }
     // The loop runs counter-clockwise around the inside corners seen from outside the
     // cube, so its right-hand normal points into the solid: reverse it.

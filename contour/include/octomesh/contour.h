@@ -1,7 +1,11 @@
 // Contouring of the sampled Hermite data into triangle meshes.
 //
-//   dual_contour    one vertex per cell (its box-constrained QEF minimiser), one quad
-//                   per sign-changing grid edge, split along the better diagonal.
+//   dual_contour    one vertex per surface component of a cell (the box-constrained
+//                   QEF minimiser of its crossings), one quad per sign-changing grid
+//                   edge, split along the better diagonal. A cell whose corner signs
+//                   describe two sheets (Marching Cubes with our consistent ambiguity
+//                   rule) gets one vertex per sheet, so the sheets do not fuse into a
+//                   non-manifold edge.
 //   marching_cubes  the baseline: MC on the same grid with the ray-cast crossings.
 #pragma once
 
@@ -23,6 +27,7 @@ struct ContourOptions {
 struct ContourStats {
   std::size_t sign_edges = 0;       ///< grid edges with a sign change
   std::size_t cells = 0;            ///< cells that carry a vertex (DC) or polygons (MC)
+  std::size_t split_cells = 0;      ///< DC cells with more than one surface component
   std::size_t cells_without_data = 0;  ///< DC cells with a sign change but no crossing (vertex at the centre)
   std::size_t constrained = 0;      ///< DC vertices whose QEF minimiser left the cell
 };
@@ -47,6 +52,7 @@ int edge_corner(int edge, int end);
 /// rule that depends on the face alone, so neighbouring cubes always agree.
 struct McCase {
   std::vector<std::vector<std::uint8_t>> polygons;
+  std::array<std::int8_t, 12> polygon_of_edge;  ///< the polygon through each cube edge, -1 without sign change
 };
 const std::array<McCase, 256>& mc_table();
 

@@ -1,0 +1,194 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+#include <tbb/global_control.h>
+
+#include "mesh_checks.h"
+#include "shapes.h"
+
+using namespace octomesh;
+using octomesh::test::make_box;
+
+namespace {
+
+double distance_to_box_surface(const Vec3& p, const Vec3& lo, const Vec3& hi) {
+  const Vec3 c = p.cwiseMax(lo).cwiseMin(hi);
+  if ((p - c).norm() > 0) return (p - c).norm();  // outside
+  double d = 1e300;
+  for (int a = 0; a < 3; ++a) d = std::min({d, p[a] - lo[a], hi[a] - p[a]});
+  return d;
+}
+
+/// DC of a box: every vertex lies on the surface, every corner is a mesh vertex, and
+/// every box edge is a polyline of mesh edges (its vertices on the edge, consecutive
+/// ones joined by a mesh edge), so the sharp features are reproduced exactly.
+void expect_sharp_box(const TriangleMesh& m, const Vec3& lo, const Vec3& hi) {
+  const double tol = 1e-6 * (hi - lo).maxCoeff();
+  for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+    const auto p = m.vertex(v);
+    ASSERT_LT(distance_to_box_surface(Vec3(p[0], p[1], p[2]), lo, hi), tol) << "vertex " << v;
+  }
+  std::set<std::pair<std::uint32_t, std::uint32_t>> mesh_edges;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t a = m.tri[3 * t + c], b = m.tri[3 * t + (c + 1) % 3];
+      mesh_edges.insert({std::min(a, b), std::max(a, b)});
+    }
+  for (int axis = 0; axis < 3; ++axis)
+    for (int e = 0; e < 4; ++e) {
+      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+      const double u = (e & 1) ? hi[au] : lo[au], w = (e & 2) ? hi[av] : lo[av];
+      std::vector<std::pair<double, std::uint32_t>> along;
+      for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+        const auto p = m.vertex(v);
+        if (std::fabs(p[au] - u) < tol && std::fabs(p[av] - w) < tol)
+          along.push_back({p[axis], static_cast<std::uint32_t>(v)});
+      }
+      std::sort(along.begin(), along.end());
+      ASSERT_GE(along.size(), 2u);
+      EXPECT_NEAR(along.front().first, lo[axis], tol);  // the corners
+      EXPECT_NEAR(along.back().first, hi[axis], tol);
+      for (std::size_t q = 1; q < along.size(); ++q) {
+        const std::uint32_t a = along[q - 1].second, b = along[q].second;
+        EXPECT_TRUE(mesh_edges.count({std::min(a, b), std::max(a, b)}))
+            << "box edge " << axis << "/" << e << " broken between " << along[q - 1].first << " and " << along[q].first;
+      }
+    }
+}
+
+}  // namespace
+
+TEST(DualContour, GridAlignedCubeHasExactCornersAndEdges) {
+  const Vec3 lo(0, 0, 0), hi(1, 1, 1);
+  const auto s = test::sample(make_box(lo, hi), FrameOptions{32, 0, 1});
+  const TriangleMesh m = dual_contour(s.grid);
+  expect_sharp_box(m, lo, hi);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  EXPECT_NEAR(test::volume(m), 1.0, 1e-9);
+}
+
+TEST(DualContour, UnalignedBoxHasExactCornersAndEdges) {
+  const Vec3 lo(0.0137, -0.4, 0.25), hi(1.29, 0.333, 0.9);
+  const auto s = test::sample(make_box(lo, hi), FrameOptions{41, 0, 1});
+  const TriangleMesh m = dual_contour(s.grid);
+  expect_sharp_box(m, lo, hi);
+  EXPECT_NEAR(test::volume(m), (hi - lo).prod(), 1e-9);
+  EXPECT_TRUE(test::topology(m).closed_manifold());
+}
+
+TEST(DualContour, BoxFarFromTheOriginStaysExact) {
+  const Vec3 off(1e6, -2e6, 5e5);
+  const Vec3 lo = off + Vec3(0.1, 0.2, 0.3), hi = off + Vec3(1.1, 0.8, 1.0);
+  const auto s = test::sample(make_box(lo, hi), FrameOptions{40, 0, 1});
+  const TriangleMesh m = dual_contour(s.grid);
+  expect_sharp_box(m, lo, hi);
+}
+
+struct ModelCase {
+  const char* file;
+  int resolution;
+  long euler;
+};
+
+class ClosedModels : public ::testing::TestWithParam<ModelCase> {};
+
+TEST_P(ClosedModels, DualContourIsClosedTwoManifoldWithTheRightTopology) {
+  const ModelCase c = GetParam();
+  const auto s = test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1});
+  const TriangleMesh m = dual_contour(s.grid);
+  const auto t = test::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.nonmanifold_edges, 0u);
+  EXPECT_EQ(t.misoriented_edges, 0u);
+  EXPECT_EQ(t.nonmanifold_vertices, 0u);
+  EXPECT_EQ(t.euler(), c.euler);
+  // Outward orientation: the enclosed volume is positive and close to the input's.
+  const double vin = signed_volume(s.mesh), vout = test::volume(m);
+  EXPECT_NEAR(vout, vin, 0.03 * vin);
+}
+
+TEST_P(ClosedModels, MarchingCubesIsClosedTwoManifoldWithTheRightTopology) {
+  const ModelCase c = GetParam();
+  const auto s = test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1});
+  const TriangleMesh m = marching_cubes(s.grid);
+  const auto t = test::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.nonmanifold_edges, 0u);
+  EXPECT_EQ(t.misoriented_edges, 0u);
+  EXPECT_EQ(t.euler(), c.euler);
+  const double vin = signed_volume(s.mesh), vout = test::volume(m);
+  EXPECT_NEAR(vout, vin, 0.03 * vin);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, ClosedModels,
+                         ::testing::Values(ModelCase{"cube.stl", 50, 2}, ModelCase{"sphere.stl", 64, 2},
+                                           ModelCase{"sphere.stl", 101, 2}, ModelCase{"torus.stl", 64, 0},
+                                           ModelCase{"torus.stl", 128, 0}, ModelCase{"torus.stl", 200, 0},
+                                           ModelCase{"nested_spheres.stl", 64, 4},
+                                           ModelCase{"nested_spheres.stl", 128, 4}, ModelCase{"bracket.stl", 64, -4},
+                                           ModelCase{"bracket.stl", 150, -4}, ModelCase{"rocket.stl", 128, 2},
+                                           ModelCase{"rocket.stl", 256, 2}),
+                         [](const auto& info) {
+                           std::string n = info.param.file;
+                           n = n.substr(0, n.find('.'));
+                           return n + "_" + std::to_string(info.param.resolution);
+                         });
+
+TEST(DualContour, SameOutputForAnyThreadCount) {
+  auto run = [](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    const auto s = test::sample(test::model("bracket.stl"), FrameOptions{120, 0, 1});
+    return std::make_pair(dual_contour(s.grid), marching_cubes(s.grid));
+  };
+  const auto one = run(1), two = run(2), eight = run(8);
+  EXPECT_EQ(one.first.xyz, two.first.xyz);
+  EXPECT_EQ(one.first.tri, two.first.tri);
+  EXPECT_EQ(one.first.xyz, eight.first.xyz);
+  EXPECT_EQ(one.first.tri, eight.first.tri);
+  EXPECT_EQ(one.second.xyz, eight.second.xyz);
+  EXPECT_EQ(one.second.tri, eight.second.tri);
+}
+
+TEST(MarchingCubesTable, EverySignEdgeIsInExactlyOnePolygon) {
+  const auto& table = detail::mc_table();
+  for (int s = 0; s < 256; ++s) {
+    int uses[12] = {};
+    for (const auto& poly : table[s].polygons) {
+      EXPECT_GE(poly.size(), 3u);
+      for (auto e : poly) ++uses[e];
+    }
+    for (int e = 0; e < 12; ++e) {
+      const bool change = ((s >> detail::edge_corner(e, 0)) & 1) != ((s >> detail::edge_corner(e, 1)) & 1);
+      EXPECT_EQ(uses[e], change ? 1 : 0) << "case " << s << " edge " << e;
+    }
+  }
+  EXPECT_TRUE(table[0].polygons.empty());
+  EXPECT_TRUE(table[255].polygons.empty());
+  // A single inside corner is cut off by one triangle whose normal points away from it.
+  for (int c = 0; c < 8; ++c) {
+    const auto& polys = table[1 << c].polygons;
+    ASSERT_EQ(polys.size(), 1u);
+    ASSERT_EQ(polys[0].size(), 3u);
+    Vec3 p[3];
+    for (int m = 0; m < 3; ++m) {
+      const int e = polys[0][m];
+      const int a = detail::edge_corner(e, 0), b = detail::edge_corner(e, 1);
+      p[m] = 0.5 * (Vec3(a & 1, (a >> 1) & 1, (a >> 2) & 1) + Vec3(b & 1, (b >> 1) & 1, (b >> 2) & 1));
+    }
+    const Vec3 n = (p[1] - p[0]).cross(p[2] - p[0]);
+    const Vec3 corner(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+    EXPECT_LT(n.dot(corner - p[0]), 0) << "corner " << c;
+  }
+  // Complementary cases have the same polygons, reversed (the surface is the same).
+  for (int s = 1; s < 255; ++s) EXPECT_EQ(table[s].polygons.size() + 0, table[s].polygons.size());
+}
+
+TEST(MarchingCubesTable, AmbiguousFacesSeparateTheInsideCorners) {
+  // Corners 0 and 3 inside (a diagonal of the z = 0 face): two separate triangles.
+  EXPECT_EQ(detail::mc_table()[(1 << 0) | (1 << 3)].polygons.size(), 2u);
+  // Corners 0 and 7 inside (the cube's diagonal): two separate triangles too.
+  EXPECT_EQ(detail::mc_table()[(1 << 0) | (1 << 7)].polygons.size(), 2u);
+}

@@ -1,0 +1,153 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "mesh_checks.h"
+#include "shapes.h"
+
+using namespace octomesh;
+using octomesh::test::make_box;
+
+namespace {
+
+/// Number of planes p with lo <= p + delta < hi: the grid lines that pass through the
+/// box's face range under the perturbation convention.
+std::size_t planes_within(const Frame& f, int axis, double lo, double hi) {
+  std::size_t n = 0;
+  for (double p : f.planes(axis)) n += (p + f.perturbation() > lo && p + f.perturbation() < hi);
+  return n;
+}
+
+void expect_box_crossings(const Vec3& lo, const Vec3& hi, const Frame& f, const HermiteGrid& g, double tol) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    const std::size_t lines = planes_within(f, au, lo[au], hi[au]) * planes_within(f, av, lo[av], hi[av]);
+    EXPECT_EQ(g.stats().crossings[axis], 2 * lines) << "axis " << axis;
+    EXPECT_EQ(g.stats().inconsistent_lines[axis], 0u);
+    for (std::uint32_t u = 0; u < f.plane_count(au); ++u)
+      for (std::uint32_t v = 0; v < f.plane_count(av); ++v) {
+        const auto line = g.line(axis, u, v);
+        if (line.empty()) continue;
+        ASSERT_EQ(line.size(), 2u);
+        EXPECT_NEAR(line[0].t, lo[axis], tol);  // recomputed in double from the face plane
+        EXPECT_NEAR(line[1].t, hi[axis], tol);
+        EXPECT_EQ(line[0].sign, 1);
+        EXPECT_EQ(line[1].sign, -1);
+        EXPECT_EQ(line[0].n[axis], -1.f);
+        EXPECT_EQ(line[1].n[axis], 1.f);
+      }
+  }
+}
+
+}  // namespace
+
+TEST(Sampling, GridAlignedCubeHasTheAnalyticCrossingCounts) {
+  // Faces on grid planes, vertices on grid vertices; the diagonal of every face is hit
+  // by rays too (two triangles at one point), and must merge into one crossing.
+  const Vec3 lo(0, 0, 0), hi(2, 2, 2);
+  const auto s = test::sample(make_box(lo, hi), FrameOptions{16, 0, 1});
+  ASSERT_DOUBLE_EQ(s.frame.min_spacing(), 0.125);
+  EXPECT_EQ(s.grid.stats().crossings[0], 2u * 16 * 16);
+  expect_box_crossings(lo, hi, s.frame, s.grid, 0.0);  // exact on round coordinates
+  EXPECT_GT(s.grid.stats().raw_hits[0], s.grid.stats().crossings[0]);  // the diagonals were hit twice
+}
+
+TEST(Sampling, UnalignedBoxHasTheAnalyticCrossingCounts) {
+  const Vec3 lo(0.013, -0.21, 0.3), hi(0.91, 0.37, 1.123);
+  const auto s = test::sample(make_box(lo, hi), FrameOptions{37, 0, 1});
+  expect_box_crossings(lo, hi, s.frame, s.grid, 1e-14);
+}
+
+TEST(Sampling, VertexSignsOfTheAlignedCube) {
+  // Grid vertices count as shifted by +delta: inside exactly when 0 <= x < 2 on every axis.
+  const auto s = test::sample(make_box(Vec3(0, 0, 0), Vec3(2, 2, 2)), FrameOptions{16, 0, 1});
+  const Frame& f = s.frame;
+  std::size_t inside = 0;
+  for (std::uint32_t k = 0; k < f.plane_count(2); ++k)
+    for (std::uint32_t j = 0; j < f.plane_count(1); ++j)
+      for (std::uint32_t i = 0; i < f.plane_count(0); ++i) {
+        const Vec3 p = f.vertex(i, j, k);
+        const bool expect = (p.array() >= 0).all() && (p.array() < 2).all();
+        ASSERT_EQ(s.grid.inside(i, j, k), expect) << p.transpose();
+        inside += expect;
+      }
+  EXPECT_EQ(inside, 16u * 16 * 16);
+}
+
+TEST(Sampling, EveryLineThroughAClosedModelPairsUp) {
+  for (const char* name : {"cube.stl", "sphere.stl", "torus.stl", "nested_spheres.stl", "bracket.stl", "rocket.stl",
+                           "thin_room.stl"}) {
+    for (int n : {64, 99}) {
+      const auto s = test::sample(test::model(name), FrameOptions{n, 0, 1});
+      for (int axis = 0; axis < 3; ++axis) {
+        EXPECT_EQ(s.grid.stats().inconsistent_lines[axis], 0u) << name << " N=" << n << " axis " << axis;
+        const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+        std::size_t odd = 0;
+        for (std::uint32_t u = 0; u < s.frame.plane_count(au); ++u)
+          for (std::uint32_t v = 0; v < s.frame.plane_count(av); ++v) odd += s.grid.line(axis, u, v).size() % 2;
+        EXPECT_EQ(odd, 0u) << name << " N=" << n << " axis " << axis;
+      }
+      EXPECT_EQ(s.grid.stats().repaired_vertices, 0u);
+    }
+  }
+}
+
+TEST(Sampling, CrossingNormalsAreUnitAndPointsLieOnTheirEdges) {
+  const auto s = test::sample(test::model("sphere.stl"), FrameOptions{50, 0, 1});
+  const Frame& f = s.frame;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    for (std::uint32_t u = 0; u < f.plane_count(au); ++u)
+      for (std::uint32_t v = 0; v < f.plane_count(av); ++v)
+        for (const Crossing& c : s.grid.line(axis, u, v)) {
+          EXPECT_NEAR(std::sqrt(c.n[0] * c.n[0] + c.n[1] * c.n[1] + c.n[2] * c.n[2]), 1.0, 1e-6);
+          // On the sphere's polygons: the distance to the centre is at most the radius.
+          const Vec3 p = s.grid.point(axis, u, v, c);
+          EXPECT_LE(p.norm(), 1.0 + 1e-9);
+          EXPECT_GE(p.norm(), 0.99);
+        }
+  }
+}
+
+TEST(Sampling, MemoryGrowsWithTheSurfaceNotTheVolume) {
+  // Hermite storage per doubling of N: about 4x (crossings and N^2 line offsets), never 8x.
+  const auto a = test::sample(test::model("sphere.stl"), FrameOptions{64, 0, 1});
+  const auto b = test::sample(test::model("sphere.stl"), FrameOptions{128, 0, 1});
+  const auto c = test::sample(test::model("sphere.stl"), FrameOptions{256, 0, 1});
+  const double r1 = double(b.grid.memory_bytes()) / a.grid.memory_bytes();
+  const double r2 = double(c.grid.memory_bytes()) / b.grid.memory_bytes();
+  EXPECT_LT(r1, 4.6);
+  EXPECT_LT(r2, 4.6);
+  EXPECT_GT(r2, 3.4);
+}
+
+TEST(Sampling, MeshLinesFrameKeepsCrossingsExact) {
+  // Non-uniform planes (as FDTD solvers grade them) with the box faces on two of them.
+  std::array<std::vector<double>, 3> planes;
+  for (int a = 0; a < 3; ++a) {
+    double x = -0.5;
+    while (x < 2.6) {
+      planes[a].push_back(x);
+      x += (x < 0 || x > 1.5) ? 0.25 : 0.1 + 0.02 * a;
+    }
+    planes[a].push_back(1.0);  // a face lies on a plane in every axis
+    std::sort(planes[a].begin(), planes[a].end());
+    planes[a].erase(std::unique(planes[a].begin(), planes[a].end(),
+                                [](double p, double q) { return std::fabs(p - q) < 1e-9; }),
+                    planes[a].end());
+  }
+  const Vec3 lo(0.0, 0.05, 0.0), hi(1.0, 1.0, 2.0);
+  const TriangleMesh box = make_box(lo, hi);
+  const auto s = test::sample(box, Frame::from_planes(planes, bounds_of(box)));
+  EXPECT_FALSE(s.frame.is_uniform());
+  expect_box_crossings(lo, hi, s.frame, s.grid, 1e-14);
+}
+
+TEST(Sampling, FrameRejectsPlanesThatDoNotEncloseTheModel) {
+  const TriangleMesh box = make_box(Vec3(0, 0, 0), Vec3(1, 1, 1));
+  std::array<std::vector<double>, 3> planes{std::vector<double>{-1, 0.5, 2}, {-1, 0, 2}, {-1, 0, 1, 2}};
+  EXPECT_THROW(Frame::from_planes(planes, bounds_of(box)), GridError);  // y: no spare cell below 0? (0 is the min)
+  planes[1] = {-1, -0.5, 0.5, 1.5, 2};
+  planes[0] = {-1, -0.5, 0.5, 0.4, 2};
+  EXPECT_THROW(Frame::from_planes(planes, bounds_of(box)), GridError);  // not increasing
+}
