@@ -30,7 +30,7 @@ add_subdirectory(qef)
 add_subdirectory(octree)
 add_subdirectory(contour)
 if(OCTOMESH_WITH_CGAL)
-  # add_subdirectory(verify)  (added with the verify library)
+  add_subdirectory(verify)
 endif()
 add_subdirectory(apps)
 

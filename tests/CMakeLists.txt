@@ -1,10 +1,20 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_executable(octomesh_tests test_qef.cpp test_io.cpp test_sampling.cpp test_contour.cpp)
+add_executable(octomesh_tests test_qef.cpp test_io.cpp test_sampling.cpp test_contour.cpp test_cli.cpp)
 target_link_libraries(octomesh_tests PRIVATE octomesh::io octomesh::qef octomesh::octree octomesh::contour
-                      TBB::tbb GTest::gtest_main)
+                      TBB::tbb nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(octomesh_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                            OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
 add_dependencies(octomesh_tests octomesh)
 gtest_discover_tests(octomesh_tests DISCOVERY_TIMEOUT 60)
+
+# Tests on CGAL's data archive, with distances measured by verify/ (CGAL).
+if(TARGET octomesh_verify)
+  add_executable(octomesh_model_tests test_cgal_models.cpp)
+  target_link_libraries(octomesh_model_tests PRIVATE octomesh::io octomesh::octree octomesh::contour octomesh::verify
+                        TBB::tbb GTest::gtest_main)
+  target_compile_definitions(octomesh_model_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
+                             OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(octomesh_model_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cgal-data)
+endif()

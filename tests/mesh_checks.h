@@ -3,8 +3,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <map>
-#include <set>
 #include <utility>
 #include <vector>
 
@@ -13,9 +11,9 @@
 namespace octomesh::test {
 
 struct Topology {
-  std::size_t boundary_edges = 0;     ///< undirected edges used by one triangle
-  std::size_t nonmanifold_edges = 0;  ///< undirected edges used by more than two
-  std::size_t misoriented_edges = 0;  ///< directed edges used twice, or not matched by their reverse
+  std::size_t boundary_edges = 0;        ///< undirected edges used by one triangle
+  std::size_t nonmanifold_edges = 0;     ///< undirected edges used by more than two
+  std::size_t misoriented_edges = 0;     ///< directed edges used twice, or not matched by their reverse
   std::size_t nonmanifold_vertices = 0;  ///< vertices whose triangles form more than one fan
   std::size_t vertices = 0, edges = 0, faces = 0;
   long euler() const { return static_cast<long>(vertices) - static_cast<long>(edges) + static_cast<long>(faces); }
@@ -25,46 +23,62 @@ struct Topology {
 };
 
 inline Topology topology(const TriangleMesh& m) {
+  using Edge = std::pair<std::uint32_t, std::uint32_t>;
   Topology t;
-  std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
-  std::set<std::uint32_t> used;
+  std::vector<Edge> directed;
+  directed.reserve(m.tri.size());
   for (std::size_t f = 0; f < m.triangle_count(); ++f)
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t a = m.tri[3 * f + c], b = m.tri[3 * f + (c + 1) % 3];
-      ++directed[{a, b}];
-      used.insert(a);
-    }
-  std::map<std::pair<std::uint32_t, std::uint32_t>, int> undirected;
-  for (const auto& [e, n] : directed) {
-    undirected[{std::min(e.first, e.second), std::max(e.first, e.second)}] += n;
-    auto r = directed.find({e.second, e.first});
-    if (n != 1 || r == directed.end() || r->second != 1) ++t.misoriented_edges;
+    for (int c = 0; c < 3; ++c) directed.push_back({m.tri[3 * f + c], m.tri[3 * f + (c + 1) % 3]});
+  std::vector<Edge> sorted = directed;
+  std::sort(sorted.begin(), sorted.end());
+  auto count = [&](const Edge& e) {
+    auto r = std::equal_range(sorted.begin(), sorted.end(), e);
+    return static_cast<std::size_t>(r.second - r.first);
+  };
+  std::vector<Edge> undirected;
+  undirected.reserve(sorted.size());
+  for (std::size_t i = 0; i < sorted.size(); ++i) {
+    const Edge& e = sorted[i];
+    if (i > 0 && sorted[i - 1] == e) continue;
+    if (count(e) != 1 || count({e.second, e.first}) != 1) ++t.misoriented_edges;
+    undirected.push_back({std::min(e.first, e.second), std::max(e.first, e.second)});
   }
-  for (const auto& [e, n] : undirected) {
+  std::sort(undirected.begin(), undirected.end());
+  for (std::size_t i = 0; i < undirected.size();) {
+    std::size_t j = i;
+    while (j < undirected.size() && undirected[j] == undirected[i]) ++j;
+    const Edge& e = undirected[i];
+    const std::size_t n = count(e) + (e.first != e.second ? count({e.second, e.first}) : 0);
     if (n == 1) ++t.boundary_edges;
     if (n > 2) ++t.nonmanifold_edges;
+    ++t.edges;
+    i = j;
   }
-  // Vertex manifoldness: the triangles around a vertex must form a single fan.
-  std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> ring(m.vertex_count());
+  // Vertex manifoldness: the corners around a vertex, as (next, previous) pairs, must form one cycle (or one fan).
+  std::vector<std::pair<std::uint32_t, Edge>> corners;
+  corners.reserve(m.tri.size());
   for (std::size_t f = 0; f < m.triangle_count(); ++f)
     for (int c = 0; c < 3; ++c)
-      ring[m.tri[3 * f + c]].push_back({m.tri[3 * f + (c + 1) % 3], m.tri[3 * f + (c + 2) % 3]});
-  for (std::uint32_t v : used) {
-    const auto& r = ring[v];
-    std::map<std::uint32_t, std::uint32_t> next;
-    for (const auto& [a, b] : r) next[a] = b;
+      corners.push_back({m.tri[3 * f + c], {m.tri[3 * f + (c + 1) % 3], m.tri[3 * f + (c + 2) % 3]}});
+  std::sort(corners.begin(), corners.end());
+  for (std::size_t i = 0; i < corners.size();) {
+    std::size_t j = i;
+    while (j < corners.size() && corners[j].first == corners[i].first) ++j;
+    ++t.vertices;
+    // Walk next -> previous links from the first corner; a single fan visits all.
     std::size_t steps = 0;
-    std::uint32_t cur = r[0].first;
+    std::uint32_t cur = corners[i].second.first;
+    const std::uint32_t start = cur;
     do {
-      auto it = next.find(cur);
-      if (it == next.end()) break;
-      cur = it->second;
+      auto it = std::lower_bound(corners.begin() + i, corners.begin() + j, cur,
+                                 [](const auto& c, std::uint32_t v) { return c.second.first < v; });
+      if (it == corners.begin() + j || it->second.first != cur) break;
+      cur = it->second.second;
       ++steps;
-    } while (cur != r[0].first && steps <= r.size());
-    if (steps != r.size()) ++t.nonmanifold_vertices;
+    } while (cur != start && steps <= j - i);
+    if (steps != j - i) ++t.nonmanifold_vertices;
+    i = j;
   }
-  t.vertices = used.size();
-  t.edges = undirected.size();
   t.faces = m.triangle_count();
   return t;
 }

@@ -19,27 +19,6 @@ InputError::InputError(const std::filesystem::path& file, std::size_t line, cons
 OutputError::OutputError(const std::filesystem::path& file, const std::string& what)
     : std::runtime_error(file.string() + ": " + what), file_(file) {}
 
-double Bounds::diagonal() const {
-  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                   (hi[2] - lo[2]) * (hi[2] - lo[2]));
-}
-
-double Bounds::longest_side() const { return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}); }
-
-Bounds bounds_of(const TriangleMesh& mesh) {
-  Bounds b;
-  constexpr double inf = std::numeric_limits<double>::infinity();
-  b.lo = {inf, inf, inf};
-  b.hi = {-inf, -inf, -inf};
-  for (std::uint32_t v : mesh.tri)
-    for (int a = 0; a < 3; ++a) {
-      b.lo[a] = std::min(b.lo[a], mesh.xyz[3 * v + a]);
-      b.hi[a] = std::max(b.hi[a], mesh.xyz[3 * v + a]);
-    }
-  if (mesh.tri.empty()) b = Bounds{};
-  return b;
-}
-
 MeshFormat format_of(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });

@@ -2,8 +2,11 @@
 // indexed triangles. Used for the input soup and the output mesh alike.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
+#include <limits>
 #include <cstdint>
 #include <vector>
 
@@ -22,10 +25,23 @@ struct TriangleMesh {
 struct Bounds {
   std::array<double, 3> lo{0, 0, 0};
   std::array<double, 3> hi{0, 0, 0};
-  double diagonal() const;
-  double longest_side() const;
+  double diagonal() const {
+    return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                     (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  }
+  double longest_side() const { return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}); }
 };
 
-Bounds bounds_of(const TriangleMesh& mesh);
+inline Bounds bounds_of(const TriangleMesh& mesh) {
+  if (mesh.tri.empty()) return Bounds{};
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  Bounds b{{inf, inf, inf}, {-inf, -inf, -inf}};
+  for (std::uint32_t v : mesh.tri)
+    for (int a = 0; a < 3; ++a) {
+      b.lo[a] = std::min(b.lo[a], mesh.xyz[3 * v + a]);
+      b.hi[a] = std::max(b.hi[a], mesh.xyz[3 * v + a]);
+    }
+  return b;
+}
 
 }  // namespace octomesh

@@ -1,0 +1,62 @@
+// Real CAD parts from CGAL's data archive (scripts/fetch-cgal-data); skipped without it.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "mesh_checks.h"
+#include "octomesh/verify.h"
+#include "shapes.h"
+
+using namespace octomesh;
+
+namespace {
+
+std::filesystem::path cgal_mesh(const std::string& name) {
+  return std::filesystem::path(OCTOMESH_SOURCE_DIR) / ".cache" / "cgal-data" / "meshes" / name;
+}
+
+#define REQUIRE_CGAL_MESH(path)                                                                         \
+  if (!std::filesystem::exists(path))                                                                  \
+    GTEST_SKIP() << path << " is missing: run scripts/fetch-cgal-data (it downloads Debian's libcgal-demo)";
+
+}  // namespace
+
+TEST(Fandisk, DualContourAt256IsClosedManifoldSharpAndWithinOneCell) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
+  const TriangleMesh m = dual_contour(s.grid);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold()) << "boundary " << t.boundary_edges << " non-manifold edges " << t.nonmanifold_edges
+                                   << " vertices " << t.nonmanifold_vertices;
+  EXPECT_EQ(t.euler(), 2);
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
+  RecordProperty("hausdorff_cells", std::to_string(d.hausdorff / h));
+  RecordProperty("feature_mean_cells", std::to_string(d.feature_mean / h));
+  std::printf("fandisk DC N=256: %zu triangles, Hausdorff %.4f cells (mesh->ref %.4f, ref->mesh %.4f), mean %.5f cells,"
+              " sharp edges %zu: feature error mean %.4f max %.4f cells\n",
+              m.triangle_count(), d.hausdorff / h, d.mesh_to_ref / h, d.ref_to_mesh / h, d.mean / h, d.sharp_edges,
+              d.feature_mean / h, d.feature_max / h);
+  EXPECT_GT(d.sharp_edges, 100u);
+  // Every surface point is within one sample spacing of a sample, so the true symmetric
+  // Hausdorff distance is at most the sampled one plus the spacing.
+  EXPECT_LE(d.hausdorff + d.spacing, h);
+  EXPECT_LE(d.feature_mean, 0.1 * h);
+}
+
+TEST(Fandisk, MarchingCubesAt256IsClosedManifoldButRoundsTheEdges) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
+  const TriangleMesh m = marching_cubes(s.grid);
+  const auto t = test::topology(m);
+  EXPECT_EQ(t.boundary_edges + t.nonmanifold_edges + t.misoriented_edges, 0u);
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
+  std::printf("fandisk MC N=256: %zu triangles, Hausdorff %.4f cells, feature error mean %.4f max %.4f cells\n",
+              m.triangle_count(), d.hausdorff / h, d.feature_mean / h, d.feature_max / h);
+  EXPECT_LE(d.hausdorff + d.spacing, h);
+  // The baseline cuts sharp edges: its feature error is well above DC's bound.
+  EXPECT_GT(d.feature_mean, 0.1 * h);
+}

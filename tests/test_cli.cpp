@@ -1,0 +1,152 @@
+// The command line end to end: exit codes, messages, and no output on failure.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "mesh_checks.h"
+#include "octomesh/io.h"
+#include "test_support.h"
+
+using octomesh::test::TempDir;
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string output;  // stdout and stderr
+};
+
+CliRun octomesh_cli(const std::string& args) {
+  const std::string cmd = std::string(OCTOMESH_BINARY) + " " + args + " 2>&1";
+  CliRun r{-1, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  while (std::size_t n = fread(buf, 1, sizeof buf, p)) r.output.append(buf, n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string q(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
+
+const std::string cube = std::string(OCTOMESH_MODELS_DIR) + "/cube.stl";
+
+}  // namespace
+
+TEST(Cli, MeshesAModelAndWritesStats) {
+  TempDir d;
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "out.ply") + " --resolution 20 --stats " +
+                             q(d / "stats.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("12 input triangles"), std::string::npos) << r.output;
+  const auto m = octomesh::read_mesh(d / "out.ply").mesh;
+  EXPECT_TRUE(octomesh::test::topology(m).closed_manifold());
+  std::ifstream f(d / "stats.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["output"]["triangles"].get<std::size_t>(), m.triangle_count());
+  EXPECT_EQ(j["sampling"]["inconsistent_lines"].get<int>(), 0);
+  EXPECT_EQ(j["grid"]["cells"][0].get<int>(), 22);
+  EXPECT_GT(j["peak_memory_mb"].get<double>(), 0);
+  for (const char* stage : {"read", "bvh", "sample", "contour", "write", "total"})
+    EXPECT_TRUE(j["seconds"].contains(stage)) << stage;
+}
+
+TEST(Cli, UsageErrorsExitWithOne) {
+  TempDir d;
+  EXPECT_EQ(octomesh_cli("").code, 1);
+  EXPECT_EQ(octomesh_cli("mesh " + cube).code, 1);  // no -o
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "o.obj") + " --method xx").code, 1);
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "o.obj") + " --resolution 10 --voxel-size 0.1").code, 1);
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "o.obj") + " --resolution 0").code, 1);
+  const CliRun ext = octomesh_cli("mesh " + cube + " -o " + q(d / "o.xyz"));
+  EXPECT_EQ(ext.code, 1);
+  EXPECT_NE(ext.output.find("unknown output format"), std::string::npos);
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
+}
+
+TEST(Cli, RefusesToOverwriteItsInput) {
+  TempDir d;
+  std::filesystem::copy_file(cube, d / "in.stl");
+  std::filesystem::create_symlink(d / "in.stl", d / "link.stl");
+  const auto before = std::filesystem::file_size(d / "in.stl");
+  for (const char* out : {"in.stl", "link.stl"}) {
+    const CliRun r = octomesh_cli("mesh " + q(d / "in.stl") + " -o " + q(d / out));
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("is the input"), std::string::npos) << r.output;
+  }
+  EXPECT_EQ(std::filesystem::file_size(d / "in.stl"), before);
+  EXPECT_EQ(octomesh::read_mesh(d / "in.stl").mesh.triangle_count(), 12u);
+}
+
+TEST(Cli, BadInputExitsWithTwoAndWritesNothing) {
+  TempDir d;
+  // Each file: its name, content and a part of the message that names the place.
+  const std::vector<std::tuple<std::string, std::string, std::string>> cases = {
+      {"empty.stl", "", "empty.stl: file is empty"},
+      {"only.stl", "solid x\nendsolid x\n", "holds no triangles"},
+      {"trunc.stl", std::string(84, '\0') + std::string("\x05\0\0\0", 4).substr(0, 0) + std::string(10, 'x'),
+       "truncated"},
+      {"word.obj", "v 0 0 0\nv 1 zz 0\n", "word.obj:2: expected a coordinate, found 'zz'"},
+      {"nan.off", "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n", "nan.off:4: coordinate 'nan' is not finite"},
+      {"range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", "range.off:6: vertex index 5 is out of range"},
+      {"neg.off", "OFF\n-3 1 0\n", "neg.off:2: negative"},
+      {"ply.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty quad x\nend_header\n", "ply.ply:4: unknown property type"},
+      {"flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "degenerate"},
+      {"unknown.abc", "abc", "unknown mesh format"},
+  };
+  for (const auto& [name, content, message] : cases) {
+    const auto in = d.file(name, content);
+    const CliRun r = octomesh_cli("mesh " + q(in) + " -o " + q(d / "out.obj"));
+    EXPECT_EQ(r.code, 2) << name << ": " << r.output;
+    EXPECT_NE(r.output.find(message), std::string::npos) << name << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(d / "out.obj")) << name;
+  }
+  const CliRun missing = octomesh_cli("mesh " + q(d / "missing.stl") + " -o " + q(d / "out.obj"));
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_NE(missing.output.find("missing.stl: no such file"), std::string::npos) << missing.output;
+  // Nothing but the inputs is left: no output, no temporary file.
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), static_cast<long>(cases.size()));
+}
+
+TEST(Cli, FailedRunLeavesAnOldOutputAsItWas) {
+  TempDir d;
+  const auto old = d.file("out.obj", "old content\n");
+  const auto bad = d.file("bad.stl", "solid x\n facet normal 0 0 1\n");
+  EXPECT_EQ(octomesh_cli("mesh " + q(bad) + " -o " + q(old)).code, 2);
+  std::ifstream f(old);
+  std::string line;
+  std::getline(f, line);
+  EXPECT_EQ(line, "old content");
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 2);
+}
+
+TEST(Cli, UnwritableOutputExitsWithThree) {
+  TempDir d;
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "no-such-dir" / "o.obj") + " --resolution 8");
+  EXPECT_EQ(r.code, 3) << r.output;
+  EXPECT_NE(r.output.find("o.obj"), std::string::npos) << r.output;
+}
+
+TEST(Cli, MeshLinesFile) {
+  TempDir d;
+  std::string planes = "[-0.25";
+  for (int i = 0; i <= 12; ++i) planes += ", " + std::to_string(i / 10.0 - (i > 10 ? 0.0 : 0.0));
+  planes += ", 1.5]";
+  const auto lines = d.file("lines.json", "{\"x\": " + planes + ", \"y\": " + planes + ", \"z\": " + planes + "}");
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "o.obj") + " --mesh-lines " + q(lines));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NEAR(octomesh::test::volume(octomesh::read_mesh(d / "o.obj").mesh), 1.0, 1e-9);
+
+  const auto broken = d.file("broken.json", "{\"x\": [1, 2");
+  const CliRun b = octomesh_cli("mesh " + cube + " -o " + q(d / "p.obj") + " --mesh-lines " + q(broken));
+  EXPECT_EQ(b.code, 2);
+  EXPECT_NE(b.output.find("broken.json"), std::string::npos) << b.output;
+  const auto small = d.file("small.json", "{\"x\": [0, 0.5, 1], \"y\": [0, 1], \"z\": [0, 1]}");
+  const CliRun s = octomesh_cli("mesh " + cube + " -o " + q(d / "p.obj") + " --mesh-lines " + q(small));
+  EXPECT_EQ(s.code, 2);
+  EXPECT_NE(s.output.find("enclose"), std::string::npos) << s.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "p.obj"));
+}

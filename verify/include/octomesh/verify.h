@@ -1,0 +1,36 @@
+// Geometric verification of a mesh against a reference, with CGAL.
+#pragma once
+
+#include <cstddef>
+
+#include "octomesh/mesh.h"
+
+namespace octomesh {
+
+struct DistanceOptions {
+  /// Spacing of the sample grid on both surfaces and along the sharp edges, absolute;
+  /// 0 means 1/2000 of the reference's bounding-box diagonal.
+  double sample_spacing = 0;
+  /// Reference edges whose two faces meet at more than this angle (degrees) are sharp.
+  double feature_angle = 30;
+};
+
+struct DistanceReport {
+  double hausdorff = 0;       ///< symmetric: max of the two one-sided maxima
+  double mesh_to_ref = 0;     ///< max distance from the mesh's samples to the reference
+  double ref_to_mesh = 0;     ///< max distance from the reference's samples to the mesh
+  double mean = 0;            ///< mean over the samples of both sides
+  double feature_max = 0;     ///< max distance from the reference's sharp edges to the mesh
+  double feature_mean = 0;    ///< mean of the same
+  std::size_t sharp_edges = 0;
+  std::size_t samples = 0;
+  double spacing = 0;         ///< the sample spacing: the true distances exceed the sampled ones by at most this
+};
+
+/// Distances between a mesh and its reference by dense grid sampling of both surfaces
+/// (CGAL PMP::sample_triangle_soup) and exact point-to-triangle queries (CGAL AABB tree).
+/// Either mesh may be a non-manifold soup.
+DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& reference,
+                                const DistanceOptions& options = {});
+
+}  // namespace octomesh
