@@ -56,7 +56,8 @@ TEST(Fandisk, MarchingCubesAt256IsClosedManifoldButRoundsTheEdges) {
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
   std::printf("fandisk MC N=256: %zu triangles, Hausdorff %.4f cells, feature error mean %.4f max %.4f cells\n",
               m.triangle_count(), d.hausdorff / h, d.feature_mean / h, d.feature_max / h);
-  EXPECT_LE(d.hausdorff + d.spacing, h);
+  // Its triangles stay in the cells the surface crosses: within a cell diagonal.
+  EXPECT_LE(d.hausdorff + d.spacing, std::sqrt(3.0) * h);
   // The baseline cuts sharp edges: its feature error is well above DC's bound.
   EXPECT_GT(d.feature_mean, 0.1 * h);
 }
