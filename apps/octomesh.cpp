@@ -32,6 +32,9 @@ struct MeshArgs {
   double voxel_size = 0;
   int threads = 0;
   double eigen_threshold = octomesh::QefOptions{}.eigen_threshold;
+  octomesh::OctreeOptions octree;
+  int max_depth = 0;
+  bool uniform = false;
   bool verbose = false, quiet = false;
 };
 
@@ -112,8 +115,10 @@ int run_mesh(const MeshArgs& args) {
   const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
   Frame frame;
   try {
+    // --max-depth D: the grid of 2^D cells per axis, less the padding on both sides.
+    const int resolution = args.max_depth > 0 ? (1 << args.max_depth) - 2 : args.resolution;
     frame = args.mesh_lines.empty()
-                ? Frame::uniform(bounds, {args.resolution, args.voxel_size, 1})
+                ? Frame::uniform(bounds, {resolution, args.voxel_size, 1})
                 : Frame::from_planes(read_mesh_lines(args.mesh_lines), bounds);
   } catch (const octomesh::GridError& e) {
     std::fprintf(stderr, "octomesh: %s%s%s\n", args.mesh_lines.empty() ? "" : args.mesh_lines.c_str(),
@@ -127,12 +132,33 @@ int run_mesh(const MeshArgs& args) {
   note("casting rays");
   const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
   times["sample"] = clock.lap();
-  note("contouring");
   octomesh::ContourStats cs;
   octomesh::ContourOptions copt;
   copt.qef.eigen_threshold = args.eigen_threshold;
-  const octomesh::TriangleMesh out =
-      args.method == "mc" ? octomesh::marching_cubes(grid, &cs) : octomesh::dual_contour(grid, copt, &cs);
+  octomesh::TriangleMesh out;
+  Json octree_stats;
+  if (args.method == "mc") {
+    note("contouring");
+    out = octomesh::marching_cubes(grid, &cs);
+  } else if (args.uniform) {
+    note("contouring");
+    out = octomesh::dual_contour(grid, copt, &cs);
+  } else {
+    note("building the octree");
+    octomesh::OctreeOptions oo = args.octree;
+    oo.qef = copt.qef;
+    const octomesh::Octree tree = octomesh::build_octree(grid, oo);
+    times["octree"] = clock.lap();
+    octree_stats = {{"depth", tree.depth()},
+                    {"nodes", tree.node_count()},
+                    {"leaves_per_level", tree.leaves_per_level()},
+                    {"bytes", tree.memory_bytes()},
+                    {"angle", oo.angle},
+                    {"error", oo.error},
+                    {"min_depth", oo.min_depth}};
+    note("contouring");
+    out = octomesh::dual_contour(tree, grid, &cs);
+  }
   times["contour"] = clock.lap();
   note("writing");
   octomesh::write_mesh(args.output, out);
@@ -161,8 +187,10 @@ int run_mesh(const MeshArgs& args) {
                        {"inconsistent_lines_per_axis", ss.inconsistent_lines},
                        {"repaired_vertices", ss.repaired_vertices},
                        {"hermite_bytes", grid.memory_bytes()}};
+  if (!octree_stats.is_null()) stats["octree"] = octree_stats;
   stats["output"] = {{"file", args.output},
                      {"method", args.method},
+                     {"adaptive", args.method == "dc" && !args.uniform},
                      {"vertices", out.vertex_count()},
                      {"triangles", out.triangle_count()},
                      {"sign_edges", cs.sign_edges},
@@ -190,13 +218,17 @@ int run_mesh(const MeshArgs& args) {
     std::fprintf(stderr,
                  "octomesh %s: %zu input triangles -> %zu vertices, %zu triangles (%s)\n"
                  "  grid %u x %u x %u cells, %zu rays, %zu crossings, %zu inconsistent lines\n"
-                 "  seconds: read %.3f, bvh %.3f, sample %.3f, contour %.3f, write %.3f, total %.3f\n"
+                 "  seconds: read %.3f, bvh %.3f, sample %.3f, octree %.3f, contour %.3f, write %.3f, total %.3f\n"
                  "  peak memory %.1f MB\n",
                  args.method.c_str(), in.mesh.triangle_count(), out.vertex_count(), out.triangle_count(),
                  args.output.c_str(), frame.cells(0), frame.cells(1), frame.cells(2), sum3(ss.rays),
                  sum3(ss.crossings), sum3(ss.inconsistent_lines), times["read"].get<double>(),
-                 times["bvh"].get<double>(), times["sample"].get<double>(), times["contour"].get<double>(),
-                 times["write"].get<double>(), times["total"].get<double>(), peak_memory_mb());
+                 times["bvh"].get<double>(), times["sample"].get<double>(), times.value("octree", 0.0),
+                 times["contour"].get<double>(), times["write"].get<double>(), times["total"].get<double>(),
+                 peak_memory_mb());
+    if (!octree_stats.is_null()) std::fprintf(stderr, "  octree depth %d, leaves per level %s\n",
+                                              octree_stats["depth"].get<int>(),
+                                              octree_stats["leaves_per_level"].dump().c_str());
     if (args.verbose) std::fprintf(stderr, "%s\n", stats.dump(2).c_str());
   }
   return ok;
@@ -226,6 +258,19 @@ int main(int argc, char** argv) {
   mesh->add_option("--eigen-threshold", m.eigen_threshold, "QEF: relative eigenvalue cut-off")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  auto* depth = mesh->add_option("--max-depth", m.max_depth, "octree depth: a grid of 2^D cells per axis (instead of --resolution)")
+                    ->check(CLI::Range(2, 19));
+  depth->excludes(res)->excludes(vox)->excludes(lines);
+  mesh->add_option("--min-depth", m.octree.min_depth, "octree levels above this are always split")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 19));
+  mesh->add_option("--angle", m.octree.angle, "split while crossing normals diverge more than this (degrees) ...")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 180.0));
+  mesh->add_option("--error", m.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  mesh->add_flag("--uniform", m.uniform, "dual contouring on the uniform grid (no octree)");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
   mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");

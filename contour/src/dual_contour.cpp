@@ -1,38 +1,12 @@
 #include <tbb/parallel_for.h>
 
-#include <cmath>
 
 #include "grid_cells.h"
+#include "quads.h"
 #include "octomesh/contour.h"
 
 namespace octomesh {
 namespace {
-
-struct CellVertex {
-  Vec3 p;
-  Vec3 n;  // mean crossing normal (zero when there is no crossing)
-};
-
-/// Error of a diagonal: its midpoint against the tangent planes of the quad's four vertices.
-double diagonal_error(const CellVertex* v[4], int a, int c) {
-  const Vec3 m = 0.5 * (v[a]->p + v[c]->p);
-  double e = 0;
-  for (int q = 0; q < 4; ++q) {
-    const double d = v[q]->n.dot(m - v[q]->p);
-    e += d * d;
-  }
-  return e;
-}
-
-/// The largest corner cosine of a triangle: smaller is a better-shaped triangle.
-double max_corner_cos(const Vec3& a, const Vec3& b, const Vec3& c) {
-  auto cosine = [](const Vec3& o, const Vec3& p, const Vec3& q) {
-    const Vec3 u = p - o, w = q - o;
-    const double l = u.norm() * w.norm();
-    return l > 0 ? u.dot(w) / l : 1.0;
-  };
-  return std::max({cosine(a, b, c), cosine(b, c, a), cosine(c, a, b)});
-}
 
 int corner_case(const HermiteGrid& grid, std::uint32_t i, std::uint32_t j, std::uint32_t k) {
   int s = 0;
@@ -72,8 +46,8 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
   });
   for (std::size_t c = 0; c < cells.size(); ++c) first[c + 1] += first[c];
 
-  std::vector<CellVertex> verts(first.back());
-  std::vector<std::uint8_t> no_data(verts.size()), constrained(verts.size());
+  std::vector<Vec3> pos(first.back()), nrm(first.back());
+  std::vector<std::uint8_t> no_data(pos.size()), constrained(pos.size());
   tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {
     const std::uint32_t i = detail::key_i(cells[c]), j = detail::key_j(cells[c]), k = detail::key_k(cells[c]);
     const detail::McCase& mc = table[cases[c]];
@@ -87,18 +61,17 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
         for (std::uint8_t e : mc.polygons[comp]) accumulate_edge(grid, i, j, k, e, qef, nsum);
       }
       const QefSolution s = qef.solve(box, options.qef);
-      CellVertex& v = verts[first[c] + comp];
-      v.p = s.point;
-      v.n = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
+      pos[first[c] + comp] = s.point;
+      nrm[first[c] + comp] = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
       no_data[first[c] + comp] = qef.empty();
       constrained[first[c] + comp] = s.on_boundary;
     }
   });
 
   TriangleMesh mesh;
-  mesh.xyz.resize(3 * verts.size());
-  for (std::size_t v = 0; v < verts.size(); ++v)
-    for (int a = 0; a < 3; ++a) mesh.xyz[3 * v + a] = verts[v].p[a];
+  mesh.xyz.resize(3 * pos.size());
+  for (std::size_t v = 0; v < pos.size(); ++v)
+    for (int a = 0; a < 3; ++a) mesh.xyz[3 * v + a] = pos[v][a];
 
   // Two triangles per sign edge, written at fixed positions: the same output for any thread count.
   std::vector<std::uint32_t> tri(6 * edges.size());
@@ -118,22 +91,7 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
       q[m] = first[c] + static_cast<std::uint32_t>(comp);
     }
     if (!se.inside_first) std::swap(q[1], q[3]);  // the normal points to -axis
-    const CellVertex* v[4] = {&verts[q[0]], &verts[q[1]], &verts[q[2]], &verts[q[3]]};
-    const double e02 = diagonal_error(v, 0, 2), e13 = diagonal_error(v, 1, 3);
-    bool split02;
-    if (std::fabs(e02 - e13) > 1e-6 * h2) {
-      split02 = e02 < e13;
-    } else {
-      const double a = std::max(max_corner_cos(v[0]->p, v[1]->p, v[2]->p), max_corner_cos(v[0]->p, v[2]->p, v[3]->p));
-      const double b = std::max(max_corner_cos(v[0]->p, v[1]->p, v[3]->p), max_corner_cos(v[1]->p, v[2]->p, v[3]->p));
-      split02 = a <= b;
-    }
-    std::uint32_t* t = &tri[6 * e];
-    if (split02) {
-      t[0] = q[0], t[1] = q[1], t[2] = q[2], t[3] = q[0], t[4] = q[2], t[5] = q[3];
-    } else {
-      t[0] = q[0], t[1] = q[1], t[2] = q[3], t[3] = q[1], t[4] = q[2], t[5] = q[3];
-    }
+    detail::split_quad(q, pos, nrm, 1e-6 * h2, &tri[6 * e]);
     valid[e] = 1;
   });
   mesh.tri.reserve(tri.size());
@@ -143,10 +101,10 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
   if (stats) {
     stats->sign_edges = edges.size();
     stats->cells = cells.size();
-    stats->split_cells = verts.size() - cells.size();
+    stats->split_cells = pos.size() - cells.size();
     stats->cells_without_data = 0;
     stats->constrained = 0;
-    for (std::size_t v = 0; v < verts.size(); ++v) {
+    for (std::size_t v = 0; v < pos.size(); ++v) {
       stats->cells_without_data += no_data[v];
       stats->constrained += constrained[v];
     }

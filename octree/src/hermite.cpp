@@ -168,21 +168,57 @@ Vec3 HermiteGrid::point(int axis, std::uint32_t u, std::uint32_t v, const Crossi
 
 void HermiteGrid::accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef,
                                   Vec3& normal_sum) const {
-  const std::uint32_t c[3] = {i, j, k};
+  accumulate_box({i, j, k}, {i + 1, j + 1, k + 1}, qef, normal_sum);
+}
+
+void HermiteGrid::accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
+                                 Qef& qef, Vec3& normal_sum) const {
+  const double d = frame_.perturbation();
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-    for (std::uint32_t du = 0; du < 2; ++du)
-      for (std::uint32_t dv = 0; dv < 2; ++dv) {
-        std::uint32_t v[3] = {c[0], c[1], c[2]};
-        v[au] += du;
-        v[av] += dv;
-        for (const Crossing& x : edge(axis, v[0], v[1], v[2])) {
-          const Vec3 n(x.n[0], x.n[1], x.n[2]);
-          qef.add(point(axis, v[au], v[av], x), n);
+    if (lo[axis] >= frame_.cells(axis)) continue;
+    const double from = frame_.plane(axis, lo[axis]) + d;
+    const double to = frame_.plane(axis, std::min(hi[axis], frame_.cells(axis))) + d;
+    const std::uint32_t u_end = std::min(hi[au], frame_.plane_count(au) - 1);
+    const std::uint32_t v_end = std::min(hi[av], frame_.plane_count(av) - 1);
+    for (std::uint32_t v = lo[av]; v <= v_end; ++v)
+      for (std::uint32_t u = lo[au]; u <= u_end; ++u) {
+        const std::span<const Crossing> all = line(axis, u, v);
+        if (all.empty()) continue;
+        auto first = std::upper_bound(all.begin(), all.end(), from, [](double x, const Crossing& c) { return x < c.t; });
+        for (auto it = first; it != all.end() && it->t <= to; ++it) {
+          const Vec3 n(it->n[0], it->n[1], it->n[2]);
+          qef.add(point(axis, u, v, *it), n);
           normal_sum += n;
         }
       }
   }
+}
+
+std::vector<SignEdge> HermiteGrid::crossing_edges() const {
+  std::vector<SignEdge> out;
+  const double d = frame_.perturbation();
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    const Lines& L = lines_[axis];
+    const std::vector<double>& p = frame_.planes(axis);
+    for (std::uint32_t v = 0; v < L.nv; ++v)
+      for (std::uint32_t u = 0; u < L.nu; ++u) {
+        std::uint32_t last = 0xFFFFFFFFu;
+        for (const Crossing& c : line(axis, u, v)) {
+          // The edge (i, i+1) with x_i + d < t <= x_{i+1} + d.
+          const auto up = static_cast<std::uint32_t>(std::lower_bound(p.begin(), p.end(), c.t - d) - p.begin());
+          if (up == 0 || up >= p.size() || up - 1 == last) continue;
+          last = up - 1;
+          std::uint32_t idx[3];
+          idx[axis] = last;
+          idx[au] = u;
+          idx[av] = v;
+          out.push_back({idx[0], idx[1], idx[2], static_cast<std::uint8_t>(axis), false});
+        }
+      }
+  }
+  return out;
 }
 
 bool HermiteGrid::line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const {

@@ -36,25 +36,14 @@ struct ContourStats {
 /// sign field is (always, since it is defined on the whole padded grid).
 TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options = {}, ContourStats* stats = nullptr);
 
+/// Adaptive Dual Contouring on an octree (Ju et al. 2002): cellProc, faceProc and edgeProc
+/// down to the leaves, and a quad per minimal edge with a sign change (the smallest of
+/// the four leaves around an edge decides its sign change and orientation). Crack-free
+/// without balancing the tree. With every leaf at the grid level it gives the uniform
+/// dual_contour mesh.
+TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats = nullptr);
+
 /// Marching Cubes with the exact crossings of the grid edges.
 TriangleMesh marching_cubes(const HermiteGrid& grid, ContourStats* stats = nullptr);
 
-namespace detail {
-
-/// Cube conventions: corner c has x = bit 0, y = bit 1, z = bit 2; edge e runs along
-/// axis e / 4 from the corner whose other two coordinates are bit 0 and bit 1 of e % 4
-/// (on axes (axis+1)%3 and (axis+2)%3).
-int edge_corner(int edge, int end);
-
-/// Our Marching Cubes table, generated from the case's corner signs: polygons as lists
-/// of cube edges, counter-clockwise seen from outside (normals point out of the solid).
-/// An ambiguous face (inside corners on one diagonal) separates its inside corners, a
-/// rule that depends on the face alone, so neighbouring cubes always agree.
-struct McCase {
-  std::vector<std::vector<std::uint8_t>> polygons;
-  std::array<std::int8_t, 12> polygon_of_edge;  ///< the polygon through each cube edge, -1 without sign change
-};
-const std::array<McCase, 256>& mc_table();
-
-}  // namespace detail
 }  // namespace octomesh

@@ -153,6 +153,16 @@ class HermiteGrid {
   /// Adds the planes of every crossing on the 12 edges of cell (i,j,k) to `qef`, and
   /// their normals to `normal_sum`.
   void accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef, Vec3& normal_sum) const;
+  /// The same for every grid edge in the closed box of vertices lo..hi (inclusive);
+  /// indices beyond the grid are ignored.
+  void accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, Qef& qef,
+                      Vec3& normal_sum) const;
+  /// Inside/outside state of a grid vertex; vertices beyond the grid are outside.
+  bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
+  }
+  /// Every grid edge that holds at least one crossing (inside_first is unused).
+  std::vector<SignEdge> crossing_edges() const;
   /// Inside/outside state of a grid vertex.
   bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
   /// Every sign-changing grid edge, in a fixed order.
@@ -185,6 +195,100 @@ class HermiteGrid {
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
 /// lines with TBB; the result is identical for any number of threads.
 HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+
+struct OctreeOptions {
+  int min_depth = 0;     ///< nodes above this level are always split
+  double angle = 10;     ///< degrees: a node splits while its crossing normals diverge more than this ...
+  double error = 1e-4;   ///< ... and its RMS QEF residual exceeds this fraction of the domain diagonal
+  QefOptions qef;
+};
+
+/// A linear octree over the grid frame in integer index space: level 0 is the root,
+/// level depth() has the grid's cells (2^depth per axis cover the frame; cells beyond it
+/// are empty). Nodes are stored per level as sorted Morton codes with flat arrays, so
+/// the children of a node are contiguous; a node absent from its level is empty (no
+/// crossing and no sign change inside). Leaves hold their corner case and vertices: one
+/// vertex (their box-constrained QEF minimiser over every crossing inside) for coarse
+/// leaves, one per surface component for grid-level leaves, as in uniform DC.
+class Octree {
+ public:
+  static constexpr std::uint32_t empty = 0xFFFFFFFFu;
+  struct Node {
+    std::uint8_t level = 0;
+    std::uint32_t index = empty;  ///< into the level's arrays; `empty` for an absent node
+    std::uint64_t code = 0;       ///< Morton code of the node's position at its level
+  };
+
+  int depth() const { return depth_; }
+  Node root() const;
+  bool is_leaf(const Node& n) const { return n.index == empty || levels_[n.level].leaf[n.index]; }
+  /// The child in octant o (x = bit 0, y = bit 1, z = bit 2); a leaf stands for its octants.
+  Node child(const Node& n, int octant) const;
+  /// Lowest grid vertex of the node and its size in grid cells.
+  std::array<std::uint32_t, 3> origin(const Node& n) const;
+  std::uint32_t size(const Node& n) const { return 1u << (depth_ - n.level); }
+  /// 64-bit key: level in the top 6 bits, Morton code below.
+  std::uint64_t key(const Node& n) const { return (std::uint64_t(n.level) << 58) | n.code; }
+
+  /// Vertices of a leaf: first index and count (0 for empty leaves).
+  std::uint32_t first_vertex(const Node& n) const { return n.index == empty ? 0 : levels_[n.level].first_vertex[n.index]; }
+  std::uint32_t vertex_count(const Node& n) const {
+    return n.index == empty ? 0 : levels_[n.level].first_vertex[n.index + 1] - levels_[n.level].first_vertex[n.index];
+  }
+  std::uint8_t corner_case(const Node& n) const { return n.index == empty ? 0 : levels_[n.level].corner_case[n.index]; }
+  const std::vector<Vec3>& vertex_positions() const { return positions_; }
+  const std::vector<Vec3>& vertex_normals() const { return normals_; }
+  const std::vector<double>& vertex_errors() const { return errors_; }
+
+  std::vector<std::size_t> leaves_per_level() const;
+  std::size_t node_count() const;
+  std::size_t memory_bytes() const;
+
+ private:
+  friend Octree build_octree(const HermiteGrid&, const OctreeOptions&);
+  struct Level {
+    std::vector<std::uint64_t> code;
+    std::vector<std::uint8_t> leaf;
+    std::vector<std::uint8_t> corner_case;       // leaves only (0 for internal nodes)
+    std::vector<std::uint32_t> first_vertex;     // size + 1, leaves only
+  };
+  int depth_ = 0;
+  std::vector<Level> levels_;
+  std::vector<Vec3> positions_, normals_;
+  std::vector<double> errors_;
+};
+
+/// Builds the octree bottom-up from the grid-level cells that hold crossings or sign
+/// changes: a parent becomes a leaf when all its children are leaves, it is at or below
+/// min_depth, its normals agree within the angle or its QEF fits within the error, and
+/// its topology is safe for one vertex (Ju et al. 2002: one sheet by its corner signs,
+/// and the signs at its edge midpoints, face centres and centre each agree with a
+/// corner of that edge, face or cell). Parallel over nodes; deterministic.
+Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options = {});
+
+/// Smallest depth whose 2^depth cells per axis cover the frame.
+int octree_depth(const Frame& frame);
+
+namespace detail {
+
+/// Cube conventions: corner c has x = bit 0, y = bit 1, z = bit 2; edge e runs along
+/// axis e / 4 from the corner whose other two coordinates are bit 0 and bit 1 of e % 4
+/// (on axes (axis+1)%3 and (axis+2)%3).
+int edge_corner(int edge, int end);
+
+/// Our Marching Cubes table, generated from the case's corner signs: polygons as lists
+/// of cube edges, counter-clockwise seen from outside (normals point out of the solid).
+/// An ambiguous face (inside corners on one diagonal) separates its inside corners, a
+/// rule that depends on the face alone, so neighbouring cubes always agree. Used by MC,
+/// by DC to give each surface component of a cell its own vertex, and by the octree's
+/// single-sheet test.
+struct McCase {
+  std::vector<std::vector<std::uint8_t>> polygons;
+  std::array<std::int8_t, 12> polygon_of_edge;  ///< the polygon through each cube edge, -1 without sign change
+};
+const std::array<McCase, 256>& mc_table();
+
+}  // namespace detail
 
 /// Total signed volume of the mesh (positive when it faces outward).
 double signed_volume(const TriangleMesh& mesh);

@@ -1,6 +1,6 @@
 #include <algorithm>
 
-#include "octomesh/contour.h"
+#include "octomesh/octree.h"
 
 namespace octomesh::detail {
 
