@@ -61,3 +61,27 @@ TEST(Fandisk, MarchingCubesAt256IsClosedManifoldButRoundsTheEdges) {
   // The baseline cuts sharp edges: its feature error is well above DC's bound.
   EXPECT_GT(d.feature_mean, 0.1 * h);
 }
+
+TEST(Fandisk, AdaptiveDualContourAt256IsClosedManifoldSharpAndSmall) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
+  const Octree tree = build_octree(s.grid);
+  const TriangleMesh m = dual_contour(tree, s.grid);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
+  std::printf("fandisk adaptive DC N=256: %zu triangles, Hausdorff mesh->ref %.3f ref->mesh %.3f cells, mean %.4f cells,"
+              " feature error mean %.4f max %.4f cells\n",
+              m.triangle_count(), d.mesh_to_ref / h, d.ref_to_mesh / h, d.mean / h, d.feature_mean / h,
+              d.feature_max / h);
+  EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 20);
+  EXPECT_LE(d.ref_to_mesh + d.spacing, h);  // the whole part is covered within a cell
+  EXPECT_LE(d.mean, 0.05 * h);
+  EXPECT_LE(d.feature_mean, 0.1 * h);
+  // Known gap: some coarse triangles bridge concave regions by several cells
+  // (mesh->ref 4.5 cells measured); bound it so it cannot silently grow.
+  EXPECT_LE(d.mesh_to_ref, 6 * h);
+}

@@ -5,65 +5,18 @@
 #include <tbb/global_control.h>
 
 #include "mesh_checks.h"
+#include "box_checks.h"
 #include "shapes.h"
 
 using namespace octomesh;
 using octomesh::test::make_box;
 
-namespace {
-
-double distance_to_box_surface(const Vec3& p, const Vec3& lo, const Vec3& hi) {
-  const Vec3 c = p.cwiseMax(lo).cwiseMin(hi);
-  if ((p - c).norm() > 0) return (p - c).norm();  // outside
-  double d = 1e300;
-  for (int a = 0; a < 3; ++a) d = std::min({d, p[a] - lo[a], hi[a] - p[a]});
-  return d;
-}
-
-/// DC of a box: every vertex lies on the surface, every corner is a mesh vertex, and
-/// every box edge is a polyline of mesh edges (its vertices on the edge, consecutive
-/// ones joined by a mesh edge), so the sharp features are reproduced exactly.
-void expect_sharp_box(const TriangleMesh& m, const Vec3& lo, const Vec3& hi) {
-  const double tol = 1e-6 * (hi - lo).maxCoeff();
-  for (std::size_t v = 0; v < m.vertex_count(); ++v) {
-    const auto p = m.vertex(v);
-    ASSERT_LT(distance_to_box_surface(Vec3(p[0], p[1], p[2]), lo, hi), tol) << "vertex " << v;
-  }
-  std::set<std::pair<std::uint32_t, std::uint32_t>> mesh_edges;
-  for (std::size_t t = 0; t < m.triangle_count(); ++t)
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t a = m.tri[3 * t + c], b = m.tri[3 * t + (c + 1) % 3];
-      mesh_edges.insert({std::min(a, b), std::max(a, b)});
-    }
-  for (int axis = 0; axis < 3; ++axis)
-    for (int e = 0; e < 4; ++e) {
-      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-      const double u = (e & 1) ? hi[au] : lo[au], w = (e & 2) ? hi[av] : lo[av];
-      std::vector<std::pair<double, std::uint32_t>> along;
-      for (std::size_t v = 0; v < m.vertex_count(); ++v) {
-        const auto p = m.vertex(v);
-        if (std::fabs(p[au] - u) < tol && std::fabs(p[av] - w) < tol)
-          along.push_back({p[axis], static_cast<std::uint32_t>(v)});
-      }
-      std::sort(along.begin(), along.end());
-      ASSERT_GE(along.size(), 2u);
-      EXPECT_NEAR(along.front().first, lo[axis], tol);  // the corners
-      EXPECT_NEAR(along.back().first, hi[axis], tol);
-      for (std::size_t q = 1; q < along.size(); ++q) {
-        const std::uint32_t a = along[q - 1].second, b = along[q].second;
-        EXPECT_TRUE(mesh_edges.count({std::min(a, b), std::max(a, b)}))
-            << "box edge " << axis << "/" << e << " broken between " << along[q - 1].first << " and " << along[q].first;
-      }
-    }
-}
-
-}  // namespace
 
 TEST(DualContour, GridAlignedCubeHasExactCornersAndEdges) {
   const Vec3 lo(0, 0, 0), hi(1, 1, 1);
   const auto s = test::sample(make_box(lo, hi), FrameOptions{32, 0, 1});
   const TriangleMesh m = dual_contour(s.grid);
-  expect_sharp_box(m, lo, hi);
+  test::expect_sharp_box(m, lo, hi);
   const auto t = test::topology(m);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
@@ -74,7 +27,7 @@ TEST(DualContour, UnalignedBoxHasExactCornersAndEdges) {
   const Vec3 lo(0.0137, -0.4, 0.25), hi(1.29, 0.333, 0.9);
   const auto s = test::sample(make_box(lo, hi), FrameOptions{41, 0, 1});
   const TriangleMesh m = dual_contour(s.grid);
-  expect_sharp_box(m, lo, hi);
+  test::expect_sharp_box(m, lo, hi);
   EXPECT_NEAR(test::volume(m), (hi - lo).prod(), 1e-9);
   EXPECT_TRUE(test::topology(m).closed_manifold());
 }
@@ -84,7 +37,7 @@ TEST(DualContour, BoxFarFromTheOriginStaysExact) {
   const Vec3 lo = off + Vec3(0.1, 0.2, 0.3), hi = off + Vec3(1.1, 0.8, 1.0);
   const auto s = test::sample(make_box(lo, hi), FrameOptions{40, 0, 1});
   const TriangleMesh m = dual_contour(s.grid);
-  expect_sharp_box(m, lo, hi);
+  test::expect_sharp_box(m, lo, hi);
 }
 
 struct ModelCase {

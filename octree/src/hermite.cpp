@@ -173,26 +173,10 @@ void HermiteGrid::accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_
 
 void HermiteGrid::accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
                                  Qef& qef, Vec3& normal_sum) const {
-  const double d = frame_.perturbation();
-  for (int axis = 0; axis < 3; ++axis) {
-    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-    if (lo[axis] >= frame_.cells(axis)) continue;
-    const double from = frame_.plane(axis, lo[axis]) + d;
-    const double to = frame_.plane(axis, std::min(hi[axis], frame_.cells(axis))) + d;
-    const std::uint32_t u_end = std::min(hi[au], frame_.plane_count(au) - 1);
-    const std::uint32_t v_end = std::min(hi[av], frame_.plane_count(av) - 1);
-    for (std::uint32_t v = lo[av]; v <= v_end; ++v)
-      for (std::uint32_t u = lo[au]; u <= u_end; ++u) {
-        const std::span<const Crossing> all = line(axis, u, v);
-        if (all.empty()) continue;
-        auto first = std::upper_bound(all.begin(), all.end(), from, [](double x, const Crossing& c) { return x < c.t; });
-        for (auto it = first; it != all.end() && it->t <= to; ++it) {
-          const Vec3 n(it->n[0], it->n[1], it->n[2]);
-          qef.add(point(axis, u, v, *it), n);
-          normal_sum += n;
-        }
-      }
-  }
+  for_each_crossing(lo, hi, [&](const Vec3& p, const Vec3& n) {
+    qef.add(p, n);
+    normal_sum += n;
+  });
 }
 
 std::vector<SignEdge> HermiteGrid::crossing_edges() const {

@@ -64,27 +64,12 @@ struct Cone {
   }
 };
 
-/// What the bottom-up build keeps per node of the level being merged.
-struct NodeData {
-  Qef qef;      // crossings of the edges the node owns (half-open: no double counts)
-  Cone cone;
-  bool leaf = true;
+/// The vertex a coarse leaf gets, computed when the merge is decided.
+struct CoarseVertex {
+  Vec3 point = Vec3::Zero();
+  Vec3 normal = Vec3::Zero();
+  double error = 0;
 };
-
-/// Crossings of the three edges that grid cell (i,j,k) owns: those leaving its lowest corner.
-void owned_edges(const HermiteGrid& g, std::uint32_t i, std::uint32_t j, std::uint32_t k, NodeData& d) {
-  const std::uint32_t c[3] = {i, j, k};
-  for (int a = 0; a < 3; ++a) {
-    if (c[a] >= g.frame().cells(a) || c[(a + 1) % 3] >= g.frame().plane_count((a + 1) % 3) ||
-        c[(a + 2) % 3] >= g.frame().plane_count((a + 2) % 3))
-      continue;
-    for (const Crossing& x : g.edge(a, i, j, k)) {
-      const Vec3 n(x.n[0], x.n[1], x.n[2]);
-      d.qef.add(g.point(a, c[(a + 1) % 3], c[(a + 2) % 3], x), n);
-      d.cone.add(Cone{n, 0});
-    }
-  }
-}
 
 int corner_case_at(const HermiteGrid& g, const std::array<std::uint32_t, 3>& o, std::uint32_t s) {
   int cc = 0;
@@ -215,6 +200,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   tree.levels_.resize(D + 1);
   const double tol = options.error * frame.domain().diagonal();
   const double max_half = 0.5 * options.angle * M_PI / 180;
+  const double max_rms = options.max_residual_cells * frame.min_spacing();
 
   // Grid-level cells: the four around every edge with a sign change or a crossing.
   std::vector<std::uint64_t> codes;
@@ -238,62 +224,61 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     tbb::parallel_sort(codes.begin(), codes.end());
     codes.erase(std::unique(codes.begin(), codes.end()), codes.end());
   }
-  std::vector<NodeData> data(codes.size());
-  tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
-    const auto c = demorton(codes[n]);
-    owned_edges(grid, c[0], c[1], c[2], data[n]);
-  });
   tree.levels_[D].code = codes;
   tree.levels_[D].leaf.assign(codes.size(), 1);
-  // A grid cell whose corners describe several sheets cannot merge into one vertex.
+  // A grid cell whose corners describe several sheets (or a face two sheets touch)
+  // cannot merge into one vertex.
   std::vector<std::uint8_t> mergeable(codes.size());
   tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
-    const auto c = demorton(codes[n]);
-    mergeable[n] = detail::mc_table()[corner_case_at(grid, c, 1)].polygons.size() <= 1;
+    const int cc = corner_case_at(grid, demorton(codes[n]), 1);
+    mergeable[n] = detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc);
   });
 
-  // Merge level by level toward the root.
+  // Merge level by level toward the root. A candidate is judged by the same crossings
+  // its vertex will fit: every crossing in its closed box.
+  std::vector<std::vector<CoarseVertex>> coarse(D + 1);
   for (int L = D - 1; L >= 0; --L) {
     const auto& child_codes = tree.levels_[L + 1].code;
+    const auto& child_leaf = tree.levels_[L + 1].leaf;
     std::vector<std::size_t> group;  // first child of each parent
     for (std::size_t n = 0; n < child_codes.size(); ++n)
       if (n == 0 || (child_codes[n] >> 3) != (child_codes[n - 1] >> 3)) group.push_back(n);
     group.push_back(child_codes.size());
     const std::size_t np = group.size() - 1;
     std::vector<std::uint64_t> parent_codes(np);
-    std::vector<NodeData> parent_data(np);
-    std::vector<std::uint8_t> parent_mergeable(np);
+    std::vector<std::uint8_t> parent_leaf(np);
+    coarse[L].resize(np);
     const std::uint32_t s = 1u << (D - L);
     tbb::parallel_for(std::size_t(0), np, [&](std::size_t p) {
-      NodeData& pd = parent_data[p];
       parent_codes[p] = child_codes[group[p]] >> 3;
-      bool children_leaves = true;
-      for (std::size_t c = group[p]; c < group[p + 1]; ++c) {
-        pd.qef.merge(data[c].qef);
-        pd.cone.add(data[c].cone);
-        children_leaves = children_leaves && tree.levels_[L + 1].leaf[c] && mergeable[c];
-      }
+      bool leaf = L >= options.min_depth;
+      for (std::size_t c = group[p]; c < group[p + 1] && leaf; ++c) leaf = child_leaf[c] && mergeable[c];
+      if (!leaf) return;
       const auto o = demorton(parent_codes[p]);
-      std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      bool leaf = children_leaves && L >= options.min_depth;
-      if (leaf && !pd.qef.empty() && pd.cone.half > max_half) {
-        const QefSolution sol = pd.qef.solve(node_box(frame, origin, s), options.qef);
-        leaf = std::sqrt(sol.error / pd.qef.count()) <= tol;
-      }
-      const int cc = corner_case_at(grid, origin, s);
-      if (leaf) leaf = topology_safe(grid, origin, s, cc);
-      pd.leaf = leaf;
-      parent_mergeable[p] = 1;
+      const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
+      if (!topology_safe(grid, origin, s, corner_case_at(grid, origin, s))) return;
+      Qef qef;
+      Cone cone;
+      Vec3 nsum = Vec3::Zero();
+      grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, [&](const Vec3& x, const Vec3& n) {
+        qef.add(x, n);
+        cone.add(Cone{n, 0});
+        nsum += n;
+      });
+      CoarseVertex& cv = coarse[L][p];
+      const QefSolution sol = qef.solve(node_box(frame, origin, s), options.qef);
+      const double rms = qef.empty() ? 0 : std::sqrt(sol.error / qef.count());
+      if ((cone.half > max_half && rms > tol) || rms > max_rms) return;
+      cv.point = sol.point;
+      cv.normal = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
+      cv.error = sol.error;
+      parent_leaf[p] = 1;
     });
     auto& lvl = tree.levels_[L];
     lvl.code = std::move(parent_codes);
-    lvl.leaf.resize(np);
-    for (std::size_t p = 0; p < np; ++p) lvl.leaf[p] = parent_data[p].leaf;
-    data = std::move(parent_data);
-    mergeable = std::move(parent_mergeable);
+    lvl.leaf = std::move(parent_leaf);
+    mergeable.assign(np, 1);
   }
-  data.clear();
-  data.shrink_to_fit();
 
   // Keep only the nodes under internal nodes: walk down from the root.
   for (int L = 1; L <= D; ++L) {
@@ -306,11 +291,13 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       if (p < up.code.size() && up.code[p] == pc && !up.leaf[p]) {
         lvl.code[out] = lvl.code[n];
         lvl.leaf[out] = lvl.leaf[n];
+        if (L < D) coarse[L][out] = coarse[L][n];
         ++out;
       }
     }
     lvl.code.resize(out);
     lvl.leaf.resize(out);
+    if (L < D) coarse[L].resize(out);
   }
 
   // Leaf vertices: per surface component at the grid level, one per coarse leaf.
@@ -348,12 +335,18 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     const std::uint32_t s = 1u << (D - L);
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
+      const std::uint32_t first = lvl.first_vertex[n];
+      if (L < D) {
+        tree.positions_[first] = coarse[L][n].point;
+        tree.normals_[first] = coarse[L][n].normal;
+        tree.errors_[first] = coarse[L][n].error;
+        return;
+      }
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       const Box box = node_box(frame, origin, s);
       const detail::McCase& mc = table[lvl.corner_case[n]];
-      const std::uint32_t first = lvl.first_vertex[n];
-      const std::size_t comps = (L == D && mc.polygons.size() > 1) ? mc.polygons.size() : 1;
+      const std::size_t comps = mc.polygons.size() > 1 ? mc.polygons.size() : 1;
       for (std::size_t comp = 0; comp < comps; ++comp) {
         Qef qef;
         Vec3 nsum = Vec3::Zero();

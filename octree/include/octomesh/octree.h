@@ -157,6 +157,9 @@ class HermiteGrid {
   /// indices beyond the grid are ignored.
   void accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, Qef& qef,
                       Vec3& normal_sum) const;
+  /// Calls f(point, normal) for every crossing on a grid edge in the closed box lo..hi.
+  template <class F>
+  void for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, F&& f) const;
   /// Inside/outside state of a grid vertex; vertices beyond the grid are outside.
   bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
     return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
@@ -191,6 +194,33 @@ class HermiteGrid {
   std::vector<std::uint32_t> runs_;
 };
 
+template <class F>
+void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
+                                    F&& f) const {
+  const double d = frame_.perturbation();
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    if (lo[axis] >= frame_.cells(axis)) continue;
+    // Edge (i, i+1) holds the crossings with x_i + d < t <= x_{i+1} + d.
+    const double from = frame_.plane(axis, lo[axis]) + d;
+    const double to = frame_.plane(axis, hi[axis] < frame_.cells(axis) ? hi[axis] : frame_.cells(axis)) + d;
+    const std::uint32_t u_end = hi[au] < frame_.plane_count(au) ? hi[au] : frame_.plane_count(au) - 1;
+    const std::uint32_t v_end = hi[av] < frame_.plane_count(av) ? hi[av] : frame_.plane_count(av) - 1;
+    for (std::uint32_t v = lo[av]; v <= v_end; ++v)
+      for (std::uint32_t u = lo[au]; u <= u_end; ++u) {
+        const std::span<const Crossing> all = line(axis, u, v);
+        if (all.empty() || all.back().t <= from) continue;
+        std::size_t a = 0, b = all.size();
+        while (a < b) {  // first crossing with t > from
+          const std::size_t m = (a + b) / 2;
+          if (all[m].t > from) b = m; else a = m + 1;
+        }
+        for (std::size_t c = a; c < all.size() && all[c].t <= to; ++c)
+          f(point(axis, u, v, all[c]), Vec3(all[c].n[0], all[c].n[1], all[c].n[2]));
+      }
+  }
+}
+
 /// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
 /// lines with TBB; the result is identical for any number of threads.
@@ -199,7 +229,10 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
 struct OctreeOptions {
   int min_depth = 0;     ///< nodes above this level are always split
   double angle = 10;     ///< degrees: a node splits while its crossing normals diverge more than this ...
-  double error = 1e-4;   ///< ... and its RMS QEF residual exceeds this fraction of the domain diagonal
+  double error = 1e-4;   ///< ... and its RMS QEF residual exceeds this fraction of the domain diagonal,
+  /// or while the residual exceeds this many finest cells whatever its normals say
+  /// (parallel but offset faces, such as a step, agree in normal but not in plane).
+  double max_residual_cells = 0.25;
   QefOptions qef;
 };
 
