@@ -33,6 +33,7 @@ if(OCTOMESH_WITH_CGAL)
   add_subdirectory(verify)
 endif()
 add_subdirectory(apps)
+add_subdirectory(bench)
 
 if(OCTOMESH_BUILD_TESTS)
   enable_testing()

@@ -50,8 +50,34 @@ TEST(Cli, MeshesAModelAndWritesStats) {
   EXPECT_EQ(j["sampling"]["inconsistent_lines"].get<int>(), 0);
   EXPECT_EQ(j["grid"]["cells"][0].get<int>(), 22);
   EXPECT_GT(j["peak_memory_mb"].get<double>(), 0);
-  for (const char* stage : {"read", "bvh", "sample", "contour", "write", "total"})
+  for (const char* stage : {"read", "bvh", "sample", "octree", "contour", "write", "total"})
     EXPECT_TRUE(j["seconds"].contains(stage)) << stage;
+  // Adaptive by default: the octree's leaves per level, root first, sum to its leaves.
+  ASSERT_TRUE(j.contains("octree"));
+  EXPECT_EQ(j["octree"]["depth"].get<int>(), 5);  // 22 cells need 2^5 per axis
+  EXPECT_EQ(j["octree"]["leaves_per_level"].size(), 6u);
+  EXPECT_TRUE(j["output"]["adaptive"].get<bool>());
+}
+
+TEST(Cli, UniformAndMaxDepth) {
+  TempDir d;
+  const CliRun u = octomesh_cli("mesh " + cube + " -o " + q(d / "u.obj") + " --max-depth 5 --uniform --stats " +
+                                q(d / "u.json"));
+  ASSERT_EQ(u.code, 0) << u.output;
+  std::ifstream f(d / "u.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_FALSE(j["output"]["adaptive"].get<bool>());
+  EXPECT_FALSE(j.contains("octree"));
+  EXPECT_EQ(j["grid"]["cells"][0].get<int>(), 32);  // 2^5: 30 cells on the cube and the padding
+  const auto uniform = octomesh::read_mesh(d / "u.obj").mesh;
+  const CliRun a = octomesh_cli("mesh " + cube + " -o " + q(d / "a.obj") + " --max-depth 5");
+  ASSERT_EQ(a.code, 0) << a.output;
+  const auto adaptive = octomesh::read_mesh(d / "a.obj").mesh;
+  EXPECT_LT(adaptive.triangle_count(), uniform.triangle_count());
+  EXPECT_NEAR(octomesh::test::volume(adaptive), 1.0, 1e-9);
+  EXPECT_NEAR(octomesh::test::volume(uniform), 1.0, 1e-9);
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "x.obj") + " --max-depth 5 --resolution 30").code, 1);
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "x.obj") + " --max-depth 25").code, 1);
 }
 
 TEST(Cli, UsageErrorsExitWithOne) {

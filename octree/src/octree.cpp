@@ -186,7 +186,8 @@ std::size_t Octree::node_count() const {
 }
 
 std::size_t Octree::memory_bytes() const {
-  std::size_t b = (positions_.capacity() + normals_.capacity()) * sizeof(Vec3) + errors_.capacity() * sizeof(double);
+  std::size_t b = (positions_.capacity() + normals_.capacity()) * sizeof(Vec3) + errors_.capacity() * sizeof(double) +
+                  qefs_.capacity() * sizeof(Qef);
   for (const auto& l : levels_)
     b += l.code.capacity() * 8 + l.leaf.capacity() + l.corner_case.capacity() + l.first_vertex.capacity() * 4;
   return b;
@@ -236,7 +237,8 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
 
   // Merge level by level toward the root. A candidate is judged by the same crossings
   // its vertex will fit: every crossing in its closed box.
-  std::vector<std::vector<CoarseVertex>> coarse(D + 1);
+  // The vertices of coarse leaves, per level, sorted by Morton code.
+  std::vector<std::vector<std::pair<std::uint64_t, CoarseVertex>>> coarse(D + 1);
   for (int L = D - 1; L >= 0; --L) {
     const auto& child_codes = tree.levels_[L + 1].code;
     const auto& child_leaf = tree.levels_[L + 1].leaf;
@@ -247,7 +249,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     const std::size_t np = group.size() - 1;
     std::vector<std::uint64_t> parent_codes(np);
     std::vector<std::uint8_t> parent_leaf(np);
-    coarse[L].resize(np);
+    std::vector<CoarseVertex> candidate(np);
     const std::uint32_t s = 1u << (D - L);
     tbb::parallel_for(std::size_t(0), np, [&](std::size_t p) {
       parent_codes[p] = child_codes[group[p]] >> 3;
@@ -265,7 +267,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
         cone.add(Cone{n, 0});
         nsum += n;
       });
-      CoarseVertex& cv = coarse[L][p];
+      CoarseVertex& cv = candidate[p];
       const QefSolution sol = qef.solve(node_box(frame, origin, s), options.qef);
       const double rms = qef.empty() ? 0 : std::sqrt(sol.error / qef.count());
       if ((cone.half > max_half && rms > tol) || rms > max_rms) return;
@@ -274,6 +276,8 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       cv.error = sol.error;
       parent_leaf[p] = 1;
     });
+    for (std::size_t p = 0; p < np; ++p)
+      if (parent_leaf[p]) coarse[L].push_back({parent_codes[p], candidate[p]});
     auto& lvl = tree.levels_[L];
     lvl.code = std::move(parent_codes);
     lvl.leaf = std::move(parent_leaf);
@@ -291,13 +295,11 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       if (p < up.code.size() && up.code[p] == pc && !up.leaf[p]) {
         lvl.code[out] = lvl.code[n];
         lvl.leaf[out] = lvl.leaf[n];
-        if (L < D) coarse[L][out] = coarse[L][n];
         ++out;
       }
     }
     lvl.code.resize(out);
     lvl.leaf.resize(out);
-    if (L < D) coarse[L].resize(out);
   }
 
   // Leaf vertices: per surface component at the grid level, one per coarse leaf.
@@ -330,20 +332,26 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   tree.positions_.assign(total, Vec3::Zero());
   tree.normals_.assign(total, Vec3::Zero());
   tree.errors_.assign(total, 0);
+  tree.qefs_.assign(total, Qef());
   for (int L = 0; L <= D; ++L) {
     auto& lvl = tree.levels_[L];
     const std::uint32_t s = 1u << (D - L);
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
       const std::uint32_t first = lvl.first_vertex[n];
-      if (L < D) {
-        tree.positions_[first] = coarse[L][n].point;
-        tree.normals_[first] = coarse[L][n].normal;
-        tree.errors_[first] = coarse[L][n].error;
-        return;
-      }
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
+      if (L < D) {
+        const auto& cl = coarse[L];
+        const auto it = std::lower_bound(cl.begin(), cl.end(), lvl.code[n],
+                                         [](const auto& e, std::uint64_t c) { return e.first < c; });
+        tree.positions_[first] = it->second.point;
+        tree.normals_[first] = it->second.normal;
+        tree.errors_[first] = it->second.error;
+        Vec3 nsum = Vec3::Zero();
+        grid.accumulate_box(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, tree.qefs_[first], nsum);
+        return;
+      }
       const Box box = node_box(frame, origin, s);
       const detail::McCase& mc = table[lvl.corner_case[n]];
       const std::size_t comps = mc.polygons.size() > 1 ? mc.polygons.size() : 1;
@@ -367,6 +375,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
         tree.positions_[first + comp] = sol.point;
         tree.normals_[first + comp] = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
         tree.errors_[first + comp] = sol.error;
+        tree.qefs_[first + comp] = qef;
       }
     });
   }

@@ -73,8 +73,17 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   mesh_tree.accelerate_distance_queries();
   ref_tree.accelerate_distance_queries();
 
-  const OneSided a = distances(samples_of(mesh, mp, r.spacing), ref_tree);
-  const OneSided b = distances(samples_of(reference, rp, r.spacing), mesh_tree);
+  // A grid of spacing s puts about 2 area / (sqrt(3) s^2) samples on a surface.
+  auto spacing_for = [&](const std::vector<Triangle>& t) {
+    double area = 0;
+    for (const Triangle& x : t) area += std::sqrt(x.squared_area());
+    const double needed = std::sqrt(2 * area / (std::sqrt(3.0) * static_cast<double>(options.max_samples)));
+    return std::max(r.spacing, needed);
+  };
+  const double sm = spacing_for(mt), sr = spacing_for(rt);
+  const OneSided a = distances(samples_of(mesh, mp, sm), ref_tree);
+  const OneSided b = distances(samples_of(reference, rp, sr), mesh_tree);
+  r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
   r.ref_to_mesh = b.max;
   r.hausdorff = std::max(a.max, b.max);

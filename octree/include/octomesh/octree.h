@@ -272,6 +272,9 @@ class Octree {
   const std::vector<Vec3>& vertex_positions() const { return positions_; }
   const std::vector<Vec3>& vertex_normals() const { return normals_; }
   const std::vector<double>& vertex_errors() const { return errors_; }
+  /// The QEF of each vertex: every crossing in its leaf's closed box (one component's
+  /// crossings for grid-level leaves with several sheets).
+  const std::vector<Qef>& vertex_qefs() const { return qefs_; }
 
   std::vector<std::size_t> leaves_per_level() const;
   std::size_t node_count() const;
@@ -289,6 +292,7 @@ class Octree {
   std::vector<Level> levels_;
   std::vector<Vec3> positions_, normals_;
   std::vector<double> errors_;
+  std::vector<Qef> qefs_;
 };
 
 /// Builds the octree bottom-up from the grid-level cells that hold crossings or sign

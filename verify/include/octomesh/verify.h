@@ -13,6 +13,9 @@ struct DistanceOptions {
   double sample_spacing = 0;
   /// Reference edges whose two faces meet at more than this angle (degrees) are sharp.
   double feature_angle = 30;
+  /// Most surface samples per side: a side whose area needs more at sample_spacing is
+  /// sampled more coarsely (the spacing used is reported).
+  std::size_t max_samples = 4'000'000;
 };
 
 struct DistanceReport {
@@ -24,7 +27,7 @@ struct DistanceReport {
   double feature_mean = 0;    ///< mean of the same
   std::size_t sharp_edges = 0;
   std::size_t samples = 0;
-  double spacing = 0;         ///< the sample spacing: the true distances exceed the sampled ones by at most this
+  double spacing = 0;         ///< the coarsest sample spacing used: the true distances exceed the sampled ones by at most this
 };
 
 /// Distances between a mesh and its reference by dense grid sampling of both surfaces
