@@ -10,28 +10,14 @@ namespace octomesh::detail {
 
 // ---- TextCursor -------------------------------------------------------------
 
-bool TextCursor::skip_space() {
+bool TextCursor::skip(bool cross_lines) {
   while (pos_ < text_.size()) {
     const char c = text_[pos_];
     if (c == '\n') {
+      if (!cross_lines) return false;
       ++line_;
       ++pos_;
     } else if (c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v') {
-      ++pos_;
-    } else if (comments_ && c == '#') {
-      while (pos_ < text_.size() && text_[pos_] != '\n') ++pos_;
-    } else {
-      return true;
-    }
-  }
-  return false;
-}
-
-bool TextCursor::skip_space_in_line() {
-  while (pos_ < text_.size()) {
-    const char c = text_[pos_];
-    if (c == '\n') return false;
-    if (c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v') {
       ++pos_;
     } else if (comments_ && c == '#') {
       while (pos_ < text_.size() && text_[pos_] != '\n') ++pos_;

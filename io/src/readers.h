@@ -21,9 +21,9 @@ class TextCursor {
       : file_(file), text_(text), comments_(hash_comments), line_(first_line) {}
 
   /// Skips blanks and comments, including line breaks; false at the end of the text.
-  bool skip_space();
+  bool skip_space() { return skip(true); }
   /// Skips blanks on the current line only; false at a line break or the end.
-  bool skip_space_in_line();
+  bool skip_space_in_line() { return skip(false); }
   /// The next whitespace-delimited token ("" at the end).
   std::string_view token();
   /// The next token within the current line ("" at a line break).
@@ -41,6 +41,7 @@ class TextCursor {
   long long integer(std::string_view tok, const char* what) const;
 
  private:
+  bool skip(bool cross_lines);
   const std::filesystem::path& file_;
   std::string_view text_;
   bool comments_;
