@@ -202,16 +202,18 @@ int run_mesh(const MeshArgs& args) {
   stats["threads"] = args.threads;
 
   if (!args.stats_file.empty()) {
-    try {
-      std::filesystem::path tmp = args.stats_file + ".tmp";
-      {
-        std::ofstream f(tmp);
-        f << stats.dump(2) << '\n';
-        if (!f) throw octomesh::OutputError(args.stats_file, "write failed");
-      }
-      std::filesystem::rename(tmp, args.stats_file);
-    } catch (const std::filesystem::filesystem_error& e) {
-      throw octomesh::OutputError(args.stats_file, e.what());
+    const std::filesystem::path tmp = args.stats_file + ".tmp";
+    bool written = false;
+    {
+      std::ofstream f(tmp);
+      f << stats.dump(2) << '\n';
+      written = static_cast<bool>(f);
+    }
+    std::error_code ec;
+    if (written) std::filesystem::rename(tmp, args.stats_file, ec);
+    if (!written || ec) {
+      std::filesystem::remove(tmp, ec);
+      throw octomesh::OutputError(args.stats_file, "cannot write the statistics");
     }
   }
   if (!args.quiet) {

@@ -1,6 +1,8 @@
 // Exact combinatorial checks of triangle meshes for the tests.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <utility>
@@ -90,6 +92,21 @@ inline double volume(const TriangleMesh& m) {
     v += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0]);
   }
   return v / 6;
+}
+
+/// A closed, consistently oriented 2-manifold (vertex manifoldness too, unless told
+/// otherwise) with the given Euler characteristic, enclosing the input's volume within
+/// a relative tolerance.
+inline void expect_closed_surface(const TriangleMesh& m, long euler, double input_volume, double volume_tolerance,
+                                  bool check_vertices = true) {
+  const Topology t = topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.nonmanifold_edges, 0u);
+  EXPECT_EQ(t.misoriented_edges, 0u);
+  if (check_vertices) EXPECT_EQ(t.nonmanifold_vertices, 0u);
+  EXPECT_EQ(t.euler(), euler);
+  // Outward orientation: the enclosed volume is positive and close to the input's.
+  EXPECT_NEAR(volume(m), input_volume, volume_tolerance * input_volume);
 }
 
 }  // namespace octomesh::test

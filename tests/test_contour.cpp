@@ -51,29 +51,13 @@ class ClosedModels : public ::testing::TestWithParam<ModelCase> {};
 TEST_P(ClosedModels, DualContourIsClosedTwoManifoldWithTheRightTopology) {
   const ModelCase c = GetParam();
   const auto s = test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1});
-  const TriangleMesh m = dual_contour(s.grid);
-  const auto t = test::topology(m);
-  EXPECT_EQ(t.boundary_edges, 0u);
-  EXPECT_EQ(t.nonmanifold_edges, 0u);
-  EXPECT_EQ(t.misoriented_edges, 0u);
-  EXPECT_EQ(t.nonmanifold_vertices, 0u);
-  EXPECT_EQ(t.euler(), c.euler);
-  // Outward orientation: the enclosed volume is positive and close to the input's.
-  const double vin = signed_volume(s.mesh), vout = test::volume(m);
-  EXPECT_NEAR(vout, vin, 0.03 * vin);
+  test::expect_closed_surface(dual_contour(s.grid), c.euler, signed_volume(s.mesh), 0.03);
 }
 
 TEST_P(ClosedModels, MarchingCubesIsClosedTwoManifoldWithTheRightTopology) {
   const ModelCase c = GetParam();
   const auto s = test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1});
-  const TriangleMesh m = marching_cubes(s.grid);
-  const auto t = test::topology(m);
-  EXPECT_EQ(t.boundary_edges, 0u);
-  EXPECT_EQ(t.nonmanifold_edges, 0u);
-  EXPECT_EQ(t.misoriented_edges, 0u);
-  EXPECT_EQ(t.euler(), c.euler);
-  const double vin = signed_volume(s.mesh), vout = test::volume(m);
-  EXPECT_NEAR(vout, vin, 0.03 * vin);
+  test::expect_closed_surface(marching_cubes(s.grid), c.euler, signed_volume(s.mesh), 0.03, false);
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, ClosedModels,

@@ -111,14 +111,7 @@ TEST_P(AdaptiveModels, ClosedTwoManifoldWithTheRightTopologyAndFarFewerTriangles
   const OctreeCase c = GetParam();
   const auto s = test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1});
   const TriangleMesh m = dual_contour(build_octree(s.grid), s.grid);
-  const auto t = test::topology(m);
-  EXPECT_EQ(t.boundary_edges, 0u);
-  EXPECT_EQ(t.nonmanifold_edges, 0u);
-  EXPECT_EQ(t.misoriented_edges, 0u);
-  EXPECT_EQ(t.nonmanifold_vertices, 0u);
-  EXPECT_EQ(t.euler(), c.euler);
-  const double vin = signed_volume(s.mesh), vout = test::volume(m);
-  EXPECT_NEAR(vout, vin, 0.02 * vin);
+  test::expect_closed_surface(m, c.euler, signed_volume(s.mesh), 0.02);
   EXPECT_LE(m.triangle_count(), c.max_fraction * dual_contour(s.grid).triangle_count());
 }
 
