@@ -1,34 +1,12 @@
 #include <tbb/parallel_for.h>
 
+#include <array>
 
 #include "grid_cells.h"
 #include "quads.h"
 #include "octomesh/contour.h"
 
 namespace octomesh {
-namespace {
-
-int corner_case(const HermiteGrid& grid, std::uint32_t i, std::uint32_t j, std::uint32_t k) {
-  int s = 0;
-  for (int c = 0; c < 8; ++c) s |= grid.inside(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1)) << c;
-  return s;
-}
-
-/// Adds the crossings of one cube edge of cell (i,j,k) to a QEF.
-void accumulate_edge(const HermiteGrid& grid, std::uint32_t i, std::uint32_t j, std::uint32_t k, int edge, Qef& qef,
-                     Vec3& nsum) {
-  const int a = edge / 4, au = (a + 1) % 3, av = (a + 2) % 3;
-  std::uint32_t p[3] = {i, j, k};
-  p[au] += edge & 1;
-  p[av] += (edge >> 1) & 1;
-  for (const Crossing& x : grid.edge(a, p[0], p[1], p[2])) {
-    const Vec3 n(x.n[0], x.n[1], x.n[2]);
-    qef.add(grid.point(a, p[au], p[av], x), n);
-    nsum += n;
-  }
-}
-
-}  // namespace
 
 TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options, ContourStats* stats) {
   const std::vector<SignEdge> edges = grid.sign_edges();
@@ -41,7 +19,7 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
   std::vector<std::uint32_t> first(cells.size() + 1, 0);
   tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {
     cases[c] = static_cast<std::uint8_t>(
-        corner_case(grid, detail::key_i(cells[c]), detail::key_j(cells[c]), detail::key_k(cells[c])));
+        grid.corner_case({detail::key_i(cells[c]), detail::key_j(cells[c]), detail::key_k(cells[c])}));
     first[c + 1] = static_cast<std::uint32_t>(table[cases[c]].polygons.size());
   });
   for (std::size_t c = 0; c < cells.size(); ++c) first[c + 1] += first[c];
@@ -58,7 +36,7 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
       if (mc.polygons.size() == 1) {
         grid.accumulate_cell(i, j, k, qef, nsum);  // every crossing, also pairs on one edge
       } else {
-        for (std::uint8_t e : mc.polygons[comp]) accumulate_edge(grid, i, j, k, e, qef, nsum);
+        for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge({i, j, k}, e, qef, nsum);
       }
       const QefSolution s = qef.solve(box, options.qef);
       pos[first[c] + comp] = s.point;

@@ -48,10 +48,7 @@ TriangleMesh marching_cubes(const HermiteGrid& grid, ContourStats* stats) {
     return it->second;
   };
   auto case_of = [&](std::uint64_t key) {
-    const std::uint32_t i = detail::key_i(key), j = detail::key_j(key), k = detail::key_k(key);
-    int s = 0;
-    for (int c = 0; c < 8; ++c) s |= grid.inside(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1)) << c;
-    return s;
+    return grid.corner_case({detail::key_i(key), detail::key_j(key), detail::key_k(key)});
   };
   std::vector<std::uint32_t> count(cells.size() + 1);
   tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {

@@ -71,13 +71,6 @@ struct CoarseVertex {
   double error = 0;
 };
 
-int corner_case_at(const HermiteGrid& g, const std::array<std::uint32_t, 3>& o, std::uint32_t s) {
-  int cc = 0;
-  for (int c = 0; c < 8; ++c)
-    cc |= g.inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
-  return cc;
-}
-
 /// A face whose inside corners lie on one diagonal: its neighbour sees two separate
 /// segments there, which one vertex would pinch together.
 bool has_ambiguous_face(int cc) {
@@ -231,7 +224,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   // cannot merge into one vertex.
   std::vector<std::uint8_t> mergeable(codes.size());
   tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
-    const int cc = corner_case_at(grid, demorton(codes[n]), 1);
+    const int cc = grid.corner_case(demorton(codes[n]));
     mergeable[n] = detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc);
   });
 
@@ -258,7 +251,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       if (!leaf) return;
       const auto o = demorton(parent_codes[p]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      if (!topology_safe(grid, origin, s, corner_case_at(grid, origin, s))) return;
+      if (!topology_safe(grid, origin, s, grid.corner_case(origin, s))) return;
       Qef qef;
       Cone cone;
       Vec3 nsum = Vec3::Zero();
@@ -313,7 +306,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       if (!lvl.leaf[n]) return;
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      lvl.corner_case[n] = static_cast<std::uint8_t>(corner_case_at(grid, origin, s));
+      lvl.corner_case[n] = static_cast<std::uint8_t>(grid.corner_case(origin, s));
       lvl.first_vertex[n + 1] = L == D ? std::max<std::uint32_t>(1, static_cast<std::uint32_t>(
                                                                         table[lvl.corner_case[n]].polygons.size()))
                                        : 1;
@@ -361,15 +354,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
         if (comps == 1) {
           grid.accumulate_box(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, qef, nsum);
         } else {
-          for (std::uint8_t e : mc.polygons[comp]) {
-            const int a = e / 4, au = (a + 1) % 3, av = (a + 2) % 3;
-            std::array<std::uint32_t, 3> p = origin;
-            p[au] += e & 1;
-            p[av] += (e >> 1) & 1;
-            std::array<std::uint32_t, 3> q = p;
-            q[a] += 1;
-            grid.accumulate_box(p, q, qef, nsum);
-          }
+          for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge(origin, e, qef, nsum);
         }
         const QefSolution sol = qef.solve(box, options.qef);
         tree.positions_[first + comp] = sol.point;

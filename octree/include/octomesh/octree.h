@@ -157,12 +157,30 @@ class HermiteGrid {
   /// indices beyond the grid are ignored.
   void accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, Qef& qef,
                       Vec3& normal_sum) const;
+  /// The same for one cube edge (numbered as in detail::edge_corner) of the cell at o.
+  void accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef, Vec3& normal_sum) const {
+    const int a = edge / 4;
+    std::array<std::uint32_t, 3> p = o;
+    p[(a + 1) % 3] += edge & 1;
+    p[(a + 2) % 3] += (edge >> 1) & 1;
+    std::array<std::uint32_t, 3> q = p;
+    ++q[a];
+    accumulate_box(p, q, qef, normal_sum);  // a box of zero width on two axes: the edge
+  }
   /// Calls f(point, normal) for every crossing on a grid edge in the closed box lo..hi.
   template <class F>
   void for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, F&& f) const;
   /// Inside/outside state of a grid vertex; vertices beyond the grid are outside.
   bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
     return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
+  }
+  /// Corner signs of the cube with lowest vertex o and side s (in cells) as an MC case:
+  /// bit c is set when corner c (x = bit 0, y = bit 1, z = bit 2) is inside.
+  int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
+    int cc = 0;
+    for (int c = 0; c < 8; ++c)
+      cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
+    return cc;
   }
   /// Every grid edge that holds at least one crossing (inside_first is unused).
   std::vector<SignEdge> crossing_edges() const;
