@@ -33,6 +33,7 @@ struct MeshArgs {
   int threads = 0;
   double eigen_threshold = octomesh::QefOptions{}.eigen_threshold;
   octomesh::OctreeOptions octree;
+  octomesh::DmcOptions dmc;
   int max_depth = 0;
   bool uniform = false;
   bool verbose = false, quiet = false;
@@ -136,18 +137,21 @@ int run_mesh(const MeshArgs& args) {
   octomesh::ContourOptions copt;
   copt.qef.eigen_threshold = args.eigen_threshold;
   octomesh::TriangleMesh out;
-  Json octree_stats;
+  Json octree_stats, dmc_stats;
   if (args.method == "mc") {
     note("contouring");
     out = octomesh::marching_cubes(grid, &cs);
-  } else if (args.uniform) {
+  } else if (args.uniform && args.method == "dc") {
     note("contouring");
     out = octomesh::dual_contour(grid, copt, &cs);
   } else {
     note("building the octree");
     octomesh::OctreeOptions oo = args.octree;
     oo.qef = copt.qef;
-    const octomesh::Octree tree = octomesh::build_octree(grid, oo);
+    if (args.uniform) oo.min_depth = octomesh::octree_depth(frame);  // every leaf at the grid level
+    octomesh::DmcStats ds;
+    const octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, scene, oo, args.dmc, &ds)
+                                                       : octomesh::build_octree(grid, oo);
     times["octree"] = clock.lap();
     octree_stats = {{"depth", tree.depth()},
                     {"nodes", tree.node_count()},
@@ -157,7 +161,17 @@ int run_mesh(const MeshArgs& args) {
                     {"error", oo.error},
                     {"min_depth", oo.min_depth}};
     note("contouring");
-    out = octomesh::dual_contour(tree, grid, &cs);
+    if (args.method == "dmc") {
+      out = octomesh::dual_marching_cubes(tree, grid, scene, args.dmc, &ds);
+      dmc_stats = {{"dual_cells", ds.dual_cells},         {"dual_vertices", ds.dual_vertices},
+                   {"on_surface", ds.on_surface},         {"dual_edges", ds.dual_edges},
+                   {"snapped", ds.snapped},               {"unresolved", ds.unresolved},
+                   {"degenerate_dropped", ds.degenerate_dropped}, {"forced_diagonals", ds.forced_diagonals},
+                   {"collapsed_edges", ds.collapsed_edges},       {"tiny_components", ds.tiny_components},
+                   {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges}};
+    } else {
+      out = octomesh::dual_contour(tree, grid, &cs);
+    }
   }
   times["contour"] = clock.lap();
   note("writing");
@@ -190,13 +204,14 @@ int run_mesh(const MeshArgs& args) {
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
   stats["output"] = {{"file", args.output},
                      {"method", args.method},
-                     {"adaptive", args.method == "dc" && !args.uniform},
+                     {"adaptive", args.method != "mc" && !args.uniform},
                      {"vertices", out.vertex_count()},
                      {"triangles", out.triangle_count()},
                      {"sign_edges", cs.sign_edges},
                      {"cells", cs.cells},
                      {"cells_without_data", cs.cells_without_data},
                      {"constrained_vertices", cs.constrained}};
+  if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   stats["seconds"] = times;
   stats["peak_memory_mb"] = peak_memory_mb();
   stats["threads"] = args.threads;
@@ -253,9 +268,11 @@ int main(int argc, char** argv) {
   auto* lines = mesh->add_option("--mesh-lines", m.mesh_lines, "JSON file with x, y, z arrays of grid planes");
   res->excludes(vox);
   lines->excludes(res)->excludes(vox);
-  mesh->add_option("--method", m.method, "dc (dual contouring) or mc (marching cubes)")
+  mesh->add_option("--method", m.method,
+                   "dc (dual contouring: sharp edges), dmc (dual marching cubes: sharp edges and thin walls) or mc "
+                   "(marching cubes, uniform)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"dc", "mc"}));
+      ->check(CLI::IsMember({"dc", "dmc", "mc"}));
   mesh->add_option("--threads", m.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   mesh->add_option("--eigen-threshold", m.eigen_threshold, "QEF: relative eigenvalue cut-off")
       ->capture_default_str()
@@ -272,7 +289,16 @@ int main(int argc, char** argv) {
   mesh->add_option("--error", m.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  mesh->add_flag("--uniform", m.uniform, "dual contouring on the uniform grid (no octree)");
+  mesh->add_option("--snap", m.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.5));
+  mesh->add_option("--near", m.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  mesh->add_option("--dmc-rounds", m.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 64));
+  mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
   mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");

@@ -3,80 +3,30 @@
 #include <array>
 
 #include "octomesh/contour.h"
+#include "dual_traversal.h"
 #include "quads.h"
 
 namespace octomesh {
 namespace {
 
-using Node = Octree::Node;
-using Quad = std::array<Node, 4>;
+using detail::Node;
+using detail::Quad;
+using detail::quad_du;
+using detail::quad_dv;
 
-/// Quadrants around an edge along axis a, counter-clockwise seen from +a: offsets on the
-/// axes (a+1)%3 and (a+2)%3 (0: the cell lies below the edge line on that axis).
-constexpr int quad_du[4] = {0, 1, 1, 0};
-constexpr int quad_dv[4] = {0, 0, 1, 1};
 /// The edge as a cube edge of the cell in each quadrant: t1 + 2 t2 with t = 1 - offset.
 constexpr int quad_local_edge[4] = {3, 2, 0, 1};
 
+/// Emits a quad for every minimal octree edge with a sign change.
 class OctreeContourer {
  public:
+  static constexpr bool edges = true;
+  static constexpr bool vertices = false;
+
   OctreeContourer(const Octree& t, const HermiteGrid& g, std::vector<std::array<std::uint32_t, 4>>& quads)
       : t_(t), g_(g), quads_(quads) {}
 
-  void cell(const Node& n) {
-    if (t_.is_leaf(n)) return;
-    Node c[8];
-    for (int o = 0; o < 8; ++o) c[o] = t_.child(n, o);
-    for (int o = 0; o < 8; ++o) cell(c[o]);
-    for (int a = 0; a < 3; ++a)
-      for (int o = 0; o < 8; ++o)
-        if (!((o >> a) & 1)) face(c[o], c[o | (1 << a)], a);
-    for (int a = 0; a < 3; ++a) {
-      const int u = (a + 1) % 3, v = (a + 2) % 3;
-      for (int s = 0; s < 2; ++s) {
-        Quad q;
-        for (int m = 0; m < 4; ++m) q[m] = c[(s << a) | (quad_du[m] << u) | (quad_dv[m] << v)];
-        edge(q, a);
-      }
-    }
-  }
-
-  /// n0 lies below n1 along axis a.
-  void face(const Node& n0, const Node& n1, int a) {
-    if (t_.is_leaf(n0) && t_.is_leaf(n1)) return;
-    const int u = (a + 1) % 3, v = (a + 2) % 3;
-    for (int du = 0; du < 2; ++du)
-      for (int dv = 0; dv < 2; ++dv)
-        face(t_.child(n0, (1 << a) | (du << u) | (dv << v)), t_.child(n1, (du << u) | (dv << v)), a);
-    // The two edges along b in the face's plane, split in halves along b.
-    for (int b : {u, v}) {
-      const int bu = (b + 1) % 3;
-      const int c = 3 - a - b;
-      for (int s = 0; s < 2; ++s) {
-        Quad q;
-        for (int m = 0; m < 4; ++m) {
-          const int side_a = bu == a ? quad_du[m] : quad_dv[m];
-          const int side_c = bu == a ? quad_dv[m] : quad_du[m];
-          const Node& from = side_a ? n1 : n0;
-          q[m] = t_.child(from, ((1 - side_a) << a) | (side_c << c) | (s << b));
-        }
-        edge(q, b);
-      }
-    }
-  }
-
-  void edge(const Quad& q, int a) {
-    if (t_.is_leaf(q[0]) && t_.is_leaf(q[1]) && t_.is_leaf(q[2]) && t_.is_leaf(q[3])) {
-      process_edge(q, a);
-      return;
-    }
-    const int u = (a + 1) % 3, v = (a + 2) % 3;
-    for (int s = 0; s < 2; ++s) {
-      Quad r;
-      for (int m = 0; m < 4; ++m) r[m] = t_.child(q[m], (s << a) | ((1 - quad_du[m]) << u) | ((1 - quad_dv[m]) << v));
-      edge(r, a);
-    }
-  }
+  void leaf_edge(const Quad& q, int a) { process_edge(q, a); }
 
  private:
   void process_edge(const Quad& q, int a) {
@@ -115,7 +65,8 @@ class OctreeContourer {
 
 TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats) {
   std::vector<std::array<std::uint32_t, 4>> quads;
-  OctreeContourer(tree, grid, quads).cell(tree.root());
+  OctreeContourer visitor(tree, grid, quads);
+  detail::DualTraversal<OctreeContourer>(tree, visitor).run();
 
   const std::vector<Vec3>& pos = tree.vertex_positions();
   const std::vector<Vec3>& nrm = tree.vertex_normals();

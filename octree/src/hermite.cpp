@@ -6,65 +6,65 @@
 #include "octomesh/octree.h"
 
 namespace octomesh {
-namespace {
 
-constexpr std::size_t lines_per_block = 512;
+namespace detail {
 
-struct Hit {
-  double t;  // absolute coordinate along the axis
-  std::uint32_t prim;
-};
-
-/// Turns the raw hits of one line into crossings: the hit positions are recomputed in
-/// double from the triangle's plane, hits within `merge` of each other are one event,
-/// and an event whose entering and leaving triangles cancel (the ray grazes a ridge
-/// or passes between two touching solids) is no crossing at all.
-void crossings_of_line(const Scene& scene, int axis, const Vec3& local_origin, double origin_t,
-                       const std::vector<RawHit>& raw, double merge, std::vector<Hit>& hits,
-                       std::vector<Crossing>& out, std::size_t& tangent) {
+void merge_hits(const Scene& scene, const Vec3& from, const Vec3& dir, const std::vector<RawHit>& raw, double merge,
+                std::vector<RayHit>& hits, std::vector<RayCrossing>& out, std::size_t* tangent) {
   hits.clear();
   for (const RawHit& r : raw) {
     const Vec3 n = scene.normal(r.prim);
+    const double nd = n.dot(dir);
     double t = static_cast<double>(r.t);
-    if (std::fabs(n[axis]) > 1e-9) {
-      const Vec3 p0 = scene.local_vertex(r.prim, 0);
-      t = n.dot(p0 - local_origin) / n[axis];
-    }
-    hits.push_back({origin_t + t, r.prim});
+    if (std::fabs(nd) > 1e-9 * dir.norm()) t = n.dot(scene.local_vertex(r.prim, 0) - from) / nd;
+    hits.push_back({t, r.prim, nd < 0 ? 1 : (nd > 0 ? -1 : 0)});
   }
-  std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.prim < b.prim); });
+  std::sort(hits.begin(), hits.end(), [](const RayHit& a, const RayHit& b) { return a.t < b.t || (a.t == b.t && a.prim < b.prim); });
   for (std::size_t g = 0; g < hits.size();) {
     std::size_t e = g + 1;
     while (e < hits.size() && hits[e].t - hits[e - 1].t <= merge) ++e;
-    auto entering = [&](std::size_t h) {
-      const double na = scene.normal(hits[h].prim)[axis];
-      return na < 0 ? 1 : (na > 0 ? -1 : 0);
-    };
     int sum = 0;
     for (std::size_t h = g; h < e; ++h) {
       bool repeat = false;  // the same triangle reported twice
       for (std::size_t q = g; q < h; ++q) repeat = repeat || hits[q].prim == hits[h].prim;
-      if (!repeat) sum += entering(h);
+      if (!repeat) sum += hits[h].entering;
     }
     if (sum == 0) {
-      ++tangent;
+      if (tangent) ++*tangent;
     } else {
       const int sign = sum > 0 ? 1 : -1;
       Vec3 nsum = Vec3::Zero();
       double tsum = 0;
       int used = 0;
       for (std::size_t h = g; h < e; ++h) {
-        if (entering(h) != sign) continue;
+        if (hits[h].entering != sign) continue;
         nsum += scene.normal(hits[h].prim);
         tsum += hits[h].t;
         ++used;
       }
-      const Vec3 n = nsum.normalized();
-      out.push_back({tsum / used, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])},
-                     static_cast<std::int8_t>(sign)});
+      out.push_back({tsum / used, sign, nsum.normalized()});
     }
     g = e;
   }
+}
+
+}  // namespace detail
+
+namespace {
+
+constexpr std::size_t lines_per_block = 512;
+
+void crossings_of_line(const Scene& scene, int axis, const Vec3& local_origin, double origin_t,
+                       const std::vector<RawHit>& raw, double merge, std::vector<detail::RayHit>& scratch,
+                       std::vector<detail::RayCrossing>& merged, std::vector<Crossing>& out, std::size_t& tangent) {
+  Vec3 dir = Vec3::Zero();
+  dir[axis] = 1;
+  merged.clear();
+  detail::merge_hits(scene, local_origin, dir, raw, merge, scratch, merged, &tangent);
+  for (const detail::RayCrossing& c : merged)
+    out.push_back({origin_t + c.t,
+                   {static_cast<float>(c.normal[0]), static_cast<float>(c.normal[1]), static_cast<float>(c.normal[2])},
+                   static_cast<std::int8_t>(c.sign)});
 }
 
 }  // namespace
@@ -88,7 +88,8 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
     std::vector<std::size_t> block_raw(nblocks), block_tangent(nblocks);
     tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
       std::vector<RawHit> raw;
-      std::vector<Hit> hits;
+      std::vector<detail::RayHit> hits;
+      std::vector<detail::RayCrossing> merged;
       std::vector<Crossing>& out = block_out[b];
       const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
       for (std::size_t id = b * lines_per_block; id < end; ++id) {
@@ -102,7 +103,7 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
         scene.line_hits(axis, local, length, raw);
         block_raw[b] += raw.size();
         const std::size_t before = out.size();
-        crossings_of_line(scene, axis, local, start, raw, merge, hits, out, block_tangent[b]);
+        crossings_of_line(scene, axis, local, start, raw, merge, hits, merged, out, block_tangent[b]);
         counts[id] = static_cast<std::uint32_t>(out.size() - before);
       }
     });

@@ -19,7 +19,7 @@ int edge_between(int c0, int c1) {
   return axis * 4 + t1 + 2 * t2;
 }
 
-McCase make_case(int signs) {
+McCase make_case(int signs, int join_inside) {
   auto in = [signs](int c) { return ((signs >> c) & 1) != 0; };
   // next[e]: the edge the contour reaches from edge e across one face.
   int next[12];
@@ -41,10 +41,13 @@ McCase make_case(int signs) {
       }
       // Each exit joins the entry just before it around the face: the inside region
       // that the exit leaves is closed off there, which separates the inside corners.
+      // Joining the inside corners of an ambiguous face instead: each exit joins the entry
+      // just after it (the same on faces with one entry).
+      const bool join = (join_inside >> (2 * axis + side)) & 1;
       for (int m = 0; m < 4; ++m) {
         if (kind[m] != -1) continue;
-        for (int back = 1; back < 4; ++back) {
-          const int p = (m + 4 - back) % 4;
+        for (int step = 1; step < 4; ++step) {
+          const int p = join ? (m + step) % 4 : (m + 4 - step) % 4;
           if (kind[p] == 1) {
             next[edge[m]] = edge[p];
             break;
@@ -76,10 +79,33 @@ McCase make_case(int signs) {
 const std::array<McCase, 256>& mc_table() {
   static const std::array<McCase, 256> table = [] {
     std::array<McCase, 256> t;
-    for (int s = 0; s < 256; ++s) t[s] = make_case(s);
+    for (int s = 0; s < 256; ++s) t[s] = make_case(s, 0);
     return t;
   }();
   return table;
+}
+
+const McCase& mc_case(int signs, int join_inside) {
+  static const std::vector<McCase> table = [] {
+    std::vector<McCase> t(256 * 64);
+    for (int s = 0; s < 256; ++s)
+      for (int f = 0; f < 64; ++f) t[s * 64 + f] = make_case(s, f);
+    return t;
+  }();
+  return table[signs * 64 + join_inside];
+}
+
+int ambiguous_faces(int signs) {
+  int mask = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      const int base = side << axis;
+      const bool s00 = (signs >> base) & 1, s10 = (signs >> (base | 1 << u)) & 1;
+      const bool s01 = (signs >> (base | 1 << v)) & 1, s11 = (signs >> (base | 1 << u | 1 << v)) & 1;
+      if (s00 == s11 && s10 == s01 && s00 != s10) mask |= 1 << (2 * axis + side);
+    }
+  return mask;
 }
 
 }  // namespace octomesh::detail

@@ -1,8 +1,10 @@
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include "octomesh/octree.h"
 
@@ -73,17 +75,7 @@ struct CoarseVertex {
 
 /// A face whose inside corners lie on one diagonal: its neighbour sees two separate
 /// segments there, which one vertex would pinch together.
-bool has_ambiguous_face(int cc) {
-  for (int axis = 0; axis < 3; ++axis)
-    for (int side = 0; side < 2; ++side) {
-      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
-      const int base = side << axis;
-      const bool s00 = (cc >> base) & 1, s10 = (cc >> (base | 1 << u)) & 1;
-      const bool s01 = (cc >> (base | 1 << v)) & 1, s11 = (cc >> (base | 1 << u | 1 << v)) & 1;
-      if (s00 == s11 && s10 == s01 && s00 != s10) return true;
-    }
-  return false;
-}
+bool has_ambiguous_face(int cc) { return detail::ambiguous_faces(cc) != 0; }
 
 /// Ju et al. 2002: one vertex can replace the node's children without changing the
 /// topology when its corner signs give a single sheet and the signs at the middle of
@@ -119,6 +111,39 @@ bool topology_safe(const HermiteGrid& g, const std::array<std::uint32_t, 3>& o, 
   return true;
 }
 
+/// Dual Marching Cubes leaves: the normals lie within `max_half` of one axis or of its
+/// opposite, both directions occur, and each of the two sheets fits a plane within
+/// `max_rms` (a wall thinner than the node, or the two sides of a slot).
+bool two_sheets(const std::vector<std::pair<Vec3, Vec3>>& seen, const Box& box, double max_half, double max_rms,
+                const QefOptions& qo) {
+  if (seen.empty()) return false;
+  const Vec3 ref = seen.front().second;
+  Cone folded;
+  Qef side[2];
+  for (const auto& [x, n] : seen) {
+    const bool back = n.dot(ref) < 0;
+    folded.add(Cone{back ? Vec3(-n) : n, 0});
+    side[back].add(x, n);
+  }
+  if (folded.half > max_half || side[0].empty() || side[1].empty()) return false;
+  for (const Qef& q : side)
+    if (std::sqrt(q.solve(box, qo).error / q.count()) > max_rms) return false;
+  // Both sheets run through the node (a wall or a slot), spanning at least 3/4 of it on two
+  // axes: a second sheet that only clips a corner would put the vertex where it stands
+  // for neither.
+  for (int g = 0; g < 2; ++g) {
+    Box e{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)};
+    for (const auto& [x, n] : seen)
+      if ((n.dot(ref) < 0) == (g == 1)) e.lo = e.lo.cwiseMin(x), e.hi = e.hi.cwiseMax(x);
+    int spanned = 0;
+    for (int a = 0; a < 3; ++a) spanned += e.hi[a] - e.lo[a] >= 0.75 * (box.hi[a] - box.lo[a]);
+    if (spanned < 2) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 Box node_box(const Frame& f, const std::array<std::uint32_t, 3>& o, std::uint32_t s) {
   // Boxes of nodes that reach beyond the grid extend its last spacing.
   auto coord = [&](int a, std::uint32_t i) {
@@ -129,8 +154,6 @@ Box node_box(const Frame& f, const std::array<std::uint32_t, 3>& o, std::uint32_
   return {Vec3(coord(0, o[0]), coord(1, o[1]), coord(2, o[2])),
           Vec3(coord(0, o[0] + s), coord(1, o[1] + s), coord(2, o[2] + s))};
 }
-
-}  // namespace
 
 int octree_depth(const Frame& frame) {
   const std::uint32_t n = std::max({frame.cells(0), frame.cells(1), frame.cells(2)});
@@ -165,6 +188,14 @@ std::array<std::uint32_t, 3> Octree::origin(const Node& n) const {
   return o;
 }
 
+std::vector<Octree::Node> Octree::leaves() const {
+  std::vector<Node> out;
+  for (std::size_t l = 0; l < levels_.size(); ++l)
+    for (std::size_t n = 0; n < levels_[l].code.size(); ++n)
+      if (levels_[l].leaf[n]) out.push_back({static_cast<std::uint8_t>(l), static_cast<std::uint32_t>(n), levels_[l].code[n]});
+  return out;
+}
+
 std::vector<std::size_t> Octree::leaves_per_level() const {
   std::vector<std::size_t> out(levels_.size());
   for (std::size_t l = 0; l < levels_.size(); ++l)
@@ -195,6 +226,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   const double tol = options.error * frame.domain().diagonal();
   const double max_half = 0.5 * options.angle * M_PI / 180;
   const double max_rms = options.max_residual_cells * frame.min_spacing();
+  const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
 
   // Grid-level cells: the four around every edge with a sign change or a crossing.
   std::vector<std::uint64_t> codes;
@@ -225,7 +257,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   std::vector<std::uint8_t> mergeable(codes.size());
   tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
     const int cc = grid.corner_case(demorton(codes[n]));
-    mergeable[n] = detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc);
+    mergeable[n] = dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc));
   });
 
   // Merge level by level toward the root. A candidate is judged by the same crossings
@@ -244,26 +276,36 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     std::vector<std::uint8_t> parent_leaf(np);
     std::vector<CoarseVertex> candidate(np);
     const std::uint32_t s = 1u << (D - L);
+    tbb::enumerable_thread_specific<std::vector<std::pair<Vec3, Vec3>>> crossings;
     tbb::parallel_for(std::size_t(0), np, [&](std::size_t p) {
       parent_codes[p] = child_codes[group[p]] >> 3;
       bool leaf = L >= options.min_depth;
       for (std::size_t c = group[p]; c < group[p + 1] && leaf; ++c) leaf = child_leaf[c] && mergeable[c];
       if (!leaf) return;
+      if (!options.split.empty() &&
+          std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | parent_codes[p]))
+        return;
       const auto o = demorton(parent_codes[p]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      if (!topology_safe(grid, origin, s, grid.corner_case(origin, s))) return;
+      const bool safe = topology_safe(grid, origin, s, grid.corner_case(origin, s));
+      if (!dmc && !safe) return;
       Qef qef;
       Cone cone;
       Vec3 nsum = Vec3::Zero();
+      std::vector<std::pair<Vec3, Vec3>>& seen = crossings.local();
+      seen.clear();
       grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, [&](const Vec3& x, const Vec3& n) {
         qef.add(x, n);
         cone.add(Cone{n, 0});
         nsum += n;
+        if (dmc) seen.push_back({x, n});
       });
       CoarseVertex& cv = candidate[p];
-      const QefSolution sol = qef.solve(node_box(frame, origin, s), options.qef);
+      const Box box = node_box(frame, origin, s);
+      const QefSolution sol = qef.solve(box, options.qef);
       const double rms = qef.empty() ? 0 : std::sqrt(sol.error / qef.count());
-      if ((cone.half > max_half && rms > tol) || rms > max_rms) return;
+      const bool one_sheet = safe && !((cone.half > max_half && rms > tol) || rms > max_rms);
+      if (!one_sheet && !(dmc && two_sheets(seen, box, max_half, max_rms, options.qef))) return;
       cv.point = sol.point;
       cv.normal = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
       cv.error = sol.error;
@@ -307,7 +349,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       lvl.corner_case[n] = static_cast<std::uint8_t>(grid.corner_case(origin, s));
-      lvl.first_vertex[n + 1] = L == D ? std::max<std::uint32_t>(1, static_cast<std::uint32_t>(
+      lvl.first_vertex[n + 1] = L == D && !dmc ? std::max<std::uint32_t>(1, static_cast<std::uint32_t>(
                                                                         table[lvl.corner_case[n]].polygons.size()))
                                        : 1;
     });
@@ -347,7 +389,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       }
       const Box box = node_box(frame, origin, s);
       const detail::McCase& mc = table[lvl.corner_case[n]];
-      const std::size_t comps = mc.polygons.size() > 1 ? mc.polygons.size() : 1;
+      const std::size_t comps = mc.polygons.size() > 1 && !dmc ? mc.polygons.size() : 1;
       for (std::size_t comp = 0; comp < comps; ++comp) {
         Qef qef;
         Vec3 nsum = Vec3::Zero();

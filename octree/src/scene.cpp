@@ -1,5 +1,8 @@
 #include <embree3/rtcore.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <string>
 
 #include "octomesh/octree.h"
@@ -44,7 +47,52 @@ void record_hit(const RTCFilterFunctionNArguments* args) {
   }
 }
 
+/// Closest-point search state, passed to the point-query callback as its user pointer.
+struct NearestQuery {
+  const Scene* scene;
+  Vec3 p;        // query point, local coordinates, double
+  double best2;  // squared distance of the nearest triangle found so far
+  bool found = false;
+};
+
+bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<NearestQuery*>(args->userPtr);
+  const std::uint32_t t = args->primID;
+  const Vec3 x = closest_point_on_triangle(q->p, q->scene->local_vertex(t, 0), q->scene->local_vertex(t, 1),
+                                           q->scene->local_vertex(t, 2));
+  const double d2 = (x - q->p).squaredNorm();
+  if (d2 > q->best2) return false;
+  q->best2 = d2;
+  q->found = true;
+  // Shrink the search, with a margin for the float bounds of the BVH.
+  args->query->radius = std::min(args->query->radius, static_cast<float>(std::sqrt(d2) * (1 + 1e-6) + 1e-30));
+  return true;
+}
+
 }  // namespace
+
+Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  // Regions of the triangle's plane by barycentric signs: the three vertex regions, the
+  // three edge regions, then the face itself.
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  const double sum = va + vb + vc;
+  if (!(sum > 0)) return a;  // a degenerate triangle: any vertex is as near as the rest
+  return a + ab * (vb / sum) + ac * (vc / sum);
+}
 
 Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre_(centre), impl_(new Impl) {
   impl_->device = rtcNewDevice("threads=0");
@@ -109,6 +157,41 @@ void Scene::line_hits(int axis, const Vec3& o, double length, std::vector<RawHit
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &rc.ctx, &rh);
+}
+
+void Scene::segment_hits(const Vec3& from, const Vec3& to, double t0, double t1, std::vector<RawHit>& hits) const {
+  RayContext rc;
+  rtcInitIntersectContext(&rc.ctx);
+  rc.ctx.filter = record_hit;
+  rc.hits = &hits;
+  const Vec3 d = to - from;
+  RTCRayHit rh{};
+  rh.ray.org_x = static_cast<float>(from[0]);
+  rh.ray.org_y = static_cast<float>(from[1]);
+  rh.ray.org_z = static_cast<float>(from[2]);
+  rh.ray.dir_x = static_cast<float>(d[0]);
+  rh.ray.dir_y = static_cast<float>(d[1]);
+  rh.ray.dir_z = static_cast<float>(d[2]);
+  rh.ray.tnear = static_cast<float>(t0);
+  rh.ray.tfar = static_cast<float>(t1);
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &rc.ctx, &rh);
+}
+
+double Scene::distance_within(const Vec3& p, double radius) const {
+  NearestQuery q{this, p, radius * radius};
+  RTCPointQuery query;
+  query.x = static_cast<float>(p[0]);
+  query.y = static_cast<float>(p[1]);
+  query.z = static_cast<float>(p[2]);
+  query.time = 0.f;
+  query.radius = static_cast<float>(radius) * (1 + 1e-6f);
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene, &query, &ctx, nearest_triangle, &q);
+  return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
 }
 
 }  // namespace octomesh

@@ -43,6 +43,82 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
 /// dual_contour mesh.
 TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats = nullptr);
 
+struct DmcOptions {
+  /// Fractions of the finest spacing. A dual vertex within `near` of the input lies on the
+  /// surface and counts as inside (the solid is closed), so the QEF points of the leaves
+  /// the surface crosses are classified alike whichever side rounding puts them on.
+  double near = 0.3;
+  /// A crossing this close to a dual vertex is placed on it (sharp features survive), and
+  /// mesh edges this short are collapsed where that keeps the surface a 2-manifold.
+  double snap = 0.01;
+  /// Rounds of refinement by build_dmc_octree.
+  int max_rounds = 12;
+};
+
+struct DmcStats {
+  std::size_t dual_cells = 0;        ///< dual cells with corners both inside and outside
+  std::size_t dual_vertices = 0;     ///< distinct dual vertices of those cells
+  std::size_t on_surface = 0;        ///< of which on the input (within the near distance) and inside
+  std::size_t flipped = 0;           ///< vertices on the input that took the state of all their neighbours
+  std::size_t dual_edges = 0;        ///< dual edges with a sign change (one crossing each)
+  std::size_t snapped = 0;           ///< crossings that are a dual vertex
+  std::size_t unresolved = 0;        ///< sign-changing dual edges whose segment showed no matching crossing
+  std::size_t degenerate_dropped = 0;  ///< triangles with a repeated vertex (degenerate dual cells, snapping)
+  std::size_t forced_diagonals = 0;    ///< polygons with no fan avoiding a diagonal on a cell face
+  std::size_t collapsed_edges = 0;     ///< edges within the snap distance collapsed (link condition kept)
+  std::size_t tiny_components = 0;     ///< closed components within the snap distance, removed
+  int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
+  std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
+};
+
+/// A cell of the octree's dual grid: corner c is the leaf on side c of the octree vertex
+/// (x = bit 0, y = bit 1, z = bit 2); a leaf on several sides is repeated.
+struct DualCell {
+  std::array<Octree::Node, 8> corners;
+  std::array<std::uint32_t, 3> vertex;  ///< the octree vertex, as a grid-vertex index
+};
+
+/// Every cell of the dual grid (Schaefer & Warren's nodeProc / faceProc / edgeProc /
+/// vertProc recursion), in traversal order, including the root's boundary vertices: there
+/// the root is surrounded by empty nodes of its size, given as level 0 with a non-zero
+/// code (see is_outside_node). For tests and inspection: the mesher does not keep them.
+std::vector<DualCell> dual_cells(const Octree& tree);
+/// A node beyond the root in a DualCell.
+inline bool is_outside_node(const Octree::Node& n) { return n.level == 0 && n.code != 0; }
+
+/// The leaves to split so that the dual grid samples the solid faithfully: for every dual
+/// edge whose segment the surface crosses other than its ends' states say (crossing twice
+/// between two inside vertices: a bridge through air that would give the surface a handle),
+/// the coarser of its two leaves (keys as Octree::key; grid cells cannot split).
+std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                         const DmcOptions& options = {}, std::size_t* conflicting_edges = nullptr);
+
+/// The octree for Dual Marching Cubes: build_octree in its dmc mode, then, round after
+/// round, the leaves dmc_conflicts names are split (OctreeOptions::split) until none is
+/// left or max_rounds is reached.
+Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
+                        const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
+
+/// Dual Marching Cubes (Schaefer & Warren 2004) on an octree built with
+/// OctreeOptions::Contouring::dmc. Dual vertices are the leaves' QEF points (node centres
+/// for empty nodes), inside or outside by a segment ray to a grid vertex of their leaf
+/// (or on the input within the snap distance: inside); Marching Cubes with our table on
+/// every dual cell, the crossing on each dual edge found by a segment ray between its two
+/// dual vertices and shared by every cell on that edge. Thin walls survive: a leaf cut by
+/// both sides of a wall has its vertex inside the wall. Parallel and deterministic.
+TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                 const DmcOptions& options = {}, DmcStats* stats = nullptr);
+
+namespace detail {
+/// Writes the polygon loop[0..n) (vertex ids, in order, on the cube edges edges[0..n)) as
+/// a fan of triangles at out and returns the end: repeated consecutive vertices are one,
+/// a vertex visited twice splits the loop into two loops (a pinched polygon of a
+/// degenerate dual cell), and the fan's apex is chosen so that no diagonal joins two
+/// crossings on one cube face (counted in *forced when no apex can). Overwrites its input.
+std::uint32_t* triangulate_pinched(std::uint32_t* loop, std::uint8_t* edges, std::size_t n, std::uint32_t* out,
+                                   std::size_t* forced = nullptr);
+}  // namespace detail
+
 /// Marching Cubes with the exact crossings of the grid edges.
 TriangleMesh marching_cubes(const HermiteGrid& grid, ContourStats* stats = nullptr);
 

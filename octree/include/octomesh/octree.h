@@ -95,6 +95,12 @@ class Scene {
 
   /// Every hit of the ray origin + t * e_axis, t in [0, length]; origin in local coordinates.
   void line_hits(int axis, const Vec3& local_origin, double length, std::vector<RawHit>& hits) const;
+  /// Every hit of the segment from + t * (to - from), t in [t0, t1] (local coordinates;
+  /// t in the hits is that parameter, in float).
+  void segment_hits(const Vec3& local_from, const Vec3& local_to, double t0, double t1, std::vector<RawHit>& hits) const;
+  /// Distance from a point (local coordinates) to the nearest input triangle, computed in
+  /// double, when it is at most `radius`; +infinity otherwise (Embree point query).
+  double distance_within(const Vec3& local_point, double radius) const;
   const TriangleMesh& mesh() const { return mesh_; }
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.
@@ -245,6 +251,12 @@ void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, cons
 HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
 
 struct OctreeOptions {
+  /// What the leaves are for. Dual Contouring: a coarse leaf must pass Ju's topology tests
+  /// on the grid's corner signs, and a grid cell gets one vertex per surface component.
+  /// Dual Marching Cubes: one vertex per leaf, and a leaf may also hold two opposite,
+  /// each nearly planar sheets (a wall thinner than the leaf), whose QEF point lies between
+  /// them; the topology comes from the dual vertices' inside/outside states instead.
+  enum class Contouring { dc, dmc } contouring = Contouring::dc;
   int min_depth = 0;     ///< nodes above this level are always split
   double angle = 10;     ///< degrees: a node splits while its crossing normals diverge more than this ...
   double error = 1e-4;   ///< ... and its RMS QEF residual exceeds this fraction of the domain diagonal,
@@ -252,6 +264,10 @@ struct OctreeOptions {
   /// (parallel but offset faces, such as a step, agree in normal but not in plane).
   double max_residual_cells = 0.25;
   QefOptions qef;
+  /// Keys (Octree::key) of nodes that must not be leaves, sorted: refinement asked for by
+  /// a contouring method (Dual Marching Cubes splits leaves whose dual edges disagree
+  /// with the surface).
+  std::vector<std::uint64_t> split;
 };
 
 /// A linear octree over the grid frame in integer index space: level 0 is the root,
@@ -294,6 +310,8 @@ class Octree {
   /// crossings for grid-level leaves with several sheets).
   const std::vector<Qef>& vertex_qefs() const { return qefs_; }
 
+  /// Every non-empty leaf, in the order of their vertices (level by level, Morton order).
+  std::vector<Node> leaves() const;
   std::vector<std::size_t> leaves_per_level() const;
   std::size_t node_count() const;
   std::size_t memory_bytes() const;
@@ -321,6 +339,10 @@ class Octree {
 /// corner of that edge, face or cell). Parallel over nodes; deterministic.
 Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options = {});
 
+/// The box of the node with lowest grid vertex o and side s cells; beyond the grid's
+/// last plane it extends the last spacing.
+Box node_box(const Frame& frame, const std::array<std::uint32_t, 3>& o, std::uint32_t s);
+
 /// Smallest depth whose 2^depth cells per axis cover the frame.
 int octree_depth(const Frame& frame);
 
@@ -330,6 +352,27 @@ namespace detail {
 /// axis e / 4 from the corner whose other two coordinates are bit 0 and bit 1 of e % 4
 /// (on axes (axis+1)%3 and (axis+2)%3).
 int edge_corner(int edge, int end);
+
+/// One hit of a ray with a triangle: t recomputed in double from the triangle's plane.
+struct RayHit {
+  double t;
+  std::uint32_t prim;
+  int entering;  ///< +1 when the ray enters the solid there (normal against the ray), -1 leaving
+};
+/// A surface crossing of a ray: coincident hits merged, with their summed sign and normal.
+struct RayCrossing {
+  double t;
+  int sign;     ///< +1 entering the solid, -1 leaving
+  Vec3 normal;  ///< unit outward normal
+};
+/// Turns the raw hits of the ray from + t * dir (local coordinates) into crossings, sorted
+/// by t: t recomputed in double from each triangle's plane; hits within `merge` (in t)
+/// are one event (rays through shared edges and vertices hit two or more triangles
+/// there), and an event whose entering and leaving triangles cancel (the ray grazes a
+/// ridge or passes between two touching solids) is no crossing; those are counted in
+/// *tangent. `scratch` is working memory. Appends to `out`.
+void merge_hits(const Scene& scene, const Vec3& from, const Vec3& dir, const std::vector<RawHit>& raw, double merge,
+                std::vector<RayHit>& scratch, std::vector<RayCrossing>& out, std::size_t* tangent = nullptr);
 
 /// Our Marching Cubes table, generated from the case's corner signs: polygons as lists
 /// of cube edges, counter-clockwise seen from outside (normals point out of the solid).
@@ -342,8 +385,17 @@ struct McCase {
   std::array<std::int8_t, 12> polygon_of_edge;  ///< the polygon through each cube edge, -1 without sign change
 };
 const std::array<McCase, 256>& mc_table();
+/// The same table for any choice on the ambiguous faces: bit 2 * axis + side of
+/// join_inside joins that face's inside corners instead of separating them (a rule that
+/// depends on the face alone, so cubes sharing a face agree when they choose alike).
+const McCase& mc_case(int signs, int join_inside);
+/// The faces (bit 2 * axis + side) whose inside corners lie on one diagonal.
+int ambiguous_faces(int signs);
 
 }  // namespace detail
+
+/// The point of triangle (a, b, c) nearest to p.
+Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
 /// Total signed volume of the mesh (positive when it faces outward).
 double signed_volume(const TriangleMesh& mesh);

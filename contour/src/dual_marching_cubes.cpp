@@ -1,0 +1,620 @@
+// Dual Marching Cubes (Schaefer & Warren 2004): Marching Cubes on the cells of the
+// octree's dual grid, whose corners are the leaves' QEF points.
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <cstdio>
+#include <cstdlib>
+
+#include "collapse.h"
+#include "dual_traversal.h"
+#include "octomesh/contour.h"
+
+namespace octomesh {
+namespace {
+
+using detail::Index3;
+using detail::Node;
+
+/// Dual vertex ids during the traversal: a non-empty leaf is its vertex index in the
+/// octree; an empty node is its key with this bit set.
+constexpr std::uint64_t empty_tag = 1ull << 63;
+constexpr std::uint32_t none = 0xFFFFFFFFu;
+
+enum State : std::uint8_t { outside = 0, inside = 1, on_surface = 2 };
+
+struct CellCollector;
+using Traversal = detail::DualTraversal<CellCollector>;
+
+/// Collects the dual cells with corners both inside and outside (or, for the conflict
+/// check, every cell with a non-empty leaf among its corners).
+struct CellCollector {
+  static constexpr bool edges = false;
+  static constexpr bool vertices = true;
+
+  const Octree& tree;
+  const HermiteGrid& grid;
+  const std::vector<std::uint8_t>& leaf_state;  // by octree vertex index
+  bool with_leaf;  // keep cells with a non-empty leaf instead of mixed cells
+  std::vector<std::array<std::uint64_t, 8>> cells;
+
+  void dual_cell(const std::array<Node, 8>& star, const Index3&) {
+    std::array<std::uint64_t, 8> ids;
+    int in = 0, leaves = 0;
+    for (int c = 0; c < 8; ++c) {
+      const Node& n = star[c];
+      if (n.index != Octree::empty) {
+        ids[c] = tree.first_vertex(n);
+        in += leaf_state[ids[c]] != outside;
+        ++leaves;
+      } else if (Traversal::is_outside(n)) {
+        ids[c] = empty_tag | tree.key(n);
+      } else {
+        ids[c] = empty_tag | tree.key(n);
+        const Index3 o = tree.origin(n);
+        in += grid.inside_or_outer(o[0], o[1], o[2]);
+      }
+    }
+    if (with_leaf ? leaves > 0 : (in != 0 && in != 8)) cells.push_back(ids);
+  }
+};
+
+struct AllCells {
+  static constexpr bool edges = false;
+  static constexpr bool vertices = true;
+  std::vector<DualCell> cells;
+  void dual_cell(const std::array<Node, 8>& star, const Index3& p) { cells.push_back({star, p}); }
+};
+
+/// Segment rays through the scene, with their working memory.
+class Segments {
+ public:
+  Segments(const Scene& scene, double merge) : scene_(scene), merge_(merge) {}
+
+  /// The crossings of the segment from a to b (absolute coordinates), extended by
+  /// `reach` (a length) beyond both ends; t is 0 at a and 1 at b.
+  const std::vector<detail::RayCrossing>& crossings(const Vec3& a, const Vec3& b, double reach) {
+    const Vec3 d = b - a;
+    const double len = d.norm();
+    const double eta = len > 0 ? reach / len : 0;
+    const Vec3 from = a - eta * d - scene_.centre(), to = b + eta * d - scene_.centre();
+    raw_.clear();
+    out_.clear();
+    scene_.segment_hits(from, to, 0, 1, raw_);
+    const double scale = 1 + 2 * eta;
+    detail::merge_hits(scene_, from, to - from, raw_, len > 0 ? merge_ / (len * scale) : 0, scratch_, out_);
+    for (auto& c : out_) c.t = -eta + c.t * scale;
+    return out_;
+  }
+
+ private:
+  const Scene& scene_;
+  double merge_;
+  std::vector<RawHit> raw_;
+  std::vector<detail::RayHit> scratch_;
+  std::vector<detail::RayCrossing> out_;
+};
+
+}  // namespace
+
+namespace detail {
+
+namespace {
+
+/// Whether two cube edges lie on a common face of the cube.
+bool share_face(int e1, int e2) {
+  auto faces = [](int e) {
+    const int a = e / 4, u = (a + 1) % 3, v = (a + 2) % 3;
+    return std::array<int, 2>{2 * u + (e & 1), 2 * v + ((e >> 1) & 1)};
+  };
+  const auto f1 = faces(e1), f2 = faces(e2);
+  return f1[0] == f2[0] || f1[0] == f2[1] || f1[1] == f2[0] || f1[1] == f2[1];
+}
+
+}  // namespace
+
+std::uint32_t* triangulate_pinched(std::uint32_t* loop, std::uint8_t* edges, std::size_t n, std::uint32_t* out,
+                                   std::size_t* forced) {
+  // Drop repeats of the previous vertex (around the loop), then split off the sub-loop
+  // between the two visits of any vertex seen twice: a pinched polygon is two polygons.
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (m == 0 || loop[m - 1] != loop[i]) loop[m] = loop[i], edges[m++] = edges[i];
+  while (m > 1 && loop[m - 1] == loop[0]) --m;
+  for (std::size_t i = 0; i < m; ++i)
+    for (std::size_t j = i + 1; j < m; ++j)
+      if (loop[i] == loop[j]) {
+        out = triangulate_pinched(loop + i, edges + i, j - i, out, forced);
+        // The rest: loop[0..i] then loop[j+1..m).
+        std::copy(loop + j + 1, loop + m, loop + i + 1);
+        std::copy(edges + j + 1, edges + m, edges + i + 1);
+        return triangulate_pinched(loop, edges, m - (j - i), out, forced);
+      }
+  if (m < 3) return out;
+  // A fan whose diagonals never join two crossings on one face of the cell: a polygon
+  // through both segments of an ambiguous face would otherwise share a diagonal with the
+  // polygon of the cell across that face.
+  std::size_t apex = 0;
+  bool found = false;
+  for (std::size_t a = 0; a < m && !found; ++a) {
+    bool ok = true;
+    for (std::size_t k = 2; k + 1 < m && ok; ++k) ok = !share_face(edges[a], edges[(a + k) % m]);
+    if (ok) apex = a, found = true;
+  }
+  if (!found && forced) ++*forced;
+  for (std::size_t k = 2; k < m; ++k)
+    *out++ = loop[apex], *out++ = loop[(apex + k - 1) % m], *out++ = loop[(apex + k) % m];
+  return out;
+}
+
+}  // namespace detail
+
+std::vector<DualCell> dual_cells(const Octree& tree) {
+  AllCells all;
+  detail::DualTraversal<AllCells>(tree, all).run_with_boundary();
+  return std::move(all.cells);
+}
+
+namespace {
+
+/// The dual vertices of an octree: positions and inside/outside states, and the dual
+/// cells as corner indices into them.
+class DualField {
+ public:
+  DualField(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options)
+      : tree_(tree),
+        grid_(grid),
+        scene_(scene),
+        frame_(grid.frame()),
+        near_(options.near * frame_.min_spacing()),
+        snap_(options.snap * frame_.min_spacing()),
+        segments_(std::cref(scene), 0.25 * frame_.perturbation()) {
+    classify_leaves(scene);
+  }
+
+  /// Collects the cells (mixed ones, or all with a non-empty leaf) and numbers the empty
+  /// nodes among their corners after the octree's vertices.
+  void collect(bool with_leaf) {
+    CellCollector collector{tree_, grid_, state, with_leaf, {}};
+    Traversal(tree_, collector).run_with_boundary();
+    resolve(collector.cells);
+  }
+
+  Segments& segments() { return segments_.local(); }
+  double near() const { return near_; }
+  /// Distance to the input when within the near distance, +infinity otherwise.
+  double distance(const Vec3& p) const { return scene_.distance_within(p - scene_.centre(), near_); }
+
+  std::vector<Node> leaves;  // by octree vertex index (one vertex per leaf)
+  std::vector<Vec3> pos;
+  std::vector<std::uint8_t> state;
+  std::vector<std::array<std::uint32_t, 8>> corners;
+  std::vector<std::uint8_t> near_surface;  // leaves whose vertex lies on the surface (either state fits)
+
+  /// Whether a point is in the solid: the winding number along a segment ray from the
+  /// nearest grid vertex, whose state the sampling knows; points on the input count in.
+  bool inside_point(const Vec3& p) {
+    if (scene_.distance_within(p - scene_.centre(), snap_) <= snap_) return true;
+    Index3 g;
+    for (int a = 0; a < 3; ++a) {
+      const auto& planes = frame_.planes(a);
+      auto it = std::lower_bound(planes.begin(), planes.end(), p[a]);
+      std::size_t i = std::min<std::size_t>(it - planes.begin(), planes.size() - 1);
+      if (i > 0 && p[a] - planes[i - 1] < planes[i] - p[a]) --i;
+      g[a] = static_cast<std::uint32_t>(i);
+    }
+    return winding_from(p, g) >= 1;
+  }
+
+  /// A vertex on the surface whose every dual neighbour has the other state would make a
+  /// flat bubble around itself: it takes its neighbours' state. Returns how many did;
+  /// collect again after.
+  std::size_t flip_isolated() {
+    const std::size_t nv = leaves.size();
+    std::vector<std::uint32_t> same(nv, 0), other(nv, 0);
+    for (const auto& c : corners)
+      for (int e = 0; e < 12; ++e) {
+        const std::uint32_t a = c[detail::edge_corner(e, 0)], b = c[detail::edge_corner(e, 1)];
+        if (a == b) continue;
+        const bool eq = (state[a] != outside) == (state[b] != outside);
+        if (a < nv) ++(eq ? same : other)[a];
+        if (b < nv) ++(eq ? same : other)[b];
+      }
+    std::size_t flipped = 0;
+    for (std::size_t v = 0; v < nv; ++v)
+      if (near_surface[v] && same[v] == 0 && other[v] > 0) {
+        state[v] = state[v] == outside ? on_surface : outside;
+        ++flipped;
+      }
+    return flipped;
+  }
+
+ private:
+  // Dual vertices of the non-empty leaves: their QEF points, classified by a segment ray
+  // to the nearest grid vertex of the leaf, whose state the sampling knows.
+  void classify_leaves(const Scene& scene) {
+    leaves = tree_.leaves();
+    pos = tree_.vertex_positions();
+    state.assign(pos.size(), outside);
+    near_surface.assign(pos.size(), 0);
+    if (leaves.size() != pos.size()) throw std::logic_error("dual marching cubes needs one vertex per octree leaf");
+    tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t v) {
+      const Node& n = leaves[v];
+      const Vec3& p = pos[v];
+      const Index3 o = tree_.origin(n);
+      const std::uint32_t s = tree_.size(n);
+      const double d = scene.distance_within(p - scene.centre(), near_);
+      if (d <= near_ && (s == 1 || !opposite_sheets(o, s))) {
+        // On the surface. A grid cell is with the solid (closed, so walls and shells one
+        // cell thin survive); a coarse leaf with one sheet through it is on the side most
+        // of it is on, by its grid vertices (corners, edge, face and cell midpoints; ties
+        // inside), so a sliver of surface in its corner does not make its air solid.
+        state[v] = s == 1 || majority_inside(o, s) ? on_surface : outside;
+        near_surface[v] = 1;
+        return;
+      }
+      if (d <= snap_) {  // on a crease between opposite sheets (a fin's edge): with the solid
+        state[v] = on_surface;
+        near_surface[v] = 1;
+        return;
+      }
+      Index3 best{};
+      double best_d2 = std::numeric_limits<double>::infinity();
+      for (int c = 0; c < 8; ++c) {
+        const Index3 q{o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * (c >> 2)};
+        if (q[0] >= frame_.plane_count(0) || q[1] >= frame_.plane_count(1) || q[2] >= frame_.plane_count(2)) continue;
+        const double d2 = (frame_.vertex(q[0], q[1], q[2]) - p).squaredNorm();
+        if (d2 < best_d2) best_d2 = d2, best = q;
+      }
+      state[v] = winding_from(p, best) >= 1 ? inside : outside;
+    });
+  }
+
+  /// The winding number at p from that of grid vertex g and the crossings between them.
+  int winding_from(const Vec3& p, const Index3& g) {
+    const Vec3 shift = Vec3::Constant(frame_.perturbation());  // grid vertices are perturbed by +delta
+    int winding = grid_.inside(g[0], g[1], g[2]) ? 1 : 0;
+    for (const auto& c : segments_.local().crossings(p, frame_.vertex(g[0], g[1], g[2]) + shift, 0))
+      winding -= c.sign;  // entering on the way to the grid vertex: the vertex is one deeper
+    return winding;
+  }
+
+  /// Whether the crossings in the leaf's closed box face opposite ways (a wall or a slot
+  /// thinner than the leaf, or a fin), so its QEF point lies between two sheets.
+  bool opposite_sheets(const Index3& o, std::uint32_t s) const {
+    bool first = true, opposite = false;
+    Vec3 ref = Vec3::Zero();
+    grid_.for_each_crossing(o, {o[0] + s, o[1] + s, o[2] + s}, [&](const Vec3&, const Vec3& n) {
+      if (first) ref = n, first = false;
+      opposite = opposite || n.dot(ref) < -0.5;
+    });
+    return opposite;
+  }
+
+  bool majority_inside(const Index3& o, std::uint32_t s) const {
+    const std::uint32_t step = s >= 2 ? s / 2 : s;
+    int in = 0, all = 0;
+    for (std::uint32_t k = 0; k <= s; k += step)
+      for (std::uint32_t j = 0; j <= s; j += step)
+        for (std::uint32_t i = 0; i <= s; i += step) {
+          in += grid_.inside_or_outer(o[0] + i, o[1] + j, o[2] + k);
+          ++all;
+        }
+    return 2 * in >= all;
+  }
+
+  void resolve(std::vector<std::array<std::uint64_t, 8>>& cells) {
+    // Empty nodes: their centres, numbered after the octree's vertices.
+    const std::size_t nv = leaves.size();
+    pos.resize(nv);
+    state.resize(nv);
+    std::vector<std::uint64_t> empties;
+    for (const auto& c : cells)
+      for (std::uint64_t id : c)
+        if (id & empty_tag) empties.push_back(id);
+    tbb::parallel_sort(empties.begin(), empties.end());
+    empties.erase(std::unique(empties.begin(), empties.end()), empties.end());
+    pos.resize(nv + empties.size());
+    state.resize(pos.size());
+    tbb::parallel_for(std::size_t(0), empties.size(), [&](std::size_t e) {
+      const std::uint64_t key = empties[e] & ~empty_tag;
+      Node n;
+      n.level = static_cast<std::uint8_t>(key >> 58);
+      n.code = key & ((1ull << 58) - 1);
+      if (Traversal::is_outside(n)) {  // beyond the root: its centre, outside
+        const auto d = Traversal::outside_offset(n);
+        const double s = tree_.size(tree_.root());
+        for (int a = 0; a < 3; ++a) {
+          const double i = (d[a] + 0.5) * s, last = frame_.cells(a);
+          const double h0 = frame_.plane(a, 1) - frame_.plane(a, 0);
+          const double h1 = frame_.plane(a, frame_.cells(a)) - frame_.plane(a, frame_.cells(a) - 1);
+          pos[nv + e][a] = i < 0 ? frame_.plane(a, 0) + i * h0 : frame_.plane(a, frame_.cells(a)) + (i - last) * h1;
+        }
+        state[nv + e] = outside;
+        return;
+      }
+      const Index3 o = tree_.origin(n);
+      const Box b = node_box(frame_, o, tree_.size(n));
+      pos[nv + e] = 0.5 * (b.lo + b.hi);
+      state[nv + e] = grid_.inside_or_outer(o[0], o[1], o[2]) ? inside : outside;
+    });
+    // Corner ids as dual vertex indices.
+    corners.assign(cells.size(), {});
+    tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {
+      for (int k = 0; k < 8; ++k) {
+        const std::uint64_t id = cells[c][k];
+        corners[c][k] = (id & empty_tag) ? static_cast<std::uint32_t>(nv + (std::lower_bound(empties.begin(),
+                                                                                            empties.end(), id) -
+                                                                           empties.begin()))
+                                         : static_cast<std::uint32_t>(id);
+      }
+    });
+    std::vector<std::array<std::uint64_t, 8>>().swap(cells);
+  }
+
+  const Octree& tree_;
+  const HermiteGrid& grid_;
+  const Scene& scene_;
+  const Frame& frame_;
+  double near_, snap_;
+  tbb::enumerable_thread_specific<Segments> segments_;
+};
+
+std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
+  return a < b ? (std::uint64_t(a) << 32 | b) : (std::uint64_t(b) << 32 | a);
+}
+
+}  // namespace
+
+std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                         const DmcOptions& options, std::size_t* conflicting_edges) {
+  DualField field(tree, grid, scene, options);
+  field.collect(true);
+  // Every edge of those cells between two distinct dual vertices, one a leaf's, and every
+  // face and body diagonal whose ends agree (the surface must not bulge into a cell whose
+  // corners all say the same, between its edges).
+  std::vector<std::uint64_t> edges;
+  const std::size_t nv = field.leaves.size();
+  for (const auto& c : field.corners)
+    for (int i = 0; i < 8; ++i)
+      for (int j = i + 1; j < 8; ++j) {
+        const std::uint32_t a = c[i], b = c[j];
+        if (a == b || (a >= nv && b >= nv)) continue;
+        const bool edge = std::has_single_bit(static_cast<unsigned>(i ^ j));
+        if (edge || (field.state[a] != outside) == (field.state[b] != outside)) edges.push_back(edge_key(a, b));
+      }
+  tbb::parallel_sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  // An edge is consistent when its segment is where the MC surface will say: in its first
+  // end's state up to the first crossing into the second end's state, in that state after.
+  // Any other stretch of the segment (the segment leaves the solid between two inside
+  // ends: a bridge through air; or pierces a wall between two outside ends) is a conflict
+  // when it reaches deeper than the near distance from the input.
+  std::vector<std::uint8_t> bad(edges.size(), 0);
+  const double near = field.near();
+  tbb::parallel_for(std::size_t(0), edges.size(), [&](std::size_t i) {
+    const auto a = static_cast<std::uint32_t>(edges[i] >> 32), b = static_cast<std::uint32_t>(edges[i]);
+    const Vec3 &pa = field.pos[a], &pb = field.pos[b];
+    if (pa == pb) return;
+    const bool in_a = field.state[a] != outside, in_b = field.state[b] != outside;
+    const auto& xs = field.segments().crossings(pa, pb, 0);
+    bool st = in_a, switched = in_a == in_b;
+    double from = 0;
+    for (std::size_t k = 0; k <= xs.size() && !bad[i]; ++k) {
+      const double to = k < xs.size() ? std::clamp(xs[k].t, 0.0, 1.0) : 1.0;
+      const bool expected = switched ? in_b : in_a;
+      if (st != expected && to > from) {
+        const Vec3 mid = pa + 0.5 * (from + to) * (pb - pa);
+        if (!(field.distance(mid) <= near)) bad[i] = 1;
+      }
+      if (k == xs.size()) break;
+      const bool next = xs[k].sign > 0;
+      if (next != st && next == in_b) switched = true;
+      st = next;
+      from = to;
+    }
+  });
+  std::vector<std::uint64_t> split;
+  std::size_t nbad = 0;
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    if (!bad[i]) continue;
+    ++nbad;
+    const auto a = static_cast<std::uint32_t>(edges[i] >> 32), b = static_cast<std::uint32_t>(edges[i]);
+    // Split the coarser leaf of the two (both when they are alike); grid cells cannot split.
+    const int la = a < nv ? field.leaves[a].level : 255, lb = b < nv ? field.leaves[b].level : 255;
+    const int lo = std::min(la, lb);
+    if (lo >= tree.depth()) continue;
+    if (la == lo) split.push_back(tree.key(field.leaves[a]));
+    if (lb == lo) split.push_back(tree.key(field.leaves[b]));
+  }
+  std::sort(split.begin(), split.end());
+  split.erase(std::unique(split.begin(), split.end()), split.end());
+  if (conflicting_edges) *conflicting_edges = nbad;
+  return split;
+}
+
+Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
+                        const DmcOptions& dmc, DmcStats* stats) {
+  options.contouring = OctreeOptions::Contouring::dmc;
+  std::vector<std::uint64_t> split = options.split;
+  for (int round = 0;; ++round) {
+    options.split = split;
+    Octree tree = build_octree(grid, options);
+    std::size_t bad = 0;
+    const std::vector<std::uint64_t> more = dmc_conflicts(tree, grid, scene, dmc, &bad);
+    if (stats) {
+      stats->refinement_rounds = round;
+      stats->conflicting_edges = bad;
+    }
+    if (more.empty() || round >= dmc.max_rounds) return tree;
+    std::vector<std::uint64_t> merged;
+    std::set_union(split.begin(), split.end(), more.begin(), more.end(), std::back_inserter(merged));
+    split = std::move(merged);
+  }
+}
+
+TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                 const DmcOptions& options, DmcStats* stats) {
+  const double h = grid.frame().min_spacing();
+  const double snap = options.snap * h;
+  DualField field(tree, grid, scene, options);
+  field.collect(false);
+  const std::size_t flipped = field.flip_isolated();
+  if (flipped) field.collect(false);
+  const std::vector<Vec3>& pos = field.pos;
+  const std::vector<std::uint8_t>& state = field.state;
+  const std::vector<std::array<std::uint32_t, 8>>& corners = field.corners;
+  // Every sign-changing dual edge, once: the pair of its dual vertices.
+  auto signs_of = [&](const std::array<std::uint32_t, 8>& c) {
+    int cc = 0;
+    for (int k = 0; k < 8; ++k) cc |= (state[c[k]] != outside) << k;
+    return cc;
+  };
+  // Ambiguous faces are decided by the geometry: their inside corners are joined when the
+  // face's centre is in the solid (a wall between two outside corners stays closed, a gap
+  // between two inside ones stays open). The centre depends on the face alone, so the
+  // two cells that share it decide alike.
+  std::vector<std::uint8_t> join(corners.size(), 0);
+  tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+    const int amb = detail::ambiguous_faces(signs_of(corners[c]));
+    for (int f = 0; f < 6; ++f) {
+      if (!((amb >> f) & 1)) continue;
+      const int axis = f / 2, side = f % 2;
+      Vec3 centre = Vec3::Zero();
+      for (int k = 0; k < 8; ++k)
+        if (((k >> axis) & 1) == side) centre += 0.25 * pos[corners[c][k]];
+      if (field.inside_point(centre)) join[c] |= static_cast<std::uint8_t>(1 << f);
+    }
+  });
+  auto case_of = [&](std::size_t c) -> const detail::McCase& { return detail::mc_case(signs_of(corners[c]), join[c]); };
+  auto cube_edge_key = [&](const std::array<std::uint32_t, 8>& c, int e) {
+    return edge_key(c[detail::edge_corner(e, 0)], c[detail::edge_corner(e, 1)]);
+  };
+  std::vector<std::size_t> first(corners.size() + 1, 0);
+  tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+    std::size_t n = 0;
+    for (const auto& poly : case_of(c).polygons) n += poly.size();
+    first[c + 1] = n;
+  });
+  for (std::size_t c = 0; c < corners.size(); ++c) first[c + 1] += first[c];
+  std::vector<std::uint64_t> edges(first.back());
+  tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+    std::size_t w = first[c];
+    for (const auto& poly : case_of(c).polygons)
+      for (std::uint8_t e : poly) edges[w++] = cube_edge_key(corners[c], e);
+  });
+  tbb::parallel_sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+
+  // The crossing of each dual edge: where a segment ray from its inside end to its outside
+  // end first reaches the outside end's state; a dual vertex when within the snap distance.
+  std::vector<Vec3> crossing(edges.size());
+  std::vector<std::uint8_t> edge_kind(edges.size());  // 0 crossing, 1 snapped, 2 unresolved
+  tbb::parallel_for(std::size_t(0), edges.size(), [&](std::size_t i) {
+    const auto a = static_cast<std::uint32_t>(edges[i] >> 32), b = static_cast<std::uint32_t>(edges[i]);
+    const Vec3 &pa = pos[a], &pb = pos[b];
+    const bool in_a = state[a] != outside, in_b = state[b] != outside;
+    const double len = (pb - pa).norm();
+    double t = -1;
+    bool st = in_a;
+    for (const auto& c : field.segments().crossings(pa, pb, snap)) {
+      const bool next = c.sign > 0;
+      if (next == st) continue;
+      st = next;
+      if (st == in_b) {
+        t = std::clamp(c.t, 0.0, 1.0);
+        break;
+      }
+    }
+    if (t < 0) {  // no crossing seen: at an end on the surface (rays grazing it there miss it), else unknown
+      t = state[a] == on_surface ? 0 : (state[b] == on_surface ? 1 : 0.5);
+      if (t == 0.5) edge_kind[i] = 2;
+    }
+    // Where the surface passes within the snap distance of a dual vertex, the crossing is
+    // that vertex (a feature point): the short edges this leaves are collapsed below.
+    if (t * len <= snap) {
+      crossing[i] = pa;
+      edge_kind[i] = std::max<std::uint8_t>(edge_kind[i], 1);
+    } else if ((1 - t) * len <= snap) {
+      crossing[i] = pb;
+      edge_kind[i] = std::max<std::uint8_t>(edge_kind[i], 1);
+    } else {
+      crossing[i] = pa + t * (pb - pa);
+    }
+  });
+  auto vertex_of = [&](const std::array<std::uint32_t, 8>& c, int e) {
+    const std::uint64_t k = cube_edge_key(c, e);
+    return static_cast<std::uint32_t>(std::lower_bound(edges.begin(), edges.end(), k) - edges.begin());
+  };
+
+  // Triangles: a fan per polygon; a triangle with a repeated vertex (a degenerate cell,
+  // or crossings snapped to one dual vertex) has no area and is dropped.
+  std::vector<std::size_t> tri_first(corners.size() + 1, 0);
+  tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+    std::size_t n = 0;
+    for (const auto& poly : case_of(c).polygons) n += poly.size() - 2;
+    tri_first[c + 1] = n;
+  });
+  for (std::size_t c = 0; c < corners.size(); ++c) tri_first[c + 1] += tri_first[c];
+  std::vector<std::uint32_t> tri(3 * tri_first.back(), none);
+  tbb::enumerable_thread_specific<std::size_t> forced(0);
+  tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+    std::uint32_t* t = &tri[3 * tri_first[c]];
+    std::uint32_t loop[12];
+    std::uint8_t loop_edges[12];
+    std::size_t& f = forced.local();
+    for (const auto& poly : case_of(c).polygons) {
+      std::size_t n = 0;
+      for (std::uint8_t e : poly) loop_edges[n] = e, loop[n++] = vertex_of(corners[c], e);
+      t = detail::triangulate_pinched(loop, loop_edges, n, t, &f);
+    }
+  });
+
+  // The surface, one vertex per sign-changing dual edge, then without its short edges.
+  TriangleMesh mesh;
+  mesh.xyz.resize(3 * crossing.size());
+  for (std::size_t i = 0; i < crossing.size(); ++i)
+    for (int a = 0; a < 3; ++a) mesh.xyz[3 * i + a] = crossing[i][a];
+  std::size_t dropped = 0;
+  mesh.tri.reserve(tri.size());
+  for (std::size_t f = 0; f < tri.size() / 3; ++f) {
+    if (tri[3 * f] == none) {
+      ++dropped;
+      continue;
+    }
+    mesh.tri.insert(mesh.tri.end(), {tri[3 * f], tri[3 * f + 1], tri[3 * f + 2]});
+  }
+  // Flat bubbles a few cells across are what is left where samples on the surface ended
+  // up on either side of it; nothing thinner than the near distance is resolved anyway.
+  const detail::CollapseStats cs =
+      detail::collapse_short_edges(mesh, std::max(snap, 1e-9 * h), 8 * h, options.near * h);
+  if (stats) {
+    stats->dual_vertices = stats->on_surface = stats->snapped = stats->unresolved = 0;
+    stats->dual_cells = corners.size();
+    std::vector<std::uint8_t> used(pos.size(), 0);
+    for (const auto& c : corners)
+      for (std::uint32_t v : c) used[v] = 1;
+    for (std::size_t v = 0; v < pos.size(); ++v) {
+      stats->dual_vertices += used[v];
+      stats->on_surface += used[v] && state[v] == on_surface;
+    }
+    stats->dual_edges = edges.size();
+    for (std::uint8_t k : edge_kind) {
+      stats->snapped += k >= 1 && k != 2;
+      stats->unresolved += k == 2;
+    }
+    stats->degenerate_dropped = dropped;
+    stats->flipped = flipped;
+    stats->collapsed_edges = cs.collapsed;
+    stats->tiny_components = cs.tiny_components;
+    stats->forced_diagonals = forced.combine(std::plus<>());
+  }
+  return mesh;
+}
+
+}  // namespace octomesh
