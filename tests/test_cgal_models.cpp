@@ -85,3 +85,22 @@ TEST(Fandisk, AdaptiveDualContourAt256IsClosedManifoldSharpAndSmall) {
   // (mesh->ref 4.5 cells measured); bound it so it cannot silently grow.
   EXPECT_LE(d.mesh_to_ref, 6 * h);
 }
+
+// Schaefer & Warren's thin-walled room (models/thin_room.stl, walls 0.02 thick, half a
+// cell at N = 256): Dual Marching Cubes keeps every wall, closed and 2-manifold, near the
+// input everywhere (uniform DC on the same grid loses the walls no grid vertex lies in:
+// see Dmc.ThinRoomSurvivesWhereDualContouringLosesItsWalls).
+TEST(ThinRoom, DualMarchingCubesAt256KeepsEveryWallWithinOneCell) {
+  const auto s = test::sample(test::model("thin_room.stl"), FrameOptions{256, 0, 1});
+  const Octree tree = build_dmc_octree(s.grid, *s.scene, {});
+  const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 4);
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 2, 30});
+  std::printf("thin room N=256: DMC %zu triangles, Hausdorff %.3f cells (mesh->ref %.3f, ref->mesh %.3f, sampled every"
+              " %.3f cells)\n",
+              m.triangle_count(), d.hausdorff / h, d.mesh_to_ref / h, d.ref_to_mesh / h, d.spacing / h);
+  EXPECT_LE(d.hausdorff, h);
+}

@@ -4,7 +4,10 @@
 #include <array>
 #include <map>
 #include <random>
+#include <set>
+#include <tbb/global_control.h>
 
+#include "box_checks.h"
 #include "mesh_checks.h"
 #include "octomesh/contour.h"
 #include "shapes.h"
@@ -82,4 +85,243 @@ TEST(DualGrid, FacesOfNonDegenerateCellsAreSharedByExactlyTwoCells) {
   EXPECT_EQ(more, 0u);
   EXPECT_GT(twice, 1000u);
   std::printf("faces once %zu twice %zu more %zu\n", once, twice, more);
+}
+
+TEST(DualGrid, CellsOfAFullyRefinedTreeAreTheUniformDualGrid) {
+  const auto s = test::sample(test::model("nested_spheres.stl"), FrameOptions{40, 0, 1});
+  const Octree tree = dmc_tree(s, octree_depth(s.frame));
+  const int D = tree.depth();
+  // Every grid vertex whose eight cells are all leaves of the grid level is one dual cell
+  // whose corners are exactly those cells.
+  std::set<std::array<std::uint32_t, 3>> expected;
+  for (const auto& n : tree.leaves()) ASSERT_EQ(n.level, D);
+  std::set<std::array<std::uint32_t, 3>> origins;
+  for (const auto& n : tree.leaves()) origins.insert(tree.origin(n));
+  for (const auto& o : origins)
+    for (int c = 0; c < 8; ++c) {  // the vertex at corner c of this cell
+      const std::array<std::uint32_t, 3> v{o[0] + (c & 1), o[1] + ((c >> 1) & 1), o[2] + (c >> 2)};
+      bool all = true;
+      for (int k = 0; k < 8 && all; ++k)
+        all = origins.count({v[0] - 1 + (k & 1), v[1] - 1 + ((k >> 1) & 1), v[2] - 1 + (k >> 2)}) > 0;
+      if (all) expected.insert(v);
+    }
+  ASSERT_GT(expected.size(), 20u);
+  std::size_t seen = 0;
+  for (const DualCell& c : dual_cells(tree)) {
+    if (!expected.count(c.vertex)) continue;
+    ++seen;
+    for (int k = 0; k < 8; ++k) {
+      ASSERT_EQ(c.corners[k].level, D);
+      const auto p = tree.origin(c.corners[k]);
+      EXPECT_EQ(p[0], c.vertex[0] - 1 + (k & 1));
+      EXPECT_EQ(p[1], c.vertex[1] - 1 + ((k >> 1) & 1));
+      EXPECT_EQ(p[2], c.vertex[2] - 1 + (k >> 2));
+    }
+  }
+  EXPECT_EQ(seen, expected.size());
+}
+
+// Marching Cubes with our table on random grids of random dual cells: every corner gets
+// a random state and every ambiguous face a random choice, shared by the two cells on it,
+// as DMC shares its geometric decision. The surface must be closed and consistently
+// oriented: any inconsistency of the table shows up as an edge without its reverse.
+// (Degenerate cells are covered by the model tests below, on real adaptive dual grids.)
+TEST(MarchingCubesTable, RandomDualGridsGiveClosedSurfaces) {
+  std::mt19937 rng(12345);
+  const int n = 7;  // vertices per axis
+  auto id = [&](int i, int j, int k) { return std::uint32_t(i + n * (j + n * k)); };
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<std::uint8_t> in(n * n * n);
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i)
+          in[id(i, j, k)] = i > 0 && j > 0 && k > 0 && i < n - 1 && j < n - 1 && k < n - 1 && (rng() & 1);
+    std::vector<std::uint32_t> rep(n * n * n);
+    for (std::uint32_t v = 0; v < rep.size(); ++v) rep[v] = v;
+    std::map<std::array<std::uint32_t, 4>, bool> face_choice;
+    std::vector<std::pair<std::uint64_t, std::uint64_t>> directed;  // triangle edges as dual-edge keys
+    auto key = [](std::uint32_t a, std::uint32_t b) { return a < b ? (std::uint64_t(a) << 32 | b) : (std::uint64_t(b) << 32 | a); };
+    for (int k = 0; k + 1 < n; ++k)
+      for (int j = 0; j + 1 < n; ++j)
+        for (int i = 0; i + 1 < n; ++i) {
+          std::array<std::uint32_t, 8> c;
+          int signs = 0;
+          for (int q = 0; q < 8; ++q) {
+            const std::uint32_t v = id(i + (q & 1), j + ((q >> 1) & 1), k + (q >> 2));
+            c[q] = rep[v];
+            signs |= in[v] << q;
+          }
+          const int amb = detail::ambiguous_faces(signs);
+          int join = 0;
+          for (int f = 0; f < 6; ++f) {
+            if (!((amb >> f) & 1)) continue;
+            std::array<std::uint32_t, 4> fk;
+            int m = 0;
+            for (int q = 0; q < 8; ++q)
+              if (((q >> (f / 2)) & 1) == f % 2) fk[m++] = c[q];
+            std::sort(fk.begin(), fk.end());
+            auto [it, fresh] = face_choice.emplace(fk, rng() & 1);
+            if (it->second) join |= 1 << f;
+          }
+          for (const auto& poly : detail::mc_case(signs, join).polygons) {
+            std::uint32_t loop[12];
+            std::uint8_t edges[12];
+            std::size_t m = 0;
+            for (std::uint8_t e : poly) edges[m++] = e;
+            // Vertex ids: the dual edges' keys, numbered within the polygon.
+            std::uint32_t tri[36];
+            std::vector<std::uint64_t> ks;
+            for (std::uint8_t e : poly) ks.push_back(key(c[detail::edge_corner(e, 0)], c[detail::edge_corner(e, 1)]));
+            std::vector<std::uint64_t> uniq = ks;
+            std::sort(uniq.begin(), uniq.end());
+            uniq.erase(std::unique(uniq.begin(), uniq.end()), uniq.end());
+            for (std::size_t q = 0; q < m; ++q)
+              loop[q] = static_cast<std::uint32_t>(std::lower_bound(uniq.begin(), uniq.end(), ks[q]) - uniq.begin());
+            const std::uint32_t* end = detail::triangulate_pinched(loop, edges, m, tri);
+            for (const std::uint32_t* t = tri; t < end; t += 3)
+              for (int e = 0; e < 3; ++e) directed.push_back({uniq[t[e]], uniq[t[(e + 1) % 3]]});
+          }
+        }
+    std::sort(directed.begin(), directed.end());
+    for (const auto& [a, b] : directed) {
+      ASSERT_NE(a, b);
+      ASSERT_TRUE(std::binary_search(directed.begin(), directed.end(), std::make_pair(b, a)))
+          << "trial " << trial << ": an edge without its reverse (a boundary or an inconsistent face)";
+    }
+    EXPECT_EQ(std::adjacent_find(directed.begin(), directed.end()), directed.end()) << "a directed edge used twice";
+  }
+}
+
+TEST(Triangulation, APinchedPolygonBecomesTwoFansWithoutRepeatedVertices) {
+  // Loop a b c b d: vertex b is visited twice; the loop is the 2-gon (b c) and the
+  // triangle (a b d) once pinched apart.
+  std::uint32_t loop[5] = {0, 1, 2, 1, 3};
+  std::uint8_t edges[5] = {0, 4, 8, 5, 9};
+  std::uint32_t tri[9];
+  const std::uint32_t* end = detail::triangulate_pinched(loop, edges, 5, tri);
+  ASSERT_EQ(end - tri, 3);
+  std::array<std::uint32_t, 3> t{tri[0], tri[1], tri[2]};
+  std::sort(t.begin(), t.end());
+  EXPECT_EQ(t, (std::array<std::uint32_t, 3>{0, 1, 3}));
+}
+
+namespace {
+
+struct DmcCase {
+  const char* file;
+  int resolution;
+  long euler;
+  double volume_tolerance;
+};
+
+test::Sampled sampled(const DmcCase& c) { return test::sample(test::model(c.file), FrameOptions{c.resolution, 0, 1}); }
+
+TriangleMesh dmc(const test::Sampled& s, DmcStats* stats = nullptr, OctreeOptions o = {}) {
+  const Octree tree = build_dmc_octree(s.grid, *s.scene, o, {}, stats);
+  return dual_marching_cubes(tree, s.grid, *s.scene, {}, stats);
+}
+
+}  // namespace
+
+class DmcModels : public ::testing::TestWithParam<DmcCase> {};
+
+TEST_P(DmcModels, IsClosedTwoManifoldWithTheRightTopologyAndVolume) {
+  const DmcCase c = GetParam();
+  const auto s = sampled(c);
+  const TriangleMesh m = dmc(s);
+  test::expect_closed_surface(m, c.euler, signed_volume(s.mesh), c.volume_tolerance);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, DmcModels,
+                         ::testing::Values(DmcCase{"cube.stl", 50, 2, 0.01}, DmcCase{"sphere.stl", 64, 2, 0.03},
+                                           DmcCase{"sphere.stl", 101, 2, 0.03}, DmcCase{"torus.stl", 64, 0, 0.03},
+                                           DmcCase{"torus.stl", 128, 0, 0.03},
+                                           DmcCase{"nested_spheres.stl", 64, 4, 0.05},
+                                           DmcCase{"nested_spheres.stl", 128, 4, 0.05},
+                                           DmcCase{"bracket.stl", 64, -4, 0.03}, DmcCase{"rocket.stl", 128, 2, 0.03},
+                                           DmcCase{"thin_room.stl", 256, 4, 0.2}),
+                         [](const auto& info) {
+                           std::string n = info.param.file;
+                           n = n.substr(0, n.find('.'));
+                           return n + "_" + std::to_string(info.param.resolution);
+                         });
+
+TEST(Dmc, CubeKeepsItsCornersAndEdgesExactly) {
+  const auto s = test::sample(test::model("cube.stl"), FrameOptions{50, 0, 1});
+  const TriangleMesh m = dmc(s);
+  const auto b = bounds_of(s.mesh);
+  test::expect_sharp_box(m, Vec3(b.lo[0], b.lo[1], b.lo[2]), Vec3(b.hi[0], b.hi[1], b.hi[2]));
+}
+
+TEST(Dmc, UnalignedBoxKeepsItsCornersAndEdges) {
+  const Vec3 lo(0.013, -0.271, 0.104), hi(0.811, 0.377, 0.552);
+  const auto s = test::sample(test::make_box(lo, hi), FrameOptions{40, 0, 1});
+  const TriangleMesh m = dmc(s);
+  test::expect_closed_surface(m, 2, signed_volume(s.mesh), 0.01);
+  const double h = s.frame.min_spacing();
+  // Every vertex on the box; every corner a vertex; every point of the box's edges on the
+  // mesh within a small fraction of a cell (DC places its edge vertices exactly on the
+  // edges; DMC's lie on them too, but a triangle may cut a crease between two of them).
+  for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+    const auto p = m.vertex(v);
+    ASSERT_LT(test::distance_to_box_surface(Vec3(p[0], p[1], p[2]), lo, hi), 1e-6);
+  }
+  auto distance_to_mesh = [&](const Vec3& q) {
+    double best = 1e300;
+    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+      auto corner = [&](int k) { const auto p = m.vertex(m.tri[3 * t + k]); return Vec3(p[0], p[1], p[2]); };
+      best = std::min(best, (closest_point_on_triangle(q, corner(0), corner(1), corner(2)) - q).norm());
+    }
+    return best;
+  };
+  double worst = 0, sum = 0;
+  int samples = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int e = 0; e < 4; ++e)
+      for (int k = 0; k <= 50; ++k) {
+        Vec3 q;
+        q[axis] = lo[axis] + (hi[axis] - lo[axis]) * k / 50;
+        q[(axis + 1) % 3] = (e & 1) ? hi[(axis + 1) % 3] : lo[(axis + 1) % 3];
+        q[(axis + 2) % 3] = (e & 2) ? hi[(axis + 2) % 3] : lo[(axis + 2) % 3];
+        const double d = distance_to_mesh(q);
+        worst = std::max(worst, d);
+        sum += d;
+        ++samples;
+        if (k == 0 || k == 50) EXPECT_LT(d, 1e-6) << "corner";
+      }
+  std::printf("unaligned box DMC: %zu triangles, box edges to mesh: mean %.4f max %.4f cells\n", m.triangle_count(),
+              sum / samples / h, worst / h);
+  EXPECT_LT(sum / samples, 0.02 * h);
+  EXPECT_LT(worst, 0.25 * h);
+}
+
+TEST(Dmc, ThinRoomSurvivesWhereDualContouringLosesItsWalls) {
+  const auto s = test::sample(test::model("thin_room.stl"), FrameOptions{256, 0, 1});
+  DmcStats st;
+  const TriangleMesh m = dmc(s, &st);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 4);  // the outer surface and the one inner room, through the doorway
+  // Uniform Dual Contouring on the same grid only sees the walls that hold a grid vertex:
+  // three of the seven walls are missing, so the rooms are open to the outside.
+  const TriangleMesh dc = dual_contour(s.grid);
+  const auto tdc = test::topology(dc);
+  std::printf("thin room N=256: DMC %zu triangles (Euler %ld), uniform DC %zu triangles (Euler %ld, closed %d)\n",
+              m.triangle_count(), t.euler(), dc.triangle_count(), tdc.euler(), tdc.closed_manifold());
+  RecordProperty("dc_euler", std::to_string(tdc.euler()));
+  EXPECT_NE(tdc.euler(), 4) << "DC was expected to lose walls thinner than a cell";
+  EXPECT_LT(m.triangle_count(), dc.triangle_count() / 3);
+}
+
+TEST(Dmc, SameOutputForAnyThreadCount) {
+  auto run = [](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    const auto s = test::sample(test::model("bracket.stl"), FrameOptions{80, 0, 1});
+    return dmc(s);
+  };
+  const TriangleMesh a = run(1), b = run(2), c = run(8);
+  EXPECT_EQ(a.xyz, b.xyz);
+  EXPECT_EQ(a.tri, b.tri);
+  EXPECT_EQ(a.xyz, c.xyz);
+  EXPECT_EQ(a.tri, c.tri);
 }

@@ -254,7 +254,7 @@ class DualField {
         // cell thin survive); a coarse leaf with one sheet through it is on the side most
         // of it is on, by its grid vertices (corners, edge, face and cell midpoints; ties
         // inside), so a sliver of surface in its corner does not make its air solid.
-        state[v] = s == 1 || majority_inside(o, s) ? on_surface : outside;
+        state[v] = s == 1 || on_crease(v, o, s) || majority_inside(o, s) ? on_surface : outside;
         near_surface[v] = 1;
         return;
       }
@@ -294,6 +294,16 @@ class DualField {
       opposite = opposite || n.dot(ref) < -0.5;
     });
     return opposite;
+  }
+
+  /// Whether the leaf holds a sharp feature: some crossing normal is more than 20 degrees
+  /// from their mean (a smooth leaf's stay within the octree's angle).
+  bool on_crease(std::uint32_t v, const Index3& o, std::uint32_t s) const {
+    const Vec3& mean = tree_.vertex_normals()[v];
+    bool crease = false;
+    grid_.for_each_crossing(o, {o[0] + s, o[1] + s, o[2] + s},
+                            [&](const Vec3&, const Vec3& n) { crease = crease || n.dot(mean) < std::cos(20 * M_PI / 180); });
+    return crease;
   }
 
   bool majority_inside(const Index3& o, std::uint32_t s) const {
@@ -485,9 +495,13 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
     for (int f = 0; f < 6; ++f) {
       if (!((amb >> f) & 1)) continue;
       const int axis = f / 2, side = f % 2;
-      Vec3 centre = Vec3::Zero();
+      std::array<std::uint32_t, 4> face;
+      int m = 0;
       for (int k = 0; k < 8; ++k)
-        if (((k >> axis) & 1) == side) centre += 0.25 * pos[corners[c][k]];
+        if (((k >> axis) & 1) == side) face[m++] = corners[c][k];
+      std::sort(face.begin(), face.end());  // the same sum, bit for bit, in both cells
+      Vec3 centre = Vec3::Zero();
+      for (std::uint32_t v : face) centre += 0.25 * pos[v];
       if (field.inside_point(centre)) join[c] |= static_cast<std::uint8_t>(1 << f);
     }
   });

@@ -304,7 +304,11 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       const Box box = node_box(frame, origin, s);
       const QefSolution sol = qef.solve(box, options.qef);
       const double rms = qef.empty() ? 0 : std::sqrt(sol.error / qef.count());
-      const bool one_sheet = safe && !((cone.half > max_half && rms > tol) || rms > max_rms);
+      // For DMC the vertex stands for the whole leaf: a sheet that only clips the node (its
+      // fit leaves the box) would give the leaf's air the surface's state and bridge its
+      // neighbours through it.
+      const bool one_sheet = safe && !((cone.half > max_half && rms > tol) || rms > max_rms) &&
+                             !(dmc && sol.on_boundary);
       if (!one_sheet && !(dmc && two_sheets(seen, box, max_half, max_rms, options.qef))) return;
       cv.point = sol.point;
       cv.normal = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
