@@ -176,3 +176,28 @@ TEST(Cli, MeshLinesFile) {
   EXPECT_NE(s.output.find("enclose"), std::string::npos) << s.output;
   EXPECT_FALSE(std::filesystem::exists(d / "p.obj"));
 }
+
+TEST(Cli, DualMarchingCubes) {
+  TempDir d;
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "c.obj") + " --method dmc --resolution 30 --stats " +
+                                q(d / "c.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto m = octomesh::read_mesh(d / "c.obj").mesh;
+  const auto t = octomesh::test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  EXPECT_NEAR(octomesh::test::volume(m), 1.0, 1e-9);  // the cube's corners and edges are exact
+  std::ifstream f(d / "c.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["output"]["method"].get<std::string>(), "dmc");
+  EXPECT_TRUE(j["output"]["adaptive"].get<bool>());
+  ASSERT_TRUE(j.contains("dmc"));
+  EXPECT_GT(j["dmc"]["dual_cells"].get<std::size_t>(), 0u);
+  EXPECT_TRUE(j.contains("octree"));
+  // Hollow ball, every leaf at the grid level: two surfaces.
+  const std::string ball = std::string(OCTOMESH_MODELS_DIR) + "/nested_spheres.stl";
+  const CliRun u = octomesh_cli("mesh " + ball + " -o " + q(d / "b.obj") + " --method dmc --uniform --resolution 40");
+  ASSERT_EQ(u.code, 0) << u.output;
+  EXPECT_EQ(octomesh::test::topology(octomesh::read_mesh(d / "b.obj").mesh).euler(), 4);
+  EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "x.obj") + " --method dmc --near 2").code, 1);
+}
