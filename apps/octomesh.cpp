@@ -168,6 +168,7 @@ int run_mesh(const MeshArgs& args) {
                    {"snapped", ds.snapped},               {"unresolved", ds.unresolved},
                    {"degenerate_dropped", ds.degenerate_dropped}, {"forced_diagonals", ds.forced_diagonals},
                    {"collapsed_edges", ds.collapsed_edges},       {"tiny_components", ds.tiny_components},
+                   {"split_vertices", ds.split_vertices},
                    {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges}};
     } else {
       out = octomesh::dual_contour(tree, grid, &cs);

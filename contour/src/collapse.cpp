@@ -145,4 +145,153 @@ CollapseStats collapse_short_edges(TriangleMesh& mesh, double length, double bub
   return st;
 }
 
+std::size_t split_nonmanifold(TriangleMesh& mesh) {
+  const std::size_t nt = mesh.triangle_count();
+  // Every triangle corner as (edge from it, triangle): edge a -> b where a is the corner.
+  struct Side {
+    std::uint32_t lo, hi;  // undirected edge
+    std::uint32_t tri;
+    int k;                 // the edge is tri's corners k -> k+1
+  };
+  std::vector<Side> sides;
+  sides.reserve(3 * nt);
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = mesh.tri[3 * t + k], b = mesh.tri[3 * t + (k + 1) % 3];
+      sides.push_back({std::min(a, b), std::max(a, b), static_cast<std::uint32_t>(t), k});
+    }
+  std::sort(sides.begin(), sides.end(), [](const Side& x, const Side& y) {
+    return x.lo < y.lo || (x.lo == y.lo && (x.hi < y.hi || (x.hi == y.hi && x.tri < y.tri)));
+  });
+  // across[3 t + k]: the triangle on the other side of tri t's edge k (none when unpaired).
+  constexpr std::uint32_t none = 0xFFFFFFFFu;
+  std::vector<std::uint32_t> across(3 * nt, none);
+  bool any = false;
+  std::vector<std::vector<std::uint32_t>> around(mesh.vertex_count());
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) around[mesh.tri[3 * t + k]].push_back(static_cast<std::uint32_t>(t));
+  std::vector<std::uint32_t> fan, label;
+  // Labels the triangles around v by fan (joined through the paired edges at v); returns
+  // the number of fans.
+  auto fans_at = [&](std::uint32_t v) {
+    const auto& ts = around[v];
+    label.assign(ts.size(), none);
+    std::uint32_t fans = 0;
+    for (std::size_t s0 = 0; s0 < ts.size(); ++s0) {
+      if (label[s0] != none) continue;
+      label[s0] = fans;
+      fan.assign(1, static_cast<std::uint32_t>(s0));
+      while (!fan.empty()) {
+        const std::uint32_t cur = fan.back();
+        fan.pop_back();
+        const std::uint32_t t = ts[cur];
+        for (int k = 0; k < 3; ++k) {
+          if (mesh.tri[3 * t + k] != v && mesh.tri[3 * t + (k + 1) % 3] != v) continue;  // an edge at v
+          const std::uint32_t o = across[3 * t + k];
+          if (o == none) continue;
+          const auto it = std::find(ts.begin(), ts.end(), o);
+          const std::size_t oi = static_cast<std::size_t>(it - ts.begin());
+          if (it != ts.end() && label[oi] == none) {
+            label[oi] = fans;
+            fan.push_back(static_cast<std::uint32_t>(oi));
+          }
+        }
+      }
+      ++fans;
+    }
+    return fans;
+  };
+  for (std::size_t i = 0; i < sides.size();) {
+    std::size_t j = i;
+    while (j < sides.size() && sides[j].lo == sides[i].lo && sides[j].hi == sides[i].hi) ++j;
+    if (j - i == 2) {
+      across[3 * sides[i].tri + sides[i].k] = sides[i + 1].tri;
+      across[3 * sides[i + 1].tri + sides[i + 1].k] = sides[i].tri;
+    } else if (j - i > 2) {
+      any = true;
+      const Vec3 a = vertex_of(mesh, sides[i].lo), b = vertex_of(mesh, sides[i].hi);
+      const Vec3 axis = (b - a).normalized();
+      const Vec3 e1 = axis.unitOrthogonal(), e2 = axis.cross(e1);
+      struct Around {
+        double angle;
+        int dir;  // +1: the triangle runs lo -> hi
+        const Side* side;
+      };
+      std::vector<Around> ring;
+      for (std::size_t q = i; q < j; ++q) {
+        const Side& sd = sides[q];
+        const std::uint32_t c = mesh.tri[3 * sd.tri + (sd.k + 2) % 3];
+        const Vec3 w = vertex_of(mesh, c) - a;
+        const bool forward = mesh.tri[3 * sd.tri + sd.k] == sd.lo;
+        ring.push_back({std::atan2(w.dot(e2), w.dot(e1)), forward ? 1 : -1, &sd});
+      }
+      std::sort(ring.begin(), ring.end(), [](const Around& x, const Around& y) {
+        return x.angle < y.angle || (x.angle == y.angle && x.side->tri < y.side->tri);
+      });
+      // A triangle running hi -> lo has the solid on its counter-clockwise side: it pairs
+      // with the next triangle around the edge, which runs lo -> hi.
+      const std::size_t n = ring.size();
+      std::vector<std::uint8_t> paired(n, 0);
+      auto pair = [&](std::size_t p, std::size_t q) {
+        across[3 * ring[p].side->tri + ring[p].side->k] = ring[q].side->tri;
+        across[3 * ring[q].side->tri + ring[q].side->k] = ring[p].side->tri;
+        paired[p] = paired[q] = 1;
+      };
+      for (std::size_t q = 0; q < n; ++q)
+        if (!paired[q] && !paired[(q + 1) % n] && ring[q].dir == -1 && ring[(q + 1) % n].dir == 1) pair(q, (q + 1) % n);
+      // Folded geometry (orientations not alternating around the edge): pair what is left
+      // in order, so the result is a 2-manifold whatever the positions.
+      for (std::size_t q = 0; q < n; ++q)
+        for (std::size_t r = 0; r < n && !paired[q] && ring[q].dir == -1; ++r)
+          if (!paired[r] && ring[r].dir == 1) pair(q, r);
+      // Two sheets that also meet elsewhere around the edge's end (one surface folding
+      // back onto itself) separate only with the other pairing: the end's triangles must
+      // fall into two fans.
+      if (n == 4) {
+        auto separated = [&] {
+          fans_at(sides[i].lo);
+          const auto& ts = around[sides[i].lo];
+          std::uint32_t first = none;
+          for (const Around& x : ring) {
+            const std::uint32_t l = label[std::find(ts.begin(), ts.end(), x.side->tri) - ts.begin()];
+            if (first == none) first = l;
+            else if (l != first) return true;
+          }
+          return false;
+        };
+        if (!separated()) {
+          std::size_t minus[2], plus[2], m = 0, p = 0;
+          for (std::size_t q = 0; q < n; ++q) (ring[q].dir == -1 ? minus[m++] : plus[p++]) = q;
+          if (m == 2 && p == 2) {
+            const bool first = across[3 * ring[minus[0]].side->tri + ring[minus[0]].side->k] == ring[plus[0]].side->tri;
+            std::fill(paired.begin(), paired.end(), 0);
+            pair(minus[0], plus[first ? 1 : 0]);
+            pair(minus[1], plus[first ? 0 : 1]);
+          }
+        }
+      }
+    }
+    i = j;
+  }
+  if (!any) return 0;
+  // One vertex per fan.
+  std::size_t copies = 0;
+  for (std::uint32_t v = 0; v < around.size(); ++v) {
+    const auto ts = around[v];
+    if (ts.size() < 2) continue;
+    const std::uint32_t fans = fans_at(v);
+    for (std::uint32_t f = 1; f < fans; ++f) {
+      const auto copy = static_cast<std::uint32_t>(mesh.vertex_count());
+      const Vec3 p = vertex_of(mesh, v);
+      mesh.xyz.insert(mesh.xyz.end(), {p[0], p[1], p[2]});
+      ++copies;
+      for (std::size_t q = 0; q < ts.size(); ++q)
+        if (label[q] == f)
+          for (int k = 0; k < 3; ++k)
+            if (mesh.tri[3 * ts[q] + k] == v) mesh.tri[3 * ts[q] + k] = copy;
+    }
+  }
+  return copies;
+}
+
 }  // namespace octomesh::detail

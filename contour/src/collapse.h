@@ -24,4 +24,12 @@ struct CollapseStats {
 CollapseStats collapse_short_edges(TriangleMesh& mesh, double length, double bubble_size = 0,
                                    double bubble_thickness = 0);
 
+/// Makes a closed, consistently oriented triangle mesh a 2-manifold where sheets touch: at
+/// an edge with more than two triangles, the triangles are sorted around it and each one
+/// facing the next across a solid wedge is paired with it; then every vertex whose
+/// triangles form several fans (joined through paired or ordinary edges) gets one copy per
+/// fan. Touching solids stay touching (same positions) but are separate sheets. Returns
+/// the number of vertex copies made.
+std::size_t split_nonmanifold(TriangleMesh& mesh);
+
 }  // namespace octomesh::detail

@@ -605,8 +605,12 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
   }
   // Flat bubbles a few cells across are what is left where samples on the surface ended
   // up on either side of it; nothing thinner than the near distance is resolved anyway.
-  const detail::CollapseStats cs =
+  detail::CollapseStats cs =
       detail::collapse_short_edges(mesh, std::max(snap, 1e-9 * h), 8 * h, options.near * h);
+  // Degenerate dual cells whose faces share two edges can make two sheets share an edge:
+  // keep them apart as touching sheets, and drop what comes off as a flat bubble.
+  const std::size_t split = detail::split_nonmanifold(mesh);
+  if (split) cs.tiny_components += detail::collapse_short_edges(mesh, 0, 8 * h, options.near * h).tiny_components;
   if (stats) {
     stats->dual_vertices = stats->on_surface = stats->snapped = stats->unresolved = 0;
     stats->dual_cells = corners.size();
@@ -625,6 +629,7 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
     stats->degenerate_dropped = dropped;
     stats->flipped = flipped;
     stats->collapsed_edges = cs.collapsed;
+    stats->split_vertices = split;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
   }

@@ -67,6 +67,7 @@ struct DmcStats {
   std::size_t forced_diagonals = 0;    ///< polygons with no fan avoiding a diagonal on a cell face
   std::size_t collapsed_edges = 0;     ///< edges within the snap distance collapsed (link condition kept)
   std::size_t tiny_components = 0;     ///< closed components within the snap distance, removed
+  std::size_t split_vertices = 0;      ///< vertex copies keeping touching sheets apart (2-manifold)
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
 };
