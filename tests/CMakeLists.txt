@@ -6,6 +6,8 @@ target_link_libraries(octomesh_tests PRIVATE octomesh::io octomesh::qef octomesh
                       TBB::tbb nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(octomesh_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                            OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
+# Internals of contour/ (the manifold repair) are tested directly.
+target_include_directories(octomesh_tests PRIVATE ${PROJECT_SOURCE_DIR}/contour/src)
 add_dependencies(octomesh_tests octomesh)
 gtest_discover_tests(octomesh_tests DISCOVERY_TIMEOUT 60)
 

@@ -103,7 +103,9 @@ inline void expect_closed_surface(const TriangleMesh& m, long euler, double inpu
   EXPECT_EQ(t.boundary_edges, 0u);
   EXPECT_EQ(t.nonmanifold_edges, 0u);
   EXPECT_EQ(t.misoriented_edges, 0u);
-  if (check_vertices) EXPECT_EQ(t.nonmanifold_vertices, 0u);
+  if (check_vertices) {
+    EXPECT_EQ(t.nonmanifold_vertices, 0u);
+  }
   EXPECT_EQ(t.euler(), euler);
   // Outward orientation: the enclosed volume is positive and close to the input's.
   EXPECT_NEAR(volume(m), input_volume, volume_tolerance * input_volume);

@@ -8,6 +8,7 @@
 #include <tbb/global_control.h>
 
 #include "box_checks.h"
+#include "collapse.h"
 #include "mesh_checks.h"
 #include "octomesh/contour.h"
 #include "shapes.h"
@@ -324,4 +325,78 @@ TEST(Dmc, SameOutputForAnyThreadCount) {
   EXPECT_EQ(a.tri, b.tri);
   EXPECT_EQ(a.xyz, c.xyz);
   EXPECT_EQ(a.tri, c.tri);
+}
+
+namespace {
+
+/// Two unit cubes touching along the edge x = 1, y = 1, sharing its two vertices.
+TriangleMesh cubes_sharing_an_edge() {
+  TriangleMesh a = test::make_box(Vec3(0, 0, 0), Vec3(1, 1, 1));
+  const TriangleMesh b = test::make_box(Vec3(1, 1, 0), Vec3(2, 2, 1));
+  const auto offset = static_cast<std::uint32_t>(a.vertex_count());
+  a.xyz.insert(a.xyz.end(), b.xyz.begin(), b.xyz.end());
+  for (std::uint32_t v : b.tri) a.tri.push_back(v + offset);
+  // Weld coincident vertices.
+  std::vector<std::uint32_t> to(a.vertex_count());
+  for (std::uint32_t v = 0; v < to.size(); ++v) {
+    to[v] = v;
+    for (std::uint32_t w = 0; w < v; ++w)
+      if (a.vertex(v) == a.vertex(w)) {
+        to[v] = to[w];
+        break;
+      }
+  }
+  for (auto& v : a.tri) v = to[v];
+  return a;
+}
+
+}  // namespace
+
+TEST(ManifoldRepair, CubesSharingAnEdgeBecomeTwoTouchingClosedSurfaces) {
+  TriangleMesh m = cubes_sharing_an_edge();
+  ASSERT_EQ(test::topology(m).nonmanifold_edges, 1u);
+  EXPECT_EQ(detail::split_nonmanifold(m), 2u);  // both ends of the shared edge get a copy
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 4);  // two spheres
+  EXPECT_NEAR(test::volume(m), 2.0, 1e-12);
+  TriangleMesh once = test::make_box(Vec3(0, 0, 0), Vec3(1, 1, 1));
+  EXPECT_EQ(detail::split_nonmanifold(once), 0u);
+}
+
+TEST(ManifoldRepair, ShortEdgesCollapseAndTheSurfaceStaysClosed) {
+  // A cube whose edge from corner (0,0,0) to (1,0,0) is split by a vertex 1e-7 from the
+  // corner: the four triangles around it have a tiny edge, which collapses back.
+  TriangleMesh m = test::make_box(Vec3(0, 0, 0), Vec3(1, 1, 1));
+  std::uint32_t c0 = 0, c1 = 0;
+  for (std::uint32_t v = 0; v < m.vertex_count(); ++v) {
+    const auto p = m.vertex(v);
+    if (p == std::array<double, 3>{0, 0, 0}) c0 = v;
+    if (p == std::array<double, 3>{1, 0, 0}) c1 = v;
+  }
+  const auto mid = static_cast<std::uint32_t>(m.vertex_count());
+  m.xyz.insert(m.xyz.end(), {1e-7, 0, 0});
+  std::vector<std::uint32_t> tri;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    std::uint32_t* f = &m.tri[3 * t];
+    int k = -1;
+    for (int e = 0; e < 3; ++e)
+      if ((f[e] == c0 && f[(e + 1) % 3] == c1) || (f[e] == c1 && f[(e + 1) % 3] == c0)) k = e;
+    if (k < 0) {
+      tri.insert(tri.end(), f, f + 3);
+      continue;
+    }
+    const std::uint32_t a = f[k], b = f[(k + 1) % 3], c = f[(k + 2) % 3];
+    tri.insert(tri.end(), {a, mid, c, mid, b, c});
+  }
+  m.tri = tri;
+  ASSERT_EQ(m.triangle_count(), 14u);
+  ASSERT_TRUE(test::topology(m).closed_manifold());
+  const auto st = detail::collapse_short_edges(m, 1e-3);
+  EXPECT_EQ(st.collapsed, 1u);
+  EXPECT_EQ(m.triangle_count(), 12u);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  EXPECT_NEAR(test::volume(m), 1.0, 1e-6);
 }
