@@ -288,7 +288,9 @@ TEST(Dmc, UnalignedBoxKeepsItsCornersAndEdges) {
         worst = std::max(worst, d);
         sum += d;
         ++samples;
-        if (k == 0 || k == 50) EXPECT_LT(d, 1e-6) << "corner";
+        if (k == 0 || k == 50) {
+          EXPECT_LT(d, 1e-6) << "corner";
+        }
       }
   std::printf("unaligned box DMC: %zu triangles, box edges to mesh: mean %.4f max %.4f cells\n", m.triangle_count(),
               sum / samples / h, worst / h);
