@@ -8,8 +8,6 @@
 #include <bit>
 #include <cmath>
 #include <limits>
-#include <cstdio>
-#include <cstdlib>
 
 #include "collapse.h"
 #include "dual_traversal.h"
@@ -52,12 +50,12 @@ struct CellCollector {
         ids[c] = tree.first_vertex(n);
         in += leaf_state[ids[c]] != outside;
         ++leaves;
-      } else if (Traversal::is_outside(n)) {
-        ids[c] = empty_tag | tree.key(n);
       } else {
         ids[c] = empty_tag | tree.key(n);
-        const Index3 o = tree.origin(n);
-        in += grid.inside_or_outer(o[0], o[1], o[2]);
+        if (!Traversal::is_outside(n)) {  // nodes beyond the root are outside
+          const Index3 o = tree.origin(n);
+          in += grid.inside_or_outer(o[0], o[1], o[2]);
+        }
       }
     }
     if (with_leaf ? leaves > 0 : (in != 0 && in != 8)) cells.push_back(ids);
@@ -479,7 +477,6 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
   const std::vector<Vec3>& pos = field.pos;
   const std::vector<std::uint8_t>& state = field.state;
   const std::vector<std::array<std::uint32_t, 8>>& corners = field.corners;
-  // Every sign-changing dual edge, once: the pair of its dual vertices.
   auto signs_of = [&](const std::array<std::uint32_t, 8>& c) {
     int cc = 0;
     for (int k = 0; k < 8; ++k) cc |= (state[c[k]] != outside) << k;
@@ -509,6 +506,7 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
   auto cube_edge_key = [&](const std::array<std::uint32_t, 8>& c, int e) {
     return edge_key(c[detail::edge_corner(e, 0)], c[detail::edge_corner(e, 1)]);
   };
+  // Every sign-changing dual edge, once: the pair of its dual vertices.
   std::vector<std::size_t> first(corners.size() + 1, 0);
   tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
     std::size_t n = 0;
@@ -546,7 +544,10 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
       }
     }
     if (t < 0) {  // no crossing seen: at an end on the surface (rays grazing it there miss it), else unknown
-      t = state[a] == on_surface ? 0 : (state[b] == on_surface ? 1 : 0.5);
+      auto on_input = [&](std::uint32_t v) {
+        return state[v] == on_surface || (v < field.leaves.size() && field.near_surface[v]);
+      };
+      t = on_input(a) ? 0 : (on_input(b) ? 1 : 0.5);
       if (t == 0.5) edge_kind[i] = 2;
     }
     // Where the surface passes within the snap distance of a dual vertex, the crossing is

@@ -11,8 +11,6 @@ namespace {
 
 using detail::Node;
 using detail::Quad;
-using detail::quad_du;
-using detail::quad_dv;
 
 /// The edge as a cube edge of the cell in each quadrant: t1 + 2 t2 with t = 1 - offset.
 constexpr int quad_local_edge[4] = {3, 2, 0, 1};
