@@ -296,6 +296,9 @@ int main(int argc, char** argv) {
   mesh->add_option("--near", m.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
+  mesh->add_option("--max-leaf", m.dmc.max_leaf_cells, "dmc: widest leaf, in finest cells (0: no limit)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024}));
   mesh->add_option("--dmc-rounds", m.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
       ->capture_default_str()
       ->check(CLI::Range(0, 64));

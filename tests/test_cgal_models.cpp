@@ -104,3 +104,24 @@ TEST(ThinRoom, DualMarchingCubesAt256KeepsEveryWallWithinOneCell) {
               m.triangle_count(), d.hausdorff / h, d.mesh_to_ref / h, d.ref_to_mesh / h, d.spacing / h);
   EXPECT_LE(d.hausdorff, h);
 }
+
+TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
+  const Octree tree = build_dmc_octree(s.grid, *s.scene, {});
+  const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
+  std::printf("fandisk DMC N=256: %zu triangles, Hausdorff mesh->ref %.3f ref->mesh %.3f cells, mean %.4f cells,"
+              " feature error mean %.4f max %.4f cells\n",
+              m.triangle_count(), d.mesh_to_ref / h, d.ref_to_mesh / h, d.mean / h, d.feature_mean / h,
+              d.feature_max / h);
+  EXPECT_LE(d.feature_mean, 0.1 * h);  // the sharp edges survive
+  EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 10);
+  // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
+  EXPECT_LE(d.hausdorff, 3 * h);
+}

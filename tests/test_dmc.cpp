@@ -239,7 +239,9 @@ INSTANTIATE_TEST_SUITE_P(Models, DmcModels,
                                            DmcCase{"torus.stl", 128, 0, 0.03},
                                            DmcCase{"nested_spheres.stl", 64, 4, 0.05},
                                            DmcCase{"nested_spheres.stl", 128, 4, 0.05},
-                                           DmcCase{"bracket.stl", 64, -4, 0.03}, DmcCase{"rocket.stl", 128, 2, 0.03},
+                                           DmcCase{"bracket.stl", 64, -4, 0.03}, DmcCase{"bracket.stl", 150, -4, 0.03},
+                                           DmcCase{"rocket.stl", 128, 2, 0.03}, DmcCase{"rocket.stl", 256, 2, 0.03},
+                                           DmcCase{"thin_room.stl", 128, 4, 0.3},
                                            DmcCase{"thin_room.stl", 256, 4, 0.2}),
                          [](const auto& info) {
                            std::string n = info.param.file;

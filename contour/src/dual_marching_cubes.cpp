@@ -449,6 +449,11 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
   options.contouring = OctreeOptions::Contouring::dmc;
+  if (dmc.max_leaf_cells > 0) {
+    int levels = 0;
+    while ((2 << levels) <= dmc.max_leaf_cells) ++levels;  // floor(log2)
+    options.min_depth = std::max(options.min_depth, octree_depth(grid.frame()) - levels);
+  }
   std::vector<std::uint64_t> split = options.split;
   for (int round = 0;; ++round) {
     options.split = split;

@@ -53,6 +53,11 @@ struct DmcOptions {
   double snap = 0.01;
   /// Rounds of refinement by build_dmc_octree.
   int max_rounds = 12;
+  /// build_dmc_octree keeps leaves at most this many finest cells wide (a power of two; 0:
+  /// no limit). Bigger leaves let a dual vertex on the surface stand for too much air or
+  /// solid: at 4, DMC's topology was right on every model in models/ and fandisk at N = 256;
+  /// at 8 or more the rocket, the bracket and fandisk got handles (bench/RESULTS.md).
+  int max_leaf_cells = 4;
 };
 
 struct DmcStats {
