@@ -19,6 +19,18 @@ std::filesystem::path cgal_mesh(const std::string& name) {
   if (!std::filesystem::exists(path))                                                                  \
     GTEST_SKIP() << path << " is missing: run scripts/fetch-cgal-data (it downloads Debian's libcgal-demo)";
 
+/// One line with the distances of a mesh to its input, in finest cells.
+void print_distance(const char* what, const TriangleMesh& m, const DistanceReport& d, double h) {
+  std::printf("%s: %zu triangles, Hausdorff %.3f cells (mesh->ref %.3f, ref->mesh %.3f, sampled every %.3f cells),"
+              " mean %.4f cells, feature error mean %.4f max %.4f cells\n",
+              what, m.triangle_count(), d.hausdorff / h, d.mesh_to_ref / h, d.ref_to_mesh / h, d.spacing / h,
+              d.mean / h, d.feature_mean / h, d.feature_max / h);
+}
+
+TriangleMesh dmc(const test::Sampled& s) {
+  return dual_marching_cubes(build_dmc_octree(s.grid, *s.scene, {}), s.grid, *s.scene);
+}
+
 }  // namespace
 
 TEST(Fandisk, DualContourAt256IsClosedManifoldSharpAndWithinOneCell) {
@@ -73,10 +85,7 @@ TEST(Fandisk, AdaptiveDualContourAt256IsClosedManifoldSharpAndSmall) {
   EXPECT_EQ(t.euler(), 2);
   const double h = s.frame.min_spacing();
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
-  std::printf("fandisk adaptive DC N=256: %zu triangles, Hausdorff mesh->ref %.3f ref->mesh %.3f cells, mean %.4f cells,"
-              " feature error mean %.4f max %.4f cells\n",
-              m.triangle_count(), d.mesh_to_ref / h, d.ref_to_mesh / h, d.mean / h, d.feature_mean / h,
-              d.feature_max / h);
+  print_distance("fandisk adaptive DC N=256", m, d, h);
   EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 20);
   EXPECT_LE(d.ref_to_mesh + d.spacing, h);  // the whole part is covered within a cell
   EXPECT_LE(d.mean, 0.05 * h);
@@ -92,16 +101,13 @@ TEST(Fandisk, AdaptiveDualContourAt256IsClosedManifoldSharpAndSmall) {
 // see Dmc.ThinRoomSurvivesWhereDualContouringLosesItsWalls).
 TEST(ThinRoom, DualMarchingCubesAt256KeepsEveryWallWithinOneCell) {
   const auto s = test::sample(test::model("thin_room.stl"), FrameOptions{256, 0, 1});
-  const Octree tree = build_dmc_octree(s.grid, *s.scene, {});
-  const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene);
+  const TriangleMesh m = dmc(s);
   const auto t = test::topology(m);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 4);
   const double h = s.frame.min_spacing();
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 2, 30});
-  std::printf("thin room N=256: DMC %zu triangles, Hausdorff %.3f cells (mesh->ref %.3f, ref->mesh %.3f, sampled every"
-              " %.3f cells)\n",
-              m.triangle_count(), d.hausdorff / h, d.mesh_to_ref / h, d.ref_to_mesh / h, d.spacing / h);
+  print_distance("thin room DMC N=256", m, d, h);
   EXPECT_LE(d.hausdorff, h);
 }
 
@@ -109,17 +115,13 @@ TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   const auto path = cgal_mesh("fandisk.off");
   REQUIRE_CGAL_MESH(path);
   const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
-  const Octree tree = build_dmc_octree(s.grid, *s.scene, {});
-  const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene);
+  const TriangleMesh m = dmc(s);
   const auto t = test::topology(m);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
   const double h = s.frame.min_spacing();
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
-  std::printf("fandisk DMC N=256: %zu triangles, Hausdorff mesh->ref %.3f ref->mesh %.3f cells, mean %.4f cells,"
-              " feature error mean %.4f max %.4f cells\n",
-              m.triangle_count(), d.mesh_to_ref / h, d.ref_to_mesh / h, d.mean / h, d.feature_mean / h,
-              d.feature_max / h);
+  print_distance("fandisk DMC N=256", m, d, h);
   EXPECT_LE(d.feature_mean, 0.1 * h);  // the sharp edges survive
   EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 10);
   // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
