@@ -1,7 +1,7 @@
 // octomesh: triangle-mesh CAD models to dual-contoured surface meshes.
 //
 // Exit codes: 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not written,
-// 5 out of memory or internal error.
+// 4 a --require failed, 5 out of memory or internal error.
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -15,6 +15,7 @@
 #include <string>
 #include <tbb/global_control.h>
 
+#include "check.h"
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
@@ -24,7 +25,7 @@ namespace {
 using octomesh::Frame;
 using Json = nlohmann::ordered_json;
 
-enum Exit { ok = 0, usage = 1, bad_input = 2, bad_output = 3, internal = 5 };
+enum Exit { ok = 0, usage = 1, bad_input = 2, bad_output = 3, requirement_failed = 4, internal = 5 };
 
 struct MeshArgs {
   std::string input, output, mesh_lines, stats_file, method = "dc";
@@ -36,7 +37,17 @@ struct MeshArgs {
   octomesh::DmcOptions dmc;
   int max_depth = 0;
   bool uniform = false;
+  bool check = false;
+  std::vector<std::string> require;
   bool verbose = false, quiet = false;
+};
+
+struct CheckArgs {
+  std::string mesh, reference, json;
+  std::vector<std::string> require;
+  octomesh::app::CheckSettings settings;
+  bool no_self_intersections = false;
+  bool quiet = false;
 };
 
 double peak_memory_mb() {
@@ -104,6 +115,9 @@ int run_mesh(const MeshArgs& args) {
     std::fprintf(stderr, "octomesh: %s: unknown output format (use .obj, .ply, .stl or .off)\n", args.output.c_str());
     return usage;
   }
+
+  // Requirements are checked before any work, so a typo costs nothing.
+  const auto requirements = octomesh::app::parse_requirements(args.require, true, true);
 
   Json stats;
   Json times;
@@ -178,6 +192,16 @@ int run_mesh(const MeshArgs& args) {
   note("writing");
   octomesh::write_mesh(args.output, out);
   times["write"] = clock.lap();
+  bool passed = true;
+  if (args.check || !requirements.empty()) {
+    note("checking");
+    octomesh::app::CheckSettings cs_settings;
+    cs_settings.cell = frame.min_spacing();
+    Json check = octomesh::app::check_report(out, &in.mesh, cs_settings);
+    passed = octomesh::app::evaluate_requirements(check, requirements);
+    stats["check"] = check;
+    times["check"] = clock.lap();
+  }
   times["total"] = total.lap();
   if (progress) std::fprintf(stderr, "\r\033[K");
 
@@ -217,21 +241,7 @@ int run_mesh(const MeshArgs& args) {
   stats["peak_memory_mb"] = peak_memory_mb();
   stats["threads"] = args.threads;
 
-  if (!args.stats_file.empty()) {
-    const std::filesystem::path tmp = args.stats_file + ".tmp";
-    bool written = false;
-    {
-      std::ofstream f(tmp);
-      f << stats.dump(2) << '\n';
-      written = static_cast<bool>(f);
-    }
-    std::error_code ec;
-    if (written) std::filesystem::rename(tmp, args.stats_file, ec);
-    if (!written || ec) {
-      std::filesystem::remove(tmp, ec);
-      throw octomesh::OutputError(args.stats_file, "cannot write the statistics");
-    }
-  }
+  if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
   if (!args.quiet) {
     std::fprintf(stderr,
                  "octomesh %s: %zu input triangles -> %zu vertices, %zu triangles (%s)\n"
@@ -247,9 +257,36 @@ int run_mesh(const MeshArgs& args) {
     if (!octree_stats.is_null()) std::fprintf(stderr, "  octree depth %d, leaves per level %s\n",
                                               octree_stats["depth"].get<int>(),
                                               octree_stats["leaves_per_level"].dump().c_str());
+    if (stats.contains("check")) std::fprintf(stderr, "check:\n%s", octomesh::app::summary(stats["check"]).c_str());
     if (args.verbose) std::fprintf(stderr, "%s\n", stats.dump(2).c_str());
   }
-  return ok;
+  return passed ? ok : requirement_failed;
+}
+
+int run_check(const CheckArgs& args) {
+  const auto requirements =
+      octomesh::app::parse_requirements(args.require, !args.reference.empty(), args.settings.cell > 0);
+  octomesh::ReadOptions keep;
+  keep.keep_all = true;  // degenerate and duplicate faces are findings, not noise
+  const octomesh::ReadResult mesh = octomesh::read_mesh(args.mesh, keep);
+  std::optional<octomesh::ReadResult> reference;
+  if (!args.reference.empty()) reference = octomesh::read_mesh(args.reference);
+  octomesh::app::CheckSettings settings = args.settings;
+  settings.self_intersections = !args.no_self_intersections;
+  Json report = octomesh::app::check_report(mesh.mesh, reference ? &reference->mesh : nullptr, settings);
+  report["mesh"]["file"] = args.mesh;
+  if (reference) report["distance"]["reference"] = args.reference;
+  const bool passed = octomesh::app::evaluate_requirements(report, requirements);
+  if (!args.json.empty()) {
+    if (args.json == "-")
+      std::printf("%s\n", report.dump(2).c_str());
+    else
+      octomesh::write_file(args.json, report.dump(2) + "\n");
+  }
+  if (!args.quiet && args.json != "-")
+    std::printf("%s%s\n%s", args.mesh.c_str(), reference ? (" against " + args.reference).c_str() : "",
+                octomesh::app::summary(report).c_str());
+  return passed ? ok : requirement_failed;
 }
 
 }  // namespace
@@ -304,8 +341,36 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 64));
   mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
+  mesh->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
+  mesh->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
+      ->delimiter(',');
   mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
   mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");
+
+  CheckArgs c;
+  CLI::App* check = app.add_subcommand("check", "check a mesh (any triangle soup): topology, self-intersections, "
+                                                 "triangle quality, and distances to a reference");
+  check->add_option("mesh", c.mesh, "mesh to check (STL, OBJ, PLY, OFF)")->required();
+  check->add_option("--ref", c.reference, "reference: Hausdorff, mean, feature and normal errors against it");
+  check->add_option("--json", c.json, "write the report as JSON (- for standard output)");
+  check->add_option("--cell", c.settings.cell, "finest cell size of the run that made the mesh: distances in cells too")
+      ->check(CLI::PositiveNumber);
+  check->add_option("--accuracy", c.settings.accuracy,
+                    "distance sample spacing (default: cell / 4, else diagonal / 2000); true distances exceed the "
+                    "reported ones by at most this")
+      ->check(CLI::PositiveNumber);
+  check->add_option("--feature-angle", c.settings.feature_angle, "reference edges sharper than this are features (degrees)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 180.0));
+  check->add_flag("--no-self-intersections", c.no_self_intersections, "skip the self-intersection test");
+  check->add_option("--require", c.require,
+                    "exit 4 unless all hold, comma-separated: closed, manifold, orientable, oriented, "
+                    "no-self-intersections, no-degenerate-faces, or NAME<=X / >= / < / > / == with NAME one of "
+                    "triangles, components, genus, euler, boundary_edges, nonmanifold_edges, "
+                    "self_intersecting_pairs, min_angle, normal_mean, normal_p95, hausdorff, mesh_to_ref, "
+                    "ref_to_mesh, mean, feature_max, feature_mean (lengths absolute, or with _cells or _rel)")
+      ->delimiter(',');
+  check->add_flag("-q,--quiet", c.quiet, "print nothing but errors");
 
   try {
     app.parse(argc, argv);
@@ -314,6 +379,10 @@ int main(int argc, char** argv) {
   }
   try {
     if (*mesh) return run_mesh(m);
+    if (*check) return run_check(c);
+  } catch (const octomesh::app::RequirementError& e) {
+    std::fprintf(stderr, "octomesh: %s\n", e.what());
+    return usage;
   } catch (const octomesh::InputError& e) {
     std::fprintf(stderr, "octomesh: %s\n", e.what());
     return bad_input;

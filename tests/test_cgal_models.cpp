@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "mesh_checks.h"
+#include "octomesh/check.h"
 #include "octomesh/verify.h"
 #include "shapes.h"
 
@@ -126,4 +127,51 @@ TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 10);
   // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
   EXPECT_LE(d.hausdorff, 3 * h);
+}
+
+TEST(CheckOnCgalData, VerdictsOnKnownMeshes) {
+  struct Case {
+    const char* name;
+    bool closed;
+    int genus;
+    std::size_t components, boundary_edges, intersecting;
+  };
+  // Genus from the names (a triple and a double torus); the open cube lacks one face; the
+  // tetrahedron is pierced by a triangle through one face.
+  for (const Case& k : {Case{"3torus.off", true, 3, 1, 0, 0}, Case{"double-torus-example.off", true, 2, 1, 0, 0},
+                        Case{"cube-ouvert.off", false, -1, 1, 4, 0},
+                        Case{"tetra_intersected_by_triangle.off", false, -1, 2, 3, 1},
+                        Case{"fandisk.off", true, 0, 1, 0, 0}}) {
+    const auto path = cgal_mesh(k.name);
+    REQUIRE_CGAL_MESH(path);
+    ReadOptions keep;
+    keep.keep_all = true;
+    const MeshCheck c = check_mesh(read_mesh(path, keep).mesh);
+    EXPECT_EQ(c.closed, k.closed) << k.name;
+    EXPECT_TRUE(c.manifold) << k.name;
+    EXPECT_TRUE(c.oriented) << k.name;
+    EXPECT_EQ(c.genus, k.genus) << k.name;
+    EXPECT_EQ(c.components, k.components) << k.name;
+    EXPECT_EQ(c.boundary_edges, k.boundary_edges) << k.name;
+    EXPECT_EQ(c.self_intersecting_pairs, k.intersecting) << k.name;
+  }
+  const auto tetra = check_mesh(read_mesh(cgal_mesh("tetra_intersected_by_triangle.off")).mesh);
+  ASSERT_EQ(tetra.intersecting_examples.size(), 1u);
+  EXPECT_EQ(tetra.intersecting_examples[0], (std::pair<std::size_t, std::size_t>{2, 4}));
+}
+
+TEST(CheckOnCgalData, FandiskAgainstItself) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const TriangleMesh m = read_mesh(path).mesh;
+  const DistanceReport d = measure_distance(m, m);
+  const double eps = 1e-12 * bounds_of(m).diagonal();
+  EXPECT_LE(d.hausdorff, eps);
+  EXPECT_LE(d.mean, eps);
+  EXPECT_LE(d.feature_max, eps);
+  EXPECT_GT(d.sharp_edges, 500u);
+  EXPECT_LE(d.normal_p95, 1e-6);
+  // Diagonal / 2000 by default, coarser where a side would need more than 4M samples.
+  EXPECT_GE(d.spacing, bounds_of(m).diagonal() / 2000);
+  EXPECT_LE(d.samples, 2 * DistanceOptions{}.max_samples);
 }

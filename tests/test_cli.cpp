@@ -201,3 +201,94 @@ TEST(Cli, DualMarchingCubes) {
   EXPECT_EQ(octomesh::test::topology(octomesh::read_mesh(d / "b.obj").mesh).euler(), 4);
   EXPECT_EQ(octomesh_cli("mesh " + cube + " -o " + q(d / "x.obj") + " --method dmc --near 2").code, 1);
 }
+
+namespace {
+
+// The unit cube without its top face, as OFF.
+const char* open_box_off =
+    "OFF\n8 10 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n0 0 1\n1 0 1\n0 1 1\n1 1 1\n"
+    "3 0 4 6\n3 0 6 2\n3 1 3 7\n3 1 7 5\n3 0 1 5\n3 0 5 4\n3 2 6 7\n3 2 7 3\n3 0 2 3\n3 0 3 1\n";
+
+}  // namespace
+
+TEST(Cli, CheckReportsAnOpenBoxAndGatesOnRequirements) {
+  TempDir d;
+  const auto box = d.file("open.off", open_box_off);
+  CliRun r = octomesh_cli("check " + q(box) + " --json " + q(d / "report.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("closed no (4 boundary edges)"), std::string::npos) << r.output;
+  {
+    std::ifstream f(d / "report.json");
+    const auto j = nlohmann::json::parse(f);
+    EXPECT_EQ(j["mesh"]["boundary_edges"].get<int>(), 4);
+    EXPECT_FALSE(j["mesh"]["closed"].get<bool>());
+    EXPECT_TRUE(j["mesh"]["manifold"].get<bool>());
+    EXPECT_EQ(j["mesh"]["euler"].get<int>(), 1);
+    EXPECT_TRUE(j["mesh"]["genus"].is_null());
+    EXPECT_EQ(j["mesh"]["self_intersecting_pairs"].get<int>(), 0);
+    EXPECT_TRUE(j["passed"].get<bool>());
+  }
+  r = octomesh_cli("check " + q(box) + " --require manifold,closed --json " + q(d / "gate.json"));
+  EXPECT_EQ(r.code, 4) << r.output;
+  EXPECT_NE(r.output.find("require closed: FAILED"), std::string::npos) << r.output;
+  std::ifstream f(d / "gate.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_FALSE(j["passed"].get<bool>());
+  ASSERT_EQ(j["requirements"].size(), 2u);
+  EXPECT_TRUE(j["requirements"][0]["passed"].get<bool>());
+  EXPECT_FALSE(j["requirements"][1]["passed"].get<bool>());
+  // Against the closed cube: the distance is zero up to the missing face's far side.
+  r = octomesh_cli("check " + q(box) + " --ref " + cube + " --cell 0.1 --require 'mesh_to_ref<=1e-9,hausdorff_cells>=4'");
+  EXPECT_EQ(r.code, 0) << r.output;  // the missing face's centre is 0.5 = 5 cells from the box
+}
+
+TEST(Cli, CheckRejectsBadRequirementsAndBadFiles) {
+  TempDir d;
+  const auto box = d.file("open.off", open_box_off);
+  CliRun r = octomesh_cli("check " + q(box) + " --require watertightish");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("unknown requirement 'watertightish'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("no-self-intersections"), std::string::npos) << r.output;  // lists what it knows
+  r = octomesh_cli("check " + q(box) + " --require 'hausdorff<=1'");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("needs a reference"), std::string::npos) << r.output;
+  r = octomesh_cli("check " + q(box) + " --ref " + cube + " --require 'hausdorff_cells<=1'");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--cell"), std::string::npos) << r.output;
+  r = octomesh_cli("check " + q(box) + " --require 'triangles<=x'");
+  EXPECT_EQ(r.code, 1) << r.output;
+  r = octomesh_cli("check " + q(d / "missing.stl") + " --json " + q(d / "r.json"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("missing.stl"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "r.json"));
+  const auto broken = d.file("broken.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n");
+  r = octomesh_cli("check " + q(box) + " --ref " + q(broken) + " --json " + q(d / "r.json"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("broken.off"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "r.json"));
+}
+
+TEST(Cli, MeshCheckPutsTheVerdictsInTheStats) {
+  TempDir d;
+  CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "out.obj") + " --resolution 20 --check --stats " +
+                          q(d / "stats.json") + " --require closed,manifold,oriented,no-self-intersections,'hausdorff_cells<=0.5'");
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream f(d / "stats.json");
+  const auto j = nlohmann::json::parse(f);
+  ASSERT_TRUE(j.contains("check"));
+  const auto& c = j["check"];
+  EXPECT_TRUE(c["mesh"]["closed"].get<bool>());
+  EXPECT_EQ(c["mesh"]["genus"].get<int>(), 0);
+  EXPECT_EQ(c["mesh"]["triangles"].get<std::size_t>(), j["output"]["triangles"].get<std::size_t>());
+  EXPECT_NEAR(c["distance"]["cell"].get<double>(), j["grid"]["min_spacing"].get<double>(), 0);
+  EXPECT_LE(c["distance"]["hausdorff"]["cells"].get<double>(), 0.5);
+  EXPECT_TRUE(c["passed"].get<bool>());
+  EXPECT_TRUE(j["seconds"].contains("check"));
+  // A failed requirement exits 4; the mesh is still written for inspection.
+  r = octomesh_cli("mesh " + cube + " -o " + q(d / "gated.obj") + " --resolution 20 --require 'triangles<=4'");
+  EXPECT_EQ(r.code, 4) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(d / "gated.obj"));
+  r = octomesh_cli("mesh " + cube + " -o " + q(d / "typo.obj") + " --resolution 20 --require closd");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "typo.obj"));
+}

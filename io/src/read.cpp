@@ -252,7 +252,7 @@ ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& optio
     case MeshFormat::off: result.mesh = detail::read_off(path, data, options, result.stats); break;
     case MeshFormat::ply: result.mesh = detail::read_ply(path, data, options, result.stats); break;
   }
-  detail::clean_triangles(result.mesh, result.stats);
+  if (!options.keep_all) detail::clean_triangles(result.mesh, result.stats);
   if (result.mesh.tri.empty()) {
     const auto& s = result.stats;
     throw InputError(path, 0,

@@ -164,4 +164,10 @@ void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh) {
   f.commit();
 }
 
+void write_file(const std::filesystem::path& path, std::string_view contents) {
+  TempFile f(path);
+  f.write(contents);
+  f.commit();
+}
+
 }  // namespace octomesh

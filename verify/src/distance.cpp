@@ -3,6 +3,10 @@
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Polygon_mesh_processing/distance.h>
 #include <CGAL/Simple_cartesian.h>
+#include <CGAL/centroid.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
@@ -49,14 +53,36 @@ struct OneSided {
 };
 
 OneSided distances(const std::vector<Point>& samples, const Tree& tree) {
-  OneSided r;
-  for (const Point& s : samples) {
-    const double d = std::sqrt(tree.squared_distance(s));
-    r.max = std::max(r.max, d);
-    r.sum += d;
-    ++r.n;
+  // The tree's queries are read-only once its distance search structure is built.
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, samples.size(), 4096), OneSided{},
+      [&](const tbb::blocked_range<std::size_t>& range, OneSided r) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+          const double d = std::sqrt(tree.squared_distance(samples[i]));
+          r.max = std::max(r.max, d);
+          r.sum += d;
+          ++r.n;
+        }
+        return r;
+      },
+      [](OneSided a, const OneSided& b) {
+        a.max = std::max(a.max, b.max);
+        a.sum += b.sum;
+        a.n += b.n;
+        return a;
+      });
+}
+
+/// Samples of a side at `spacing`, or coarser until there are at most `max_samples`
+/// (grid sampling of long thin triangles gives far more samples than area / spacing^2).
+std::vector<Point> bounded_samples(const TriangleMesh& m, const std::vector<Point>& p, double& spacing,
+                                   std::size_t max_samples) {
+  std::vector<Point> s = samples_of(m, p, spacing);
+  for (int round = 0; round < 8 && s.size() > max_samples; ++round) {
+    spacing *= 1.05 * std::sqrt(static_cast<double>(s.size()) / static_cast<double>(max_samples));
+    s = samples_of(m, p, spacing);
   }
-  return r;
+  return s;
 }
 
 }  // namespace
@@ -67,22 +93,16 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   const std::vector<Point> mp = points_of(mesh), rp = points_of(reference);
   const std::vector<Triangle> mt = triangles_of(mesh, mp), rt = triangles_of(reference, rp);
   if (mt.empty() || rt.empty()) return r;
+  r.reference_diagonal = bounds_of(reference).diagonal();
   r.spacing = options.sample_spacing > 0 ? options.sample_spacing : bounds_of(reference).diagonal() / 2000;
 
   Tree mesh_tree(mt.begin(), mt.end()), ref_tree(rt.begin(), rt.end());
   mesh_tree.accelerate_distance_queries();
   ref_tree.accelerate_distance_queries();
 
-  // A grid of spacing s puts about 2 area / (sqrt(3) s^2) samples on a surface.
-  auto spacing_for = [&](const std::vector<Triangle>& t) {
-    double area = 0;
-    for (const Triangle& x : t) area += std::sqrt(x.squared_area());
-    const double needed = std::sqrt(2 * area / (std::sqrt(3.0) * static_cast<double>(options.max_samples)));
-    return std::max(r.spacing, needed);
-  };
-  const double sm = spacing_for(mt), sr = spacing_for(rt);
-  const OneSided a = distances(samples_of(mesh, mp, sm), ref_tree);
-  const OneSided b = distances(samples_of(reference, rp, sr), mesh_tree);
+  double sm = r.spacing, sr = r.spacing;
+  const OneSided a = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
+  const OneSided b = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
   r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
   r.ref_to_mesh = b.max;
@@ -118,6 +138,38 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
       ++feature.n;
     }
   }
+  // Normals: each mesh triangle against the reference triangle nearest its centroid.
+  std::vector<std::pair<double, double>> angle_area;  // (degrees, area)
+  angle_area.reserve(mt.size());
+  double total_area = 0;
+  for (const Triangle& t : mt) {
+    const double area = std::sqrt(t.squared_area());
+    if (!(area > 0)) continue;
+    const Point c = CGAL::centroid(t[0], t[1], t[2]);
+    const auto hit = ref_tree.closest_point_and_primitive(c);
+    const K::Vector_3 n = t.supporting_plane().orthogonal_vector();
+    const K::Vector_3 m = hit.second->supporting_plane().orthogonal_vector();
+    const double len = std::sqrt(n.squared_length() * m.squared_length());
+    if (!(len > 0)) continue;
+    const double cosine = std::clamp(n * m / len, -1.0, 1.0);
+    angle_area.push_back({std::acos(cosine) * 180 / M_PI, area});
+    total_area += area;
+  }
+  if (total_area > 0) {
+    std::sort(angle_area.begin(), angle_area.end());
+    double sum = 0, acc = 0;
+    bool p95_set = false;
+    for (const auto& [angle, area] : angle_area) {
+      sum += angle * area;
+      acc += area;
+      if (!p95_set && acc >= 0.95 * total_area) {
+        r.normal_p95 = angle;
+        p95_set = true;
+      }
+    }
+    r.normal_mean = sum / total_area;
+  }
+
   r.feature_max = feature.max;
   r.feature_mean = feature.n ? feature.sum / static_cast<double>(feature.n) : 0;
   return r;

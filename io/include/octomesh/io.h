@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "octomesh/mesh.h"
 
@@ -59,6 +60,9 @@ struct ReadOptions {
   /// Coordinates whose magnitude exceeds this are rejected (the sampler works in
   /// floats around the model centre, and the frame's arithmetic must not overflow).
   double max_abs_coordinate = 1e15;
+  /// Keep the soup as it is: degenerate and duplicate triangles and unused vertices stay
+  /// (for `octomesh check`, which counts them).
+  bool keep_all = false;
 };
 
 /// Reads a mesh file; degenerate and duplicate triangles are dropped and counted.
@@ -69,6 +73,9 @@ ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& optio
 /// PLY and STL binary in floats) to a temporary file beside `path`, then renames
 /// it into place. On failure the target is untouched and no temporary is left.
 void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh);
+
+/// Writes bytes (a JSON or HTML report) the same safe way: temporary file, then rename.
+void write_file(const std::filesystem::path& path, std::string_view contents);
 
 namespace detail {
 /// Removes degenerate and duplicate triangles and unused vertices, counting them.

@@ -25,8 +25,14 @@ struct DistanceReport {
   double mean = 0;            ///< mean over the samples of both sides
   double feature_max = 0;     ///< max distance from the reference's sharp edges to the mesh
   double feature_mean = 0;    ///< mean of the same
+  /// Angle (degrees) between each mesh triangle's normal and the normal of the reference
+  /// triangle nearest its centroid, weighted by area: mean and 95th percentile. Oriented:
+  /// a flipped triangle counts 180.
+  double normal_mean = 0;
+  double normal_p95 = 0;
   std::size_t sharp_edges = 0;
   std::size_t samples = 0;
+  double reference_diagonal = 0;  ///< of the reference's bounding box, for relative figures
   double spacing = 0;         ///< the coarsest sample spacing used: the true distances exceed the sampled ones by at most this
 };
 

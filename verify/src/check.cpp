@@ -1,0 +1,296 @@
+// Checks of a triangle soup. The combinatorics (edges, fans, components, orientation) are
+// sorting and union-find over the index triples; the geometric predicates (collinear
+// corners, triangle pairs that intersect) are CGAL's exact ones, with the pairs to test
+// found by CGAL's box intersection.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/box_intersection_d.h>
+#include <CGAL/intersections.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <unordered_set>
+
+#include "octomesh/check.h"
+
+namespace octomesh {
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = K::Point_3;
+
+class UnionFind {
+ public:
+  explicit UnionFind(std::size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), std::size_t{0}); }
+  std::size_t find(std::size_t x) {
+    while (parent_[x] != x) x = parent_[x] = parent_[parent_[x]];
+    return x;
+  }
+  void join(std::size_t a, std::size_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<std::size_t> parent_;
+};
+
+struct EdgeUse {
+  std::uint32_t lo, hi;  // vertices, lo < hi
+  std::uint32_t face;
+  std::uint8_t corner;   // the edge runs from corner c to corner c + 1 of its face
+  bool forward;          // ... and that is lo -> hi
+  bool operator<(const EdgeUse& o) const {
+    return lo != o.lo ? lo < o.lo : hi != o.hi ? hi < o.hi : face < o.face;
+  }
+};
+
+struct TripleHash {
+  std::size_t operator()(const std::array<std::uint32_t, 3>& t) const {
+    std::uint64_t h = t[0];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+};
+
+/// Do two triangles that share the vertices listed in `shared` (0, 1 or 2 of them) meet
+/// anywhere else? Shared vertices come first in both corner arrays.
+bool intersect_beyond_shared(const std::array<Point, 3>& a, const std::array<Point, 3>& b, int shared) {
+  if (shared == 0) return CGAL::do_intersect(K::Triangle_3(a[0], a[1], a[2]), K::Triangle_3(b[0], b[1], b[2]));
+  if (shared == 1) {
+    // Beyond the common vertex, the triangles meet only if the edge of one opposite the
+    // common vertex meets the other (planes through a common point meet in a line).
+    return CGAL::do_intersect(K::Segment_3(a[1], a[2]), K::Triangle_3(b[0], b[1], b[2])) ||
+           CGAL::do_intersect(K::Segment_3(b[1], b[2]), K::Triangle_3(a[0], a[1], a[2]));
+  }
+  // A common edge: they overlap only when coplanar with the third corners on the same side.
+  return CGAL::coplanar(a[0], a[1], a[2], b[2]) && CGAL::coplanar_orientation(a[0], a[1], a[2], b[2]) == CGAL::POSITIVE;
+}
+
+void find_self_intersections(const TriangleMesh& m, const std::vector<char>& degenerate, const CheckOptions& options,
+                             MeshCheck& r) {
+  using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::size_t>;
+  std::vector<Box> boxes;
+  boxes.reserve(m.triangle_count());
+  for (std::size_t f = 0; f < m.triangle_count(); ++f) {
+    if (degenerate[f]) continue;
+    double lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = hi[a] = m.xyz[3 * m.tri[3 * f] + a];
+      for (int c = 1; c < 3; ++c) {
+        lo[a] = std::min(lo[a], m.xyz[3 * m.tri[3 * f + c] + a]);
+        hi[a] = std::max(hi[a], m.xyz[3 * m.tri[3 * f + c] + a]);
+      }
+    }
+    boxes.emplace_back(CGAL::Bbox_3(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]), f);
+  }
+  auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
+  std::vector<std::pair<std::size_t, std::size_t>> found;
+  auto test = [&](const Box& x, const Box& y) {
+    const std::size_t f = std::min(x.info(), y.info()), g = std::max(x.info(), y.info());
+    const std::uint32_t* tf = &m.tri[3 * f];
+    const std::uint32_t* tg = &m.tri[3 * g];
+    // Order the corners so the shared vertices come first, in the same order in both.
+    std::array<std::uint32_t, 3> a{}, b{};
+    int shared = 0;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (tf[i] == tg[j]) {
+          a[shared] = tf[i];
+          b[shared] = tg[j];
+          ++shared;
+        }
+    if (shared == 3) {  // the same triangle twice: they overlap everywhere
+      found.push_back({f, g});
+      return;
+    }
+    int ka = shared, kb = shared;
+    for (int i = 0; i < 3; ++i) {
+      if (std::find(a.begin(), a.begin() + shared, tf[i]) == a.begin() + shared) a[ka++] = tf[i];
+      if (std::find(b.begin(), b.begin() + shared, tg[i]) == b.begin() + shared) b[kb++] = tg[i];
+    }
+    const std::array<Point, 3> pa{point(a[0]), point(a[1]), point(a[2])};
+    const std::array<Point, 3> pb{point(b[0]), point(b[1]), point(b[2])};
+    if (intersect_beyond_shared(pa, pb, shared)) found.push_back({f, g});
+  };
+  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), test);
+  std::sort(found.begin(), found.end());
+  r.self_intersections_checked = true;
+  r.self_intersecting_pairs = found.size();
+  found.resize(std::min(found.size(), options.max_examples));
+  r.intersecting_examples = std::move(found);
+}
+
+}  // namespace
+
+MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
+  MeshCheck r;
+  const std::size_t nf = m.triangle_count(), nv = m.vertex_count();
+  r.triangles = nf;
+  auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
+
+  // Degenerate and duplicate triangles. Only those with three distinct vertices take part
+  // in the combinatorics; collinear ones are faces all the same.
+  std::vector<char> repeated(nf, 0), degenerate(nf, 0);
+  std::unordered_set<std::array<std::uint32_t, 3>, TripleHash> seen;
+  seen.reserve(nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    const std::uint32_t a = m.tri[3 * f], b = m.tri[3 * f + 1], c = m.tri[3 * f + 2];
+    repeated[f] = a == b || b == c || a == c;
+    degenerate[f] = repeated[f] || CGAL::collinear(point(a), point(b), point(c));
+    r.degenerate_faces += degenerate[f];
+    std::array<std::uint32_t, 3> key{a, b, c};
+    std::sort(key.begin(), key.end());
+    if (!seen.insert(key).second) ++r.duplicate_faces;
+  }
+  seen = {};
+
+  std::vector<char> used(nv, 0);
+  for (std::uint32_t v : m.tri) used[v] = 1;
+  r.vertices = static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
+  r.isolated_vertices = nv - r.vertices;
+
+  // Edges: every use by a triangle, sorted so the uses of one edge are adjacent.
+  std::vector<EdgeUse> uses;
+  uses.reserve(3 * nf);
+  std::size_t faces = 0;
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (repeated[f]) continue;
+    ++faces;
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t u = m.tri[3 * f + c], v = m.tri[3 * f + (c + 1) % 3];
+      uses.push_back({std::min(u, v), std::max(u, v), static_cast<std::uint32_t>(f), static_cast<std::uint8_t>(c), u < v});
+    }
+  }
+  std::sort(uses.begin(), uses.end());
+
+  UnionFind vertex_sets(nv), corner_fans(3 * nf);
+  // Orientation: face f's sign relative to its root is parity[f]; union-find with parity.
+  std::vector<std::uint32_t> face_parent(nf);
+  std::iota(face_parent.begin(), face_parent.end(), 0u);
+  std::vector<std::uint8_t> parity(nf, 0);
+  auto find_face = [&](std::uint32_t f) {
+    std::uint8_t p = 0;
+    std::uint32_t x = f;
+    while (face_parent[x] != x) {
+      p ^= parity[x];
+      x = face_parent[x];
+    }
+    // Compress the path, keeping each node's parity relative to the root.
+    std::uint32_t y = f;
+    std::uint8_t py = p;
+    while (face_parent[y] != y) {
+      const std::uint32_t next = face_parent[y];
+      const std::uint8_t pn = py ^ parity[y];
+      face_parent[y] = x;
+      parity[y] = py;
+      y = next;
+      py = pn;
+    }
+    return std::pair{x, p};
+  };
+  r.orientable = true;
+  std::vector<char> on_nonmanifold_edge(nv, 0);
+  for (std::size_t i = 0; i < uses.size();) {
+    std::size_t j = i;
+    while (j < uses.size() && uses[j].lo == uses[i].lo && uses[j].hi == uses[i].hi) ++j;
+    const std::size_t n = j - i;
+    ++r.edges;
+    vertex_sets.join(uses[i].lo, uses[i].hi);
+    if (n == 1) ++r.boundary_edges;
+    if (n > 2) {
+      ++r.nonmanifold_edges;
+      on_nonmanifold_edge[uses[i].lo] = on_nonmanifold_edge[uses[i].hi] = 1;
+    }
+    if (n == 2) {
+      const EdgeUse& e = uses[i];
+      const EdgeUse& g = uses[i + 1];
+      // Join the corners at each end of the edge into one fan.
+      const std::size_t e_from = 3 * e.face + e.corner, e_to = 3 * e.face + (e.corner + 1) % 3;
+      const std::size_t g_from = 3 * g.face + g.corner, g_to = 3 * g.face + (g.corner + 1) % 3;
+      if (e.forward != g.forward) {  // opposite directions: e's start is g's end
+        corner_fans.join(e_from, g_to);
+        corner_fans.join(e_to, g_from);
+      } else {
+        ++r.misoriented_edges;
+        corner_fans.join(e_from, g_from);
+        corner_fans.join(e_to, g_to);
+      }
+      // Consistent orientation asks for opposite directions: same direction flips one face.
+      const std::uint8_t want = e.forward == g.forward ? 1 : 0;
+      auto [re, pe] = find_face(e.face);
+      auto [rg, pg] = find_face(g.face);
+      if (re == rg) {
+        if ((pe ^ pg) != want) r.orientable = false;
+      } else {
+        face_parent[std::max(re, rg)] = std::min(re, rg);
+        parity[std::max(re, rg)] = pe ^ pg ^ want;
+      }
+    }
+    i = j;
+  }
+
+  // Pinched vertices: the corners at a vertex form more than one fan.
+  std::vector<std::pair<std::uint32_t, std::size_t>> fans;
+  fans.reserve(3 * faces);
+  for (std::size_t f = 0; f < nf; ++f)
+    if (!repeated[f])
+      for (int c = 0; c < 3; ++c) fans.push_back({m.tri[3 * f + c], corner_fans.find(3 * f + c)});
+  std::sort(fans.begin(), fans.end());
+  fans.erase(std::unique(fans.begin(), fans.end()), fans.end());
+  for (std::size_t i = 0; i < fans.size();) {
+    std::size_t j = i;
+    while (j < fans.size() && fans[j].first == fans[i].first) ++j;
+    if (j - i > 1 && !on_nonmanifold_edge[fans[i].first]) ++r.nonmanifold_vertices;
+    i = j;
+  }
+
+  for (std::uint32_t v = 0; v < nv; ++v)
+    if (used[v] && vertex_sets.find(v) == v) ++r.components;
+  r.closed = r.boundary_edges == 0;
+  r.manifold = r.nonmanifold_edges == 0 && r.nonmanifold_vertices == 0;
+  r.oriented = r.orientable && r.misoriented_edges == 0;
+  r.euler = static_cast<long long>(r.vertices) - static_cast<long long>(r.edges) + static_cast<long long>(faces);
+  if (r.closed && r.manifold && r.orientable) r.genus = static_cast<int>(static_cast<long long>(r.components) - r.euler / 2);
+
+  // Triangle angles.
+  const int bins = std::max(1, options.angle_bins);
+  r.angle_histogram.assign(bins, 0);
+  r.min_angle_histogram.assign(bins, 0);
+  double sum = 0;
+  std::size_t counted = 0;
+  r.min_angle = 180;
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (degenerate[f]) continue;
+    std::array<double, 3> angle{};
+    for (int c = 0; c < 3; ++c) {
+      const auto p = m.vertex(m.tri[3 * f + c]), q = m.vertex(m.tri[3 * f + (c + 1) % 3]),
+                 s = m.vertex(m.tri[3 * f + (c + 2) % 3]);
+      const double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]}, w[3] = {s[0] - p[0], s[1] - p[1], s[2] - p[2]};
+      const double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2], cz = u[0] * w[1] - u[1] * w[0];
+      angle[c] = std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), u[0] * w[0] + u[1] * w[1] + u[2] * w[2]) * 180 / M_PI;
+    }
+    auto bin = [&](double a) { return std::clamp(static_cast<int>(a / 180 * bins), 0, bins - 1); };
+    for (double a : angle) {
+      ++r.angle_histogram[bin(a)];
+      sum += a;
+      r.min_angle = std::min(r.min_angle, a);
+      r.max_angle = std::max(r.max_angle, a);
+    }
+    ++r.min_angle_histogram[bin(*std::min_element(angle.begin(), angle.end()))];
+    counted += 3;
+  }
+  if (counted) {
+    r.mean_angle = sum / static_cast<double>(counted);
+  } else {
+    r.min_angle = 0;
+  }
+
+  if (options.self_intersections) find_self_intersections(m, degenerate, options, r);
+  return r;
+}
+
+}  // namespace octomesh
