@@ -15,7 +15,6 @@ if(CCACHE_PROGRAM)
 endif()
 
 option(OCTOMESH_BUILD_TESTS "Build the tests" ON)
-option(OCTOMESH_WITH_CGAL "Build verify/ (CGAL distance checks)" ON)
 
 find_package(embree 3 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -29,9 +28,7 @@ add_subdirectory(io)
 add_subdirectory(qef)
 add_subdirectory(octree)
 add_subdirectory(contour)
-if(OCTOMESH_WITH_CGAL)
-  add_subdirectory(verify)
-endif()
+add_subdirectory(verify)
 add_subdirectory(apps)
 add_subdirectory(bench)
 

@@ -234,7 +234,8 @@ std::string summary(const Json& r) {
                       v["cells"].get<double>(), 100 * v["relative"].get<double>());
       return std::string(b);
     };
-    s += "  Hausdorff " + fig(d["hausdorff"]) + ", sampled every " + std::to_string(d["accuracy"].get<double>()) + "\n";
+    std::snprintf(buf, sizeof buf, "%.4g", d["accuracy"].get<double>());
+    s += "  Hausdorff " + fig(d["hausdorff"]) + ", sampled every " + buf + " (true distances exceed these by at most that)\n";
     s += "    mesh->ref " + fig(d["mesh_to_ref"]) + ", ref->mesh " + fig(d["ref_to_mesh"]) + "\n";
     s += "  mean distance " + fig(d["mean"]) + "\n";
     s += "  feature error (" + std::to_string(d["feature"]["sharp_edges"].get<std::size_t>()) + " sharp edges): mean " +
