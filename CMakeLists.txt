@@ -29,6 +29,7 @@ add_subdirectory(qef)
 add_subdirectory(octree)
 add_subdirectory(contour)
 add_subdirectory(verify)
+add_subdirectory(report)
 add_subdirectory(apps)
 add_subdirectory(bench)
 

@@ -158,6 +158,7 @@ Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const
     const double diagonal = bounds_of(*reference).diagonal();
     d.sample_spacing = settings.accuracy > 0 ? settings.accuracy : settings.cell > 0 ? settings.cell / 4 : diagonal / 2000;
     d.feature_angle = settings.feature_angle;
+    d.histogram_bins = 30;
     const DistanceReport r = measure_distance(mesh, *reference, d);
     const double h = settings.cell;
     Json dist = {{"reference_triangles", reference->triangle_count()},
@@ -174,7 +175,11 @@ Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const
                    {"sharp_edges", r.sharp_edges},
                    {"max", length(r.feature_max, diagonal, h)},
                    {"mean", length(r.feature_mean, diagonal, h)}}},
-                 {"normal", {{"mean_degrees", r.normal_mean}, {"p95_degrees", r.normal_p95}}}};
+                 {"normal", {{"mean_degrees", r.normal_mean}, {"p95_degrees", r.normal_p95}}},
+                 {"histogram",
+                  {{"max", r.histogram_max},
+                   {"mesh_to_ref", r.mesh_to_ref_histogram},
+                   {"ref_to_mesh", r.ref_to_mesh_histogram}}}};
     report["distance"] = dist;
   }
   return report;

@@ -16,6 +16,7 @@
 #include <tbb/global_control.h>
 
 #include "check.h"
+#include "report_page.h"
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
@@ -38,12 +39,14 @@ struct MeshArgs {
   int max_depth = 0;
   bool uniform = false;
   bool check = false;
+  std::string report;
   std::vector<std::string> require;
   bool verbose = false, quiet = false;
 };
 
 struct CheckArgs {
-  std::string mesh, reference, json;
+  std::string mesh, reference, json, report;
+  int image_size = 480;
   std::vector<std::string> require;
   octomesh::app::CheckSettings settings;
   bool no_self_intersections = false;
@@ -105,10 +108,12 @@ int run_mesh(const MeshArgs& args) {
   std::optional<tbb::global_control> threads;
   if (args.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, args.threads);
 
-  if (same_file(args.input, args.output)) {
-    std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", args.output.c_str());
-    return usage;
-  }
+  for (const std::string& out : {args.output, args.stats_file, args.report,
+                                 args.report.empty() ? std::string() : octomesh::app::json_path_for(args.report)})
+    if (!out.empty() && same_file(args.input, out)) {
+      std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", out.c_str());
+      return usage;
+    }
   try {
     octomesh::format_of(args.output);
   } catch (const octomesh::InputError&) {
@@ -120,11 +125,15 @@ int run_mesh(const MeshArgs& args) {
   const auto requirements = octomesh::app::parse_requirements(args.require, true, true);
 
   Json stats;
-  Json times;
+  Json times, memory;
   Stopwatch clock, total;
+  auto stage = [&](const char* name) {
+    times[name] = clock.lap();
+    memory[name] = peak_memory_mb();
+  };
   note("reading");
   octomesh::ReadResult in = octomesh::read_mesh(args.input);
-  times["read"] = clock.lap();
+  stage("read");
   const bool flipped = octomesh::orient_outward(in.mesh);
 
   const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
@@ -143,10 +152,10 @@ int run_mesh(const MeshArgs& args) {
 
   note("building the BVH");
   octomesh::Scene scene(in.mesh, frame.centre());
-  times["bvh"] = clock.lap();
+  stage("bvh");
   note("casting rays");
   const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
-  times["sample"] = clock.lap();
+  stage("sample");
   octomesh::ContourStats cs;
   octomesh::ContourOptions copt;
   copt.qef.eigen_threshold = args.eigen_threshold;
@@ -166,7 +175,7 @@ int run_mesh(const MeshArgs& args) {
     octomesh::DmcStats ds;
     const octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, scene, oo, args.dmc, &ds)
                                                        : octomesh::build_octree(grid, oo);
-    times["octree"] = clock.lap();
+    stage("octree");
     octree_stats = {{"depth", tree.depth()},
                     {"nodes", tree.node_count()},
                     {"leaves_per_level", tree.leaves_per_level()},
@@ -188,19 +197,19 @@ int run_mesh(const MeshArgs& args) {
       out = octomesh::dual_contour(tree, grid, &cs);
     }
   }
-  times["contour"] = clock.lap();
+  stage("contour");
   note("writing");
   octomesh::write_mesh(args.output, out);
-  times["write"] = clock.lap();
+  stage("write");
   bool passed = true;
-  if (args.check || !requirements.empty()) {
+  if (args.check || !requirements.empty() || !args.report.empty()) {
     note("checking");
     octomesh::app::CheckSettings cs_settings;
     cs_settings.cell = frame.min_spacing();
     Json check = octomesh::app::check_report(out, &in.mesh, cs_settings);
     passed = octomesh::app::evaluate_requirements(check, requirements);
     stats["check"] = check;
-    times["check"] = clock.lap();
+    stage("check");
   }
   times["total"] = total.lap();
   if (progress) std::fprintf(stderr, "\r\033[K");
@@ -239,9 +248,37 @@ int run_mesh(const MeshArgs& args) {
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   stats["seconds"] = times;
   stats["peak_memory_mb"] = peak_memory_mb();
+  stats["peak_memory_mb_after"] = memory;
   stats["threads"] = args.threads;
 
   if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
+  if (!args.report.empty()) {
+    note("writing the report");
+    Json settings = {{"input", args.input},       {"output", args.output},
+                     {"method", args.method},     {"adaptive", args.method != "mc" && !args.uniform},
+                     {"grid cells", std::to_string(frame.cells(0)) + " x " + std::to_string(frame.cells(1)) + " x " +
+                                        std::to_string(frame.cells(2))},
+                     {"finest cell", frame.min_spacing()}, {"input triangles", in.mesh.triangle_count()},
+                     {"threads", args.threads > 0 ? std::to_string(args.threads) : std::string("all cores")}};
+    if (args.method != "mc" && !args.uniform) {
+      settings["angle"] = args.octree.angle;
+      settings["error"] = args.octree.error;
+      settings["min depth"] = args.octree.min_depth;
+    }
+    if (args.method == "dmc") {
+      settings["near"] = args.dmc.near;
+      settings["snap"] = args.dmc.snap;
+      settings["max leaf"] = args.dmc.max_leaf_cells;
+    }
+    Json data = {{"title", "octomesh " + args.method + ": " + std::filesystem::path(args.output).filename().string()},
+                 {"subtitle", args.input + " → " + args.output},
+                 {"settings", settings},
+                 {"stats", stats},
+                 {"check", stats["check"]}};
+    octomesh::app::ReportSettings rs;
+    rs.cell = frame.min_spacing();
+    octomesh::app::write_report(args.report, out, &in.mesh, data, rs);
+  }
   if (!args.quiet) {
     std::fprintf(stderr,
                  "octomesh %s: %zu input triangles -> %zu vertices, %zu triangles (%s)\n"
@@ -263,7 +300,21 @@ int run_mesh(const MeshArgs& args) {
   return passed ? ok : requirement_failed;
 }
 
+Json settings_cell_or_null(double cell) { return cell > 0 ? Json(cell) : Json(nullptr); }
+
 int run_check(const CheckArgs& args) {
+  std::vector<std::string> outputs;
+  if (!args.json.empty() && args.json != "-") outputs.push_back(args.json);
+  if (!args.report.empty()) {
+    outputs.push_back(args.report);
+    outputs.push_back(octomesh::app::json_path_for(args.report));
+  }
+  for (const std::string& out : outputs)
+    for (const std::string& in : {args.mesh, args.reference})
+      if (!in.empty() && same_file(in, out)) {
+        std::fprintf(stderr, "octomesh: the output %s is an input file; refusing to overwrite it\n", out.c_str());
+        return usage;
+      }
   const auto requirements =
       octomesh::app::parse_requirements(args.require, !args.reference.empty(), args.settings.cell > 0);
   octomesh::ReadOptions keep;
@@ -277,6 +328,19 @@ int run_check(const CheckArgs& args) {
   report["mesh"]["file"] = args.mesh;
   if (reference) report["distance"]["reference"] = args.reference;
   const bool passed = octomesh::app::evaluate_requirements(report, requirements);
+  if (!args.report.empty()) {
+    Json settings = {{"mesh", args.mesh}, {"reference", args.reference.empty() ? Json(nullptr) : Json(args.reference)}};
+    settings["cell"] = settings_cell_or_null(args.settings.cell);
+    settings["feature angle"] = args.settings.feature_angle;
+    Json data = {{"title", "octomesh report: " + std::filesystem::path(args.mesh).filename().string()},
+                 {"subtitle", args.reference.empty() ? args.mesh : args.mesh + " against " + args.reference},
+                 {"settings", settings},
+                 {"check", report}};
+    octomesh::app::ReportSettings rs;
+    rs.cell = args.settings.cell;
+    rs.image_size = args.image_size;
+    octomesh::app::write_report(args.report, mesh.mesh, reference ? &reference->mesh : nullptr, data, rs);
+  }
   if (!args.json.empty()) {
     if (args.json == "-")
       std::printf("%s\n", report.dump(2).c_str());
@@ -341,6 +405,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 64));
   mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
+  mesh->add_option("--report", m.report, "write an HTML report (and its JSON beside it); implies --check");
   mesh->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
   mesh->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
       ->delimiter(',');
@@ -371,6 +436,19 @@ int main(int argc, char** argv) {
                     "ref_to_mesh, mean, feature_max, feature_mean (lengths absolute, or with _cells or _rel)")
       ->delimiter(',');
   check->add_flag("-q,--quiet", c.quiet, "print nothing but errors");
+  // `octomesh report MESH --ref INPUT -o FILE.html`: the same checks, as a page.
+  CheckArgs rep;
+  CLI::App* report = app.add_subcommand("report", "an HTML report of a mesh against its input: images, tables, charts");
+  report->add_option("mesh", rep.mesh, "mesh to report on (STL, OBJ, PLY, OFF)")->required();
+  report->add_option("--ref", rep.reference, "the input it was made from: distances and distance colours");
+  report->add_option("-o,--output", rep.report, "the HTML file (its JSON goes beside it)")->required();
+  report->add_option("--cell", rep.settings.cell, "finest cell size of the run that made the mesh")->check(CLI::PositiveNumber);
+  report->add_option("--accuracy", rep.settings.accuracy, "distance sample spacing")->check(CLI::PositiveNumber);
+  report->add_option("--require", rep.require, "as for check: exit 4 unless these hold")->delimiter(',');
+  report->add_option("--image-size", rep.image_size, "pixels per rendered view")
+      ->capture_default_str()
+      ->check(CLI::Range(64, 4096));
+  report->add_flag("-q,--quiet", rep.quiet, "print nothing but errors");
 
   try {
     app.parse(argc, argv);
@@ -380,6 +458,7 @@ int main(int argc, char** argv) {
   try {
     if (*mesh) return run_mesh(m);
     if (*check) return run_check(c);
+    if (*report) return run_check(rep);
   } catch (const octomesh::app::RequirementError& e) {
     std::fprintf(stderr, "octomesh: %s\n", e.what());
     return usage;

@@ -1,5 +1,6 @@
 // The command line end to end: exit codes, messages, and no output on failure.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include <cstdio>
@@ -291,4 +292,74 @@ TEST(Cli, MeshCheckPutsTheVerdictsInTheStats) {
   r = octomesh_cli("mesh " + cube + " -o " + q(d / "typo.obj") + " --resolution 20 --require closd");
   EXPECT_EQ(r.code, 1) << r.output;
   EXPECT_FALSE(std::filesystem::exists(d / "typo.obj"));
+}
+
+namespace {
+
+std::size_t occurrences(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+}  // namespace
+
+TEST(Cli, MeshReportWritesAPageAndItsJson) {
+  TempDir d;
+  const std::string rocket = std::string(OCTOMESH_MODELS_DIR) + "/rocket.stl";
+  const CliRun r = octomesh_cli("mesh " + rocket + " -o " + q(d / "rocket.obj") + " --resolution 48 --report " +
+                                q(d / "rocket.html") + " -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::string page = slurp(d / "rocket.html");
+  // Three views of the input and three of the output, embedded.
+  EXPECT_EQ(occurrences(page, "src=\"data:image/png;base64,"), 6u);
+  EXPECT_EQ(page.find("src=\"http"), std::string::npos);
+  std::ifstream f(d / "rocket.json");
+  const auto j = nlohmann::json::parse(f);
+  const auto triangles = j["check"]["mesh"]["triangles"].get<std::size_t>();
+  EXPECT_EQ(triangles, octomesh::read_mesh(d / "rocket.obj").mesh.triangle_count());
+  EXPECT_NE(page.find("<td class=\"v\">" + std::to_string(triangles) + "</td>"), std::string::npos);
+  EXPECT_TRUE(j["stats"].contains("peak_memory_mb_after"));
+  EXPECT_TRUE(j["stats"]["octree"].contains("leaves_per_level"));
+  EXPECT_EQ(j["colour_scale"]["unit"].get<std::string>(), "finest cells");
+  for (const char* chart : {"Time per stage", "Octree leaves per level", "Triangle angles", "Distance of output samples"})
+    EXPECT_NE(page.find(chart), std::string::npos) << chart;
+}
+
+TEST(Cli, ReportOnAnyMeshAndNeverOverAnInput) {
+  TempDir d;
+  const auto box = d.file("open.off", open_box_off);
+  CliRun r = octomesh_cli("report " + q(box) + " --ref " + cube + " -o " + q(d / "box.html") + " --image-size 96 --accuracy 0.01 -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::string page = slurp(d / "box.html");
+  EXPECT_EQ(occurrences(page, "src=\"data:image/png;base64,"), 6u);
+  EXPECT_NE(page.find("open: 4 boundary edges"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(d / "box.json"));
+  // Without a reference: the mesh's views only.
+  r = octomesh_cli("report " + q(box) + " -o " + q(d / "alone.html") + " --image-size 96 -q --require closed");
+  EXPECT_EQ(r.code, 4) << r.output;
+  EXPECT_EQ(occurrences(slurp(d / "alone.html"), "src=\"data:image/png;base64,"), 3u);
+  // The page's JSON would land on the input: refused, the input untouched.
+  const auto victim = d.file("victim.json", "{}");
+  const auto html = d / "victim.html";
+  r = octomesh_cli("report " + q(box) + " --ref " + q(victim) + " -o " + q(html));
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_EQ(slurp(victim), "{}");
+  EXPECT_FALSE(std::filesystem::exists(html));
+}
+
+TEST(Cli, OutputsGetTheUsualFileMode) {
+  TempDir d;
+  const mode_t mask = ::umask(022);
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "out.stl") + " --resolution 8 -q");
+  ::umask(mask);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(std::filesystem::status(d / "out.stl").permissions() & std::filesystem::perms::all,
+            std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+                std::filesystem::perms::group_read | std::filesystem::perms::others_read);
 }

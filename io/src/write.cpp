@@ -1,3 +1,4 @@
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -23,6 +24,18 @@ class TempFile {
     const int fd = mkstemp(pattern.data());
     if (fd < 0) throw OutputError(target, std::string("cannot create a temporary file: ") + std::strerror(errno));
     path_ = pattern;
+    // mkstemp makes the file private (0600); give it the mode a plain open would: the
+    // old target's, or 0666 less the umask.
+    struct stat st {};
+    mode_t mode;
+    if (::stat(target.c_str(), &st) == 0) {
+      mode = st.st_mode & 07777;
+    } else {
+      const mode_t mask = ::umask(0);
+      ::umask(mask);
+      mode = 0666 & ~mask;
+    }
+    ::fchmod(fd, mode);
     file_ = fdopen(fd, "wb");
     if (!file_) {
       ::close(fd);

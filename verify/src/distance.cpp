@@ -6,10 +6,11 @@
 #include <CGAL/centroid.h>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <vector>
 
@@ -52,25 +53,36 @@ struct OneSided {
   std::size_t n = 0;
 };
 
-OneSided distances(const std::vector<Point>& samples, const Tree& tree) {
-  // The tree's queries are read-only once its distance search structure is built.
-  return tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, samples.size(), 4096), OneSided{},
-      [&](const tbb::blocked_range<std::size_t>& range, OneSided r) {
-        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-          const double d = std::sqrt(tree.squared_distance(samples[i]));
-          r.max = std::max(r.max, d);
-          r.sum += d;
-          ++r.n;
-        }
-        return r;
-      },
-      [](OneSided a, const OneSided& b) {
-        a.max = std::max(a.max, b.max);
-        a.sum += b.sum;
-        a.n += b.n;
-        return a;
-      });
+/// Distance of every sample to the tree's triangles (its queries are read-only once the
+/// distance search structure is built, so they run in parallel).
+std::vector<float> distances(const std::vector<Point>& samples, const Tree& tree) {
+  std::vector<float> d(samples.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t i = range.begin(); i != range.end(); ++i)
+                        d[i] = static_cast<float>(std::sqrt(tree.squared_distance(samples[i])));
+                    });
+  return d;
+}
+
+OneSided summarize(const std::vector<float>& d) {
+  OneSided r;
+  for (float x : d) {
+    r.max = std::max(r.max, static_cast<double>(x));
+    r.sum += x;
+  }
+  r.n = d.size();
+  return r;
+}
+
+std::vector<std::size_t> histogram(const std::vector<float>& d, int bins, double max) {
+  std::vector<std::size_t> h(static_cast<std::size_t>(std::max(bins, 0)), 0);
+  if (h.empty()) return h;
+  for (float x : d) {
+    const int b = max > 0 ? static_cast<int>(x / max * bins) : 0;
+    ++h[static_cast<std::size_t>(std::clamp(b, 0, bins - 1))];
+  }
+  return h;
 }
 
 /// Samples of a side at `spacing`, or coarser until there are at most `max_samples`
@@ -101,14 +113,18 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   ref_tree.accelerate_distance_queries();
 
   double sm = r.spacing, sr = r.spacing;
-  const OneSided a = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
-  const OneSided b = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+  const std::vector<float> da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
+  const std::vector<float> db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+  const OneSided a = summarize(da), b = summarize(db);
   r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
   r.ref_to_mesh = b.max;
   r.hausdorff = std::max(a.max, b.max);
   r.mean = (a.sum + b.sum) / static_cast<double>(a.n + b.n);
   r.samples = a.n + b.n;
+  r.histogram_max = r.hausdorff;
+  r.mesh_to_ref_histogram = histogram(da, options.histogram_bins, r.histogram_max);
+  r.ref_to_mesh_histogram = histogram(db, options.histogram_bins, r.histogram_max);
 
   // Sharp edges of the reference: two faces whose normals differ by more than the angle.
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::size_t>> edge_faces;
@@ -173,6 +189,27 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   r.feature_max = feature.max;
   r.feature_mean = feature.n ? feature.sum / static_cast<double>(feature.n) : 0;
   return r;
+}
+
+struct DistanceField::Impl {
+  std::vector<Point> points;
+  std::vector<Triangle> triangles;
+  Tree tree;
+};
+
+DistanceField::DistanceField(const TriangleMesh& reference) : impl_(new Impl) {
+  impl_->points = points_of(reference);
+  impl_->triangles = triangles_of(reference, impl_->points);
+  impl_->tree.insert(impl_->triangles.begin(), impl_->triangles.end());
+  impl_->tree.build();
+  impl_->tree.accelerate_distance_queries();
+}
+
+DistanceField::~DistanceField() = default;
+
+double DistanceField::operator()(const std::array<double, 3>& p) const {
+  if (impl_->triangles.empty()) return std::numeric_limits<double>::infinity();
+  return std::sqrt(impl_->tree.squared_distance(Point(p[0], p[1], p[2])));
 }
 
 }  // namespace octomesh

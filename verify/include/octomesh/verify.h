@@ -1,7 +1,10 @@
 // Geometric verification of a mesh against a reference, with CGAL.
 #pragma once
 
+#include <array>
 #include <cstddef>
+#include <memory>
+#include <vector>
 
 #include "octomesh/mesh.h"
 
@@ -16,6 +19,8 @@ struct DistanceOptions {
   /// Most surface samples per side: a side whose area needs more at sample_spacing is
   /// sampled more coarsely (the spacing used is reported).
   std::size_t max_samples = 4'000'000;
+  /// Bins of the histograms of sample distances over [0, Hausdorff] (0: none).
+  int histogram_bins = 0;
 };
 
 struct DistanceReport {
@@ -34,6 +39,8 @@ struct DistanceReport {
   std::size_t samples = 0;
   double reference_diagonal = 0;  ///< of the reference's bounding box, for relative figures
   double spacing = 0;         ///< the coarsest sample spacing used: the true distances exceed the sampled ones by at most this
+  double histogram_max = 0;       ///< the histograms' range is [0, this]
+  std::vector<std::size_t> mesh_to_ref_histogram, ref_to_mesh_histogram;
 };
 
 /// Distances between a mesh and its reference by dense grid sampling of both surfaces
@@ -41,5 +48,20 @@ struct DistanceReport {
 /// Either mesh may be a non-manifold soup.
 DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& reference,
                                 const DistanceOptions& options = {});
+
+/// Exact distance from any point to a reference's triangles (CGAL AABB tree); safe to
+/// query from several threads at once.
+class DistanceField {
+ public:
+  explicit DistanceField(const TriangleMesh& reference);
+  ~DistanceField();
+  DistanceField(const DistanceField&) = delete;
+  DistanceField& operator=(const DistanceField&) = delete;
+  double operator()(const std::array<double, 3>& p) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 }  // namespace octomesh
