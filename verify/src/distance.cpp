@@ -55,30 +55,30 @@ struct OneSided {
 
 /// Distance of every sample to the tree's triangles (its queries are read-only once the
 /// distance search structure is built, so they run in parallel).
-std::vector<float> distances(const std::vector<Point>& samples, const Tree& tree) {
-  std::vector<float> d(samples.size());
+std::vector<double> distances(const std::vector<Point>& samples, const Tree& tree) {
+  std::vector<double> d(samples.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 4096),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t i = range.begin(); i != range.end(); ++i)
-                        d[i] = static_cast<float>(std::sqrt(tree.squared_distance(samples[i])));
+                        d[i] = std::sqrt(tree.squared_distance(samples[i]));
                     });
   return d;
 }
 
-OneSided summarize(const std::vector<float>& d) {
+OneSided summarize(const std::vector<double>& d) {
   OneSided r;
-  for (float x : d) {
-    r.max = std::max(r.max, static_cast<double>(x));
+  for (double x : d) {
+    r.max = std::max(r.max, x);
     r.sum += x;
   }
   r.n = d.size();
   return r;
 }
 
-std::vector<std::size_t> histogram(const std::vector<float>& d, int bins, double max) {
+std::vector<std::size_t> histogram(const std::vector<double>& d, int bins, double max) {
   std::vector<std::size_t> h(static_cast<std::size_t>(std::max(bins, 0)), 0);
   if (h.empty()) return h;
-  for (float x : d) {
+  for (double x : d) {
     const int b = max > 0 ? static_cast<int>(x / max * bins) : 0;
     ++h[static_cast<std::size_t>(std::clamp(b, 0, bins - 1))];
   }
@@ -113,8 +113,8 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   ref_tree.accelerate_distance_queries();
 
   double sm = r.spacing, sr = r.spacing;
-  const std::vector<float> da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
-  const std::vector<float> db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+  const std::vector<double> da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
+  const std::vector<double> db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
   const OneSided a = summarize(da), b = summarize(db);
   r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
