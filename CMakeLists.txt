@@ -30,6 +30,7 @@ add_subdirectory(octree)
 add_subdirectory(contour)
 add_subdirectory(verify)
 add_subdirectory(report)
+add_subdirectory(vdb)
 add_subdirectory(apps)
 add_subdirectory(bench)
 

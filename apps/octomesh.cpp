@@ -20,6 +20,7 @@
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
+#include "octomesh/vdb.h"
 
 namespace {
 
@@ -39,7 +40,8 @@ struct MeshArgs {
   int max_depth = 0;
   bool uniform = false;
   bool check = false;
-  std::string report;
+  std::string report, vdb;
+  double band = 3;
   std::vector<std::string> require;
   bool verbose = false, quiet = false;
 };
@@ -95,6 +97,17 @@ std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
   return planes;
 }
 
+Json level_set_json(const std::string& file, const octomesh::LevelSet& ls, const octomesh::LevelSetStats& s) {
+  return {{"file", file},
+          {"voxel_size", ls.voxel_size()},
+          {"background", ls.background()},
+          {"active_voxels", s.active_voxels},
+          {"inside_voxels", s.inside_voxels},
+          {"candidate_voxels", s.candidates},
+          {"uncertain_sign_voxels", s.uncertain_sign},
+          {"bytes", s.bytes}};
+}
+
 bool same_file(const std::string& a, const std::string& b) {
   std::error_code ec;
   return std::filesystem::exists(b, ec) && std::filesystem::equivalent(a, b, ec);
@@ -122,7 +135,8 @@ int run_mesh(const MeshArgs& args) {
   }
 
   // Requirements are checked before any work, so a typo costs nothing.
-  const auto requirements = octomesh::app::parse_requirements(args.require, true, true);
+  const bool has_reference = std::filesystem::path(args.input).extension() != ".vdb";
+  const auto requirements = octomesh::app::parse_requirements(args.require, has_reference, true);
 
   Json stats;
   Json times, memory;
@@ -131,31 +145,80 @@ int run_mesh(const MeshArgs& args) {
     times[name] = clock.lap();
     memory[name] = peak_memory_mb();
   };
-  note("reading");
-  octomesh::ReadResult in = octomesh::read_mesh(args.input);
-  stage("read");
-  const bool flipped = octomesh::orient_outward(in.mesh);
-
-  const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
-  Frame frame;
-  try {
-    // --max-depth D: the grid of 2^D cells per axis, less the padding on both sides.
-    const int resolution = args.max_depth > 0 ? (1 << args.max_depth) - 2 : args.resolution;
-    frame = args.mesh_lines.empty()
-                ? Frame::uniform(bounds, {resolution, args.voxel_size, 1})
-                : Frame::from_planes(read_mesh_lines(args.mesh_lines), bounds);
-  } catch (const octomesh::GridError& e) {
-    std::fprintf(stderr, "octomesh: %s%s%s\n", args.mesh_lines.empty() ? "" : args.mesh_lines.c_str(),
-                 args.mesh_lines.empty() ? "" : ": ", e.what());
-    return args.mesh_lines.empty() ? usage : bad_input;
+  // The input: a mesh, sampled by ray casting, or a level set, whose zero crossings are the
+  // Hermite data (no mesh, so no DMC and no distance checks).
+  const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
+  if (vdb_input && args.method == "dmc") {
+    std::fprintf(stderr, "octomesh: --method dmc needs a mesh input; a level set meshes with dc or mc\n");
+    return usage;
   }
+  if (vdb_input && (!args.mesh_lines.empty() || args.voxel_size > 0 || args.max_depth > 0 || !args.vdb.empty())) {
+    std::fprintf(stderr, "octomesh: a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, "
+                         "--max-depth and --vdb do not apply\n");
+    return usage;
+  }
+  if (!args.vdb.empty() && !args.mesh_lines.empty()) {
+    std::fprintf(stderr, "octomesh: --vdb needs a uniform grid, not --mesh-lines\n");
+    return usage;
+  }
+  if (!args.vdb.empty() && std::filesystem::path(args.vdb).extension() != ".vdb") {
+    std::fprintf(stderr, "octomesh: %s: the level set goes to a .vdb file\n", args.vdb.c_str());
+    return usage;
+  }
+  note("reading");
+  octomesh::ReadResult in;
+  std::optional<octomesh::LevelSet> level_set;
+  if (vdb_input) {
+    try {
+      level_set = octomesh::LevelSet::read(args.input);
+    } catch (const octomesh::VdbError& e) {
+      throw octomesh::InputError(args.input, 0, e.what());
+    }
+  } else {
+    in = octomesh::read_mesh(args.input);
+  }
+  stage("read");
+  const bool flipped = vdb_input ? false : octomesh::orient_outward(in.mesh);
 
-  note("building the BVH");
-  octomesh::Scene scene(in.mesh, frame.centre());
-  stage("bvh");
-  note("casting rays");
-  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
-  stage("sample");
+  Frame frame;
+  std::unique_ptr<octomesh::Scene> scene_ptr;
+  std::optional<octomesh::HermiteGrid> grid_storage;
+  if (vdb_input) {
+    note("finding zero crossings");
+    grid_storage.emplace(octomesh::hermite_from_level_set(*level_set));
+    frame = grid_storage->frame();
+    stage("sample");
+  } else {
+    const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
+    try {
+      // --max-depth D: the grid of 2^D cells per axis, less the padding on both sides.
+      const int resolution = args.max_depth > 0 ? (1 << args.max_depth) - 2 : args.resolution;
+      frame = args.mesh_lines.empty() ? Frame::uniform(bounds, {resolution, args.voxel_size, 1})
+                                      : Frame::from_planes(read_mesh_lines(args.mesh_lines), bounds);
+    } catch (const octomesh::GridError& e) {
+      std::fprintf(stderr, "octomesh: %s%s%s\n", args.mesh_lines.empty() ? "" : args.mesh_lines.c_str(),
+                   args.mesh_lines.empty() ? "" : ": ", e.what());
+      return args.mesh_lines.empty() ? usage : bad_input;
+    }
+    note("building the BVH");
+    scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
+    stage("bvh");
+    note("casting rays");
+    grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame));
+    stage("sample");
+  }
+  const octomesh::HermiteGrid& grid = *grid_storage;
+  Json vdb_stats;
+  if (!args.vdb.empty()) {
+    note("writing the level set");
+    octomesh::LevelSetOptions lo;
+    lo.band = args.band;
+    octomesh::LevelSetStats ls;
+    const octomesh::LevelSet exported = octomesh::LevelSet::from_mesh(*scene_ptr, grid, lo, &ls);
+    exported.write(args.vdb);
+    vdb_stats = level_set_json(args.vdb, exported, ls);
+    stage("vdb");
+  }
   octomesh::ContourStats cs;
   octomesh::ContourOptions copt;
   copt.qef.eigen_threshold = args.eigen_threshold;
@@ -173,7 +236,7 @@ int run_mesh(const MeshArgs& args) {
     oo.qef = copt.qef;
     if (args.uniform) oo.min_depth = octomesh::octree_depth(frame);  // every leaf at the grid level
     octomesh::DmcStats ds;
-    const octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, scene, oo, args.dmc, &ds)
+    const octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, *scene_ptr, oo, args.dmc, &ds)
                                                        : octomesh::build_octree(grid, oo);
     stage("octree");
     octree_stats = {{"depth", tree.depth()},
@@ -185,7 +248,7 @@ int run_mesh(const MeshArgs& args) {
                     {"min_depth", oo.min_depth}};
     note("contouring");
     if (args.method == "dmc") {
-      out = octomesh::dual_marching_cubes(tree, grid, scene, args.dmc, &ds);
+      out = octomesh::dual_marching_cubes(tree, grid, *scene_ptr, args.dmc, &ds);
       dmc_stats = {{"dual_cells", ds.dual_cells},         {"dual_vertices", ds.dual_vertices},
                    {"on_surface", ds.on_surface},         {"dual_edges", ds.dual_edges},
                    {"snapped", ds.snapped},               {"unresolved", ds.unresolved},
@@ -206,7 +269,7 @@ int run_mesh(const MeshArgs& args) {
     note("checking");
     octomesh::app::CheckSettings cs_settings;
     cs_settings.cell = frame.min_spacing();
-    Json check = octomesh::app::check_report(out, &in.mesh, cs_settings);
+    Json check = octomesh::app::check_report(out, vdb_input ? nullptr : &in.mesh, cs_settings);
     passed = octomesh::app::evaluate_requirements(check, requirements);
     stats["check"] = check;
     stage("check");
@@ -246,6 +309,7 @@ int run_mesh(const MeshArgs& args) {
                      {"cells_without_data", cs.cells_without_data},
                      {"constrained_vertices", cs.constrained}};
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
+  if (!vdb_stats.is_null()) stats["vdb"] = vdb_stats;
   stats["seconds"] = times;
   stats["peak_memory_mb"] = peak_memory_mb();
   stats["peak_memory_mb_after"] = memory;
@@ -277,7 +341,7 @@ int run_mesh(const MeshArgs& args) {
                  {"check", stats["check"]}};
     octomesh::app::ReportSettings rs;
     rs.cell = frame.min_spacing();
-    octomesh::app::write_report(args.report, out, &in.mesh, data, rs);
+    octomesh::app::write_report(args.report, out, vdb_input ? nullptr : &in.mesh, data, rs);
   }
   if (!args.quiet) {
     std::fprintf(stderr,
@@ -288,7 +352,7 @@ int run_mesh(const MeshArgs& args) {
                  args.method.c_str(), in.mesh.triangle_count(), out.vertex_count(), out.triangle_count(),
                  args.output.c_str(), frame.cells(0), frame.cells(1), frame.cells(2), sum3(ss.rays),
                  sum3(ss.crossings), sum3(ss.inconsistent_lines), times["read"].get<double>(),
-                 times["bvh"].get<double>(), times["sample"].get<double>(), times.value("octree", 0.0),
+                 times.value("bvh", 0.0), times["sample"].get<double>(), times.value("octree", 0.0),
                  times["contour"].get<double>(), times["write"].get<double>(), times["total"].get<double>(),
                  peak_memory_mb());
     if (!octree_stats.is_null()) std::fprintf(stderr, "  octree depth %d, leaves per level %s\n",
@@ -298,6 +362,59 @@ int run_mesh(const MeshArgs& args) {
     if (args.verbose) std::fprintf(stderr, "%s\n", stats.dump(2).c_str());
   }
   return passed ? ok : requirement_failed;
+}
+
+struct VdbArgs {
+  std::string input, output, stats_file;
+  int resolution = 256;
+  double voxel_size = 0, band = 3;
+  int threads = 0;
+  bool quiet = false;
+};
+
+int run_vdb(const VdbArgs& args) {
+  std::optional<tbb::global_control> threads;
+  if (args.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, args.threads);
+  if (std::filesystem::path(args.output).extension() != ".vdb") {
+    std::fprintf(stderr, "octomesh: %s: the level set goes to a .vdb file\n", args.output.c_str());
+    return usage;
+  }
+  for (const std::string& out : {args.output, args.stats_file})
+    if (!out.empty() && same_file(args.input, out)) {
+      std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", out.c_str());
+      return usage;
+    }
+  Stopwatch clock;
+  Json times;
+  octomesh::ReadResult in = octomesh::read_mesh(args.input);
+  times["read"] = clock.lap();
+  octomesh::orient_outward(in.mesh);
+  // The same grid as `octomesh mesh` (voxels beyond it are outside), so both agree.
+  const Frame frame = Frame::uniform(octomesh::bounds_of(in.mesh), {args.resolution, args.voxel_size, 1});
+  octomesh::Scene scene(in.mesh, frame.centre());
+  times["bvh"] = clock.lap();
+  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
+  times["sample"] = clock.lap();
+  octomesh::LevelSetOptions lo;
+  lo.band = args.band;
+  octomesh::LevelSetStats ls;
+  const octomesh::LevelSet level_set = octomesh::LevelSet::from_mesh(scene, grid, lo, &ls);
+  times["distances"] = clock.lap();
+  level_set.write(args.output);
+  times["write"] = clock.lap();
+  Json stats = {{"input", {{"file", args.input}, {"triangles", in.mesh.triangle_count()}}},
+                {"level_set", level_set_json(args.output, level_set, ls)},
+                {"grid", {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}}}},
+                {"seconds", times},
+                {"peak_memory_mb", peak_memory_mb()}};
+  if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
+  if (!args.quiet)
+    std::fprintf(stderr, "octomesh vdb: %zu input triangles -> %zu band voxels (%zu inside, %zu uncertain signs), voxel %g, "
+                         "band %g voxels (%s)\n  seconds: sample %.3f, distances %.3f, write %.3f; peak memory %.1f MB\n",
+                 in.mesh.triangle_count(), ls.active_voxels, ls.inside_voxels, ls.uncertain_sign, frame.min_spacing(),
+                 args.band, args.output.c_str(), times["sample"].get<double>(), times["distances"].get<double>(),
+                 times["write"].get<double>(), peak_memory_mb());
+  return ok;
 }
 
 Json settings_cell_or_null(double cell) { return cell > 0 ? Json(cell) : Json(nullptr); }
@@ -405,6 +522,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 64));
   mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
+  mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
+  mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 64.0));
   mesh->add_option("--report", m.report, "write an HTML report (and its JSON beside it); implies --check");
   mesh->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
   mesh->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
@@ -450,6 +571,23 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(64, 4096));
   report->add_flag("-q,--quiet", rep.quiet, "print nothing but errors");
 
+  VdbArgs v;
+  CLI::App* vdb = app.add_subcommand("vdb", "write a model's level set: an OpenVDB narrow band of exact signed distances");
+  vdb->add_option("input", v.input, "input mesh (STL, OBJ, PLY, OFF)")->required();
+  vdb->add_option("-o,--output", v.output, "output .vdb file")->required();
+  auto* vres = vdb->add_option("--resolution", v.resolution, "voxels along the longest side")
+                   ->capture_default_str()
+                   ->check(CLI::Range(1, 1 << 20));
+  vdb->add_option("--voxel-size", v.voxel_size, "voxel size (instead of --resolution)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(vres);
+  vdb->add_option("--band", v.band, "half-width of the narrow band, in voxels")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 64.0));
+  vdb->add_option("--threads", v.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  vdb->add_option("--stats", v.stats_file, "write statistics as JSON");
+  vdb->add_flag("-q,--quiet", v.quiet, "print nothing but errors");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -459,6 +597,10 @@ int main(int argc, char** argv) {
     if (*mesh) return run_mesh(m);
     if (*check) return run_check(c);
     if (*report) return run_check(rep);
+    if (*vdb) return run_vdb(v);
+  } catch (const octomesh::VdbError& e) {
+    std::fprintf(stderr, "octomesh: %s\n", e.what());
+    return bad_output;
   } catch (const octomesh::app::RequirementError& e) {
     std::fprintf(stderr, "octomesh: %s\n", e.what());
     return usage;

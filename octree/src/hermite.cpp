@@ -69,6 +69,59 @@ void crossings_of_line(const Scene& scene, int axis, const Vec3& local_origin, d
 
 }  // namespace
 
+void HermiteGrid::finish_axis(int axis, const std::vector<std::uint32_t>& counts, std::vector<Crossing>&& all) {
+  Lines& L = lines_[axis];
+  const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
+  L.offset.resize(nlines + 1);
+  L.offset[0] = 0;
+  std::size_t total = 0;
+  for (std::size_t id = 0; id < nlines; ++id) {
+    total += counts[id];
+    if (total > 0xFFFFFFFFull) throw GridError("more than 4 billion crossings along one axis");
+    L.offset[id + 1] = static_cast<std::uint32_t>(total);
+  }
+  L.crossings = std::move(all);
+  L.consistent.resize(nlines);
+  std::size_t inconsistent = 0;
+  for (std::size_t id = 0; id < nlines; ++id) {
+    int sum = 0;
+    for (std::uint32_t c = L.offset[id]; c < L.offset[id + 1]; ++c) sum += L.crossings[c].sign;
+    L.consistent[id] = sum == 0;
+    inconsistent += sum != 0;
+  }
+  stats_.rays[axis] = nlines;
+  stats_.crossings[axis] = total;
+  stats_.inconsistent_lines[axis] = inconsistent;
+}
+
+HermiteGrid hermite_from_crossings(const Frame& frame,
+                                   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings) {
+  HermiteGrid grid;
+  grid.frame_ = frame;
+  for (int axis = 0; axis < 3; ++axis) {
+    HermiteGrid::Lines& L = grid.lines_[axis];
+    L.nu = frame.plane_count((axis + 1) % 3);
+    L.nv = frame.plane_count((axis + 2) % 3);
+    const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
+    auto& list = crossings[axis];
+    std::sort(list.begin(), list.end(), [](const auto& a, const auto& b) {
+      return a.first != b.first ? a.first < b.first : a.second.t < b.second.t;
+    });
+    std::vector<std::uint32_t> counts(nlines, 0);
+    std::vector<Crossing> all;
+    all.reserve(list.size());
+    for (const auto& [line, c] : list) {
+      if (line >= nlines) throw GridError("a crossing on a line beyond the grid");
+      ++counts[line];
+      all.push_back(c);
+    }
+    std::vector<std::pair<std::uint64_t, Crossing>>().swap(list);
+    grid.finish_axis(axis, counts, std::move(all));
+  }
+  grid.build_sign_field();
+  return grid;
+}
+
 HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options) {
   HermiteGrid grid;
   grid.frame_ = frame;
@@ -107,31 +160,16 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
         counts[id] = static_cast<std::uint32_t>(out.size() - before);
       }
     });
-    L.offset.resize(nlines + 1);
-    L.offset[0] = 0;
+    std::vector<Crossing> all;
     std::size_t total = 0;
-    for (std::size_t id = 0; id < nlines; ++id) {
-      total += counts[id];
-      if (total > 0xFFFFFFFFull) throw GridError("more than 4 billion crossings along one axis");
-      L.offset[id + 1] = static_cast<std::uint32_t>(total);
-    }
-    L.crossings.reserve(total);
+    for (const auto& bo : block_out) total += bo.size();
+    all.reserve(total);
     for (auto& bo : block_out) {
-      L.crossings.insert(L.crossings.end(), bo.begin(), bo.end());
+      all.insert(all.end(), bo.begin(), bo.end());
       std::vector<Crossing>().swap(bo);
     }
-    L.consistent.resize(nlines);
-    std::size_t inconsistent = 0;
-    for (std::size_t id = 0; id < nlines; ++id) {
-      int sum = 0;
-      for (std::uint32_t c = L.offset[id]; c < L.offset[id + 1]; ++c) sum += L.crossings[c].sign;
-      L.consistent[id] = sum == 0;
-      inconsistent += sum != 0;
-    }
+    grid.finish_axis(axis, counts, std::move(all));
     SamplingStats& s = grid.stats_;
-    s.rays[axis] = nlines;
-    s.crossings[axis] = total;
-    s.inconsistent_lines[axis] = inconsistent;
     for (std::size_t b = 0; b < nblocks; ++b) {
       s.raw_hits[axis] += block_raw[b];
       s.tangent_dropped[axis] += block_tangent[b];

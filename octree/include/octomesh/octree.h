@@ -192,6 +192,11 @@ class HermiteGrid {
   std::vector<SignEdge> crossing_edges() const;
   /// Inside/outside state of a grid vertex.
   bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// Do the crossings of line (axis, u, v) pair up? Vertices on an x-line that does not
+  /// have their state from the y and z lines (a repair): less certain.
+  bool line_consistent(int axis, std::uint32_t u, std::uint32_t v) const {
+    return lines_[axis].consistent[line_id(axis, u, v)] != 0;
+  }
   /// Every sign-changing grid edge, in a fixed order.
   std::vector<SignEdge> sign_edges() const;
   std::size_t crossing_count() const;
@@ -199,6 +204,7 @@ class HermiteGrid {
 
  private:
   friend HermiteGrid sample_hermite(const Scene&, const Frame&, const SamplingOptions&);
+  friend HermiteGrid hermite_from_crossings(const Frame&, std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3>);
   struct Lines {
     std::uint32_t nu = 0, nv = 0;
     std::vector<std::uint32_t> offset;  // nu * nv + 1
@@ -208,6 +214,8 @@ class HermiteGrid {
   std::uint32_t line_id(int axis, std::uint32_t u, std::uint32_t v) const { return u + lines_[axis].nu * v; }
   bool line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const;
   void build_sign_field();
+  /// Offsets, consistency flags and counts of one axis from its crossings in line order.
+  void finish_axis(int axis, const std::vector<std::uint32_t>& counts, std::vector<Crossing>&& all);
   void runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std::uint32_t>& out) const;
 
   Frame frame_;
@@ -249,6 +257,12 @@ void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, cons
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
 /// lines with TBB; the result is identical for any number of threads.
 HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+
+/// Hermite data from crossings found elsewhere (a level set's zero crossings): per axis,
+/// (line, crossing) pairs with line = u + plane_count((axis+1)%3) * v and the crossing's
+/// t on the edge it belongs to (x_i + perturbation < t <= x_{i+1} + perturbation).
+HermiteGrid hermite_from_crossings(const Frame& frame,
+                                   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings);
 
 struct OctreeOptions {
   /// What the leaves are for. Dual Contouring: a coarse leaf must pass Ju's topology tests
