@@ -1,4 +1,5 @@
-if(TARGET octomesh_verify)
-  add_executable(octomesh-distance distance.cpp)
-  target_link_libraries(octomesh-distance PRIVATE octomesh::io octomesh::verify nlohmann_json::nlohmann_json)
-endif()
+add_executable(octomesh-distance distance.cpp)
+target_link_libraries(octomesh-distance PRIVATE octomesh::io octomesh::verify nlohmann_json::nlohmann_json)
+
+add_executable(octomesh-vdb-bench vdb.cpp)
+target_link_libraries(octomesh-vdb-bench PRIVATE octomesh::io octomesh::octree octomesh::vdb nlohmann_json::nlohmann_json)

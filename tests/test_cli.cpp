@@ -363,3 +363,45 @@ TEST(Cli, OutputsGetTheUsualFileMode) {
             std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
                 std::filesystem::perms::group_read | std::filesystem::perms::others_read);
 }
+
+TEST(Cli, VdbExportAndLevelSetInput) {
+  TempDir d;
+  const std::string sphere = std::string(OCTOMESH_MODELS_DIR) + "/sphere.stl";
+  CliRun r = octomesh_cli("vdb " + sphere + " -o " + q(d / "sphere.vdb") + " --resolution 32 --stats " +
+                          q(d / "vdb.json") + " -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  {
+    std::ifstream f(d / "vdb.json");
+    const auto j = nlohmann::json::parse(f);
+    EXPECT_GT(j["level_set"]["active_voxels"].get<std::size_t>(), 1000u);
+    EXPECT_EQ(j["level_set"]["uncertain_sign_voxels"].get<std::size_t>(), 0u);
+  }
+  // The same level set from a mesh run, and the level set meshed back: closed, near the sphere.
+  r = octomesh_cli("mesh " + sphere + " -o " + q(d / "a.obj") + " --resolution 32 --vdb " + q(d / "again.vdb") +
+                   " --stats " + q(d / "mesh.json") + " -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  {
+    std::ifstream f(d / "mesh.json");
+    const auto j = nlohmann::json::parse(f);
+    EXPECT_EQ(j["vdb"]["active_voxels"].get<std::size_t>(),
+              nlohmann::json::parse(std::ifstream(d / "vdb.json"))["level_set"]["active_voxels"].get<std::size_t>());
+  }
+  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "back.obj") + " --check --require closed,manifold,oriented -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(octomesh::test::topology(octomesh::read_mesh(d / "back.obj").mesh).closed_manifold());
+  // What a level set cannot do, and bad files.
+  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "x.obj") + " --method dmc");
+  EXPECT_EQ(r.code, 1) << r.output;
+  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "x.obj") + " --require 'hausdorff<=1'");
+  EXPECT_EQ(r.code, 1) << r.output;  // no mesh to measure against
+  r = octomesh_cli("vdb " + sphere + " -o " + q(d / "x.obj"));
+  EXPECT_EQ(r.code, 1) << r.output;
+  const auto junk = d.file("junk.vdb", "not a vdb file at all");
+  r = octomesh_cli("mesh " + q(junk) + " -o " + q(d / "x.obj"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("junk.vdb"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "x.obj"));
+  r = octomesh_cli("vdb " + q(d / "missing.stl") + " -o " + q(d / "x.vdb"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "x.vdb"));
+}
