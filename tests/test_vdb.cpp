@@ -208,3 +208,11 @@ TEST(LevelSet, RoundTripMeshesBackWithinOneVoxel) {
                 d.hausdorff / h);
   }
 }
+
+TEST(LevelSet, OpenVdbVolumeToMeshFacesOutward) {
+  const auto s = test::sample(test::model("sphere.stl"), FrameOptions{32, 0, 1});
+  const LevelSet ls = LevelSet::openvdb_mesh_to_level_set(s.mesh, s.frame, 3);
+  const TriangleMesh m = openvdb_volume_to_mesh(ls, 0);
+  EXPECT_NEAR(test::volume(m), test::volume(s.mesh), 0.05 * test::volume(s.mesh));
+  EXPECT_TRUE(test::topology(m).closed_manifold());
+}

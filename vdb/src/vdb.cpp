@@ -3,6 +3,7 @@
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/Prune.h>
 #include <openvdb/tools/SignedFloodFill.h>
+#include <openvdb/tools/VolumeToMesh.h>
 #include <openvdb/tree/LeafManager.h>
 #include <tbb/enumerable_thread_specific.h>
 
@@ -21,6 +22,7 @@ using openvdb::FloatGrid;
 struct LevelSet::Impl {
   FloatGrid::Ptr grid;
 };
+
 
 namespace {
 
@@ -238,6 +240,20 @@ std::array<double, 3> LevelSet::gradient(int i, int j, int k) const {
     g[a] = (acc.getValue(p) - acc.getValue(m)) / (2 * h);
   }
   return g;
+}
+
+TriangleMesh openvdb_volume_to_mesh(const LevelSet& ls, double adaptivity) {
+  std::vector<openvdb::Vec3s> points;
+  std::vector<openvdb::Vec3I> triangles;
+  std::vector<openvdb::Vec4I> quads;
+  openvdb::tools::volumeToMesh(*ls.impl_->grid, points, triangles, quads, 0.0, adaptivity);
+  TriangleMesh m;
+  m.xyz.reserve(3 * points.size());
+  for (const auto& p : points) m.xyz.insert(m.xyz.end(), {double(p[0]), double(p[1]), double(p[2])});
+  // OpenVDB's polygons face inward (clockwise seen from outside): reverse them.
+  for (const auto& t : triangles) m.tri.insert(m.tri.end(), {t[0], t[2], t[1]});
+  for (const auto& q : quads) m.tri.insert(m.tri.end(), {q[0], q[2], q[1], q[0], q[3], q[2]});
+  return m;
 }
 
 HermiteGrid hermite_from_level_set(const LevelSet& ls) {

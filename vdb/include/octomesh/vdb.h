@@ -73,9 +73,14 @@ class LevelSet {
   std::array<double, 3> gradient(int i, int j, int k) const;
 
  private:
+  friend TriangleMesh openvdb_volume_to_mesh(const LevelSet&, double);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// OpenVDB's tools::volumeToMesh of the zero level set at an adaptivity in [0, 1], quads
+/// split into two triangles each (for comparison with the mesher).
+TriangleMesh openvdb_volume_to_mesh(const LevelSet& level_set, double adaptivity);
 
 /// Hermite data of a level set, for the same octree and contouring as meshes: the frame is
 /// the voxel grid around the band (one voxel of outside padding), crossings are the zero
