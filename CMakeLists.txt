@@ -24,6 +24,14 @@ find_package(nlohmann_json 3 REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
+# ASan + UBSan for the whole build (scripts/sanitize); the tests then carry the label
+# "sanitize" as well.
+option(OCTOMESH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+if(OCTOMESH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 add_subdirectory(io)
 add_subdirectory(qef)
 add_subdirectory(octree)

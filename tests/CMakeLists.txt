@@ -9,7 +9,11 @@ target_compile_definitions(octomesh_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT
 # Internals of contour/ (the manifold repair) are tested directly.
 target_include_directories(octomesh_tests PRIVATE ${PROJECT_SOURCE_DIR}/contour/src)
 add_dependencies(octomesh_tests octomesh)
-gtest_discover_tests(octomesh_tests DISCOVERY_TIMEOUT 60)
+set(OCTOMESH_TEST_LABELS "")
+if(OCTOMESH_SANITIZE)
+  set(OCTOMESH_TEST_LABELS sanitize)
+endif()
+gtest_discover_tests(octomesh_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "${OCTOMESH_TEST_LABELS}")
 
 # Tests on CGAL's data archive, with distances measured by verify/ (CGAL).
 if(TARGET octomesh_verify)
@@ -18,5 +22,7 @@ if(TARGET octomesh_verify)
                         TBB::tbb GTest::gtest_main)
   target_compile_definitions(octomesh_model_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                              OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(octomesh_model_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cgal-data)
+  # One label only: a list does not survive gtest_discover_tests' generated script (the
+  # sanitized build's model tests run with the rest through scripts/sanitize).
+  gtest_discover_tests(octomesh_model_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS cgal-data)
 endif()
