@@ -216,3 +216,31 @@ TEST(LevelSet, OpenVdbVolumeToMeshFacesOutward) {
   EXPECT_NEAR(test::volume(m), test::volume(s.mesh), 0.05 * test::volume(s.mesh));
   EXPECT_TRUE(test::topology(m).closed_manifold());
 }
+
+TEST(LevelSet, OpenInputGivesTheSolidTheMesherSees) {
+  // A box without its top face: the level set takes the mesher's signs, so it describes a
+  // solid and meshes back closed. Away from the hole its zero level is the input within a
+  // voxel. Across the hole the values jump from -d to +d (d is the distance to the input's
+  // triangles, which the hole lacks), so there the surface lies where the interpolation
+  // puts it: measured 5 voxels from the mesher's own DC closure on this box at N = 24.
+  const double top = 1.11;
+  TriangleMesh open = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, top});
+  open.tri.resize(open.tri.size() - 6);
+  const auto s = test::sample(open, FrameOptions{24, 0, 1});
+  LevelSetStats st;
+  const LevelSet ls = LevelSet::from_mesh(*s.scene, s.grid, {}, &st);
+  EXPECT_GT(st.inside_voxels, 1000u);
+  const HermiteGrid g = hermite_from_level_set(ls);
+  const TriangleMesh back = dual_contour(build_octree(g, {}), g);
+  EXPECT_TRUE(test::topology(back).closed_manifold());
+  const double h = ls.voxel_size();
+  const DistanceField to_input(open);
+  std::size_t below = 0;
+  for (std::size_t v = 0; v < back.vertex_count(); ++v) {
+    const auto p = back.vertex(v);
+    if (p[2] > top - 4 * h) continue;
+    ++below;
+    EXPECT_LE(to_input(p), h) << p[0] << " " << p[1] << " " << p[2];
+  }
+  EXPECT_GT(below, 100u);
+}
