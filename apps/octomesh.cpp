@@ -148,10 +148,6 @@ int run_mesh(const MeshArgs& args) {
   // The input: a mesh, sampled by ray casting, or a level set, whose zero crossings are the
   // Hermite data (no mesh, so no DMC and no distance checks).
   const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
-  if (vdb_input && args.method == "dmc") {
-    std::fprintf(stderr, "octomesh: --method dmc needs a mesh input; a level set meshes with dc or mc\n");
-    return usage;
-  }
   if (vdb_input && (!args.mesh_lines.empty() || args.voxel_size > 0 || args.max_depth > 0 || !args.vdb.empty())) {
     std::fprintf(stderr, "octomesh: a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, "
                          "--max-depth and --vdb do not apply\n");
@@ -187,6 +183,14 @@ int run_mesh(const MeshArgs& args) {
     note("finding zero crossings");
     grid_storage.emplace(octomesh::hermite_from_level_set(*level_set));
     frame = grid_storage->frame();
+    if (args.method == "dmc") {
+      // DMC casts segment rays and asks point queries, which need triangles: the level
+      // set's zero surface at voxel resolution (uniform DC) stands in as the input mesh,
+      // sampled again on the same voxels.
+      in.mesh = octomesh::dual_contour(*grid_storage);
+      scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
+      grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame));
+    }
     stage("sample");
   } else {
     const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
@@ -285,6 +289,11 @@ int run_mesh(const MeshArgs& args) {
                     {"degenerate_dropped", in.stats.degenerate_dropped},
                     {"duplicates_dropped", in.stats.duplicates_dropped},
                     {"orientation_flipped", flipped}};
+  if (vdb_input) {
+    // A level set: its voxels; for DMC the triangles above are its zero surface's.
+    stats["input"]["level_set_voxels"] = level_set->active_voxels();
+    stats["input"]["triangles_are_the_zero_surface"] = args.method == "dmc";
+  }
   stats["grid"] = {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}},
                    {"uniform", frame.is_uniform()},
                    {"min_spacing", frame.min_spacing()},

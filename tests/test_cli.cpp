@@ -389,9 +389,11 @@ TEST(Cli, VdbExportAndLevelSetInput) {
   r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "back.obj") + " --check --require closed,manifold,oriented -q");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_TRUE(octomesh::test::topology(octomesh::read_mesh(d / "back.obj").mesh).closed_manifold());
+  // DMC on a level set (through its zero surface at voxel resolution).
+  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "dmc.obj") +
+                   " --method dmc --check --require closed,manifold,oriented,genus==0 -q");
+  ASSERT_EQ(r.code, 0) << r.output;
   // What a level set cannot do, and bad files.
-  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "x.obj") + " --method dmc");
-  EXPECT_EQ(r.code, 1) << r.output;
   r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "x.obj") + " --require 'hausdorff<=1'");
   EXPECT_EQ(r.code, 1) << r.output;  // no mesh to measure against
   r = octomesh_cli("vdb " + sphere + " -o " + q(d / "x.obj"));
