@@ -273,43 +273,59 @@ HermiteGrid hermite_from_level_set(const LevelSet& ls) {
   const Frame frame = Frame::from_planes(planes, inner);
   const double delta = frame.perturbation();
   // Zero crossings on voxel edges whose lower end is active (or whose upper end is and the
-  // lower is not). Inside: value <= 0.
-  std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings;
-  auto edge = [&](int axis, int i, int j, int k, float v0) {
-    int q[3] = {i, j, k};
-    ++q[axis];
-    const float v1 = ls.value(q[0], q[1], q[2]);
-    if ((v0 <= 0) == (v1 <= 0)) return;
-    const double f = v0 / static_cast<double>(v0 - v1);  // zero of the linear interpolation
-    const int idx[3] = {i - (lo[0] - 1), j - (lo[1] - 1), k - (lo[2] - 1)};
-    const double x0 = frame.plane(axis, static_cast<std::uint32_t>(idx[axis]));
-    double t = x0 + f * h;
-    // On the edge as the perturbed vertices define it.
-    t = std::clamp(t, x0 + 2 * delta, x0 + h + delta);
-    const auto g0 = ls.gradient(i, j, k), g1 = ls.gradient(q[0], q[1], q[2]);
-    double n[3], len = 0;
-    for (int a = 0; a < 3; ++a) {
-      n[a] = (1 - f) * g0[a] + f * g1[a];
-      len += n[a] * n[a];
-    }
-    len = std::sqrt(len);
-    Crossing c{t, {0, 0, 0}, static_cast<std::int8_t>(v0 > 0 ? 1 : -1)};
-    for (int a = 0; a < 3; ++a) c.n[a] = len > 0 ? static_cast<float>(n[a] / len) : (a == axis ? -c.sign : 0.f);
-    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-    const std::uint64_t line = static_cast<std::uint64_t>(idx[au]) +
-                               static_cast<std::uint64_t>(frame.plane_count(au)) * static_cast<std::uint64_t>(idx[av]);
-    crossings[axis].push_back({line, c});
-  };
-  ls.for_each_active([&](int i, int j, int k, float v) {
-    for (int axis = 0; axis < 3; ++axis) {
-      edge(axis, i, j, k, v);
-      int m[3] = {i, j, k};
-      --m[axis];
-      bool active_below = false;
-      const float vm = ls.value(m[0], m[1], m[2], &active_below);
-      if (!active_below) edge(axis, m[0], m[1], m[2], vm);
+  // lower is not). Inside: value <= 0. One accessor per thread, over the tree's leaves.
+  using Pairs = std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3>;
+  tbb::enumerable_thread_specific<Pairs> per_thread;
+  const FloatGrid& g = *ls.impl_->grid;
+  openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(g.tree());
+  leaves.foreach([&](const openvdb::FloatTree::LeafNodeType& leaf, std::size_t) {
+    auto acc = g.getConstAccessor();
+    Pairs& out = per_thread.local();
+    auto gradient = [&](const Coord& c) {
+      openvdb::Vec3d d;
+      for (int a = 0; a < 3; ++a) {
+        Coord p = c, m = c;
+        p[a] += 1;
+        m[a] -= 1;
+        d[a] = (acc.getValue(p) - acc.getValue(m)) / (2 * h);
+      }
+      return d;
+    };
+    auto edge = [&](int axis, const Coord& c0, float v0) {
+      Coord c1 = c0;
+      c1[axis] += 1;
+      const float v1 = acc.getValue(c1);
+      if ((v0 <= 0) == (v1 <= 0)) return;
+      const double f = v0 / static_cast<double>(v0 - v1);  // zero of the linear interpolation
+      const int idx[3] = {c0.x() - (lo[0] - 1), c0.y() - (lo[1] - 1), c0.z() - (lo[2] - 1)};
+      const double x0 = frame.plane(axis, static_cast<std::uint32_t>(idx[axis]));
+      // On the edge as the perturbed vertices define it.
+      const double t = std::clamp(x0 + f * h, x0 + 2 * delta, x0 + h + delta);
+      const openvdb::Vec3d n = (1 - f) * gradient(c0) + f * gradient(c1);
+      const double len = n.length();
+      Crossing c{t, {0, 0, 0}, static_cast<std::int8_t>(v0 > 0 ? 1 : -1)};
+      for (int a = 0; a < 3; ++a) c.n[a] = len > 0 ? static_cast<float>(n[a] / len) : (a == axis ? -c.sign : 0.f);
+      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+      const std::uint64_t line = static_cast<std::uint64_t>(idx[au]) +
+                                 static_cast<std::uint64_t>(frame.plane_count(au)) * static_cast<std::uint64_t>(idx[av]);
+      out[axis].push_back({line, c});
+    };
+    for (auto it = leaf.cbeginValueOn(); it; ++it) {
+      const Coord c = it.getCoord();
+      for (int axis = 0; axis < 3; ++axis) {
+        edge(axis, c, *it);
+        Coord m = c;
+        m[axis] -= 1;
+        if (!acc.isValueOn(m)) edge(axis, m, acc.getValue(m));
+      }
     }
   });
+  Pairs crossings;
+  for (Pairs& p : per_thread)
+    for (int a = 0; a < 3; ++a) {
+      crossings[a].insert(crossings[a].end(), p[a].begin(), p[a].end());
+      std::vector<std::pair<std::uint64_t, Crossing>>().swap(p[a]);
+    }
   return hermite_from_crossings(frame, std::move(crossings));
 }
 

@@ -74,6 +74,7 @@ class LevelSet {
 
  private:
   friend TriangleMesh openvdb_volume_to_mesh(const LevelSet&, double);
+  friend HermiteGrid hermite_from_level_set(const LevelSet&);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
