@@ -55,19 +55,10 @@ bool zero_area(const TriangleMesh& m, std::uint32_t a, std::uint32_t b, std::uin
   return n2 <= 1e-24 * uu * vv;
 }
 
-struct TripleHash {
-  std::size_t operator()(const std::array<std::uint32_t, 3>& t) const {
-    std::uint64_t h = t[0];
-    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
-    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
-    return static_cast<std::size_t>(h ^ (h >> 29));
-  }
-};
-
 }  // namespace
 
 void clean_triangles(TriangleMesh& mesh, ReadStats& stats) {
-  std::unordered_set<std::array<std::uint32_t, 3>, TripleHash> seen;
+  std::unordered_set<std::array<std::uint32_t, 3>, TriangleKeyHash> seen;
   seen.reserve(mesh.tri.size() / 3);
   std::size_t out = 0;
   for (std::size_t t = 0; t + 2 < mesh.tri.size(); t += 3) {

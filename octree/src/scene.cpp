@@ -137,25 +137,34 @@ Vec3 Scene::local_vertex(std::uint32_t tri, int corner) const {
   return Vec3(mesh_.xyz[3 * k], mesh_.xyz[3 * k + 1], mesh_.xyz[3 * k + 2]) - centre_;
 }
 
-void Scene::line_hits(int axis, const Vec3& o, double length, std::vector<RawHit>& hits) const {
-  RayContext rc;
-  rtcInitIntersectContext(&rc.ctx);
-  rc.ctx.filter = record_hit;
-  rc.hits = &hits;
+namespace {
+
+RTCRayHit ray_of(const Vec3& origin, const Vec3& dir, double t0, double t1) {
   RTCRayHit rh{};
-  rh.ray.org_x = static_cast<float>(o[0]);
-  rh.ray.org_y = static_cast<float>(o[1]);
-  rh.ray.org_z = static_cast<float>(o[2]);
-  rh.ray.dir_x = axis == 0 ? 1.f : 0.f;
-  rh.ray.dir_y = axis == 1 ? 1.f : 0.f;
-  rh.ray.dir_z = axis == 2 ? 1.f : 0.f;
-  rh.ray.tnear = 0.f;
-  rh.ray.tfar = static_cast<float>(length);
+  rh.ray.org_x = static_cast<float>(origin[0]);
+  rh.ray.org_y = static_cast<float>(origin[1]);
+  rh.ray.org_z = static_cast<float>(origin[2]);
+  rh.ray.dir_x = static_cast<float>(dir[0]);
+  rh.ray.dir_y = static_cast<float>(dir[1]);
+  rh.ray.dir_z = static_cast<float>(dir[2]);
+  rh.ray.tnear = static_cast<float>(t0);
+  rh.ray.tfar = static_cast<float>(t1);
   rh.ray.mask = 0xFFFFFFFFu;
   rh.ray.flags = 0;
   rh.ray.time = 0.f;
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  return rh;
+}
+
+}  // namespace
+
+void Scene::line_hits(int axis, const Vec3& o, double length, std::vector<RawHit>& hits) const {
+  RayContext rc;
+  rtcInitIntersectContext(&rc.ctx);
+  rc.ctx.filter = record_hit;
+  rc.hits = &hits;
+  RTCRayHit rh = ray_of(o, Vec3::Unit(axis), 0, length);
   rtcIntersect1(impl_->scene, &rc.ctx, &rh);
 }
 
@@ -164,20 +173,18 @@ void Scene::segment_hits(const Vec3& from, const Vec3& to, double t0, double t1,
   rtcInitIntersectContext(&rc.ctx);
   rc.ctx.filter = record_hit;
   rc.hits = &hits;
-  const Vec3 d = to - from;
-  RTCRayHit rh{};
-  rh.ray.org_x = static_cast<float>(from[0]);
-  rh.ray.org_y = static_cast<float>(from[1]);
-  rh.ray.org_z = static_cast<float>(from[2]);
-  rh.ray.dir_x = static_cast<float>(d[0]);
-  rh.ray.dir_y = static_cast<float>(d[1]);
-  rh.ray.dir_z = static_cast<float>(d[2]);
-  rh.ray.tnear = static_cast<float>(t0);
-  rh.ray.tfar = static_cast<float>(t1);
-  rh.ray.mask = 0xFFFFFFFFu;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  RTCRayHit rh = ray_of(from, to - from, t0, t1);
   rtcIntersect1(impl_->scene, &rc.ctx, &rh);
+}
+
+bool Scene::first_hit(const Vec3& origin, const Vec3& dir, RawHit& hit) const {
+  RTCIntersectContext ctx;  // no filter: Embree's nearest hit
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh = ray_of(origin, dir, 0, std::numeric_limits<float>::infinity());
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  hit = {rh.ray.tfar, rh.hit.primID};
+  return true;
 }
 
 double Scene::distance_within(const Vec3& p, double radius) const {

@@ -1,13 +1,11 @@
-#include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
-#include <string>
 
+#include "octomesh/octree.h"
 #include "octomesh/report.h"
 
 namespace octomesh::report {
@@ -26,63 +24,6 @@ V3 unit(const V3& a) {
   const double n = std::sqrt(dot(a, a));
   return n > 0 ? scale(a, 1 / n) : a;
 }
-
-/// An Embree scene of one mesh in coordinates relative to `centre` (floats).
-class RayScene {
- public:
-  RayScene(const TriangleMesh& m, const V3& centre) {
-    device_ = rtcNewDevice("threads=0");
-    if (!device_) throw std::runtime_error("Embree: cannot create a device");
-    scene_ = rtcNewScene(device_);
-    RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                          3 * sizeof(float), m.vertex_count()));
-    auto* t = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                             3 * sizeof(unsigned), m.triangle_count()));
-    if (!v || !t) {
-      rtcReleaseGeometry(g);
-      throw std::runtime_error("Embree: cannot allocate the render geometry");
-    }
-    for (std::size_t i = 0; i < m.vertex_count(); ++i)
-      for (int a = 0; a < 3; ++a) v[3 * i + a] = static_cast<float>(m.xyz[3 * i + a] - centre[a]);
-    std::copy(m.tri.begin(), m.tri.end(), t);
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(scene_, g);
-    rtcReleaseGeometry(g);
-    rtcCommitScene(scene_);
-    if (rtcGetDeviceError(device_) != RTC_ERROR_NONE) throw std::runtime_error("Embree: cannot build the render BVH");
-  }
-  ~RayScene() {
-    rtcReleaseScene(scene_);
-    rtcReleaseDevice(device_);
-  }
-  RayScene(const RayScene&) = delete;
-  RayScene& operator=(const RayScene&) = delete;
-
-  /// The nearest triangle hit and its distance, or -1.
-  std::pair<long, double> first_hit(const V3& origin, const V3& dir) const {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRayHit rh{};
-    rh.ray.org_x = static_cast<float>(origin[0]);
-    rh.ray.org_y = static_cast<float>(origin[1]);
-    rh.ray.org_z = static_cast<float>(origin[2]);
-    rh.ray.dir_x = static_cast<float>(dir[0]);
-    rh.ray.dir_y = static_cast<float>(dir[1]);
-    rh.ray.dir_z = static_cast<float>(dir[2]);
-    rh.ray.tnear = 0;
-    rh.ray.tfar = std::numeric_limits<float>::infinity();
-    rh.ray.mask = 0xFFFFFFFFu;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene_, &ctx, &rh);
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return {-1, 0};
-    return {static_cast<long>(rh.hit.primID), rh.ray.tfar};
-  }
-
- private:
-  RTCDevice device_ = nullptr;
-  RTCScene scene_ = nullptr;
-};
 
 /// Distance in pixels from p to the segment ab (2D).
 double segment_distance(double px, double py, double ax, double ay, double bx, double by) {
@@ -138,7 +79,7 @@ Image render(const TriangleMesh& mesh, const View& view, const RenderOptions& op
   }
   radius *= 1.05;
   const V3 light = unit(add(add(scale(d, -1), scale(up, 0.5)), scale(right, -0.3)));
-  const RayScene scene(mesh, centre);
+  const Scene scene(mesh, Vec3(centre[0], centre[1], centre[2]));  // Embree, first hits
   const int n = options.size;
   const double pixel = 2 * radius / n;
   // Edges are drawn only when the mean triangle covers enough pixels to keep the shading.
@@ -149,8 +90,10 @@ Image render(const TriangleMesh& mesh, const View& view, const RenderOptions& op
       for (int i = 0; i < n; ++i) {
         const double x = -radius + (i + 0.5) * pixel, y = radius - (j + 0.5) * pixel;
         const V3 origin = add(add(scale(right, x), scale(up, y)), scale(d, -2 * depth - radius));  // local coordinates
-        const auto [tri, t] = scene.first_hit(origin, d);
-        if (tri < 0) continue;
+        RawHit h;
+        if (!scene.first_hit(Vec3(origin[0], origin[1], origin[2]), Vec3(d[0], d[1], d[2]), h)) continue;
+        const std::size_t tri = h.prim;
+        const double t = h.t;
         V3 p[3];
         for (int c = 0; c < 3; ++c) p[c] = mesh.vertex(mesh.tri[3 * tri + c]);
         const V3 normal = unit(cross(sub(p[1], p[0]), sub(p[2], p[0])));

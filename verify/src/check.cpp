@@ -47,14 +47,6 @@ struct EdgeUse {
   }
 };
 
-struct TripleHash {
-  std::size_t operator()(const std::array<std::uint32_t, 3>& t) const {
-    std::uint64_t h = t[0];
-    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
-    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
-    return static_cast<std::size_t>(h ^ (h >> 29));
-  }
-};
 
 /// Do two triangles that share the vertices listed in `shared` (0, 1 or 2 of them) meet
 /// anywhere else? Shared vertices come first in both corner arrays.
@@ -135,7 +127,7 @@ MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
   // Degenerate and duplicate triangles. Only those with three distinct vertices take part
   // in the combinatorics; collinear ones are faces all the same.
   std::vector<char> repeated(nf, 0), degenerate(nf, 0);
-  std::unordered_set<std::array<std::uint32_t, 3>, TripleHash> seen;
+  std::unordered_set<std::array<std::uint32_t, 3>, TriangleKeyHash> seen;
   seen.reserve(nf);
   for (std::size_t f = 0; f < nf; ++f) {
     const std::uint32_t a = m.tri[3 * f], b = m.tri[3 * f + 1], c = m.tri[3 * f + 2];

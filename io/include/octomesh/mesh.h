@@ -21,6 +21,16 @@ struct TriangleMesh {
   std::array<double, 3> vertex(std::size_t v) const { return {xyz[3 * v], xyz[3 * v + 1], xyz[3 * v + 2]}; }
 };
 
+/// Hash of a triangle's three vertex indices (sort them first for an unordered key).
+struct TriangleKeyHash {
+  std::size_t operator()(const std::array<std::uint32_t, 3>& t) const {
+    std::uint64_t h = t[0];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[1];
+    h = h * 0x9E3779B97F4A7C15ull ^ t[2];
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+};
+
 /// Axis-aligned bounding box of the vertices used by triangles.
 struct Bounds {
   std::array<double, 3> lo{0, 0, 0};

@@ -98,6 +98,9 @@ class Scene {
   /// Every hit of the segment from + t * (to - from), t in [t0, t1] (local coordinates;
   /// t in the hits is that parameter, in float).
   void segment_hits(const Vec3& local_from, const Vec3& local_to, double t0, double t1, std::vector<RawHit>& hits) const;
+  /// The nearest hit of the ray origin + t * dir, t >= 0 (local coordinates; t in units of
+  /// dir); false when it misses.
+  bool first_hit(const Vec3& local_origin, const Vec3& dir, RawHit& hit) const;
   /// Distance from a point (local coordinates) to the nearest input triangle, computed in
   /// double, when it is at most `radius`; +infinity otherwise (Embree point query).
   double distance_within(const Vec3& local_point, double radius) const;
