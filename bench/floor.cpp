@@ -1,15 +1,14 @@
 // octomesh-ray-floor MODEL N: the ray-casting floor. The BVH and one multi-hit ray along
 // every grid line of the three axes (as octomesh samples), nothing done with the hits but
 // counting them. JSON on stdout.
-#include <sys/resource.h>
 #include <tbb/parallel_for.h>
 
 #include <atomic>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
+#include "bench_support.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
 
@@ -19,13 +18,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    auto t = std::chrono::steady_clock::now();
-    auto lap = [&] {
-      const auto now = std::chrono::steady_clock::now();
-      const double s = std::chrono::duration<double>(now - t).count();
-      t = now;
-      return s;
-    };
+    octomesh::bench::Lap lap;
     nlohmann::ordered_json s;
     const octomesh::TriangleMesh mesh = octomesh::read_mesh(argv[1]).mesh;
     s["read"] = lap();
@@ -55,12 +48,10 @@ int main(int argc, char** argv) {
     }
     s["rays"] = lap();
     s["total"] = s["read"].get<double>() + s["bvh"].get<double>() + s["rays"].get<double>();
-    rusage ru{};
-    getrusage(RUSAGE_SELF, &ru);
     nlohmann::ordered_json j = {{"seconds", s},
                                 {"rays", rays.load()},
                                 {"hits", hits.load()},
-                                {"peak_memory_mb", static_cast<double>(ru.ru_maxrss) / 1024.0}};
+                                {"peak_memory_mb", octomesh::bench::peak_memory_mb()}};
     std::printf("%s\n", j.dump().c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "octomesh-ray-floor: %s\n", e.what());

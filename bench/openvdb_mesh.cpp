@@ -1,13 +1,11 @@
 // octomesh-openvdb-mesh MODEL N ADAPTIVITY OUT: the pipeline users pick today, timed:
 // OpenVDB meshToLevelSet (half-width 3, voxel = longest side / N) then volumeToMesh at an
 // adaptivity, quads split into triangles; read and write as octomesh does. JSON on stdout.
-#include <sys/resource.h>
-
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
+#include "bench_support.h"
 #include "octomesh/io.h"
 #include "octomesh/vdb.h"
 
@@ -17,13 +15,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    auto t = std::chrono::steady_clock::now();
-    auto lap = [&] {
-      const auto now = std::chrono::steady_clock::now();
-      const double s = std::chrono::duration<double>(now - t).count();
-      t = now;
-      return s;
-    };
+    octomesh::bench::Lap lap;
     nlohmann::ordered_json s;
     octomesh::TriangleMesh mesh = octomesh::read_mesh(argv[1]).mesh;
     s["read"] = lap();
@@ -36,12 +28,10 @@ int main(int argc, char** argv) {
     s["write"] = lap();
     s["total"] = s["read"].get<double>() + s["mesh_to_level_set"].get<double>() + s["volume_to_mesh"].get<double>() +
                  s["write"].get<double>();
-    rusage ru{};
-    getrusage(RUSAGE_SELF, &ru);
     nlohmann::ordered_json j = {{"seconds", s},
                                 {"triangles", out.triangle_count()},
                                 {"cell", frame.min_spacing()},
-                                {"peak_memory_mb", static_cast<double>(ru.ru_maxrss) / 1024.0}};
+                                {"peak_memory_mb", octomesh::bench::peak_memory_mb()}};
     std::printf("%s\n", j.dump().c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "octomesh-openvdb-mesh: %s\n", e.what());

@@ -2,27 +2,14 @@
 // `ours`: Embree distances in the band, signed by the mesher's classification;
 // `openvdb`: openvdb::tools::meshToLevelSet on the same voxels (half-width 3).
 // Run in separate processes by bench/vdb-run, so each peak memory is its own.
-#include <sys/resource.h>
-
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "bench_support.h"
 #include "octomesh/io.h"
 #include "octomesh/vdb.h"
-
-namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point& t) {
-  const auto now = std::chrono::steady_clock::now();
-  const double s = std::chrono::duration<double>(now - t).count();
-  t = now;
-  return s;
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   if (argc != 5) {
@@ -31,33 +18,31 @@ int main(int argc, char** argv) {
   }
   const std::string which = argv[3];
   try {
-    auto t = std::chrono::steady_clock::now();
+    octomesh::bench::Lap lap;
     nlohmann::ordered_json j, s;
     octomesh::TriangleMesh mesh = octomesh::read_mesh(argv[1]).mesh;
     octomesh::orient_outward(mesh);
-    s["read"] = seconds_since(t);
+    s["read"] = lap();
     const octomesh::Frame frame = octomesh::Frame::uniform(octomesh::bounds_of(mesh), {std::atoi(argv[2]), 0, 1});
     octomesh::LevelSet ls;
     if (which == "ours") {
       octomesh::Scene scene(mesh, frame.centre());
       const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
-      s["sample"] = seconds_since(t);
+      s["sample"] = lap();
       ls = octomesh::LevelSet::from_mesh(scene, grid);
-      s["distances"] = seconds_since(t);
+      s["distances"] = lap();
     } else {
       ls = octomesh::LevelSet::openvdb_mesh_to_level_set(mesh, frame, 3);
-      s["mesh_to_level_set"] = seconds_since(t);
+      s["mesh_to_level_set"] = lap();
     }
     ls.write(argv[4]);
-    s["write"] = seconds_since(t);
+    s["write"] = lap();
     double total = 0;
     for (const auto& [k, v] : s.items()) total += v.get<double>();
     s["total"] = total;
-    rusage ru{};
-    getrusage(RUSAGE_SELF, &ru);
     j = {{"method", which}, {"n", std::atoi(argv[2])}, {"triangles", mesh.triangle_count()},
          {"active_voxels", ls.active_voxels()}, {"tree_bytes", ls.memory_bytes()}, {"seconds", s},
-         {"peak_memory_mb", static_cast<double>(ru.ru_maxrss) / 1024.0}};
+         {"peak_memory_mb", octomesh::bench::peak_memory_mb()}};
     std::printf("%s\n", j.dump().c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "octomesh-vdb-bench: %s\n", e.what());
