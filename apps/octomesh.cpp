@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <optional>
 #include <string>
 #include <tbb/global_control.h>
@@ -29,6 +30,28 @@ using Json = nlohmann::ordered_json;
 
 enum Exit { ok = 0, usage = 1, bad_input = 2, bad_output = 3, requirement_failed = 4, internal = 5 };
 
+const std::map<std::string, octomesh::SignMethod> sign_methods = {{"auto", octomesh::SignMethod::automatic},
+                                                                  {"crossings", octomesh::SignMethod::crossings},
+                                                                  {"winding", octomesh::SignMethod::winding}};
+
+constexpr const char* no_solid =
+    "the surface encloses no solid: no grid vertex has a winding number of 1/2 or more (an open sheet, such as a "
+    "single plane, bounds nothing)";
+
+Json orientation_json(const octomesh::OrientStats& o) {
+  return {{"shells", o.shells},
+          {"faces_flipped", o.faces_flipped},
+          {"shells_without_orientation", o.shells_without_orientation},
+          {"reversed", o.reversed}};
+}
+
+Json signs_json(const octomesh::SamplingStats& ss) {
+  return {{"by_crossings", ss.vertices_by_crossings},
+          {"by_vote", ss.vertices_by_vote},
+          {"by_winding_number", ss.vertices_by_winding},
+          {"closure_crossings", ss.closure_crossings},
+          {"closure_missed", ss.closure_missed}};
+}
 struct MeshArgs {
   std::string input, output, mesh_lines, stats_file, method = "dc";
   int resolution = 256;
@@ -43,6 +66,7 @@ struct MeshArgs {
   std::string report, vdb;
   double band = 3;
   std::vector<std::string> require;
+  octomesh::SignMethod sign = octomesh::SignMethod::automatic;
   bool verbose = false, quiet = false;
 };
 
@@ -174,7 +198,8 @@ int run_mesh(const MeshArgs& args) {
     in = octomesh::read_mesh(args.input);
   }
   stage("read");
-  const bool flipped = vdb_input ? false : octomesh::orient_outward(in.mesh);
+  // Each shell consistent with most of its faces, and the whole facing outward.
+  const octomesh::OrientStats orientation = vdb_input ? octomesh::OrientStats{} : octomesh::orient_shells(in.mesh);
 
   Frame frame;
   std::unique_ptr<octomesh::Scene> scene_ptr;
@@ -189,7 +214,7 @@ int run_mesh(const MeshArgs& args) {
       // sampled again on the same voxels.
       in.mesh = octomesh::dual_contour(*grid_storage);
       scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
-      grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame));
+      grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame, {octomesh::SignMethod::crossings}));
     }
     stage("sample");
   } else {
@@ -208,10 +233,13 @@ int run_mesh(const MeshArgs& args) {
     scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
     stage("bvh");
     note("casting rays");
-    grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame));
+    octomesh::SamplingOptions so;
+    so.sign = args.sign;
+    grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame, so));
     stage("sample");
   }
   const octomesh::HermiteGrid& grid = *grid_storage;
+  if (!grid.any_inside()) throw octomesh::InputError(args.input, 0, no_solid);
   Json vdb_stats;
   if (!args.vdb.empty()) {
     note("writing the level set");
@@ -288,7 +316,7 @@ int run_mesh(const MeshArgs& args) {
                     {"vertices", in.mesh.vertex_count()},
                     {"degenerate_dropped", in.stats.degenerate_dropped},
                     {"duplicates_dropped", in.stats.duplicates_dropped},
-                    {"orientation_flipped", flipped}};
+                    {"orientation", orientation_json(orientation)}};
   if (vdb_input) {
     // A level set: its voxels; for DMC the triangles above are its zero surface's.
     stats["input"]["level_set_voxels"] = level_set->active_voxels();
@@ -306,6 +334,7 @@ int run_mesh(const MeshArgs& args) {
                        {"inconsistent_lines", sum3(ss.inconsistent_lines)},
                        {"inconsistent_lines_per_axis", ss.inconsistent_lines},
                        {"repaired_vertices", ss.repaired_vertices},
+                       {"vertex_signs", signs_json(ss)},
                        {"hermite_bytes", grid.memory_bytes()}};
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
   stats["output"] = {{"file", args.output},
@@ -378,8 +407,11 @@ struct VdbArgs {
   int resolution = 256;
   double voxel_size = 0, band = 3;
   int threads = 0;
+  octomesh::SignMethod sign = octomesh::SignMethod::automatic;
   bool quiet = false;
 };
+
+
 
 int run_vdb(const VdbArgs& args) {
   std::optional<tbb::global_control> threads;
@@ -397,12 +429,15 @@ int run_vdb(const VdbArgs& args) {
   Json times;
   octomesh::ReadResult in = octomesh::read_mesh(args.input);
   times["read"] = clock.lap();
-  octomesh::orient_outward(in.mesh);
+  const octomesh::OrientStats orientation = octomesh::orient_shells(in.mesh);
   // The same grid as `octomesh mesh` (voxels beyond it are outside), so both agree.
   const Frame frame = Frame::uniform(octomesh::bounds_of(in.mesh), {args.resolution, args.voxel_size, 1});
   octomesh::Scene scene(in.mesh, frame.centre());
   times["bvh"] = clock.lap();
-  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
+  octomesh::SamplingOptions so;
+  so.sign = args.sign;
+  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame, so);
+  if (!grid.any_inside()) throw octomesh::InputError(args.input, 0, no_solid);
   times["sample"] = clock.lap();
   octomesh::LevelSetOptions lo;
   lo.band = args.band;
@@ -411,8 +446,10 @@ int run_vdb(const VdbArgs& args) {
   times["distances"] = clock.lap();
   level_set.write(args.output);
   times["write"] = clock.lap();
-  Json stats = {{"input", {{"file", args.input}, {"triangles", in.mesh.triangle_count()}}},
+  Json stats = {{"input", {{"file", args.input}, {"triangles", in.mesh.triangle_count()},
+                          {"orientation", orientation_json(orientation)}}},
                 {"level_set", level_set_json(args.output, level_set, ls)},
+                {"vertex_signs", signs_json(grid.stats())},
                 {"grid", {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}}}},
                 {"seconds", times},
                 {"peak_memory_mb", peak_memory_mb()}};
@@ -502,6 +539,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"dc", "dmc", "mc"}));
   mesh->add_option("--threads", m.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  mesh->add_option("--sign", m.sign,
+                   "inside/outside of grid vertices (inside where the winding number is >= 1/2): crossings (along "
+                   "the grid lines; lines that do not pair up vote), winding (generalized winding number), auto "
+                   "(crossings, and the winding number where a line's crossings do not pair up)")
+      ->transform(CLI::CheckedTransformer(sign_methods))
+      ->default_str("auto");
   mesh->add_option("--eigen-threshold", m.eigen_threshold, "QEF: relative eigenvalue cut-off")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
@@ -594,6 +637,9 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
   vdb->add_option("--threads", v.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  vdb->add_option("--sign", v.sign, "inside/outside of voxels: crossings, winding or auto (as for mesh)")
+      ->transform(CLI::CheckedTransformer(sign_methods))
+      ->default_str("auto");
   vdb->add_option("--stats", v.stats_file, "write statistics as JSON");
   vdb->add_flag("-q,--quiet", v.quiet, "print nothing but errors");
 

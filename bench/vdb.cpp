@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
     octomesh::bench::Lap lap;
     nlohmann::ordered_json j, s;
     octomesh::TriangleMesh mesh = octomesh::read_mesh(argv[1]).mesh;
-    octomesh::orient_outward(mesh);
+    octomesh::orient_shells(mesh);
     s["read"] = lap();
     const octomesh::Frame frame = octomesh::Frame::uniform(octomesh::bounds_of(mesh), {std::atoi(argv[2]), 0, 1});
     octomesh::LevelSet ls;

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <tbb/global_control.h>
 
 #include "octomesh/contour.h"
@@ -24,6 +25,53 @@ inline TriangleMesh make_box(const Vec3& lo, const Vec3& hi) {
   return m;
 }
 
+/// A latitude-longitude sphere, outward-facing: nu segments around, nv rows from pole
+/// to pole. Its first nu triangles are the fan around the +z pole (drop them for a hole).
+inline TriangleMesh make_sphere(const Vec3& c, double r, int nu = 48, int nv = 24) {
+  TriangleMesh m;
+  auto add = [&](double th, double ph) {
+    m.xyz.insert(m.xyz.end(), {c[0] + r * std::sin(th) * std::cos(ph), c[1] + r * std::sin(th) * std::sin(ph),
+                               c[2] + r * std::cos(th)});
+  };
+  add(0, 0);
+  for (int i = 1; i < nv; ++i)
+    for (int j = 0; j < nu; ++j) add(M_PI * i / nv, 2 * M_PI * j / nu);
+  add(M_PI, 0);
+  auto idx = [&](int i, int j) { return static_cast<std::uint32_t>(1 + (i - 1) * nu + (j % nu)); };
+  for (int j = 0; j < nu; ++j) m.tri.insert(m.tri.end(), {0u, idx(1, j), idx(1, j + 1)});
+  for (int i = 1; i + 1 < nv; ++i)
+    for (int j = 0; j < nu; ++j) {
+      m.tri.insert(m.tri.end(), {idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)});
+      m.tri.insert(m.tri.end(), {idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)});
+    }
+  const auto south = static_cast<std::uint32_t>(m.vertex_count() - 1);
+  for (int j = 0; j < nu; ++j) m.tri.insert(m.tri.end(), {south, idx(nv - 1, j + 1), idx(nv - 1, j)});
+  return m;
+}
+
+/// The mesh with every vertex mapped by p -> R (p - c) + c.
+inline TriangleMesh rotated(TriangleMesh m, const Eigen::Matrix3d& R, const Vec3& c) {
+  for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+    const Vec3 p = R * (Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]) - c) + c;
+    for (int a = 0; a < 3; ++a) m.xyz[3 * v + a] = p[a];
+  }
+  return m;
+}
+
+/// Both meshes in one soup.
+inline TriangleMesh joined(TriangleMesh a, const TriangleMesh& b) {
+  const auto base = static_cast<std::uint32_t>(a.vertex_count());
+  a.xyz.insert(a.xyz.end(), b.xyz.begin(), b.xyz.end());
+  for (std::uint32_t v : b.tri) a.tri.push_back(v + base);
+  return a;
+}
+
+/// Every triangle reversed.
+inline TriangleMesh reversed(TriangleMesh m) {
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) std::swap(m.tri[3 * t + 1], m.tri[3 * t + 2]);
+  return m;
+}
+
 /// Frame, scene and Hermite data of a mesh, as `octomesh mesh` builds them.
 struct Sampled {
   TriangleMesh mesh;
@@ -32,20 +80,20 @@ struct Sampled {
   HermiteGrid grid;
 };
 
-inline Sampled sample(TriangleMesh mesh, const FrameOptions& fo) {
+inline Sampled sample(TriangleMesh mesh, const FrameOptions& fo, const SamplingOptions& so = {}) {
   Sampled s;
   s.mesh = std::move(mesh);
-  orient_outward(s.mesh);
+  orient_shells(s.mesh);
   s.frame = Frame::uniform(bounds_of(s.mesh), fo);
   s.scene = std::make_unique<Scene>(s.mesh, s.frame.centre());
-  s.grid = sample_hermite(*s.scene, s.frame);
+  s.grid = sample_hermite(*s.scene, s.frame, so);
   return s;
 }
 
 inline Sampled sample(TriangleMesh mesh, const Frame& frame) {
   Sampled s;
   s.mesh = std::move(mesh);
-  orient_outward(s.mesh);
+  orient_shells(s.mesh);
   s.frame = frame;
   s.scene = std::make_unique<Scene>(s.mesh, s.frame.centre());
   s.grid = sample_hermite(*s.scene, s.frame);

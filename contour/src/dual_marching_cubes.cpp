@@ -261,6 +261,10 @@ class DualField {
         near_surface[v] = 1;
         return;
       }
+      if (const WindingNumber* w = grid_.winding()) {  // open input: the rule itself
+        state[v] = (*w)(p - frame_.centre()) >= 0.5 ? inside : outside;
+        return;
+      }
       Index3 best{};
       double best_d2 = std::numeric_limits<double>::infinity();
       for (int c = 0; c < 8; ++c) {
@@ -446,6 +450,10 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
   return split;
 }
 
+namespace {
+bool winding_in(const WindingNumber& w, const Vec3& local) { return w(local) >= 0.5; }
+}  // namespace
+
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
   options.contouring = OctreeOptions::Contouring::dmc;
@@ -546,6 +554,19 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
       if (st == in_b) {
         t = std::clamp(c.t, 0.0, 1.0);
         break;
+      }
+    }
+    const WindingNumber* winding = grid.winding();
+    if (t < 0 && winding != nullptr) {
+      // No triangle between the ends: where the winding number closes a hole (1/2).
+      const Vec3 shift = -grid.frame().centre();
+      if ((winding_in(*winding, pa + shift)) == in_a && winding_in(*winding, pb + shift) == in_b) {
+        double lo = 0, hi = 1;
+        for (int it = 0; it < 20; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          if (winding_in(*winding, pa + mid * (pb - pa) + shift) == in_a) lo = mid; else hi = mid;
+        }
+        t = 0.5 * (lo + hi);
       }
     }
     if (t < 0) {  // no crossing seen: at an end on the surface (rays grazing it there miss it), else unknown

@@ -97,26 +97,4 @@ Bounds Frame::domain() const {
   return b;
 }
 
-double signed_volume(const TriangleMesh& m) {
-  // Sum of signed tetrahedra against the first vertex keeps the terms small.
-  if (m.tri.empty()) return 0;
-  const Vec3 o(m.xyz[0], m.xyz[1], m.xyz[2]);
-  double v = 0;
-  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
-    Vec3 p[3];
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t k = m.tri[3 * t + c];
-      p[c] = Vec3(m.xyz[3 * k], m.xyz[3 * k + 1], m.xyz[3 * k + 2]) - o;
-    }
-    v += p[0].dot(p[1].cross(p[2]));
-  }
-  return v / 6;
-}
-
-bool orient_outward(TriangleMesh& mesh) {
-  if (signed_volume(mesh) >= 0) return false;
-  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) std::swap(mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
-  return true;
-}
-
 }  // namespace octomesh

@@ -175,8 +175,96 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
       s.tangent_dropped[axis] += block_tangent[b];
     }
   }
-  grid.build_sign_field();
+  // The winding number is built only when some line does not pair up (the input is open
+  // or its rays run along faces) or it is asked for.
+  std::shared_ptr<WindingNumber> winding;
+  const auto& bad = grid.stats_.inconsistent_lines;
+  if (options.sign == SignMethod::winding ||
+      (options.sign == SignMethod::automatic && bad[0] + bad[1] + bad[2] > 0))
+    winding = std::make_shared<WindingNumber>(scene.mesh(), frame.centre());
+  grid.build_sign_field(winding.get(), options.sign);
+  if (winding) grid.close_holes(*winding);
+  grid.winding_ = std::move(winding);
   return grid;
+}
+
+void HermiteGrid::close_holes(const WindingNumber& winding) {
+  const std::vector<SignEdge> edges = sign_edges();
+  const double d = frame_.perturbation();
+  const Vec3 shift = Vec3::Constant(d) - frame_.centre();
+  const double step = 0.05 * frame_.min_spacing();
+  std::vector<std::uint8_t> state(edges.size(), 0);  // 0 has a crossing, 1 made, 2 missed
+  std::vector<Crossing> made(edges.size());
+  tbb::parallel_for(std::size_t(0), edges.size(), [&](std::size_t e) {
+    const SignEdge& se = edges[e];
+    const int axis = se.axis;
+    if (!edge(axis, se.i, se.j, se.k).empty()) return;
+    const std::uint32_t idx[3] = {se.i, se.j, se.k};
+    const Vec3 a = frame_.vertex(se.i, se.j, se.k) + shift;
+    Vec3 b = a;
+    b[axis] += frame_.plane(axis, idx[axis] + 1) - frame_.plane(axis, idx[axis]);
+    const bool a_in = winding(a) >= 0.5;
+    if (a_in == (winding(b) >= 0.5)) {
+      state[e] = 2;
+      return;
+    }
+    double lo = 0, hi = 1;
+    for (int it = 0; it < 20; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      if ((winding(a + mid * (b - a)) >= 0.5) == a_in) lo = mid; else hi = mid;
+    }
+    const double t = 0.5 * (lo + hi);
+    const Vec3 p = a + t * (b - a);
+    Vec3 g;
+    for (int k = 0; k < 3; ++k) {
+      Vec3 dp = Vec3::Zero();
+      dp[k] = step;
+      g[k] = winding(p + dp) - winding(p - dp);
+    }
+    Vec3 n = -g;
+    if (!(n.norm() > 0)) n = Vec3::Zero(), n[axis] = a_in ? 1 : -1;
+    n.normalize();
+    Crossing& c = made[e];
+    c.t = frame_.plane(axis, idx[axis]) + d + t * (frame_.plane(axis, idx[axis] + 1) - frame_.plane(axis, idx[axis]));
+    for (int k = 0; k < 3; ++k) c.n[k] = static_cast<float>(n[k]);
+    c.sign = a_in ? -1 : 1;
+    state[e] = 1;
+  });
+  // Merge the new crossings into their lines, keeping each line sorted by t.
+  std::array<std::vector<std::pair<std::uint32_t, Crossing>>, 3> extra;
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    if (state[e] == 2) ++stats_.closure_missed;
+    if (state[e] != 1) continue;
+    const SignEdge& se = edges[e];
+    const std::uint32_t idx[3] = {se.i, se.j, se.k};
+    extra[se.axis].push_back({line_id(se.axis, idx[(se.axis + 1) % 3], idx[(se.axis + 2) % 3]), made[e]});
+    ++stats_.closure_crossings;
+  }
+  for (int axis = 0; axis < 3; ++axis) {
+    auto& add = extra[axis];
+    if (add.empty()) continue;
+    std::sort(add.begin(), add.end(), [](const auto& x, const auto& y) {
+      return x.first != y.first ? x.first < y.first : x.second.t < y.second.t;
+    });
+    Lines& L = lines_[axis];
+    std::vector<Crossing> merged;
+    merged.reserve(L.crossings.size() + add.size());
+    std::vector<std::uint32_t> offset(L.offset.size());
+    std::size_t q = 0;
+    for (std::size_t id = 0; id + 1 < L.offset.size(); ++id) {
+      offset[id] = static_cast<std::uint32_t>(merged.size());
+      const std::size_t begin = merged.size();
+      merged.insert(merged.end(), L.crossings.begin() + L.offset[id], L.crossings.begin() + L.offset[id + 1]);
+      const std::size_t middle = merged.size();
+      for (; q < add.size() && add[q].first == id; ++q) merged.push_back(add[q].second);
+      std::inplace_merge(merged.begin() + begin, merged.begin() + middle, merged.end(),
+                         [](const Crossing& x, const Crossing& y) { return x.t < y.t; });
+    }
+    if (merged.size() > 0xFFFFFFFFull) throw GridError("more than 4 billion crossings along one axis");
+    offset.back() = static_cast<std::uint32_t>(merged.size());
+    L.crossings = std::move(merged);
+    L.offset = std::move(offset);
+  }
 }
 
 std::span<const Crossing> HermiteGrid::line(int axis, std::uint32_t u, std::uint32_t v) const {
@@ -253,7 +341,8 @@ bool HermiteGrid::line_state(int axis, std::uint32_t u, std::uint32_t v, double 
   return w >= 1;
 }
 
-void HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std::uint32_t>& out) const {
+int HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
+                              std::vector<std::uint32_t>& out) const {
   const std::vector<double>& px = frame_.planes(0);
   const double d = frame_.perturbation();
   const std::uint32_t n = frame_.plane_count(0);
@@ -265,7 +354,11 @@ void HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std
     else
       out.insert(out.end(), {a, b});
   };
-  if (lines_[0].consistent[id]) {
+  const bool by_crossings = method == SignMethod::crossings || winding == nullptr
+                                ? lines_[0].consistent[id] != 0
+                                : (method == SignMethod::automatic ? lines_[0].consistent[id] != 0
+                                                                   : line(0, j, k).empty());
+  if (by_crossings) {
     int w = 0;
     std::uint32_t prev = 0;
     for (const Crossing& c : line(0, j, k)) {
@@ -276,7 +369,14 @@ void HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std
       w += c.sign;
     }
     if (w >= 1) push_state(prev, n);
-    return;
+    return 0;
+  }
+  if (winding != nullptr) {
+    // Each vertex (perturbed like the lines) by the winding number: inside from 1/2.
+    const Vec3 shift = Vec3::Constant(d) - frame_.centre();
+    for (std::uint32_t i = 0; i < n; ++i)
+      if ((*winding)(frame_.vertex(i, j, k) + shift) >= 0.5) push_state(i, i + 1);
+    return 2;
   }
   // The x-line's crossings do not pair up: each vertex follows the consistent y and z
   // lines through it (majority), or this line's own count where they cannot decide.
@@ -296,22 +396,23 @@ void HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std
     else in = line_state(0, j, k, px[i]);
     if (in) push_state(i, i + 1);
   }
+  return 1;
 }
 
-void HermiteGrid::build_sign_field() {
+void HermiteGrid::build_sign_field(const WindingNumber* winding, SignMethod method) {
   const Lines& L = lines_[0];
   const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
   const std::size_t nblocks = (nlines + lines_per_block - 1) / lines_per_block;
   std::vector<std::vector<std::uint32_t>> block_runs(nblocks);
   std::vector<std::uint32_t> counts(nlines);
-  std::vector<std::size_t> repaired(nblocks);
+  std::vector<std::array<std::size_t, 3>> decided(nblocks);  // lines by crossings, vote, winding
   tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
     std::vector<std::uint32_t> runs;
     const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
     for (std::size_t id = b * lines_per_block; id < end; ++id) {
       runs.clear();
-      runs_of_line(static_cast<std::uint32_t>(id % L.nu), static_cast<std::uint32_t>(id / L.nu), runs);
-      if (!L.consistent[id]) repaired[b] += frame_.plane_count(0);
+      ++decided[b][runs_of_line(static_cast<std::uint32_t>(id % L.nu), static_cast<std::uint32_t>(id / L.nu),
+                                winding, method, runs)];
       counts[id] = static_cast<std::uint32_t>(runs.size());
       block_runs[b].insert(block_runs[b].end(), runs.begin(), runs.end());
     }
@@ -322,8 +423,14 @@ void HermiteGrid::build_sign_field() {
   runs_.clear();
   runs_.reserve(run_offset_.back());
   for (auto& br : block_runs) runs_.insert(runs_.end(), br.begin(), br.end());
-  stats_.repaired_vertices = 0;
-  for (std::size_t r : repaired) stats_.repaired_vertices += r;
+  std::array<std::size_t, 3> lines{};
+  for (const auto& dl : decided)
+    for (int m = 0; m < 3; ++m) lines[m] += dl[m];
+  const std::size_t n = frame_.plane_count(0);
+  stats_.vertices_by_crossings = lines[0] * n;
+  stats_.vertices_by_vote = lines[1] * n;
+  stats_.vertices_by_winding = lines[2] * n;
+  stats_.repaired_vertices = stats_.vertices_by_vote + stats_.vertices_by_winding;
 }
 
 bool HermiteGrid::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {

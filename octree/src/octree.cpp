@@ -229,23 +229,32 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
 
   // Grid-level cells: the four around every edge with a sign change or a crossing.
   std::vector<std::uint64_t> codes;
+  // Cells around a sign change without a crossing (where the winding number closes a
+  // hole, or a vote decided): no Hermite data tells a coarse leaf where the surface is
+  // there, so they stay at the grid level.
+  std::vector<std::uint64_t> no_data;
+  auto cells_of = [](const SignEdge& e, std::vector<std::uint64_t>& out) {
+    const int u = (e.axis + 1) % 3, v = (e.axis + 2) % 3;
+    const std::uint32_t p[3] = {e.i, e.j, e.k};
+    for (std::uint32_t du = 0; du < 2; ++du)
+      for (std::uint32_t dv = 0; dv < 2; ++dv) {
+        std::uint32_t c[3] = {p[0], p[1], p[2]};
+        if ((du && c[u] == 0) || (dv && c[v] == 0)) continue;
+        c[u] -= du;
+        c[v] -= dv;
+        out.push_back(morton(c[0], c[1], c[2]));
+      }
+  };
   {
     std::vector<SignEdge> edges = grid.sign_edges();
+    for (const SignEdge& e : edges)
+      if (grid.edge(e.axis, e.i, e.j, e.k).empty()) cells_of(e, no_data);
+    std::sort(no_data.begin(), no_data.end());
+    no_data.erase(std::unique(no_data.begin(), no_data.end()), no_data.end());
     const std::vector<SignEdge> cross = grid.crossing_edges();
     edges.insert(edges.end(), cross.begin(), cross.end());
     codes.reserve(4 * edges.size());
-    for (const SignEdge& e : edges) {
-      const int u = (e.axis + 1) % 3, v = (e.axis + 2) % 3;
-      const std::uint32_t p[3] = {e.i, e.j, e.k};
-      for (std::uint32_t du = 0; du < 2; ++du)
-        for (std::uint32_t dv = 0; dv < 2; ++dv) {
-          std::uint32_t c[3] = {p[0], p[1], p[2]};
-          if ((du && c[u] == 0) || (dv && c[v] == 0)) continue;
-          c[u] -= du;
-          c[v] -= dv;
-          codes.push_back(morton(c[0], c[1], c[2]));
-        }
-    }
+    for (const SignEdge& e : edges) cells_of(e, codes);
     tbb::parallel_sort(codes.begin(), codes.end());
     codes.erase(std::unique(codes.begin(), codes.end()), codes.end());
   }
@@ -256,7 +265,8 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   std::vector<std::uint8_t> mergeable(codes.size());
   tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
     const int cc = grid.corner_case(demorton(codes[n]));
-    mergeable[n] = dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc));
+    mergeable[n] = (dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc))) &&
+                   !std::binary_search(no_data.begin(), no_data.end(), codes[n]);
   });
 
   // Merge level by level toward the root. A candidate is judged by the same crossings

@@ -132,7 +132,20 @@ struct SignEdge {
   bool inside_first;       ///< the lower vertex is inside
 };
 
+/// How grid vertices get their inside/outside state (the rule: inside where the input's
+/// winding number is at least 1/2).
+enum class SignMethod {
+  /// From the crossings along each x-line (+1 entering, -1 leaving); a line whose
+  /// crossings do not pair up takes each vertex from the y and z lines through it (majority).
+  crossings,
+  /// The generalized winding number at every vertex of every x-line with crossings.
+  winding,
+  /// Crossings where the line's crossings pair up, the winding number on the others.
+  automatic,
+};
+
 struct SamplingOptions {
+  SignMethod sign = SignMethod::automatic;
   /// Hits closer than this fraction of the grid perturbation are one crossing
   /// (rays through shared edges and vertices hit two or more triangles there).
   double merge_fraction = 0.25;
@@ -144,8 +157,17 @@ struct SamplingStats {
   std::array<std::size_t, 3> crossings{};
   std::array<std::size_t, 3> tangent_dropped{};   ///< coincident hits whose signs cancel
   std::array<std::size_t, 3> inconsistent_lines{};  ///< crossings that do not pair up
-  std::size_t repaired_vertices = 0;                ///< x-line vertices decided by the y and z lines
+  std::size_t repaired_vertices = 0;                ///< x-line vertices not decided by their own line
+  std::size_t vertices_by_crossings = 0;            ///< states from their x-line's crossings
+  std::size_t vertices_by_vote = 0;                 ///< from the y and z lines through them
+  std::size_t vertices_by_winding = 0;              ///< from the generalized winding number
+  /// Sign changes with no input crossing (where the winding number closes a hole): their
+  /// crossing placed where the winding number is 1/2, its normal down the gradient.
+  std::size_t closure_crossings = 0;
+  std::size_t closure_missed = 0;  ///< such edges whose ends the winding number puts on one side
 };
+
+class WindingNumber;
 
 class HermiteGrid {
  public:
@@ -203,6 +225,11 @@ class HermiteGrid {
   /// Every sign-changing grid edge, in a fixed order.
   std::vector<SignEdge> sign_edges() const;
   std::size_t crossing_count() const;
+  /// The input's winding number when the sampling built one (open input, or asked for):
+  /// the rule the grid's signs follow, for point queries elsewhere (DMC); else null.
+  const WindingNumber* winding() const { return winding_.get(); }
+  /// Whether any grid vertex is inside (an open sheet such as a plane bounds nothing).
+  bool any_inside() const { return !runs_.empty(); }
   std::size_t memory_bytes() const;
 
  private:
@@ -216,10 +243,18 @@ class HermiteGrid {
   };
   std::uint32_t line_id(int axis, std::uint32_t u, std::uint32_t v) const { return u + lines_[axis].nu * v; }
   bool line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const;
-  void build_sign_field();
+  /// The sign field from the crossings; lines the method does not leave to their
+  /// crossings ask `winding` (when given) or the y and z lines.
+  void build_sign_field(const WindingNumber* winding = nullptr, SignMethod method = SignMethod::crossings);
+  /// Adds a crossing to every sign-changing edge without one, where the winding number
+  /// is 1/2 on it (bisection), with the normal against its gradient.
+  void close_holes(const WindingNumber& winding);
   /// Offsets, consistency flags and counts of one axis from its crossings in line order.
   void finish_axis(int axis, const std::vector<std::uint32_t>& counts, std::vector<Crossing>&& all);
-  void runs_of_line(std::uint32_t j, std::uint32_t k, std::vector<std::uint32_t>& out) const;
+  /// Inside runs of x-line (j, k); returns how its states were decided (0 crossings,
+  /// 1 vote, 2 winding number).
+  int runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
+                   std::vector<std::uint32_t>& out) const;
 
   Frame frame_;
   SamplingStats stats_;
@@ -227,6 +262,7 @@ class HermiteGrid {
   // Sign field: for each x-line, sorted half-open runs [begin, end) of inside vertex indices.
   std::vector<std::uint32_t> run_offset_;
   std::vector<std::uint32_t> runs_;
+  std::shared_ptr<const WindingNumber> winding_;
 };
 
 template <class F>
@@ -419,5 +455,43 @@ double signed_volume(const TriangleMesh& mesh);
 /// Reverses every triangle when the signed volume is negative (an input that faces
 /// inward as a whole); returns whether it did.
 bool orient_outward(TriangleMesh& mesh);
+
+struct OrientStats {
+  std::size_t shells = 0;                     ///< connected across edges with exactly two faces
+  std::size_t faces_flipped = 0;              ///< to agree with the rest of their shell
+  std::size_t shells_without_orientation = 0; ///< no consistent orientation exists (Moebius-like)
+  bool reversed = false;                      ///< the whole mesh faced inward and was reversed
+};
+/// Makes each shell (faces connected across edges shared by exactly two faces)
+/// consistently oriented, keeping the orientation of the majority of its faces (on a
+/// tie, the one with positive volume), then reverses the whole mesh when it faces inward
+/// as a whole (orient_outward). A shell that faces inward inside an outward one stays a
+/// cavity. Deterministic: shells are walked breadth-first from their lowest face.
+OrientStats orient_shells(TriangleMesh& mesh);
+
+/// The generalized winding number of the triangles (Jacobson et al. 2013): the signed
+/// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
+/// smooth value between them where the mesh has holes. Evaluated through a tree of
+/// triangle clusters (Barill et al. 2018): a cluster seen from farther than `accuracy`
+/// times its radius counts as one dipole. Thread-safe; the same value for any thread count.
+class WindingNumber {
+ public:
+  WindingNumber(const TriangleMesh& mesh, const Vec3& centre, double accuracy = 4);
+  ~WindingNumber();
+  WindingNumber(const WindingNumber&) = delete;
+  WindingNumber& operator=(const WindingNumber&) = delete;
+  /// At a point in coordinates relative to `centre`.
+  double operator()(const Vec3& local_point) const;
+  /// The sum over every triangle, without the tree (for tests).
+  double exact(const Vec3& local_point) const;
+
+ private:
+  struct Node;
+  Vec3 centre_;
+  double beta2_;
+  std::vector<Vec3> corners_;  // 3 per triangle, relative to centre_
+  std::vector<std::uint32_t> order_;
+  std::vector<Node> nodes_;
+};
 
 }  // namespace octomesh

@@ -1,0 +1,129 @@
+// Orientation of the input before sampling: each shell consistent with the majority of
+// its faces, and the whole mesh facing outward.
+#include <algorithm>
+#include <numeric>
+
+#include "octomesh/octree.h"
+
+namespace octomesh {
+
+double signed_volume(const TriangleMesh& m) {
+  // Sum of signed tetrahedra against the first vertex keeps the terms small.
+  if (m.tri.empty()) return 0;
+  const Vec3 o(m.xyz[0], m.xyz[1], m.xyz[2]);
+  double v = 0;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t k = m.tri[3 * t + c];
+      p[c] = Vec3(m.xyz[3 * k], m.xyz[3 * k + 1], m.xyz[3 * k + 2]) - o;
+    }
+    v += p[0].dot(p[1].cross(p[2]));
+  }
+  return v / 6;
+}
+
+bool orient_outward(TriangleMesh& mesh) {
+  if (signed_volume(mesh) >= 0) return false;
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) std::swap(mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
+  return true;
+}
+
+OrientStats orient_shells(TriangleMesh& mesh) {
+  OrientStats stats;
+  const std::size_t nt = mesh.triangle_count();
+  if (nt == 0) return stats;
+  // Half-edges sorted by their undirected edge: the faces around each edge.
+  struct HalfEdge {
+    std::uint32_t lo, hi, face;
+    bool forward;  // the face runs lo -> hi
+  };
+  std::vector<HalfEdge> he;
+  he.reserve(3 * nt);
+  for (std::uint32_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
+      he.push_back({std::min(a, b), std::max(a, b), t, a < b});
+    }
+  std::sort(he.begin(), he.end(), [](const HalfEdge& x, const HalfEdge& y) {
+    return x.lo != y.lo ? x.lo < y.lo : (x.hi != y.hi ? x.hi < y.hi : x.face < y.face);
+  });
+  // Faces joined across manifold edges (exactly two faces): the neighbour, and whether
+  // the two run the edge the same way (then one of them is flipped relative to the other).
+  struct Link {
+    std::uint32_t other;
+    bool same_direction;
+  };
+  std::vector<std::uint32_t> first(nt + 1, 0);
+  std::vector<std::pair<std::uint32_t, Link>> links;
+  for (std::size_t a = 0; a < he.size();) {
+    std::size_t b = a + 1;
+    while (b < he.size() && he[b].lo == he[a].lo && he[b].hi == he[a].hi) ++b;
+    if (b - a == 2 && he[a].face != he[a + 1].face) {
+      const bool same = he[a].forward == he[a + 1].forward;
+      links.push_back({he[a].face, {he[a + 1].face, same}});
+      links.push_back({he[a + 1].face, {he[a].face, same}});
+    }
+    a = b;
+  }
+  std::vector<HalfEdge>().swap(he);
+  std::sort(links.begin(), links.end(), [](const auto& x, const auto& y) {
+    return x.first != y.first ? x.first < y.first : x.second.other < y.second.other;
+  });
+  for (const auto& l : links) ++first[l.first + 1];
+  std::partial_sum(first.begin(), first.end(), first.begin());
+
+  // Breadth-first over each shell from its lowest face: relative flip bits.
+  constexpr std::uint8_t unseen = 2;
+  std::vector<std::uint8_t> flip(nt, unseen);
+  std::vector<std::uint32_t> queue;
+  for (std::uint32_t seed = 0; seed < nt; ++seed) {
+    if (flip[seed] != unseen) continue;
+    ++stats.shells;
+    queue.assign(1, seed);
+    flip[seed] = 0;
+    bool conflict = false;
+    for (std::size_t q = 0; q < queue.size(); ++q) {
+      const std::uint32_t f = queue[q];
+      for (std::uint32_t l = first[f]; l < first[f + 1]; ++l) {
+        const Link& link = links[l].second;
+        const std::uint8_t want = flip[f] ^ static_cast<std::uint8_t>(link.same_direction);
+        if (flip[link.other] == unseen) {
+          flip[link.other] = want;
+          queue.push_back(link.other);
+        } else if (flip[link.other] != want) {
+          conflict = true;  // a Moebius-like shell: no consistent orientation exists
+        }
+      }
+    }
+    stats.shells_without_orientation += conflict;
+    // Keep the orientation most of the shell's faces have; on a tie, the outward one.
+    std::size_t ones = 0;
+    for (std::uint32_t f : queue) ones += flip[f];
+    bool flip_ones = 2 * ones < queue.size();
+    if (2 * ones == queue.size()) {
+      // The shell's volume with the zeros as they are and the ones reversed.
+      const Vec3 o(mesh.xyz[3 * mesh.tri[3 * seed]], mesh.xyz[3 * mesh.tri[3 * seed] + 1],
+                   mesh.xyz[3 * mesh.tri[3 * seed] + 2]);
+      double volume = 0;
+      for (std::uint32_t f : queue) {
+        Vec3 p[3];
+        for (int c = 0; c < 3; ++c) {
+          const std::uint32_t k = mesh.tri[3 * f + c];
+          p[c] = Vec3(mesh.xyz[3 * k], mesh.xyz[3 * k + 1], mesh.xyz[3 * k + 2]) - o;
+        }
+        volume += (flip[f] ? -1.0 : 1.0) * p[0].dot(p[1].cross(p[2]));
+      }
+      flip_ones = volume >= 0;  // the zeros as they are face outward
+    }
+    for (std::uint32_t f : queue)
+      if (flip[f] == static_cast<std::uint8_t>(flip_ones)) {
+        std::swap(mesh.tri[3 * f + 1], mesh.tri[3 * f + 2]);
+        ++stats.faces_flipped;
+      }
+  }
+  stats.reversed = orient_outward(mesh);
+  return stats;
+}
+
+}  // namespace octomesh

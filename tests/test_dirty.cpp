@@ -1,0 +1,259 @@
+// Dirty input (issue 8): the winding-number rule for inside and outside, shells made
+// consistent before sampling, and open, flipped, duplicated, touching, overlapping and
+// nested shapes, each meshed closed and within a cell of the solid it means.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "mesh_checks.h"
+#include "octomesh/contour.h"
+#include "octomesh/verify.h"
+#include "shapes.h"
+
+namespace octomesh {
+namespace {
+
+Eigen::Matrix3d rotation(double ax, double ay, double az) {
+  return (Eigen::AngleAxisd(az, Vec3::UnitZ()) * Eigen::AngleAxisd(ay, Vec3::UnitY()) *
+          Eigen::AngleAxisd(ax, Vec3::UnitX()))
+      .toRotationMatrix();
+}
+
+/// The sphere of radius 1 at c with its +z pole cap removed, the hole turned by R.
+TriangleMesh holed_sphere(const Vec3& c, const Eigen::Matrix3d& R) {
+  TriangleMesh m = test::make_sphere(c, 1.0);
+  m.tri.erase(m.tri.begin(), m.tri.begin() + 3 * 48);
+  return test::rotated(m, R, c);
+}
+
+struct Meshed {
+  TriangleMesh mesh;
+  double cell = 0;
+  SamplingStats stats;
+  OrientStats orientation;
+};
+
+/// What `octomesh mesh` does: clean, orient the shells, sample, adaptive DC (or DMC).
+Meshed mesh_as_the_cli(TriangleMesh soup, int resolution, SignMethod sign = SignMethod::automatic, bool dmc = false) {
+  ReadStats rs;
+  detail::clean_triangles(soup, rs);
+  Meshed out;
+  out.orientation = orient_shells(soup);
+  SamplingOptions so;
+  so.sign = sign;
+  const test::Sampled s = test::sample(std::move(soup), FrameOptions{resolution, 0, 1}, so);
+  out.cell = s.frame.min_spacing();
+  out.stats = s.grid.stats();
+  if (dmc) {
+    const Octree tree = build_dmc_octree(s.grid, *s.scene, {}, {});
+    out.mesh = dual_marching_cubes(tree, s.grid, *s.scene, {});
+  } else {
+    out.mesh = dual_contour(build_octree(s.grid, {}), s.grid);
+  }
+  return out;
+}
+
+/// Closed, 2-manifold, outward, with the given number of components' Euler
+/// characteristic, and within `cells` of the intended solid's surface both ways.
+void expect_means(const Meshed& m, const TriangleMesh& intended, long euler, double cells = 1.0) {
+  const test::Topology t = test::topology(m.mesh);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), euler);
+  EXPECT_GT(test::volume(m.mesh), 0);
+  DistanceOptions o;
+  o.sample_spacing = m.cell / 4;
+  const DistanceReport d = measure_distance(m.mesh, intended, o);
+  EXPECT_LE(d.hausdorff, cells * m.cell) << "mesh->solid " << d.mesh_to_ref / m.cell << " cells, solid->mesh "
+                                         << d.ref_to_mesh / m.cell << " cells";
+}
+
+}  // namespace
+
+TEST(WindingNumber, TreeMatchesTheExactSumAndIsOneInsideAClosedSphere) {
+  const TriangleMesh s = test::make_sphere({0.2, -0.1, 0.3}, 1.0);
+  const WindingNumber w(s, Vec3(0.2, -0.1, 0.3));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-2, 2);
+  double worst = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Vec3 p(u(rng), u(rng), u(rng));
+    const double exact = w.exact(p);
+    worst = std::max(worst, std::fabs(w(p) - exact));
+    const double r = p.norm();
+    if (r < 0.95) EXPECT_NEAR(exact, 1.0, 1e-9) << r;
+    if (r > 1.05) EXPECT_NEAR(exact, 0.0, 1e-9) << r;
+  }
+  EXPECT_LT(worst, 6e-3);  // measured 0.0048 with the default accuracy (4)
+}
+
+TEST(WindingNumber, IsOneHalfOnTheMissingFaceOfAnOpenBox) {
+  // Seen from a point of the missing face's plane, that face subtends nothing: the other
+  // five faces give exactly what the closed box gives on its surface.
+  TriangleMesh open = test::make_box({0, 0, 0}, {1, 1, 1});
+  open.tri.resize(open.tri.size() - 6);  // the +z face
+  const WindingNumber w(open, Vec3::Zero());
+  for (const Vec3& p : {Vec3(0.5, 0.5, 1), Vec3(0.2, 0.7, 1), Vec3(0.9, 0.1, 1)}) {
+    EXPECT_NEAR(w.exact(p), 0.5, 1e-12);
+    EXPECT_NEAR(w(p), 0.5, 2e-3);
+  }
+  EXPECT_GT(w(Vec3(0.5, 0.5, 0.95)), 0.5);
+  EXPECT_LT(w(Vec3(0.5, 0.5, 1.05)), 0.5);
+}
+
+TEST(OrientShells, KeepsTheMajorityOfEachShellAndLeavesCavities) {
+  const TriangleMesh outer = test::make_sphere({0, 0, 0}, 1.0), inner = test::reversed(test::make_sphere({0, 0, 0}, 0.5));
+  // Every third face of the outer sphere flipped, the inner (cavity) shell intact.
+  TriangleMesh dirty = outer;
+  std::size_t flipped = 0;
+  for (std::size_t t = 0; t < dirty.triangle_count(); t += 3, ++flipped) std::swap(dirty.tri[3 * t + 1], dirty.tri[3 * t + 2]);
+  dirty = test::joined(dirty, inner);
+  const OrientStats st = orient_shells(dirty);
+  EXPECT_EQ(st.shells, 2u);
+  EXPECT_EQ(st.faces_flipped, flipped);
+  EXPECT_FALSE(st.reversed);
+  EXPECT_EQ(dirty.tri, test::joined(outer, inner).tri);
+  // Two thirds flipped: the majority now faces inward, so the shell turns inward and the
+  // whole mesh, inside out, is reversed.
+  TriangleMesh most = outer;
+  for (std::size_t t = 0; t < most.triangle_count(); ++t)
+    if (t % 3 != 0) std::swap(most.tri[3 * t + 1], most.tri[3 * t + 2]);
+  const OrientStats sm = orient_shells(most);
+  EXPECT_TRUE(sm.reversed);
+  EXPECT_EQ(most.tri, outer.tri);
+  // A tie (the cube with one triangle of each face flipped) goes outward.
+  TriangleMesh cube = test::make_box({0, 0, 0}, {1, 1, 1}), tie = cube;
+  for (std::size_t t = 0; t < tie.triangle_count(); t += 2) std::swap(tie.tri[3 * t + 1], tie.tri[3 * t + 2]);
+  const OrientStats stie = orient_shells(tie);
+  EXPECT_EQ(stie.faces_flipped, 6u);
+  EXPECT_FALSE(stie.reversed);
+  EXPECT_EQ(tie.tri, cube.tri);
+}
+
+TEST(OrientShells, ReportsAShellWithNoOrientation) {
+  // A Moebius strip: a band of quads whose last quad is glued back with a half twist.
+  TriangleMesh m;
+  const int n = 12;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * M_PI * i / n, tw = a / 2;
+    for (int s : {-1, 1}) {
+      const double r = 1 + 0.3 * s * std::cos(tw);
+      m.xyz.insert(m.xyz.end(), {r * std::cos(a), r * std::sin(a), 0.3 * s * std::sin(tw)});
+    }
+  }
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint32_t a = 2 * i, b = 2 * i + 1;
+    // The last quad joins the first one's vertices crosswise.
+    const std::uint32_t c = i + 1 < n ? 2 * i + 2 : 1, d = i + 1 < n ? 2 * i + 3 : 0;
+    m.tri.insert(m.tri.end(), {a, c, d, a, d, b});
+  }
+  const OrientStats st = orient_shells(m);
+  EXPECT_EQ(st.shells, 1u);
+  EXPECT_EQ(st.shells_without_orientation, 1u);
+}
+
+TEST(SignMethods, AgreeOnClosedInput) {
+  for (const char* name : {"sphere.stl", "torus.stl", "bracket.stl", "nested_spheres.stl"}) {
+    std::vector<SignEdge> edges[3];
+    int k = 0;
+    for (SignMethod m : {SignMethod::crossings, SignMethod::winding, SignMethod::automatic}) {
+      SamplingOptions so;
+      so.sign = m;
+      const test::Sampled s = test::sample(test::model(name), FrameOptions{40, 0, 1}, so);
+      if (m == SignMethod::winding) EXPECT_GT(s.grid.stats().vertices_by_winding, 0u) << name;
+      if (m == SignMethod::automatic) EXPECT_EQ(s.grid.stats().vertices_by_winding, 0u) << name;
+      edges[k++] = s.grid.sign_edges();
+    }
+    auto same = [](const std::vector<SignEdge>& a, const std::vector<SignEdge>& b) {
+      return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](const SignEdge& x, const SignEdge& y) {
+               return x.i == y.i && x.j == y.j && x.k == y.k && x.axis == y.axis && x.inside_first == y.inside_first;
+             });
+    };
+    EXPECT_TRUE(same(edges[0], edges[1])) << name;
+    EXPECT_TRUE(same(edges[0], edges[2])) << name;
+  }
+}
+
+TEST(DirtyInput, OpenBoxIsClosedOverItsHole) {
+  const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
+  for (int face = 0; face < 6; ++face) {  // each face missing in turn
+    TriangleMesh open = box;
+    open.tri.erase(open.tri.begin() + 6 * face, open.tri.begin() + 6 * face + 6);
+    const Meshed m = mesh_as_the_cli(open, 32);
+    SCOPED_TRACE(face);
+    expect_means(m, box, 2);
+  }
+}
+
+TEST(DirtyInput, SphereWithAHoleFacingAnyWay) {
+  const Vec3 c(0.03, -0.02, 0.01);
+  const TriangleMesh whole = test::make_sphere(c, 1.0);
+  for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(M_PI / 2, 0, 0), rotation(0.7, 0.4, 0.2)}) {
+    const Meshed m = mesh_as_the_cli(holed_sphere(c, R), 48);
+    expect_means(m, whole, 2);
+  }
+  // With the hole facing +x, the x-lines through it do not pair up: the winding number
+  // decides their vertices, and closes the hole with crossings where it is 1/2.
+  const Meshed x = mesh_as_the_cli(holed_sphere(c, rotation(0, M_PI / 2, 0)), 48);
+  EXPECT_GT(x.stats.vertices_by_winding, 0u);
+  EXPECT_GT(x.stats.closure_crossings, 0u);
+  EXPECT_EQ(x.stats.closure_missed, 0u);
+  // DMC asks the same rule at its dual vertices and on its dual edges.
+  for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(0.7, 0.4, 0.2)}) {
+    const Meshed m = mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, true);
+    expect_means(m, whole, 2);
+  }
+}
+
+TEST(DirtyInput, FlippedDuplicatedAndDegenerateFacesChangeNothing) {
+  const TriangleMesh sphere = test::make_sphere({0, 0, 0}, 1.0);
+  const Meshed clean = mesh_as_the_cli(sphere, 40);
+  TriangleMesh dirty = sphere;
+  for (std::size_t t = 0; t < dirty.triangle_count(); t += 2) std::swap(dirty.tri[3 * t + 1], dirty.tri[3 * t + 2]);
+  const std::size_t n = dirty.tri.size();
+  for (std::size_t i = 0; i < n; i += 30) dirty.tri.insert(dirty.tri.end(), {dirty.tri[i], dirty.tri[i + 2], dirty.tri[i + 1]});
+  dirty.tri.insert(dirty.tri.end(), {0, 0, 5, 1, 2, 1});  // repeated vertices
+  const Meshed m = mesh_as_the_cli(dirty, 40);
+  EXPECT_EQ(m.mesh.tri, clean.mesh.tri);
+  EXPECT_EQ(m.mesh.xyz, clean.mesh.xyz);
+}
+
+TEST(DirtyInput, TouchingAndOverlappingCubesAreTheirUnion) {
+  const TriangleMesh a = test::make_box({0, 0, 0}, {1, 1, 1});
+  // Touching along a whole face: one box 2 x 1 x 1.
+  expect_means(mesh_as_the_cli(test::joined(a, test::make_box({1, 0, 0}, {2, 1, 1})), 40),
+               test::make_box({0, 0, 0}, {2, 1, 1}), 2);
+  // Overlapping: the union is an L-shaped... its outline is the two boxes' outer faces.
+  const TriangleMesh b = test::make_box({0.5, 0.5, 0.5}, {1.5, 1.5, 1.5});
+  const Meshed m = mesh_as_the_cli(test::joined(a, b), 40);
+  const test::Topology t = test::topology(m.mesh);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  EXPECT_NEAR(test::volume(m.mesh), 2 - 0.125, 0.02);
+}
+
+TEST(DirtyInput, NestedSpheresFacingOutAreOneSolidAndReversedACavity) {
+  const TriangleMesh outer = test::make_sphere({0, 0, 0}, 1.0), inner = test::make_sphere({0.1, 0, 0}, 0.5);
+  expect_means(mesh_as_the_cli(test::joined(outer, inner), 48), outer, 2);
+  expect_means(mesh_as_the_cli(test::joined(outer, test::reversed(inner)), 48),
+               test::joined(outer, test::reversed(inner)), 4);
+}
+
+TEST(DirtyInput, CubeOnGridPlanesAndLines) {
+  // Faces exactly on grid planes, edges on grid lines, corners on grid vertices.
+  const TriangleMesh cube = test::make_box({0, 0, 0}, {1, 1, 1});
+  for (SignMethod sign : {SignMethod::automatic, SignMethod::winding}) {
+    const Meshed m = mesh_as_the_cli(cube, 16, sign);
+    expect_means(m, cube, 2, 0.01);
+  }
+}
+
+TEST(DirtyInput, ASinglePlaneBoundsNothing) {
+  TriangleMesh plane;
+  plane.xyz = {0, 0, 0, 1, 0, 0.2, 1, 1, 0.3, 0, 1, 0.1};
+  plane.tri = {0, 1, 2, 0, 2, 3};
+  const test::Sampled s = test::sample(plane, FrameOptions{32, 0, 1});
+  EXPECT_FALSE(s.grid.any_inside());
+  EXPECT_GT(s.grid.stats().vertices_by_winding, 0u);
+}
+
+}  // namespace octomesh
