@@ -8,6 +8,7 @@
 
 #include "mesh_checks.h"
 #include "octomesh/io.h"
+#include "octomesh/vdb.h"
 #include "test_support.h"
 
 using octomesh::test::TempDir;
@@ -406,4 +407,76 @@ TEST(Cli, VdbExportAndLevelSetInput) {
   r = octomesh_cli("vdb " + q(d / "missing.stl") + " -o " + q(d / "x.vdb"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_FALSE(std::filesystem::exists(d / "x.vdb"));
+}
+
+namespace {
+
+std::string file_bytes(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), {}};
+}
+
+}  // namespace
+
+TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
+  TempDir d;
+  // A box without its top, with one face's triangles reversed and one triangle twice.
+  const std::string v = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n";
+  const std::string faces = "f 1 4 3\nf 1 3 2\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+  const auto clean = d.file("clean.obj", v + faces);
+  const auto dirty = d.file("dirty.obj", v + "f 1 3 4\nf 1 2 3\n" + faces.substr(16) + "f 2 7 6\n");
+  for (const auto& in : {clean, dirty}) {
+    const CliRun r = octomesh_cli("mesh " + q(in) + " -o " + q(d / (in.stem().string() + ".ply")) +
+                                  " --resolution 24 --stats " + q(d / (in.stem().string() + ".json")) +
+                                  " --check --require closed,manifold,oriented,genus==0 -q");
+    ASSERT_EQ(r.code, 0) << in << ": " << r.output;
+  }
+  EXPECT_EQ(file_bytes(d / "clean.ply"), file_bytes(d / "dirty.ply"));
+  const auto j = nlohmann::json::parse(std::ifstream(d / "dirty.json"));
+  EXPECT_EQ(j["input"]["orientation"]["faces_flipped"].get<int>(), 2);
+  EXPECT_EQ(j["input"]["duplicates_dropped"].get<int>(), 1);
+  EXPECT_GT(j["sampling"]["vertex_signs"]["closure_crossings"].get<int>(), 0);
+  // --sign crossings leaves the hole to the lines' votes; winding asks every line.
+  for (const char* sign : {"crossings", "winding"}) {
+    const CliRun r = octomesh_cli("mesh " + q(dirty) + " -o " + q(d / "s.obj") + " --resolution 24 --sign " + sign +
+                                  " --check --require closed,manifold -q");
+    EXPECT_EQ(r.code, 0) << sign << ": " << r.output;
+  }
+  EXPECT_EQ(octomesh_cli("mesh " + q(dirty) + " -o " + q(d / "s.obj") + " --sign parity").code, 1);
+  // A single plane bounds nothing: a clear error, no output (mesh and vdb alike).
+  const auto plane = d.file("plane.obj", "v 0 0 0\nv 1 0 0.2\nv 1 1 0.3\nv 0 1 0.1\nf 1 2 3\nf 1 3 4\n");
+  for (const std::string cmd : {"mesh " + q(plane) + " -o " + q(d / "p.obj"), "vdb " + q(plane) + " -o " + q(d / "p.vdb")}) {
+    const CliRun r = octomesh_cli(cmd);
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("plane.obj: the surface encloses no solid"), std::string::npos) << r.output;
+  }
+  EXPECT_FALSE(std::filesystem::exists(d / "p.obj"));
+  EXPECT_FALSE(std::filesystem::exists(d / "p.vdb"));
+}
+
+TEST(Cli, SameBytesForAnyThreadCount) {
+  TempDir d;
+  const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
+  const auto open = d.file("open.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                                       "f 1 4 3\nf 1 3 2\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\n");
+  for (const std::string& in : {bracket, open.string()})
+    for (const char* method : {"dc", "dmc"}) {
+      std::string first;
+      for (int threads : {1, 2, 8}) {
+        const auto out = d / ("t" + std::to_string(threads) + ".ply");
+        const auto vdb = d / ("t" + std::to_string(threads) + ".vdb");
+        const CliRun r = octomesh_cli("mesh " + q(in) + " -o " + q(out) + " --resolution 40 --method " + method +
+                                      " --threads " + std::to_string(threads) + " --vdb " + q(vdb) + " -q");
+        ASSERT_EQ(r.code, 0) << r.output;
+        // The mesh's bytes, and the level set's voxels in order (a .vdb file carries a
+        // random UUID, so its bytes differ from run to run).
+        std::string bytes = file_bytes(out);
+        octomesh::LevelSet::read(vdb).for_each_active([&](int i, int j, int k, float v) {
+          bytes.append(reinterpret_cast<const char*>(&i), 4).append(reinterpret_cast<const char*>(&j), 4);
+          bytes.append(reinterpret_cast<const char*>(&k), 4).append(reinterpret_cast<const char*>(&v), 4);
+        });
+        if (first.empty()) first = bytes;
+        EXPECT_TRUE(bytes == first) << in << " " << method << " threads " << threads << ": output differs";
+      }
+    }
 }
