@@ -26,6 +26,14 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 
 # ASan + UBSan for the whole build (scripts/sanitize); the tests then carry the label
 # "sanitize" as well.
+option(OCTOMESH_FUZZ "Build the libFuzzer targets of the readers (clang; see scripts/fuzz)" OFF)
+if(OCTOMESH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "OCTOMESH_FUZZ needs clang (libFuzzer): configure with CXX=clang++-14")
+  endif()
+  set(OCTOMESH_SANITIZE ON)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 option(OCTOMESH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 if(OCTOMESH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)

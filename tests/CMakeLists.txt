@@ -1,3 +1,13 @@
+# libFuzzer targets, one per reader (scripts/fuzz builds them alone, with clang).
+if(OCTOMESH_FUZZ)
+  foreach(format stl obj ply off)
+    add_executable(fuzz_read_${format} fuzz/fuzz_read.cpp)
+    target_compile_definitions(fuzz_read_${format} PRIVATE OCTOMESH_FUZZ_FORMAT=${format})
+    target_link_libraries(fuzz_read_${format} PRIVATE octomesh::io)
+    target_link_options(fuzz_read_${format} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()
+
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
@@ -5,7 +15,7 @@ add_executable(octomesh_tests test_qef.cpp test_io.cpp test_sampling.cpp test_co
 target_link_libraries(octomesh_tests PRIVATE octomesh::io octomesh::qef octomesh::octree octomesh::contour
                       octomesh::verify octomesh::report octomesh::vdb TBB::tbb nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(octomesh_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
-                           OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
+                           OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
 # Internals of contour/ (the manifold repair) are tested directly.
 target_include_directories(octomesh_tests PRIVATE ${PROJECT_SOURCE_DIR}/contour/src)
 add_dependencies(octomesh_tests octomesh)

@@ -480,3 +480,22 @@ TEST(Cli, SameBytesForAnyThreadCount) {
       }
     }
 }
+
+TEST(Cli, HostileFilesGiveTheirExitCodeAndMessageAndNoOutput) {
+  // tests/data/hostile (made by its make.py; also the fuzzers' seeds): each file's exit
+  // code and the start of its message (file, place, what is wrong).
+  const std::filesystem::path dir = std::filesystem::path(OCTOMESH_SOURCE_DIR) / "tests/data/hostile";
+  const auto expected = nlohmann::json::parse(std::ifstream(dir / "expected.json"));
+  ASSERT_GE(expected.size(), 30u);
+  TempDir d;
+  for (const auto& [name, want] : expected.items()) {
+    const auto out = d / "out.obj";
+    const CliRun r = octomesh_cli("mesh " + q(dir / name) + " -o " + q(out) + " --resolution 8 -q");
+    EXPECT_EQ(r.code, want["exit"].get<int>()) << name << ": " << r.output;
+    const std::string message = want["message"];
+    EXPECT_NE(r.output.find(message), std::string::npos) << name << ": " << r.output;
+    EXPECT_EQ(std::filesystem::exists(out), r.code == 0) << name;
+    std::filesystem::remove(out);
+  }
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
+}

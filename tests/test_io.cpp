@@ -234,3 +234,21 @@ TEST(Write, FailureLeavesTheTargetAndNoTemporary) {
   EXPECT_THROW(octomesh::write_mesh(d / "o.xyz", in), octomesh::OutputError);
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 1);
 }
+
+TEST(Read, FuzzRegressions) {
+  // Inputs the fuzzers (scripts/fuzz) once crashed or stalled on, kept in tests/data/fuzz:
+  // each must read or fail with an InputError, quickly and without a sanitizer report.
+  const std::filesystem::path dir = std::filesystem::path(OCTOMESH_SOURCE_DIR) / "tests/data/fuzz";
+  std::size_t files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() == ".md") continue;
+    ++files;
+    try {
+      const auto r = read_mesh(entry.path());
+      for (std::uint32_t v : r.mesh.tri) EXPECT_LT(v, r.mesh.vertex_count()) << entry.path();
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(entry.path().filename().string()), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_GE(files, 1u);
+}

@@ -234,8 +234,12 @@ ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& optio
   data.resize(size);
   if (size && !in.read(data.data(), static_cast<std::streamsize>(size)))
     throw InputError(path, 0, "read error");
-  if (data.empty()) throw InputError(path, 0, "file is empty");
+  return read_mesh_data(data, format, path, options);
+}
 
+ReadResult read_mesh_data(std::string_view data, MeshFormat format, const std::filesystem::path& path,
+                          const ReadOptions& options) {
+  if (data.empty()) throw InputError(path, 0, "file is empty");
   ReadResult result;
   switch (format) {
     case MeshFormat::stl: result.mesh = detail::read_stl(path, data, options, result.stats); break;

@@ -390,6 +390,7 @@ TriangleMesh read_ply(const std::filesystem::path& file, std::string_view data, 
       mesh.xyz.reserve(3 * e.count);
     }
     if (is_face && indices < 0) throw InputError(file, e.line, "element 'face' has no vertex_indices list");
+    if (e.props.empty()) continue;  // items without properties take no bytes (found by the fuzzer: 2e9 of them)
     for (unsigned long long i = 0; i < e.count; ++i) {
       double pos[3] = {0, 0, 0};
       for (std::size_t k = 0; k < e.props.size(); ++k) {

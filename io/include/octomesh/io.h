@@ -69,6 +69,10 @@ struct ReadOptions {
 /// Throws InputError when the file is unreadable, malformed, or holds no triangle.
 ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& options = {});
 
+/// The same for the bytes of a file already in memory (`path` names it in messages).
+ReadResult read_mesh_data(std::string_view data, MeshFormat format, const std::filesystem::path& path,
+                          const ReadOptions& options = {});
+
 /// Writes a mesh (format by extension: OBJ and OFF text with round-trip doubles,
 /// PLY and STL binary in floats) to a temporary file beside `path`, then renames
 /// it into place. On failure the target is untouched and no temporary is left.
