@@ -17,6 +17,7 @@
 #include <tbb/global_control.h>
 
 #include "check.h"
+#include "memory.h"
 #include "report_page.h"
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
@@ -37,6 +38,23 @@ const std::map<std::string, octomesh::SignMethod> sign_methods = {{"auto", octom
 constexpr const char* no_solid =
     "the surface encloses no solid: no grid vertex has a winding number of 1/2 or more (an open sheet, such as a "
     "single plane, bounds nothing)";
+
+std::size_t memory_limit(double gb) {
+  return gb > 0 ? static_cast<std::size_t>(gb * 1e9)
+                : static_cast<std::size_t>(0.8 * static_cast<double>(octomesh::app::available_memory()));
+}
+
+/// Before sampling: the per-line arrays and, from the surface area, the crossings and
+/// everything that grows with them.
+void check_memory_before_sampling(std::size_t limit, const octomesh::TriangleMesh& mesh, const Frame& frame,
+                                  double per_crossing) {
+  const double crossings = octomesh::expected_crossings(mesh, frame);
+  char what[160];
+  std::snprintf(what, sizeof what, "%u x %u x %u cells, about %.3g crossings predicted from the surface area",
+                frame.cells(0), frame.cells(1), frame.cells(2), crossings);
+  octomesh::app::check_memory(limit, static_cast<double>(octomesh::line_array_bytes(frame)) + crossings * per_crossing,
+                              what);
+}
 
 Json orientation_json(const octomesh::OrientStats& o) {
   return {{"shells", o.shells},
@@ -67,6 +85,7 @@ struct MeshArgs {
   double band = 3;
   std::vector<std::string> require;
   octomesh::SignMethod sign = octomesh::SignMethod::automatic;
+  double memory_limit_gb = 0;  // 0: 80% of the machine's (or the cgroup's) memory
   bool verbose = false, quiet = false;
 };
 
@@ -172,6 +191,10 @@ int run_mesh(const MeshArgs& args) {
   // The input: a mesh, sampled by ray casting, or a level set, whose zero crossings are the
   // Hermite data (no mesh, so no DMC and no distance checks).
   const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
+  const std::size_t limit = memory_limit(args.memory_limit_gb);
+  // Bytes per crossing of everything after sampling: the octree and mesh, the level set.
+  const double after_sampling = octomesh::app::meshing_bytes_per_crossing +
+                                (args.vdb.empty() ? 0.0 : octomesh::app::level_set_bytes_per_crossing(args.band));
   if (vdb_input && (!args.mesh_lines.empty() || args.voxel_size > 0 || args.max_depth > 0 || !args.vdb.empty())) {
     std::fprintf(stderr, "octomesh: a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, "
                          "--max-depth and --vdb do not apply\n");
@@ -232,6 +255,7 @@ int run_mesh(const MeshArgs& args) {
     note("building the BVH");
     scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
     stage("bvh");
+    check_memory_before_sampling(limit, in.mesh, frame, octomesh::app::sampling_bytes_per_crossing + after_sampling);
     note("casting rays");
     octomesh::SamplingOptions so;
     so.sign = args.sign;
@@ -240,6 +264,8 @@ int run_mesh(const MeshArgs& args) {
   }
   const octomesh::HermiteGrid& grid = *grid_storage;
   if (!grid.any_inside()) throw octomesh::InputError(args.input, 0, no_solid);
+  octomesh::app::check_memory(limit, static_cast<double>(grid.crossing_count()) * after_sampling,
+                              std::to_string(grid.crossing_count()) + " crossings to mesh");
   Json vdb_stats;
   if (!args.vdb.empty()) {
     note("writing the level set");
@@ -408,6 +434,7 @@ struct VdbArgs {
   double voxel_size = 0, band = 3;
   int threads = 0;
   octomesh::SignMethod sign = octomesh::SignMethod::automatic;
+  double memory_limit_gb = 0;
   bool quiet = false;
 };
 
@@ -434,6 +461,9 @@ int run_vdb(const VdbArgs& args) {
   const Frame frame = Frame::uniform(octomesh::bounds_of(in.mesh), {args.resolution, args.voxel_size, 1});
   octomesh::Scene scene(in.mesh, frame.centre());
   times["bvh"] = clock.lap();
+  check_memory_before_sampling(memory_limit(args.memory_limit_gb), in.mesh, frame,
+                               octomesh::app::sampling_bytes_per_crossing +
+                                   octomesh::app::level_set_bytes_per_crossing(args.band));
   octomesh::SamplingOptions so;
   so.sign = args.sign;
   const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame, so);
@@ -539,6 +569,10 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"dc", "dmc", "mc"}));
   mesh->add_option("--threads", m.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  mesh->add_option("--memory-limit", m.memory_limit_gb,
+                   "GB the run may use (default: 80% of physical memory); a run predicted to need more stops first "
+                   "(exit 5)")
+      ->check(CLI::PositiveNumber);
   mesh->add_option("--sign", m.sign,
                    "inside/outside of grid vertices (inside where the winding number is >= 1/2): crossings (along "
                    "the grid lines; lines that do not pair up vote), winding (generalized winding number), auto "
@@ -637,6 +671,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
   vdb->add_option("--threads", v.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  vdb->add_option("--memory-limit", v.memory_limit_gb, "GB the run may use (default: 80% of physical memory)")
+      ->check(CLI::PositiveNumber);
   vdb->add_option("--sign", v.sign, "inside/outside of voxels: crossings, winding or auto (as for mesh)")
       ->transform(CLI::CheckedTransformer(sign_methods))
       ->default_str("auto");
@@ -648,6 +684,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? ok : usage;
   }
+  const std::string input_of_run = *mesh ? m.input : (*vdb ? v.input : std::string());
   try {
     if (*mesh) return run_mesh(m);
     if (*check) return run_check(c);
@@ -668,8 +705,11 @@ int main(int argc, char** argv) {
   } catch (const octomesh::GridError& e) {
     std::fprintf(stderr, "octomesh: %s\n", e.what());
     return usage;
+  } catch (const octomesh::app::MemoryLimitError& e) {
+    std::fprintf(stderr, "octomesh: %s: %s\n", input_of_run.c_str(), e.what());
+    return internal;
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "octomesh: out of memory\n");
+    std::fprintf(stderr, "octomesh: out of memory (an allocation failed; try --memory-limit or a lower resolution)\n");
     return internal;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "octomesh: internal error: %s\n", e.what());

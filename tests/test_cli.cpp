@@ -499,3 +499,20 @@ TEST(Cli, HostileFilesGiveTheirExitCodeAndMessageAndNoOutput) {
   }
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
 }
+
+TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
+  TempDir d;
+  const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
+  // 0.02 GB: the bracket at N = 256 needs more (predicted from its surface area).
+  for (const std::string cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
+                                "vdb " + bracket + " -o " + q(d / "b.vdb") + " --resolution 256 --memory-limit 0.02",
+                                // far beyond this machine: refused by the default limit, not killed
+                                "mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 200000"}) {
+    const CliRun r = octomesh_cli(cmd);
+    EXPECT_EQ(r.code, 5) << cmd << ": " << r.output;
+    EXPECT_NE(r.output.find("bracket.stl: the run would need about"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("memory limit"), std::string::npos) << r.output;
+  }
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
+  EXPECT_EQ(octomesh_cli("mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 64 --memory-limit 2 -q").code, 0);
+}

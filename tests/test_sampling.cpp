@@ -151,3 +151,13 @@ TEST(Sampling, FrameRejectsPlanesThatDoNotEncloseTheModel) {
   planes[0] = {-1, -0.5, 0.5, 0.4, 2};
   EXPECT_THROW(Frame::from_planes(planes, bounds_of(box)), GridError);  // not increasing
 }
+
+TEST(Sampling, CrossingCountIsPredictedFromTheSurfaceArea) {
+  // The memory check predicts the crossings before casting a ray: projected areas / h^2.
+  for (const char* name : {"sphere.stl", "torus.stl", "bracket.stl", "rocket.stl"})
+    for (int n : {64, 160}) {
+      const auto s = test::sample(test::model(name), FrameOptions{n, 0, 1});
+      const double predicted = expected_crossings(s.mesh, s.frame);
+      EXPECT_NEAR(predicted, static_cast<double>(s.grid.crossing_count()), 0.03 * predicted) << name << " N=" << n;
+    }
+}

@@ -267,6 +267,29 @@ void HermiteGrid::close_holes(const WindingNumber& winding) {
   }
 }
 
+double expected_crossings(const TriangleMesh& mesh, const Frame& frame) {
+  double sum = 0;
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = mesh.tri[3 * t + c];
+      p[c] = Vec3(mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]);
+    }
+    sum += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).lpNorm<1>();
+  }
+  return sum / (frame.min_spacing() * frame.min_spacing());
+}
+
+std::size_t line_array_bytes(const Frame& frame) {
+  std::size_t b = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const std::size_t lines =
+        static_cast<std::size_t>(frame.plane_count((axis + 1) % 3)) * frame.plane_count((axis + 2) % 3);
+    b += lines * (sizeof(std::uint32_t) + 1) + (axis == 0 ? lines * sizeof(std::uint32_t) : 0);
+  }
+  return b;
+}
+
 std::span<const Crossing> HermiteGrid::line(int axis, std::uint32_t u, std::uint32_t v) const {
   const Lines& L = lines_[axis];
   const std::uint32_t id = line_id(axis, u, v);

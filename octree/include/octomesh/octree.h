@@ -292,6 +292,16 @@ void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, cons
   }
 }
 
+/// The number of crossings sampling will find, predicted before casting a ray: a line
+/// along axis a meets a triangle once per 1/h^2 of its area projected along a, so the
+/// sum over triangles of |area vector|_1 / h^2 (min spacing for mesh lines: an upper
+/// bound there). Exact in expectation; within a few percent on real models.
+double expected_crossings(const TriangleMesh& mesh, const Frame& frame);
+
+/// Bytes of the per-line arrays sampling allocates whatever the surface (offsets and
+/// flags of 3 (N+1)^2 lines, the sign field's run offsets).
+std::size_t line_array_bytes(const Frame& frame);
+
 /// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
 /// lines with TBB; the result is identical for any number of threads.

@@ -1,0 +1,36 @@
+// The memory budget of a run: what the machine allows, and what a run will need,
+// predicted from the surface before any large allocation.
+#pragma once
+
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+
+namespace octomesh::app {
+
+/// The run would need more memory than its limit (exit 5, before allocating it).
+class MemoryLimitError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Physical memory, or the cgroup's limit when that is lower (bytes).
+std::size_t available_memory();
+
+/// Resident memory of this process now (bytes).
+std::size_t resident_memory();
+
+/// Bytes per crossing measured on fandisk at N = 256..1024 (peak after sampling minus
+/// before it: 119-122 for adaptive DC, 126-156 for DMC), with a margin; sampling itself
+/// holds about 34 per crossing more while it runs.
+inline constexpr double sampling_bytes_per_crossing = 40;
+inline constexpr double meshing_bytes_per_crossing = 180;
+/// A level set's band (--vdb): per crossing, about (2 band + 1) voxels of 4 bytes plus
+/// the tree, measured ~60 at band 3; scaled with the band.
+inline double level_set_bytes_per_crossing(double band) { return 10 * (2 * band + 1); }
+
+/// Throws MemoryLimitError when `resident_memory() + need` exceeds `limit`; `what`
+/// says what the bytes are for.
+void check_memory(std::size_t limit, double need, const std::string& what);
+
+}  // namespace octomesh::app
