@@ -67,6 +67,7 @@ Json signs_json(const octomesh::SamplingStats& ss) {
   return {{"by_crossings", ss.vertices_by_crossings},
           {"by_vote", ss.vertices_by_vote},
           {"by_winding_number", ss.vertices_by_winding},
+          {"winding_evaluations", ss.winding_evaluations},
           {"closure_crossings", ss.closure_crossings},
           {"closure_missed", ss.closure_missed}};
 }

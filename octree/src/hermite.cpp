@@ -182,7 +182,8 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
   if (options.sign == SignMethod::winding ||
       (options.sign == SignMethod::automatic && bad[0] + bad[1] + bad[2] > 0))
     winding = std::make_shared<WindingNumber>(scene.mesh(), frame.centre());
-  grid.build_sign_field(winding.get(), options.sign);
+  grid.build_sign_field(winding.get(), options.sign,
+                        winding ? hole_boxes(scene.mesh(), 2 * frame.max_spacing()) : std::vector<Box>{});
   if (winding) grid.close_holes(*winding);
   grid.winding_ = std::move(winding);
   return grid;
@@ -365,7 +366,8 @@ bool HermiteGrid::line_state(int axis, std::uint32_t u, std::uint32_t v, double 
 }
 
 int HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
-                              std::vector<std::uint32_t>& out) const {
+                              std::span<const std::pair<std::uint32_t, std::uint32_t>> holes,
+                              std::vector<std::uint32_t>& out, std::size_t& evaluations) const {
   const std::vector<double>& px = frame_.planes(0);
   const double d = frame_.perturbation();
   const std::uint32_t n = frame_.plane_count(0);
@@ -377,10 +379,13 @@ int HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNum
     else
       out.insert(out.end(), {a, b});
   };
+  // Crossings decide a line that pairs up (every line under `crossings`, or of a closed
+  // input under `automatic`); the winding number decides every line with crossings
+  // otherwise (on open input a line can pair up and still be wrong: in through one hole
+  // and out through another).
   const bool by_crossings = method == SignMethod::crossings || winding == nullptr
                                 ? lines_[0].consistent[id] != 0
-                                : (method == SignMethod::automatic ? lines_[0].consistent[id] != 0
-                                                                   : line(0, j, k).empty());
+                                : line(0, j, k).empty() && holes.empty();
   if (by_crossings) {
     int w = 0;
     std::uint32_t prev = 0;
@@ -395,10 +400,57 @@ int HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNum
     return 0;
   }
   if (winding != nullptr) {
-    // Each vertex (perturbed like the lines) by the winding number: inside from 1/2.
+    // The winding number jumps by one across each crossing and changes smoothly between
+    // them, passing 1/2 only on a hole's closure, inside the hole boxes. So a stretch of
+    // vertices between two crossings and outside the boxes has one state (one
+    // evaluation), and inside a box every vertex is evaluated.
     const Vec3 shift = Vec3::Constant(d) - frame_.centre();
-    for (std::uint32_t i = 0; i < n; ++i)
-      if ((*winding)(frame_.vertex(i, j, k) + shift) >= 0.5) push_state(i, i + 1);
+    auto in = [&](std::uint32_t i) {
+      ++evaluations;
+      return (*winding)(frame_.vertex(i, j, k) + shift) >= 0.5;
+    };
+    std::size_t h = 0;  // next hole interval
+    auto stretch = [&](std::uint32_t a, std::uint32_t b) {  // vertices [a, b)
+      while (a < b) {
+        while (h < holes.size() && holes[h].second <= a) ++h;
+        if (h < holes.size() && holes[h].first <= a) {
+          // In a box: every 4th vertex, and between two that differ, the switch by
+          // bisection (a closure met twice within 4 cells is missed).
+          const std::uint32_t e = std::min(b, holes[h].second);
+          bool prev = in(a);
+          std::uint32_t p = a;
+          while (p + 1 < e) {
+            const std::uint32_t q = std::min(e - 1, p + 4);
+            const bool sq = in(q);
+            if (sq == prev) {
+              if (prev) push_state(p, q);
+            } else {
+              std::uint32_t lo = p, hi = q;
+              while (hi - lo > 1) {
+                const std::uint32_t mid = lo + (hi - lo) / 2;
+                if (in(mid) == prev) lo = mid; else hi = mid;
+              }
+              if (prev) push_state(p, hi); else push_state(hi, q);
+            }
+            p = q;
+            prev = sq;
+          }
+          if (prev) push_state(e - 1, e);
+          a = e;
+        } else {  // up to the next box: one state
+          const std::uint32_t e = h < holes.size() ? std::min(b, holes[h].first) : b;
+          if (in(a + (e - a) / 2)) push_state(a, e);
+          a = e;
+        }
+      }
+    };
+    std::uint32_t a = 0;
+    for (const Crossing& c : line(0, j, k)) {
+      const auto b = static_cast<std::uint32_t>(std::lower_bound(px.begin(), px.end(), c.t - d) - px.begin());
+      stretch(a, b);
+      a = std::max(a, b);
+    }
+    stretch(a, n);
     return 2;
   }
   // The x-line's crossings do not pair up: each vertex follows the consistent y and z
@@ -422,20 +474,53 @@ int HermiteGrid::runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNum
   return 1;
 }
 
-void HermiteGrid::build_sign_field(const WindingNumber* winding, SignMethod method) {
+void HermiteGrid::build_sign_field(const WindingNumber* winding, SignMethod method, const std::vector<Box>& holes) {
   const Lines& L = lines_[0];
   const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
+  // The x-lines through each hole box, with the box's vertex range on them: (line, [a, b)),
+  // sorted and merged per line.
+  std::vector<std::pair<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>>> through;
+  auto range = [&](int axis, double lo, double hi) {
+    const std::vector<double>& p = frame_.planes(axis);
+    const auto a = static_cast<std::uint32_t>(std::lower_bound(p.begin(), p.end(), lo) - p.begin());
+    const auto b = static_cast<std::uint32_t>(std::upper_bound(p.begin(), p.end(), hi) - p.begin());
+    return std::pair<std::uint32_t, std::uint32_t>(a > 0 ? a - 1 : 0, std::min<std::uint32_t>(b + 1, p.size()));
+  };
+  for (const Box& box : holes) {
+    const auto [i0, i1] = range(0, box.lo[0], box.hi[0]);
+    const auto [j0, j1] = range(1, box.lo[1], box.hi[1]);
+    const auto [k0, k1] = range(2, box.lo[2], box.hi[2]);
+    for (std::uint32_t kk = k0; kk < k1; ++kk)
+      for (std::uint32_t jj = j0; jj < j1; ++jj) through.push_back({line_id(0, jj, kk), {i0, i1}});
+  }
+  std::sort(through.begin(), through.end());
+  std::vector<std::pair<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>>> merged;
+  for (const auto& t : through) {
+    if (!merged.empty() && merged.back().first == t.first && t.second.first <= merged.back().second.second)
+      merged.back().second.second = std::max(merged.back().second.second, t.second.second);
+    else
+      merged.push_back(t);
+  }
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> intervals(merged.size());
+  std::vector<std::uint32_t> line_of(merged.size());
+  for (std::size_t q = 0; q < merged.size(); ++q) intervals[q] = merged[q].second, line_of[q] = merged[q].first;
+  auto holes_of = [&](std::uint32_t id) {
+    const auto a = std::lower_bound(line_of.begin(), line_of.end(), id) - line_of.begin();
+    const auto b = std::upper_bound(line_of.begin(), line_of.end(), id) - line_of.begin();
+    return std::span<const std::pair<std::uint32_t, std::uint32_t>>(intervals.data() + a, intervals.data() + b);
+  };
   const std::size_t nblocks = (nlines + lines_per_block - 1) / lines_per_block;
   std::vector<std::vector<std::uint32_t>> block_runs(nblocks);
   std::vector<std::uint32_t> counts(nlines);
   std::vector<std::array<std::size_t, 3>> decided(nblocks);  // lines by crossings, vote, winding
+  std::vector<std::size_t> evaluations(nblocks, 0);
   tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
     std::vector<std::uint32_t> runs;
     const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
     for (std::size_t id = b * lines_per_block; id < end; ++id) {
       runs.clear();
       ++decided[b][runs_of_line(static_cast<std::uint32_t>(id % L.nu), static_cast<std::uint32_t>(id / L.nu),
-                                winding, method, runs)];
+                                winding, method, holes_of(static_cast<std::uint32_t>(id)), runs, evaluations[b])];
       counts[id] = static_cast<std::uint32_t>(runs.size());
       block_runs[b].insert(block_runs[b].end(), runs.begin(), runs.end());
     }
@@ -454,6 +539,8 @@ void HermiteGrid::build_sign_field(const WindingNumber* winding, SignMethod meth
   stats_.vertices_by_vote = lines[1] * n;
   stats_.vertices_by_winding = lines[2] * n;
   stats_.repaired_vertices = stats_.vertices_by_vote + stats_.vertices_by_winding;
+  stats_.winding_evaluations = 0;
+  for (std::size_t e : evaluations) stats_.winding_evaluations += e;
 }
 
 bool HermiteGrid::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {

@@ -126,4 +126,56 @@ OrientStats orient_shells(TriangleMesh& mesh) {
   return stats;
 }
 
+std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges;
+  edges.reserve(3 * mesh.triangle_count());
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
+      edges.push_back({std::min(a, b), std::max(a, b)});
+    }
+  std::sort(edges.begin(), edges.end());
+  // Boundary edges joined into loops by their shared vertices (union-find).
+  std::vector<std::uint32_t> parent(mesh.vertex_count());
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  std::vector<std::uint32_t> on_boundary;
+  for (std::size_t a = 0; a < edges.size();) {
+    std::size_t b = a + 1;
+    while (b < edges.size() && edges[b] == edges[a]) ++b;
+    if ((b - a) % 2 == 1) {
+      parent[find(edges[a].first)] = find(edges[a].second);
+      on_boundary.insert(on_boundary.end(), {edges[a].first, edges[a].second});
+    }
+    a = b;
+  }
+  std::sort(on_boundary.begin(), on_boundary.end());
+  on_boundary.erase(std::unique(on_boundary.begin(), on_boundary.end()), on_boundary.end());
+  std::vector<std::pair<std::uint32_t, Box>> loops;  // root, box
+  for (std::uint32_t v : on_boundary) {
+    const std::uint32_t r = find(v);
+    const Vec3 p(mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]);
+    loops.push_back({r, Box{p, p}});
+  }
+  std::sort(loops.begin(), loops.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  std::vector<Box> out;
+  for (std::size_t a = 0; a < loops.size();) {
+    Box box = loops[a].second;
+    std::size_t b = a + 1;
+    for (; b < loops.size() && loops[b].first == loops[a].first; ++b) {
+      box.lo = box.lo.cwiseMin(loops[b].second.lo);
+      box.hi = box.hi.cwiseMax(loops[b].second.hi);
+    }
+    const double grow = 0.25 * (box.hi - box.lo).norm() + margin;
+    box.lo.array() -= grow;
+    box.hi.array() += grow;
+    out.push_back(box);
+    a = b;
+  }
+  return out;
+}
+
 }  // namespace octomesh

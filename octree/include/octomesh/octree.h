@@ -138,9 +138,11 @@ enum class SignMethod {
   /// From the crossings along each x-line (+1 entering, -1 leaving); a line whose
   /// crossings do not pair up takes each vertex from the y and z lines through it (majority).
   crossings,
-  /// The generalized winding number at every vertex of every x-line with crossings.
+  /// The generalized winding number on every x-line with crossings (at the ends of each
+  /// stretch between crossings, bisecting where they differ).
   winding,
-  /// Crossings where the line's crossings pair up, the winding number on the others.
+  /// Crossings on closed input (every line pairs up); on open input (some line does not),
+  /// the winding number on every line with crossings.
   automatic,
 };
 
@@ -161,6 +163,7 @@ struct SamplingStats {
   std::size_t vertices_by_crossings = 0;            ///< states from their x-line's crossings
   std::size_t vertices_by_vote = 0;                 ///< from the y and z lines through them
   std::size_t vertices_by_winding = 0;              ///< from the generalized winding number
+  std::size_t winding_evaluations = 0;              ///< of it, at grid vertices (a few per crossing)
   /// Sign changes with no input crossing (where the winding number closes a hole): their
   /// crossing placed where the winding number is 1/2, its normal down the gradient.
   std::size_t closure_crossings = 0;
@@ -245,7 +248,8 @@ class HermiteGrid {
   bool line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const;
   /// The sign field from the crossings; lines the method does not leave to their
   /// crossings ask `winding` (when given) or the y and z lines.
-  void build_sign_field(const WindingNumber* winding = nullptr, SignMethod method = SignMethod::crossings);
+  void build_sign_field(const WindingNumber* winding = nullptr, SignMethod method = SignMethod::crossings,
+                        const std::vector<Box>& holes = {});
   /// Adds a crossing to every sign-changing edge without one, where the winding number
   /// is 1/2 on it (bisection), with the normal against its gradient.
   void close_holes(const WindingNumber& winding);
@@ -254,7 +258,8 @@ class HermiteGrid {
   /// Inside runs of x-line (j, k); returns how its states were decided (0 crossings,
   /// 1 vote, 2 winding number).
   int runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
-                   std::vector<std::uint32_t>& out) const;
+                   std::span<const std::pair<std::uint32_t, std::uint32_t>> holes, std::vector<std::uint32_t>& out,
+                   std::size_t& evaluations) const;
 
   Frame frame_;
   SamplingStats stats_;
@@ -478,6 +483,12 @@ struct OrientStats {
 /// as a whole (orient_outward). A shell that faces inward inside an outward one stays a
 /// cavity. Deterministic: shells are walked breadth-first from their lowest face.
 OrientStats orient_shells(TriangleMesh& mesh);
+
+/// Boxes around the input's holes: each loop of boundary edges (edges of one face, or of
+/// an odd number of faces), its bounding box grown by a quarter of its diagonal plus
+/// `margin`. The winding number passes 1/2 away from the triangles only on a hole's
+/// closure, which these boxes are taken to contain.
+std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
 
 /// The generalized winding number of the triangles (Jacobson et al. 2013): the signed
 /// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
