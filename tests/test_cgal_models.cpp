@@ -175,3 +175,38 @@ TEST(CheckOnCgalData, FandiskAgainstItself) {
   EXPECT_GE(d.spacing, bounds_of(m).diagonal() / 2000);
   EXPECT_LE(d.samples, 2 * DistanceOptions{}.max_samples);
 }
+
+TEST(OpenModels, ComeOutClosedAndCoverTheirInput) {
+  // Open parts of CGAL's archive: a cube without a face, a polyhedron with a hole, a
+  // corner with a hole, and organic models with 7 and 106 holes. The winding number
+  // closes each hole; the input is covered within a cell (where it is thicker than one).
+  struct Case {
+    const char* name;
+    long euler;       // 2 for one closed sphere-like solid; 0 means not checked
+    bool covered;     // ref -> mesh within a cell
+  };
+  for (const Case c : {Case{"cube-ouvert.off", 2, true}, Case{"hedra_open.off", 2, true},
+                       Case{"corner_with_hole.off", 2, true}, Case{"holes.off", 0, true},
+                       Case{"elephant-with-holes.off", 0, true}}) {
+    const auto path = cgal_mesh(c.name);
+    REQUIRE_CGAL_MESH(path);
+    const auto s = test::sample(read_mesh(path).mesh, FrameOptions{128, 0, 1});
+    EXPECT_GT(s.grid.stats().inconsistent_lines[0] + s.grid.stats().inconsistent_lines[1] +
+                  s.grid.stats().inconsistent_lines[2],
+              0u)
+        << c.name;
+    const TriangleMesh m = dual_contour(build_octree(s.grid, {}), s.grid);
+    const auto t = test::topology(m);
+    EXPECT_TRUE(t.closed_manifold()) << c.name;
+    if (c.euler != 0) EXPECT_EQ(t.euler(), c.euler) << c.name;
+    const double h = s.frame.min_spacing();
+    DistanceOptions o;
+    o.sample_spacing = h / 2;
+    const DistanceReport d = measure_distance(m, s.mesh, o);
+    std::printf("%s N=128: %zu triangles, Euler %ld, ref->mesh %.2f cells, %zu winding evaluations, %zu closure "
+                "crossings\n",
+                c.name, m.triangle_count(), t.euler(), d.ref_to_mesh / h, s.grid.stats().winding_evaluations,
+                s.grid.stats().closure_crossings);
+    if (c.covered) EXPECT_LE(d.ref_to_mesh, 1.5 * h) << c.name;
+  }
+}
