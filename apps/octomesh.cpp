@@ -201,6 +201,10 @@ int run_mesh(const MeshArgs& args) {
                          "--max-depth and --vdb do not apply\n");
     return usage;
   }
+  if (vdb_input && args.sign != octomesh::SignMethod::automatic) {
+    std::fprintf(stderr, "octomesh: a level-set input has its signs in its values: --sign does not apply\n");
+    return usage;
+  }
   if (!args.vdb.empty() && !args.mesh_lines.empty()) {
     std::fprintf(stderr, "octomesh: --vdb needs a uniform grid, not --mesh-lines\n");
     return usage;

@@ -99,8 +99,9 @@ TEST(Cli, RefusesToOverwriteItsInput) {
   TempDir d;
   std::filesystem::copy_file(cube, d / "in.stl");
   std::filesystem::create_symlink(d / "in.stl", d / "link.stl");
+  std::filesystem::create_hard_link(d / "in.stl", d / "hard.stl");  // the same inode under another name
   const auto before = std::filesystem::file_size(d / "in.stl");
-  for (const char* out : {"in.stl", "link.stl"}) {
+  for (const char* out : {"in.stl", "link.stl", "hard.stl"}) {
     const CliRun r = octomesh_cli("mesh " + q(d / "in.stl") + " -o " + q(d / out));
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("is the input"), std::string::npos) << r.output;

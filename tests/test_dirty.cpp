@@ -222,13 +222,38 @@ TEST(DirtyInput, TouchingAndOverlappingCubesAreTheirUnion) {
   // Touching along a whole face: one box 2 x 1 x 1.
   expect_means(mesh_as_the_cli(test::joined(a, test::make_box({1, 0, 0}, {2, 1, 1})), 40),
                test::make_box({0, 0, 0}, {2, 1, 1}), 2);
-  // Overlapping: the union is an L-shaped... its outline is the two boxes' outer faces.
-  const TriangleMesh b = test::make_box({0.5, 0.5, 0.5}, {1.5, 1.5, 1.5});
+  // Overlapping: the union, whose boundary is the parts of each box's faces outside the
+  // other box. Every output vertex lies within a cell of it (its signed distance), and
+  // every point of it within a cell of the output.
+  const Vec3 lo(0.5, 0.5, 0.5), hi(1.5, 1.5, 1.5);
+  const TriangleMesh b = test::make_box(lo, hi);
   const Meshed m = mesh_as_the_cli(test::joined(a, b), 40);
   const test::Topology t = test::topology(m.mesh);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
   EXPECT_NEAR(test::volume(m.mesh), 2 - 0.125, 0.02);
+  auto box_sdf = [](const Vec3& p, const Vec3& l, const Vec3& u) {
+    const Vec3 c = (l + u) / 2, r = (u - l) / 2, q = (p - c).cwiseAbs() - r;
+    return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+  };
+  auto union_sdf = [&](const Vec3& p) { return std::min(box_sdf(p, Vec3(0, 0, 0), Vec3(1, 1, 1)), box_sdf(p, lo, hi)); };
+  for (std::size_t v = 0; v < m.mesh.vertex_count(); ++v) {
+    const auto p = m.mesh.vertex(v);
+    EXPECT_LE(std::fabs(union_sdf(Vec3(p[0], p[1], p[2]))), m.cell) << p[0] << " " << p[1] << " " << p[2];
+  }
+  const DistanceField to_output(m.mesh);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.1, 1.6);
+  std::size_t samples = 0;
+  for (int i = 0; i < 200000 && samples < 2000; ++i) {
+    Vec3 p(u(rng), u(rng), u(rng));
+    const int axis = i % 3;
+    p[axis] = (i / 3) % 2 ? (i % 4 < 2 ? 1.0 : 1.5) : (i % 4 < 2 ? 0.0 : 0.5);  // a face plane of either box
+    if (std::fabs(union_sdf(p)) > 1e-12) continue;                          // not on the union's boundary
+    ++samples;
+    EXPECT_LE(to_output({p[0], p[1], p[2]}), m.cell) << p[0] << " " << p[1] << " " << p[2];
+  }
+  EXPECT_GE(samples, 2000u);
 }
 
 TEST(DirtyInput, NestedSpheresFacingOutAreOneSolidAndReversedACavity) {
