@@ -83,7 +83,7 @@ TEST(WindingNumber, TreeMatchesTheExactSumAndIsOneInsideAClosedSphere) {
     if (r < 0.95) EXPECT_NEAR(exact, 1.0, 1e-9) << r;
     if (r > 1.05) EXPECT_NEAR(exact, 0.0, 1e-9) << r;
   }
-  EXPECT_LT(worst, 6e-3);  // measured 0.0048 with the default accuracy (4)
+  EXPECT_LT(worst, 3e-3);  // measured 0.0023 with the default accuracy (2.5 radii)
 }
 
 TEST(WindingNumber, IsOneHalfOnTheMissingFaceOfAnOpenBox) {

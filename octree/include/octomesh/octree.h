@@ -494,10 +494,12 @@ std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
 /// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
 /// smooth value between them where the mesh has holes. Evaluated through a tree of
 /// triangle clusters (Barill et al. 2018): a cluster seen from farther than `accuracy`
-/// times its radius counts as one dipole. Thread-safe; the same value for any thread count.
+/// times its radius counts as its expansion to second order about its centroid (dipole,
+/// first and second moments; at 2.5 radii within 0.0023 of the exact sum around a
+/// sphere). Thread-safe; the same value for any thread count.
 class WindingNumber {
  public:
-  WindingNumber(const TriangleMesh& mesh, const Vec3& centre, double accuracy = 4);
+  WindingNumber(const TriangleMesh& mesh, const Vec3& centre, double accuracy = 2.5);
   ~WindingNumber();
   WindingNumber(const WindingNumber&) = delete;
   WindingNumber& operator=(const WindingNumber&) = delete;
