@@ -47,12 +47,15 @@ std::size_t memory_limit(double gb) {
 /// Before sampling: the per-line arrays and, from the surface area, the crossings and
 /// everything that grows with them.
 void check_memory_before_sampling(std::size_t limit, const octomesh::TriangleMesh& mesh, const Frame& frame,
-                                  double per_crossing) {
+                                  double per_crossing, bool open) {
   const double crossings = octomesh::expected_crossings(mesh, frame);
+  // Open input also builds the winding number's tree over the triangles.
+  const double tree = open ? octomesh::WindingNumber::bytes_per_triangle * static_cast<double>(mesh.triangle_count()) : 0;
   char what[160];
   std::snprintf(what, sizeof what, "%u x %u x %u cells, about %.3g crossings predicted from the surface area",
                 frame.cells(0), frame.cells(1), frame.cells(2), crossings);
-  octomesh::app::check_memory(limit, static_cast<double>(octomesh::line_array_bytes(frame)) + crossings * per_crossing,
+  octomesh::app::check_memory(limit,
+                              static_cast<double>(octomesh::line_array_bytes(frame)) + crossings * per_crossing + tree,
                               what);
 }
 
@@ -60,6 +63,7 @@ Json orientation_json(const octomesh::OrientStats& o) {
   return {{"shells", o.shells},
           {"faces_flipped", o.faces_flipped},
           {"shells_without_orientation", o.shells_without_orientation},
+          {"open_edges", o.open_edges},
           {"reversed", o.reversed}};
 }
 
@@ -260,7 +264,8 @@ int run_mesh(const MeshArgs& args) {
     note("building the BVH");
     scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
     stage("bvh");
-    check_memory_before_sampling(limit, in.mesh, frame, octomesh::app::sampling_bytes_per_crossing + after_sampling);
+    check_memory_before_sampling(limit, in.mesh, frame, octomesh::app::sampling_bytes_per_crossing + after_sampling,
+                                 orientation.open_edges > 0 || args.sign == octomesh::SignMethod::winding);
     note("casting rays");
     octomesh::SamplingOptions so;
     so.sign = args.sign;
@@ -468,7 +473,8 @@ int run_vdb(const VdbArgs& args) {
   times["bvh"] = clock.lap();
   check_memory_before_sampling(memory_limit(args.memory_limit_gb), in.mesh, frame,
                                octomesh::app::sampling_bytes_per_crossing +
-                                   octomesh::app::level_set_bytes_per_crossing(args.band));
+                                   octomesh::app::level_set_bytes_per_crossing(args.band),
+                               orientation.open_edges > 0 || args.sign == octomesh::SignMethod::winding);
   octomesh::SamplingOptions so;
   so.sign = args.sign;
   const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame, so);

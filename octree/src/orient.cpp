@@ -59,6 +59,7 @@ OrientStats orient_shells(TriangleMesh& mesh) {
   for (std::size_t a = 0; a < he.size();) {
     std::size_t b = a + 1;
     while (b < he.size() && he[b].lo == he[a].lo && he[b].hi == he[a].hi) ++b;
+    stats.open_edges += (b - a) % 2;
     if (b - a == 2 && he[a].face != he[a + 1].face) {
       const bool same = he[a].forward == he[a + 1].forward;
       links.push_back({he[a].face, {he[a + 1].face, same}});

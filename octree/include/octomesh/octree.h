@@ -475,6 +475,7 @@ struct OrientStats {
   std::size_t shells = 0;                     ///< connected across edges with exactly two faces
   std::size_t faces_flipped = 0;              ///< to agree with the rest of their shell
   std::size_t shells_without_orientation = 0; ///< no consistent orientation exists (Moebius-like)
+  std::size_t open_edges = 0;                 ///< edges of an odd number of faces (holes, gaps)
   bool reversed = false;                      ///< the whole mesh faced inward and was reversed
 };
 /// Makes each shell (faces connected across edges shared by exactly two faces)
@@ -500,6 +501,9 @@ std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
 class WindingNumber {
  public:
   WindingNumber(const TriangleMesh& mesh, const Vec3& centre, double accuracy = 2.5);
+  /// Memory it takes per input triangle (corners, order, about one node per 4 triangles):
+  /// 212 bytes measured on 1.34M triangles (resident memory before and after).
+  static constexpr double bytes_per_triangle = 220;
   ~WindingNumber();
   WindingNumber(const WindingNumber&) = delete;
   WindingNumber& operator=(const WindingNumber&) = delete;
