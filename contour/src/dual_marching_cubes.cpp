@@ -450,10 +450,6 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
   return split;
 }
 
-namespace {
-bool winding_in(const WindingNumber& w, const Vec3& local) { return w(local) >= 0.5; }
-}  // namespace
-
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
   options.contouring = OctreeOptions::Contouring::dmc;
@@ -560,14 +556,8 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
     if (t < 0 && winding != nullptr) {
       // No triangle between the ends: where the winding number closes a hole (1/2).
       const Vec3 shift = -grid.frame().centre();
-      if ((winding_in(*winding, pa + shift)) == in_a && winding_in(*winding, pb + shift) == in_b) {
-        double lo = 0, hi = 1;
-        for (int it = 0; it < 20; ++it) {
-          const double mid = 0.5 * (lo + hi);
-          if (winding_in(*winding, pa + mid * (pb - pa) + shift) == in_a) lo = mid; else hi = mid;
-        }
-        t = 0.5 * (lo + hi);
-      }
+      if (((*winding)(pa + shift) >= 0.5) == in_a && ((*winding)(pb + shift) >= 0.5) == in_b)
+        t = winding->half_crossing(pa, pb, in_a, shift);
     }
     if (t < 0) {  // no crossing seen: at an end on the surface (rays grazing it there miss it), else unknown
       auto on_input = [&](std::uint32_t v) {

@@ -209,12 +209,7 @@ void HermiteGrid::close_holes(const WindingNumber& winding) {
       state[e] = 2;
       return;
     }
-    double lo = 0, hi = 1;
-    for (int it = 0; it < 20; ++it) {
-      const double mid = 0.5 * (lo + hi);
-      if ((winding(a + mid * (b - a)) >= 0.5) == a_in) lo = mid; else hi = mid;
-    }
-    const double t = 0.5 * (lo + hi);
+    const double t = winding.half_crossing(a, b, a_in);
     const Vec3 p = a + t * (b - a);
     Vec3 g;
     for (int k = 0; k < 3; ++k) {

@@ -163,6 +163,15 @@ double WindingNumber::operator()(const Vec3& local) const {
   return omega / (4 * M_PI);
 }
 
+double WindingNumber::half_crossing(const Vec3& a, const Vec3& b, bool a_inside, const Vec3& shift) const {
+  double lo = 0, hi = 1;
+  for (int it = 0; it < 20; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (((*this)(a + mid * (b - a) + shift) >= 0.5) == a_inside) lo = mid; else hi = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 double WindingNumber::exact(const Vec3& local) const {
   double omega = 0;
   for (std::size_t t = 0; t < order_.size(); ++t)

@@ -509,6 +509,10 @@ class WindingNumber {
   WindingNumber& operator=(const WindingNumber&) = delete;
   /// At a point in coordinates relative to `centre`.
   double operator()(const Vec3& local_point) const;
+  /// Where the segment a -> b passes 1/2, as its parameter in (0, 1), by 20 bisection
+  /// steps; the ends are taken to lie on opposite sides (a inside when a_inside). The
+  /// points a + t (b - a) + shift are in local coordinates.
+  double half_crossing(const Vec3& a, const Vec3& b, bool a_inside, const Vec3& shift = Vec3::Zero()) const;
   /// The sum over every triangle, without the tree (for tests).
   double exact(const Vec3& local_point) const;
 
