@@ -603,6 +603,109 @@ std::vector<SignEdge> HermiteGrid::sign_edges() const {
   return all;
 }
 
+std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
+  const std::uint32_t nx = frame_.plane_count(0), ny = frame_.plane_count(1), nz = frame_.plane_count(2);
+  const double d = frame_.perturbation();
+  // Index i of the edge (i, i+1) along `axis` that holds a crossing at t: x_i + d < t <= x_{i+1} + d;
+  // planes.size() when none does.
+  auto edge_of = [&](int axis, double t) {
+    const std::vector<double>& p = frame_.planes(axis);
+    const auto up = static_cast<std::size_t>(std::lower_bound(p.begin(), p.end(), t - d) - p.begin());
+    return up == 0 || up >= p.size() ? static_cast<std::uint32_t>(p.size()) : static_cast<std::uint32_t>(up - 1);
+  };
+  // The z-lines' crossing edges, by the slab they lie in: (j << 22 | i) of the line.
+  std::vector<std::vector<std::uint64_t>> z_edges(nz);
+  {
+    std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> per_j(ny);  // (k, i)
+    tbb::parallel_for(std::uint32_t(0), ny, [&](std::uint32_t j) {
+      for (std::uint32_t i = 0; i < nx; ++i) {
+        std::uint32_t last = nz;
+        for (const Crossing& c : line(2, i, j)) {
+          const std::uint32_t k = edge_of(2, c.t);
+          if (k == nz || k == last) continue;
+          per_j[j].push_back({k, i});
+          last = k;
+        }
+      }
+    });
+    for (std::uint32_t j = 0; j < ny; ++j)
+      for (const auto& [k, i] : per_j[j]) z_edges[k].push_back(std::uint64_t(j) << 22 | i);
+  }
+  auto runs = [&](std::uint32_t j, std::uint32_t k) {
+    const std::uint32_t id = line_id(0, j, k);
+    return std::span<const std::uint32_t>(runs_.data() + run_offset_[id], runs_.data() + run_offset_[id + 1]);
+  };
+  std::vector<std::vector<std::uint64_t>> out(nz);
+  tbb::parallel_for(std::uint32_t(0), nz, [&](std::uint32_t k) {
+    std::vector<std::uint64_t>& cells = out[k];
+    auto add = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
+      cells.push_back((std::uint64_t(j) << 22 | i) << 1 | std::uint64_t(no_data));
+    };
+    // The cells of slab k around an edge along x or y at (i, j) on plane k2 of z (k or k + 1),
+    // and around an edge along z at (i, j) in the slab.
+    auto x_edge = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
+      if (j > 0) add(i, j - 1, no_data);
+      add(i, j, no_data);
+    };
+    auto y_edge = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
+      if (i > 0) add(i - 1, j, no_data);
+      add(i, j, no_data);
+    };
+    auto z_edge = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
+      x_edge(i, j, no_data);
+      if (i > 0) x_edge(i - 1, j, no_data);
+    };
+    for (std::uint32_t k2 = k; k2 <= k + 1 && k2 < nz; ++k2) {
+      for (std::uint32_t j = 0; j < ny; ++j) {
+        std::uint32_t last = nx;
+        for (const Crossing& c : line(0, j, k2)) {
+          const std::uint32_t i = edge_of(0, c.t);
+          if (i == nx || i == last) continue;
+          x_edge(i, j, false);
+          last = i;
+        }
+        const auto r = runs(j, k2);
+        for (std::size_t q = 0; q < r.size(); q += 2) {
+          if (r[q] > 0 && edge(0, r[q] - 1, j, k2).empty()) x_edge(r[q] - 1, j, true);
+          if (r[q + 1] < nx && edge(0, r[q + 1] - 1, j, k2).empty()) x_edge(r[q + 1] - 1, j, true);
+        }
+        if (j + 1 < ny)
+          for_each_difference(r, runs(j + 1, k2), [&](std::uint32_t i, bool) {
+            if (edge(1, i, j, k2).empty()) y_edge(i, j, true);
+          });
+      }
+      for (std::uint32_t i = 0; i < nx; ++i) {
+        std::uint32_t last = ny;
+        for (const Crossing& c : line(1, k2, i)) {
+          const std::uint32_t j = edge_of(1, c.t);
+          if (j == ny || j == last) continue;
+          y_edge(i, j, false);
+          last = j;
+        }
+      }
+    }
+    for (const std::uint64_t e : z_edges[k]) z_edge(static_cast<std::uint32_t>(e & 0x3FFFFF), static_cast<std::uint32_t>(e >> 22), false);
+    if (k + 1 < nz)
+      for (std::uint32_t j = 0; j < ny; ++j)
+        for_each_difference(runs(j, k), runs(j, k + 1), [&](std::uint32_t i, bool) {
+          if (edge(2, i, j, k).empty()) z_edge(i, j, true);
+        });
+    // Sorted and unique by cell; a cell is without data when any of its edges is.
+    std::sort(cells.begin(), cells.end());
+    std::size_t w = 0;
+    for (std::size_t r = 0; r < cells.size(); ++r) {
+      if (w > 0 && (cells[w - 1] >> 1) == (cells[r] >> 1)) {
+        cells[w - 1] |= cells[r] & 1;
+        continue;
+      }
+      cells[w++] = cells[r];
+    }
+    cells.resize(w);
+    cells.shrink_to_fit();
+  });
+  return out;
+}
+
 std::size_t HermiteGrid::crossing_count() const {
   return lines_[0].crossings.size() + lines_[1].crossings.size() + lines_[2].crossings.size();
 }

@@ -3,6 +3,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 
 #include "octomesh/octree.h"
@@ -63,13 +64,6 @@ struct Cone {
     axis = (axis * std::cos(t) + perp * std::sin(t)).normalized();
     half = h;
   }
-};
-
-/// The vertex a coarse leaf gets, computed when the merge is decided.
-struct CoarseVertex {
-  Vec3 point = Vec3::Zero();
-  Vec3 normal = Vec3::Zero();
-  double error = 0;
 };
 
 /// A face whose inside corners lie on one diagonal: its neighbour sees two separate
@@ -227,110 +221,178 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   const double max_rms = options.max_residual_cells * frame.min_spacing();
   const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
 
-  // Grid-level cells: the four around every edge with a sign change or a crossing.
-  std::vector<std::uint64_t> codes;
-  // Cells around a sign change without a crossing (where the winding number closes a
+  // Grid-level cells: the four around every edge with a sign change or a crossing. A cell
+  // is mergeable unless its corners describe several sheets (or a face two sheets touch)
+  // or it lies around a sign change without a crossing (where the winding number closes a
   // hole, or a vote decided): no Hermite data tells a coarse leaf where the surface is
-  // there, so they stay at the grid level.
-  std::vector<std::uint64_t> no_data;
-  auto cells_of = [](const SignEdge& e, std::vector<std::uint64_t>& out) {
-    const int u = (e.axis + 1) % 3, v = (e.axis + 2) % 3;
-    const std::uint32_t p[3] = {e.i, e.j, e.k};
-    for (std::uint32_t du = 0; du < 2; ++du)
-      for (std::uint32_t dv = 0; dv < 2; ++dv) {
-        std::uint32_t c[3] = {p[0], p[1], p[2]};
-        if ((du && c[u] == 0) || (dv && c[v] == 0)) continue;
-        c[u] -= du;
-        c[v] -= dv;
-        out.push_back(morton(c[0], c[1], c[2]));
-      }
-  };
+  // there. Keys: Morton code << 1 | mergeable.
+  std::vector<std::uint64_t> keys;
   {
-    std::vector<SignEdge> edges = grid.sign_edges();
-    for (const SignEdge& e : edges)
-      if (grid.edge(e.axis, e.i, e.j, e.k).empty()) cells_of(e, no_data);
-    std::sort(no_data.begin(), no_data.end());
-    no_data.erase(std::unique(no_data.begin(), no_data.end()), no_data.end());
-    const std::vector<SignEdge> cross = grid.crossing_edges();
-    edges.insert(edges.end(), cross.begin(), cross.end());
-    codes.reserve(4 * edges.size());
-    for (const SignEdge& e : edges) cells_of(e, codes);
-    tbb::parallel_sort(codes.begin(), codes.end());
-    codes.erase(std::unique(codes.begin(), codes.end()), codes.end());
-  }
-  tree.levels_[D].code = codes;
-  tree.levels_[D].leaf.assign(codes.size(), 1);
-  // A grid cell whose corners describe several sheets (or a face two sheets touch)
-  // cannot merge into one vertex.
-  std::vector<std::uint8_t> mergeable(codes.size());
-  tbb::parallel_for(std::size_t(0), codes.size(), [&](std::size_t n) {
-    const int cc = grid.corner_case(demorton(codes[n]));
-    mergeable[n] = (dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc))) &&
-                   !std::binary_search(no_data.begin(), no_data.end(), codes[n]);
-  });
-
-  // Merge level by level toward the root. A candidate is judged by the same crossings
-  // its vertex will fit: every crossing in its closed box.
-  // The vertices of coarse leaves, per level, sorted by Morton code.
-  std::vector<std::vector<std::pair<std::uint64_t, CoarseVertex>>> coarse(D + 1);
-  for (int L = D - 1; L >= 0; --L) {
-    const auto& child_codes = tree.levels_[L + 1].code;
-    const auto& child_leaf = tree.levels_[L + 1].leaf;
-    std::vector<std::size_t> group;  // first child of each parent
-    for (std::size_t n = 0; n < child_codes.size(); ++n)
-      if (n == 0 || (child_codes[n] >> 3) != (child_codes[n - 1] >> 3)) group.push_back(n);
-    group.push_back(child_codes.size());
-    const std::size_t np = group.size() - 1;
-    std::vector<std::uint64_t> parent_codes(np);
-    std::vector<std::uint8_t> parent_leaf(np);
-    std::vector<CoarseVertex> candidate(np);
-    const std::uint32_t s = 1u << (D - L);
-    tbb::enumerable_thread_specific<std::vector<std::pair<Vec3, Vec3>>> crossings;
-    tbb::parallel_for(std::size_t(0), np, [&](std::size_t p) {
-      parent_codes[p] = child_codes[group[p]] >> 3;
-      bool leaf = L >= options.min_depth;
-      for (std::size_t c = group[p]; c < group[p + 1] && leaf; ++c) leaf = child_leaf[c] && mergeable[c];
-      if (!leaf) return;
-      if (!options.split.empty() &&
-          std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | parent_codes[p]))
-        return;
-      const auto o = demorton(parent_codes[p]);
-      const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      const bool safe = topology_safe(grid, origin, s, grid.corner_case(origin, s));
-      if (!dmc && !safe) return;
-      Qef qef;
-      Cone cone;
-      Vec3 nsum = Vec3::Zero();
-      std::vector<std::pair<Vec3, Vec3>>& seen = crossings.local();
-      seen.clear();
-      grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, [&](const Vec3& x, const Vec3& n) {
-        qef.add(x, n);
-        cone.add(Cone{n, 0});
-        nsum += n;
-        if (dmc) seen.push_back({x, n});
-      });
-      CoarseVertex& cv = candidate[p];
-      const Box box = node_box(frame, origin, s);
-      const QefSolution sol = qef.solve(box, options.qef);
-      const double rms = qef.empty() ? 0 : std::sqrt(sol.error / qef.count());
-      // For DMC the vertex stands for the whole leaf: a sheet that only clips the node (its
-      // fit leaves the box) would give the leaf's air the surface's state and bridge its
-      // neighbours through it.
-      const bool one_sheet = safe && !((cone.half > max_half && rms > tol) || rms > max_rms) &&
-                             !(dmc && sol.on_boundary);
-      if (!one_sheet && !(dmc && two_sheets(seen, box, max_half, max_rms, options.qef))) return;
-      cv.point = sol.point;
-      cv.normal = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
-      cv.error = sol.error;
-      parent_leaf[p] = 1;
+    const std::vector<std::vector<std::uint64_t>> slabs = grid.surface_cells();
+    std::vector<std::size_t> offset(slabs.size() + 1, 0);
+    for (std::size_t k = 0; k < slabs.size(); ++k) offset[k + 1] = offset[k] + slabs[k].size();
+    keys.resize(offset.back());
+    tbb::parallel_for(std::size_t(0), slabs.size(), [&](std::size_t k) {
+      for (std::size_t n = 0; n < slabs[k].size(); ++n) {
+        const std::uint64_t c = slabs[k][n];
+        const auto i = static_cast<std::uint32_t>((c >> 1) & 0x3FFFFF), j = static_cast<std::uint32_t>(c >> 23);
+        const int cc = grid.corner_case({i, j, static_cast<std::uint32_t>(k)});
+        const bool mergeable =
+            (dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc))) && !(c & 1);
+        keys[offset[k] + n] = morton(i, j, static_cast<std::uint32_t>(k)) << 1 | std::uint64_t(mergeable);
+      }
     });
-    for (std::size_t p = 0; p < np; ++p)
-      if (parent_leaf[p]) coarse[L].push_back({parent_codes[p], candidate[p]});
-    auto& lvl = tree.levels_[L];
-    lvl.code = std::move(parent_codes);
-    lvl.leaf = std::move(parent_leaf);
-    mergeable.assign(np, 1);
   }
+  tbb::parallel_sort(keys.begin(), keys.end());
+  tree.levels_[D].code.resize(keys.size());
+  std::vector<std::uint8_t> mergeable(keys.size());
+  tbb::parallel_for(std::size_t(0), keys.size(), [&](std::size_t n) {
+    tree.levels_[D].code[n] = keys[n] >> 1;
+    mergeable[n] = keys[n] & 1;
+  });
+  std::vector<std::uint64_t>().swap(keys);
+  tree.levels_[D].leaf.assign(tree.levels_[D].code.size(), 1);
+
+  // Every level's nodes: the parents of the level below, with the range of their children.
+  std::vector<std::vector<std::uint32_t>> first_child(D);
+  for (int L = D - 1; L >= 0; --L) {
+    const auto& below = tree.levels_[L + 1].code;
+    auto& codes = tree.levels_[L].code;
+    auto& first = first_child[L];
+    for (std::size_t n = 0; n < below.size(); ++n)
+      if (n == 0 || (below[n] >> 3) != (below[n - 1] >> 3)) {
+        codes.push_back(below[n] >> 3);
+        first.push_back(static_cast<std::uint32_t>(n));
+      }
+    first.push_back(static_cast<std::uint32_t>(below.size()));
+    tree.levels_[L].leaf.assign(codes.size(), 0);
+  }
+
+  // Merge toward the root. A candidate is judged by the same crossings its vertex will
+  // fit: every crossing on a grid edge in its closed box. Those are the crossings of its
+  // half-open box [o, o + s)^3 (edges starting there: the sum over its children, each
+  // grid edge owned by the cell at its start) and of the edges on its three upper faces.
+  struct Summary {
+    Qef qef;
+    Cone cone;
+    Vec3 nsum = Vec3::Zero();
+    bool leaf = false;  // a leaf that may merge into its parent
+    void add(const Vec3& x, const Vec3& n) {
+      qef.add(x, n);
+      cone.add(Cone{n, 0});
+      nsum += n;
+    }
+    void add(const Summary& o) {
+      qef.merge(o.qef);
+      cone.add(o.cone);
+      nsum += o.nsum;
+    }
+  };
+  const double d = frame.perturbation();
+  // Calls f(point, normal) for the crossings of edges along `axis` in the closed box of
+  // vertices o..o+s that lie on its upper faces (rim) or in all of it.
+  auto for_each_box_crossing = [&](const std::array<std::uint32_t, 3>& o, std::uint32_t s, bool rim_only, auto&& f) {
+    for (int axis = 0; axis < 3; ++axis) {
+      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+      if (o[axis] >= frame.cells(axis)) continue;
+      const double from = frame.plane(axis, o[axis]) + d;
+      const double to = frame.plane(axis, std::min(o[axis] + s, frame.cells(axis))) + d;
+      const std::uint32_t u_end = std::min(o[au] + s, frame.plane_count(au) - 1);
+      const std::uint32_t v_end = std::min(o[av] + s, frame.plane_count(av) - 1);
+      for (std::uint32_t v = o[av]; v <= v_end; ++v) {
+        const bool whole_row = !rim_only || v == o[av] + s;
+        for (std::uint32_t u = whole_row ? o[au] : o[au] + s; u <= u_end; ++u) {
+          const std::span<const Crossing> all = grid.line(axis, u, v);
+          if (all.empty() || all.back().t <= from) continue;
+          const auto first = std::upper_bound(all.begin(), all.end(), from,
+                                              [](double x, const Crossing& c) { return x < c.t; });
+          for (auto c = first; c != all.end() && c->t <= to; ++c)
+            f(grid.point(axis, u, v, *c), Vec3(c->n[0], c->n[1], c->n[2]));
+        }
+      }
+    }
+  };
+  // A grid cell: the crossings on the three edges from its lowest vertex.
+  auto cell_summary = [&](std::size_t n) {
+    Summary sum;
+    sum.leaf = mergeable[n] != 0;
+    if (!sum.leaf) return sum;
+    const auto p = demorton(tree.levels_[D].code[n]);
+    for (int axis = 0; axis < 3; ++axis) {
+      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+      if (p[axis] >= frame.cells(axis) || p[au] >= frame.plane_count(au) || p[av] >= frame.plane_count(av)) continue;
+      for (const Crossing& c : grid.edge(axis, p[0], p[1], p[2]))
+        sum.add(grid.point(axis, p[au], p[av], c), Vec3(c.n[0], c.n[1], c.n[2]));
+    }
+    return sum;
+  };
+  // Decides whether node n of level L (children all mergeable leaves, their half-open sums
+  // in `sum`) is a leaf; returns its own half-open summary.
+  auto decide = [&](int L, std::size_t n, Summary sum, std::vector<std::pair<Vec3, Vec3>>& seen) {
+    sum.leaf = false;
+    const std::uint64_t code = tree.levels_[L].code[n];
+    if (L < options.min_depth) return sum;
+    if (!options.split.empty() &&
+        std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | code))
+      return sum;
+    const std::uint32_t s = 1u << (D - L);
+    const auto o = demorton(code);
+    const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
+    const bool safe = topology_safe(grid, origin, s, grid.corner_case(origin, s));
+    if (!dmc && !safe) return sum;
+    Summary closed = sum;
+    for_each_box_crossing(origin, s, true, [&](const Vec3& x, const Vec3& nn) { closed.add(x, nn); });
+    const Box box = node_box(frame, origin, s);
+    const QefSolution sol = closed.qef.solve(box, options.qef);
+    const double rms = closed.qef.empty() ? 0 : std::sqrt(sol.error / closed.qef.count());
+    // For DMC the vertex stands for the whole leaf: a sheet that only clips the node (its
+    // fit leaves the box) would give the leaf's air the surface's state and bridge its
+    // neighbours through it.
+    const bool one_sheet = safe && !((closed.cone.half > max_half && rms > tol) || rms > max_rms) &&
+                           !(dmc && sol.on_boundary);
+    if (!one_sheet) {
+      if (!dmc) return sum;
+      seen.clear();
+      for_each_box_crossing(origin, s, false, [&](const Vec3& x, const Vec3& nn) { seen.push_back({x, nn}); });
+      if (!two_sheets(seen, box, max_half, max_rms, options.qef)) return sum;
+    }
+    tree.levels_[L].leaf[n] = 1;
+    sum.leaf = true;
+    return sum;
+  };
+  // Below level `top`, each node's subtree is decided depth first by one task; above it,
+  // level by level from the stored summaries.
+  int top = 0;
+  while (top < D && tree.levels_[top].code.size() < 256) ++top;
+  std::function<Summary(int, std::size_t, std::vector<std::pair<Vec3, Vec3>>&)> visit =
+      [&](int L, std::size_t n, std::vector<std::pair<Vec3, Vec3>>& seen) -> Summary {
+    if (L == D) return cell_summary(n);
+    Summary sum;
+    bool all = true;
+    for (std::uint32_t c = first_child[L][n]; c < first_child[L][n + 1]; ++c) {
+      const Summary child = visit(L + 1, c, seen);
+      all = all && child.leaf;
+      if (all) sum.add(child);
+    }
+    if (!all) return Summary{};
+    return decide(L, n, std::move(sum), seen);
+  };
+  std::vector<Summary> above(tree.levels_[top].code.size());
+  tbb::enumerable_thread_specific<std::vector<std::pair<Vec3, Vec3>>> crossings;
+  tbb::parallel_for(std::size_t(0), above.size(), [&](std::size_t n) { above[n] = visit(top, n, crossings.local()); });
+  for (int L = top - 1; L >= 0; --L) {
+    std::vector<Summary> level(tree.levels_[L].code.size());
+    for (std::size_t n = 0; n < level.size(); ++n) {
+      bool all = true;
+      for (std::uint32_t c = first_child[L][n]; c < first_child[L][n + 1] && all; ++c) {
+        all = above[c].leaf;
+        if (all) level[n].add(above[c]);
+      }
+      level[n] = all ? decide(L, n, std::move(level[n]), crossings.local()) : Summary{};
+    }
+    above = std::move(level);
+  }
+  std::vector<std::uint8_t>().swap(mergeable);
 
   // Keep only the nodes under internal nodes: walk down from the root.
   for (int L = 1; L <= D; ++L) {
@@ -389,17 +451,6 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       const std::uint32_t first = lvl.first_vertex[n];
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
-      if (L < D) {
-        const auto& cl = coarse[L];
-        const auto it = std::lower_bound(cl.begin(), cl.end(), lvl.code[n],
-                                         [](const auto& e, std::uint64_t c) { return e.first < c; });
-        tree.positions_[first] = it->second.point;
-        tree.normals_[first] = it->second.normal;
-        tree.errors_[first] = it->second.error;
-        Vec3 nsum = Vec3::Zero();
-        grid.accumulate_box(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, tree.qefs_[first], nsum);
-        return;
-      }
       const Box box = node_box(frame, origin, s);
       const detail::McCase& mc = table[lvl.corner_case[n]];
       const std::size_t comps = mc.polygons.size() > 1 && !dmc ? mc.polygons.size() : 1;

@@ -227,6 +227,12 @@ class HermiteGrid {
   }
   /// Every sign-changing grid edge, in a fixed order.
   std::vector<SignEdge> sign_edges() const;
+  /// The grid cells around every edge that holds a crossing or changes sign, per slab k
+  /// of cells (lowest vertex on z plane k; nz planes, the last slab beyond the grid): cell
+  /// (i, j, k) as (j << 22 | i) << 1 | flag, sorted and unique, where the flag says the
+  /// cell is around a sign change without a crossing. One pass over the lines per slab,
+  /// in parallel over slabs.
+  std::vector<std::vector<std::uint64_t>> surface_cells() const;
   std::size_t crossing_count() const;
   /// The input's winding number when the sampling built one (open input, or asked for):
   /// the rule the grid's signs follow, for point queries elsewhere (DMC); else null.
