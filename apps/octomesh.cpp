@@ -83,6 +83,7 @@ struct MeshArgs {
   double eigen_threshold = octomesh::QefOptions{}.eigen_threshold;
   octomesh::OctreeOptions octree;
   octomesh::DmcOptions dmc;
+  octomesh::DcRefineOptions refine;
   int max_depth = 0;
   bool uniform = false;
   bool check = false;
@@ -304,7 +305,7 @@ int run_mesh(const MeshArgs& args) {
     oo.qef = copt.qef;
     if (args.uniform) oo.min_depth = octomesh::octree_depth(frame);  // every leaf at the grid level
     octomesh::DmcStats ds;
-    const octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, *scene_ptr, oo, args.dmc, &ds)
+    octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, *scene_ptr, oo, args.dmc, &ds)
                                                        : octomesh::build_octree(grid, oo);
     stage("octree");
     octree_stats = {{"depth", tree.depth()},
@@ -325,7 +326,17 @@ int run_mesh(const MeshArgs& args) {
                    {"split_vertices", ds.split_vertices},
                    {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges}};
     } else {
-      out = octomesh::dual_contour(tree, grid, &cs);
+      // A level set as input has no triangles to measure the error against.
+      octomesh::DcRefineStats rs;
+      out = scene_ptr ? octomesh::refined_dual_contour(tree, grid, *scene_ptr, oo, args.refine, &cs, &rs)
+                      : octomesh::dual_contour(tree, grid, &cs);
+      tree.release_decisions();
+      octree_stats["leaves_per_level"] = tree.leaves_per_level();
+      octree_stats["refinement"] = {{"max_error_cells", scene_ptr ? args.refine.max_error : 0.0},
+                                    {"rounds", rs.rounds},
+                                    {"split_leaves", rs.split_leaves},
+                                    {"checked_triangles", rs.checked_triangles},
+                                    {"far_triangles", rs.far_triangles}};
     }
   }
   stage("contour");
@@ -603,6 +614,10 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 180.0));
   mesh->add_option("--error", m.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  mesh->add_option("--max-error", m.refine.max_error,
+                   "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_option("--snap", m.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")

@@ -1,6 +1,9 @@
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
+#include <cstring>
 
 #include "octomesh/contour.h"
 #include "dual_traversal.h"
@@ -61,7 +64,8 @@ class OctreeContourer {
 
 }  // namespace
 
-TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats) {
+TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats,
+                          std::vector<std::uint32_t>* tree_vertex) {
   std::vector<std::array<std::uint32_t, 4>> quads;
   OctreeContourer visitor(tree, grid, quads);
   detail::DualTraversal<OctreeContourer>(tree, visitor).run();
@@ -89,6 +93,7 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
   });
   // Keep the vertices the triangles use, in order of first use: deterministic.
   TriangleMesh mesh;
+  if (tree_vertex) tree_vertex->clear();
   std::vector<std::uint32_t> remap(pos.size(), Octree::empty);
   for (std::size_t i = 0; i < quads.size(); ++i)
     for (int k = 0; k < 3 * kind[i]; ++k) {
@@ -97,6 +102,7 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
         r = static_cast<std::uint32_t>(mesh.xyz.size() / 3);
         const Vec3& p = pos[tri[6 * i + k]];
         mesh.xyz.insert(mesh.xyz.end(), {p[0], p[1], p[2]});
+        if (tree_vertex) tree_vertex->push_back(tri[6 * i + k]);
       }
       mesh.tri.push_back(r);
     }
@@ -105,6 +111,89 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
     stats->cells = 0;
     for (std::size_t c : tree.leaves_per_level()) stats->cells += c;
   }
+  return mesh;
+}
+
+TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
+                                  ContourStats* stats, DcRefineStats* refine) {
+  DcRefineStats rs;
+  std::vector<std::uint32_t> ids;
+  TriangleMesh mesh = dual_contour(tree, grid, stats, &ids);
+  const double h = grid.frame().min_spacing();
+  const double radius = options.max_error * h;
+  const Vec3 centre = scene.centre();
+  // Triangles found near the input, by their corner positions: a later round meets them
+  // again wherever their leaves did not split.
+  auto corners_hash = [&](const std::uint32_t* v) {
+    std::uint64_t h = 1469598103934665603ull;
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) {
+        std::uint64_t bits;
+        std::memcpy(&bits, &mesh.xyz[3 * v[c] + a], 8);
+        h = (h ^ bits) * 1099511628211ull;
+        h ^= h >> 29;
+      }
+    return h;
+  };
+  std::vector<std::uint64_t> near;  // sorted
+  for (int round = 0; options.max_error > 0 && round < options.max_rounds; ++round) {
+    // The leaf of every output vertex, coarse or at the grid level.
+    std::vector<Octree::Node> leaf(ids.size());
+    tbb::parallel_for(std::size_t(0), ids.size(), [&](std::size_t v) { leaf[v] = tree.leaf_of_vertex(ids[v]); });
+    const std::size_t nt = mesh.triangle_count();
+    std::vector<std::uint8_t> far(nt, 0), checked(nt, 0);
+    std::vector<std::uint64_t> hashes(nt, 0);
+    tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
+      const std::uint32_t* v = &mesh.tri[3 * t];
+      bool coarse = false;
+      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level < tree.depth();
+      if (!coarse) return;  // grid-level vertices only: nothing to split
+      Vec3 p[3];
+      for (int c = 0; c < 3; ++c) p[c] = Vec3(mesh.xyz[3 * v[c]], mesh.xyz[3 * v[c] + 1], mesh.xyz[3 * v[c] + 2]) - centre;
+      const double longest = std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
+      // Samples on a barycentric grid two cells apart (corners excluded: the vertices are
+      // QEF points, on the surface by construction); sides under two cells: none.
+      const int n = std::min(static_cast<int>(std::ceil(longest / (2 * h))), options.max_samples_per_side);
+      if (n < 2) return;
+      hashes[t] = corners_hash(v);
+      if (std::binary_search(near.begin(), near.end(), hashes[t])) return;
+      checked[t] = 1;
+      for (int i = 0; i <= n && !far[t]; ++i)
+        for (int j = 0; i + j <= n; ++j) {
+          if ((i == 0 && j == 0) || i == n || j == n) continue;
+          const Vec3 x = p[0] + (p[1] - p[0]) * (double(i) / n) + (p[2] - p[0]) * (double(j) / n);
+          if (!std::isfinite(scene.distance_within(x, radius))) {
+            far[t] = 1;
+            break;
+          }
+        }
+    });
+    for (std::size_t t = 0; t < nt; ++t)
+      if (checked[t] && !far[t]) near.push_back(hashes[t]);
+    std::sort(near.begin(), near.end());
+    std::vector<std::uint64_t> keys;
+    std::size_t far_count = 0;
+    for (std::size_t t = 0; t < nt; ++t) {
+      rs.checked_triangles += checked[t];
+      if (!far[t]) continue;
+      ++far_count;
+      for (int c = 0; c < 3; ++c) {
+        const Octree::Node& l = leaf[mesh.tri[3 * t + c]];
+        if (l.level < tree.depth()) keys.push_back(tree.key(l));
+      }
+    }
+    rs.far_triangles = far_count;
+    if (keys.empty()) break;
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    const std::size_t split = tree.split_leaves(grid, octree_options, keys);
+    if (split == 0) break;
+    rs.split_leaves += split;
+    ++rs.rounds;
+    mesh = dual_contour(tree, grid, stats, &ids);
+  }
+  if (refine) *refine = rs;
   return mesh;
 }
 

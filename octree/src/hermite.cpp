@@ -179,11 +179,16 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
   // or its rays run along faces) or it is asked for.
   std::shared_ptr<WindingNumber> winding;
   const auto& bad = grid.stats_.inconsistent_lines;
-  if (options.sign == SignMethod::winding ||
-      (options.sign == SignMethod::automatic && bad[0] + bad[1] + bad[2] > 0))
-    winding = std::make_shared<WindingNumber>(scene.mesh(), frame.centre());
-  grid.build_sign_field(winding.get(), options.sign,
-                        winding ? hole_boxes(scene.mesh(), 2 * frame.max_spacing()) : std::vector<Box>{});
+  std::vector<Box> holes;
+  bool by_winding = options.sign == SignMethod::winding;
+  if (by_winding || (options.sign == SignMethod::automatic && bad[0] + bad[1] + bad[2] > 0)) {
+    holes = hole_boxes(scene.mesh(), 2 * frame.max_spacing());
+    // Without holes (every edge has an even number of faces) a line that does not pair up
+    // is a ray that grazed an edge or a vertex: the vote repairs it where it is.
+    by_winding = by_winding || !holes.empty();
+  }
+  if (by_winding) winding = std::make_shared<WindingNumber>(scene.mesh(), frame.centre());
+  grid.build_sign_field(winding.get(), winding ? options.sign : SignMethod::crossings, holes);
   if (winding) grid.close_holes(*winding);
   grid.winding_ = std::move(winding);
   return grid;

@@ -207,6 +207,7 @@ std::size_t Octree::memory_bytes() const {
                   qefs_.capacity() * sizeof(Qef);
   for (const auto& l : levels_)
     b += l.code.capacity() * 8 + l.leaf.capacity() + l.corner_case.capacity() + l.first_vertex.capacity() * 4;
+  for (const auto& l : decided_) b += l.code.capacity() * 8 + l.leaf.capacity();
   return b;
 }
 
@@ -394,28 +395,37 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   }
   std::vector<std::uint8_t>().swap(mergeable);
 
+  tree.decided_ = std::move(tree.levels_);
+  tree.finish(grid, options);
+  return tree;
+}
+
+void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
+  const Frame& frame = grid.frame();
+  const int D = depth_;
+  const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
   // Keep only the nodes under internal nodes: walk down from the root.
+  levels_.assign(D + 1, Level{});
+  levels_[0].code = decided_[0].code;
+  levels_[0].leaf = decided_[0].leaf;
   for (int L = 1; L <= D; ++L) {
-    const auto& up = tree.levels_[L - 1];
-    auto& lvl = tree.levels_[L];
-    std::size_t out = 0, p = 0;
-    for (std::size_t n = 0; n < lvl.code.size(); ++n) {
-      const std::uint64_t pc = lvl.code[n] >> 3;
+    const auto& up = levels_[L - 1];
+    const auto& all = decided_[L];
+    auto& lvl = levels_[L];
+    std::size_t p = 0;
+    for (std::size_t n = 0; n < all.code.size(); ++n) {
+      const std::uint64_t pc = all.code[n] >> 3;
       while (p < up.code.size() && up.code[p] < pc) ++p;
       if (p < up.code.size() && up.code[p] == pc && !up.leaf[p]) {
-        lvl.code[out] = lvl.code[n];
-        lvl.leaf[out] = lvl.leaf[n];
-        ++out;
+        lvl.code.push_back(all.code[n]);
+        lvl.leaf.push_back(all.leaf[n]);
       }
     }
-    lvl.code.resize(out);
-    lvl.leaf.resize(out);
   }
-
   // Leaf vertices: per surface component at the grid level, one per coarse leaf.
   const auto& table = detail::mc_table();
   for (int L = 0; L <= D; ++L) {
-    auto& lvl = tree.levels_[L];
+    auto& lvl = levels_[L];
     const std::uint32_t s = 1u << (D - L);
     lvl.corner_case.assign(lvl.code.size(), 0);
     lvl.first_vertex.assign(lvl.code.size() + 1, 0);
@@ -431,7 +441,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   }
   // Counts sit at first_vertex[n + 1]; turn them into offsets over all levels.
   std::uint32_t total = 0;
-  for (auto& lvl : tree.levels_) {
+  for (auto& lvl : levels_) {
     for (std::size_t n = 0; n < lvl.code.size(); ++n) {
       const std::uint32_t count = lvl.first_vertex[n + 1];
       lvl.first_vertex[n] = total;
@@ -439,12 +449,12 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     }
     lvl.first_vertex.back() = total;
   }
-  tree.positions_.assign(total, Vec3::Zero());
-  tree.normals_.assign(total, Vec3::Zero());
-  tree.errors_.assign(total, 0);
-  tree.qefs_.assign(total, Qef());
+  positions_.assign(total, Vec3::Zero());
+  normals_.assign(total, Vec3::Zero());
+  errors_.assign(total, 0);
+  qefs_.assign(total, Qef());
   for (int L = 0; L <= D; ++L) {
-    auto& lvl = tree.levels_[L];
+    auto& lvl = levels_[L];
     const std::uint32_t s = 1u << (D - L);
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
@@ -463,14 +473,40 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
           for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge(origin, e, qef, nsum);
         }
         const QefSolution sol = qef.solve(box, options.qef);
-        tree.positions_[first + comp] = sol.point;
-        tree.normals_[first + comp] = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
-        tree.errors_[first + comp] = sol.error;
-        tree.qefs_[first + comp] = qef;
+        positions_[first + comp] = sol.point;
+        normals_[first + comp] = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
+        errors_[first + comp] = sol.error;
+        qefs_[first + comp] = qef;
       }
     });
   }
-  return tree;
+}
+
+std::size_t Octree::split_leaves(const HermiteGrid& grid, const OctreeOptions& options,
+                                 const std::vector<std::uint64_t>& keys) {
+  std::size_t split = 0;
+  for (const std::uint64_t key : keys) {
+    const auto L = static_cast<std::size_t>(key >> 58);
+    if (L >= decided_.size() - 1) continue;  // grid cells do not split
+    const auto& codes = decided_[L].code;
+    const auto it = std::lower_bound(codes.begin(), codes.end(), key & ((std::uint64_t(1) << 58) - 1));
+    if (it == codes.end() || *it != (key & ((std::uint64_t(1) << 58) - 1))) continue;
+    std::uint8_t& leaf = decided_[L].leaf[it - codes.begin()];
+    split += leaf;
+    leaf = 0;
+  }
+  if (split) finish(grid, options);
+  return split;
+}
+
+Octree::Node Octree::leaf_of_vertex(std::uint32_t vertex) const {
+  for (std::size_t L = 0; L < levels_.size(); ++L) {
+    const auto& fv = levels_[L].first_vertex;
+    if (fv.empty() || vertex >= fv.back() || vertex < fv.front()) continue;
+    const auto n = static_cast<std::uint32_t>(std::upper_bound(fv.begin(), fv.end(), vertex) - fv.begin() - 1);
+    return {static_cast<std::uint8_t>(L), n, levels_[L].code[n]};
+  }
+  return {};
 }
 
 }  // namespace octomesh

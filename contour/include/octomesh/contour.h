@@ -41,7 +41,31 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
 /// the four leaves around an edge decides its sign change and orientation). Crack-free
 /// without balancing the tree. With every leaf at the grid level it gives the uniform
 /// dual_contour mesh.
-TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats = nullptr);
+/// `tree_vertex`, when given, receives the tree's vertex index of each output vertex.
+TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats = nullptr,
+                          std::vector<std::uint32_t>* tree_vertex = nullptr);
+
+struct DcRefineOptions {
+  /// In finest cells: a coarse leaf splits while a triangle at its vertex lies farther
+  /// than this from the input somewhere (sampled about a cell apart); 0 turns it off.
+  double max_error = 1.0;
+  int max_rounds = 8;
+  int max_samples_per_side = 16;  ///< samples along a triangle's longest side, at most
+};
+struct DcRefineStats {
+  int rounds = 0;                     ///< rounds that split leaves
+  std::size_t split_leaves = 0;       ///< coarse leaves replaced by their children
+  std::size_t checked_triangles = 0;  ///< triangle checks, over all rounds (those at a coarse vertex)
+  std::size_t far_triangles = 0;      ///< triangles beyond max_error at the last check
+};
+/// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
+/// round, splits the coarse leaves at the vertices of every triangle that strays farther
+/// than max_error from the input (a QEF vertex sits on the surface, but a big triangle
+/// between vertices can cut across a curved boundary: up to 4.6 cells on fandisk at
+/// N = 256) and contours again. The tree must come from build_octree with the same options.
+TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options = {},
+                                  ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 
 struct DmcOptions {
   /// Fractions of the finest spacing. A dual vertex within `near` of the input lies on the

@@ -141,8 +141,10 @@ enum class SignMethod {
   /// The generalized winding number on every x-line with crossings (at the ends of each
   /// stretch between crossings, bisecting where they differ).
   winding,
-  /// Crossings on closed input (every line pairs up); on open input (some line does not),
-  /// the winding number on every line with crossings.
+  /// Crossings on closed input (every line pairs up, or the input has no boundary edge:
+  /// then a line that does not pair up grazed an edge and the vote repairs it); on open
+  /// input (some line does not pair up and some edge has an odd number of faces), the
+  /// winding number on every line with crossings.
   automatic,
 };
 
@@ -389,9 +391,21 @@ class Octree {
   std::vector<std::size_t> leaves_per_level() const;
   std::size_t node_count() const;
   std::size_t memory_bytes() const;
+  /// The leaf holding a vertex.
+  Node leaf_of_vertex(std::uint32_t vertex) const;
+
+  /// Replaces the given coarse leaves (keys) by their children, which the build had
+  /// judged leaves on their own, and recomputes the vertices; grid-level leaves and keys
+  /// that name no leaf are ignored. Returns how many leaves split. Ju's topology test
+  /// held for each child, so the tree stays safe for Dual Contouring.
+  std::size_t split_leaves(const HermiteGrid& grid, const OctreeOptions& options, const std::vector<std::uint64_t>& keys);
+  /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
+  void release_decisions() { std::vector<Level>().swap(decided_); }
 
  private:
   friend Octree build_octree(const HermiteGrid&, const OctreeOptions&);
+  /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
+  void finish(const HermiteGrid& grid, const OctreeOptions& options);
   struct Level {
     std::vector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;
@@ -400,6 +414,7 @@ class Octree {
   };
   int depth_ = 0;
   std::vector<Level> levels_;
+  std::vector<Level> decided_;  // every node of the build, code and leaf flag
   std::vector<Vec3> positions_, normals_;
   std::vector<double> errors_;
   std::vector<Qef> qefs_;
