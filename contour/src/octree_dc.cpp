@@ -147,23 +147,32 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
     tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
       const std::uint32_t* v = &mesh.tri[3 * t];
       bool coarse = false;
-      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level < tree.depth();
-      if (!coarse) return;  // grid-level vertices only: nothing to split
+      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < tree.depth();
+      if (!coarse) return;  // leaves of one or two cells only: within a cell or so anyway
       Vec3 p[3];
       for (int c = 0; c < 3; ++c) p[c] = Vec3(mesh.xyz[3 * v[c]], mesh.xyz[3 * v[c] + 1], mesh.xyz[3 * v[c] + 2]) - centre;
       const double longest = std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
       // Samples on a barycentric grid two cells apart (corners excluded: the vertices are
-      // QEF points, on the surface by construction); sides under two cells: none.
+      // QEF points, on the surface by construction). Triangles under min_side cells are
+      // not checked: every one found beyond half a cell on the CGAL models (fandisk,
+      // anchor, pinion, couplingdown at N = 512) had a side of 8 cells or more.
+      if (longest < options.min_side * h) return;
       const int n = std::min(static_cast<int>(std::ceil(longest / (2 * h))), options.max_samples_per_side);
-      if (n < 2) return;
       hashes[t] = corners_hash(v);
       if (std::binary_search(near.begin(), near.end(), hashes[t])) return;
       checked[t] = 1;
+      // The input triangle that was near the last sample is tried first: neighbouring
+      // samples mostly lie over the same one.
+      std::uint32_t last = Octree::empty;
       for (int i = 0; i <= n && !far[t]; ++i)
         for (int j = 0; i + j <= n; ++j) {
           if ((i == 0 && j == 0) || i == n || j == n) continue;
           const Vec3 x = p[0] + (p[1] - p[0]) * (double(i) / n) + (p[2] - p[0]) * (double(j) / n);
-          if (!std::isfinite(scene.distance_within(x, radius))) {
+          if (last != Octree::empty &&
+              (closest_point_on_triangle(x, scene.local_vertex(last, 0), scene.local_vertex(last, 1),
+                                         scene.local_vertex(last, 2)) - x).squaredNorm() <= radius * radius)
+            continue;
+          if (!scene.any_within(x, radius, &last)) {
             far[t] = 1;
             break;
           }

@@ -404,6 +404,11 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
   const Frame& frame = grid.frame();
   const int D = depth_;
   const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
+  // The previous tree's vertices (split_leaves): its leaves that stay keep them.
+  std::vector<Level> old_levels = std::move(levels_);
+  std::vector<Vec3> old_positions = std::move(positions_), old_normals = std::move(normals_);
+  std::vector<double> old_errors = std::move(errors_);
+  std::vector<Qef> old_qefs = std::move(qefs_);
   // Keep only the nodes under internal nodes: walk down from the root.
   levels_.assign(D + 1, Level{});
   levels_[0].code = decided_[0].code;
@@ -459,6 +464,20 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
       const std::uint32_t first = lvl.first_vertex[n];
+      if (static_cast<std::size_t>(L) < old_levels.size()) {
+        const Level& was = old_levels[L];
+        const auto it = std::lower_bound(was.code.begin(), was.code.end(), lvl.code[n]);
+        const auto m = static_cast<std::size_t>(it - was.code.begin());
+        if (it != was.code.end() && *it == lvl.code[n] && was.leaf[m]) {
+          for (std::uint32_t v = was.first_vertex[m], w = first; v < was.first_vertex[m + 1]; ++v, ++w) {
+            positions_[w] = old_positions[v];
+            normals_[w] = old_normals[v];
+            errors_[w] = old_errors[v];
+            qefs_[w] = old_qefs[v];
+          }
+          return;
+        }
+      }
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       const Box box = node_box(frame, origin, s);

@@ -53,6 +53,7 @@ struct NearestQuery {
   Vec3 p;        // query point, local coordinates, double
   double best2;  // squared distance of the nearest triangle found so far
   bool found = false;
+  std::uint32_t triangle = 0;  // any_within: the triangle found
 };
 
 bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
@@ -66,6 +67,20 @@ bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
   q->found = true;
   // Shrink the search, with a margin for the float bounds of the BVH.
   args->query->radius = std::min(args->query->radius, static_cast<float>(std::sqrt(d2) * (1 + 1e-6) + 1e-30));
+  return true;
+}
+
+/// Any triangle within the query's radius: the first found ends the search.
+bool any_triangle(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<NearestQuery*>(args->userPtr);
+  if (q->found) return false;
+  const std::uint32_t t = args->primID;
+  const Vec3 x = closest_point_on_triangle(q->p, q->scene->local_vertex(t, 0), q->scene->local_vertex(t, 1),
+                                           q->scene->local_vertex(t, 2));
+  if ((x - q->p).squaredNorm() > q->best2) return false;
+  q->found = true;
+  q->triangle = t;
+  args->query->radius = 0;
   return true;
 }
 
@@ -199,6 +214,21 @@ double Scene::distance_within(const Vec3& p, double radius) const {
   rtcInitPointQueryContext(&ctx);
   rtcPointQuery(impl_->scene, &query, &ctx, nearest_triangle, &q);
   return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
+}
+
+bool Scene::any_within(const Vec3& p, double radius, std::uint32_t* triangle) const {
+  NearestQuery q{this, p, radius * radius};
+  RTCPointQuery query;
+  query.x = static_cast<float>(p[0]);
+  query.y = static_cast<float>(p[1]);
+  query.z = static_cast<float>(p[2]);
+  query.time = 0.f;
+  query.radius = static_cast<float>(radius) * (1 + 1e-6f);
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene, &query, &ctx, any_triangle, &q);
+  if (q.found && triangle) *triangle = q.triangle;
+  return q.found;
 }
 
 }  // namespace octomesh

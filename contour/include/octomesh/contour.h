@@ -48,9 +48,10 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
 struct DcRefineOptions {
   /// In finest cells: a coarse leaf splits while a triangle at its vertex lies farther
   /// than this from the input somewhere (sampled about a cell apart); 0 turns it off.
-  double max_error = 1.0;
+  double max_error = 0.5;
   int max_rounds = 8;
-  int max_samples_per_side = 16;  ///< samples along a triangle's longest side, at most
+  int max_samples_per_side = 8;  ///< samples along a triangle's longest side, at most
+  double min_side = 4;            ///< finest cells: shorter triangles are not checked
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves

@@ -104,6 +104,10 @@ class Scene {
   /// Distance from a point (local coordinates) to the nearest input triangle, computed in
   /// double, when it is at most `radius`; +infinity otherwise (Embree point query).
   double distance_within(const Vec3& local_point, double radius) const;
+  /// Whether some input triangle lies within `radius` of the point (local coordinates):
+  /// distance_within(p, radius) <= radius, stopping at the first triangle found (its
+  /// index goes to *triangle when given).
+  bool any_within(const Vec3& local_point, double radius, std::uint32_t* triangle = nullptr) const;
   const TriangleMesh& mesh() const { return mesh_; }
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.
