@@ -79,21 +79,42 @@ TEST(Fandisk, AdaptiveDualContourAt256IsClosedManifoldSharpAndSmall) {
   const auto path = cgal_mesh("fandisk.off");
   REQUIRE_CGAL_MESH(path);
   const auto s = test::sample(read_mesh(path).mesh, FrameOptions{256, 0, 1});
-  const Octree tree = build_octree(s.grid);
-  const TriangleMesh m = dual_contour(tree, s.grid);
+  Octree tree = build_octree(s.grid);
+  const double h = s.frame.min_spacing();
+  // Without refinement a few big triangles on the top face cut across its curved
+  // outline (4.4 cells measured); refined to half a cell they do not.
+  const DistanceReport unrefined = measure_distance(dual_contour(tree, s.grid), s.mesh, DistanceOptions{h / 4, 30});
+  EXPECT_GT(unrefined.mesh_to_ref, 2 * h);
+  const TriangleMesh m = refined_dual_contour(tree, s.grid, *s.scene, {});
   const auto t = test::topology(m);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
-  const double h = s.frame.min_spacing();
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
   print_distance("fandisk adaptive DC N=256", m, d, h);
   EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 20);
   EXPECT_LE(d.ref_to_mesh + d.spacing, h);  // the whole part is covered within a cell
+  EXPECT_LE(d.mesh_to_ref, 0.75 * h);       // the refinement's half cell, sampled every 2 cells
   EXPECT_LE(d.mean, 0.05 * h);
   EXPECT_LE(d.feature_mean, 0.1 * h);
-  // Known gap: some coarse triangles bridge concave regions by several cells
-  // (mesh->ref 4.5 cells measured); bound it so it cannot silently grow.
-  EXPECT_LE(d.mesh_to_ref, 6 * h);
+}
+
+// couplingdown at N = 512 is closed (every edge has two faces) but one z-line grazes an
+// edge and does not pair up: the signs stay with the crossings (asking the winding number
+// on every x-line took 3.3 s instead of 0.2), and the mesh is as on any closed part.
+TEST(ClosedInput, ALineThatGrazesAnEdgeKeepsTheCrossings) {
+  const auto path = cgal_mesh("couplingdown.off");
+  REQUIRE_CGAL_MESH(path);
+  const auto s = test::sample(read_mesh(path).mesh, FrameOptions{512, 0, 1});
+  const SamplingStats& st = s.grid.stats();
+  EXPECT_GE(st.inconsistent_lines[0] + st.inconsistent_lines[1] + st.inconsistent_lines[2], 1u);
+  EXPECT_EQ(s.grid.winding(), nullptr);
+  EXPECT_EQ(st.vertices_by_winding, 0u);
+  const TriangleMesh m = dual_contour(build_octree(s.grid), s.grid);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  const auto uniform = test::topology(dual_contour(s.grid));
+  EXPECT_TRUE(uniform.closed_manifold());
+  EXPECT_EQ(t.euler(), uniform.euler());
 }
 
 // Schaefer & Warren's thin-walled room (models/thin_room.stl, walls 0.02 thick, half a

@@ -61,6 +61,28 @@ TEST(Cli, MeshesAModelAndWritesStats) {
   EXPECT_TRUE(j["output"]["adaptive"].get<bool>());
 }
 
+TEST(Cli, MaxErrorRefinesAdaptiveDualContouring) {
+  TempDir d;
+  const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
+  auto run = [&](const std::string& extra, const char* name) {
+    const CliRun r = octomesh_cli("mesh " + bracket + " -o " + q(d / (std::string(name) + ".obj")) +
+                                  " --resolution 256 --stats " + q(d / (std::string(name) + ".json")) + extra);
+    EXPECT_EQ(r.code, 0) << r.output;
+    std::ifstream f(d / (std::string(name) + ".json"));
+    return nlohmann::json::parse(f);
+  };
+  const auto on = run("", "on");  // default: half a cell
+  const auto& refine = on["octree"]["refinement"];
+  EXPECT_EQ(refine["max_error_cells"].get<double>(), 0.5);
+  EXPECT_GE(refine["rounds"].get<int>(), 1);
+  EXPECT_GT(refine["split_leaves"].get<std::size_t>(), 0u);
+  EXPECT_EQ(refine["far_triangles"].get<std::size_t>(), 0u);
+  const auto off = run(" --max-error 0", "off");
+  EXPECT_EQ(off["octree"]["refinement"]["rounds"].get<int>(), 0);
+  EXPECT_GT(on["output"]["triangles"].get<std::size_t>(), off["output"]["triangles"].get<std::size_t>());
+  EXPECT_EQ(octomesh_cli("mesh " + bracket + " -o " + q(d / "x.obj") + " --max-error -1").code, 1);
+}
+
 TEST(Cli, UniformAndMaxDepth) {
   TempDir d;
   const CliRun u = octomesh_cli("mesh " + cube + " -o " + q(d / "u.obj") + " --max-depth 5 --uniform --stats " +

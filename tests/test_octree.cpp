@@ -160,3 +160,120 @@ TEST(Octree, SameOutputForAnyThreadCount) {
   EXPECT_EQ(one.xyz, eight.xyz);
   EXPECT_EQ(one.tri, eight.tri);
 }
+
+namespace {
+
+/// Largest distance from the mesh to the input, in cells: every triangle sampled on a
+/// barycentric grid about half a cell apart (corners included).
+double max_distance_cells(const TriangleMesh& m, const Scene& scene, double h) {
+  double worst = 0;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) {
+      const auto v = m.vertex(m.tri[3 * t + c]);
+      p[c] = Vec3(v[0], v[1], v[2]) - scene.centre();
+    }
+    const double longest = std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
+    const int n = std::max(1, static_cast<int>(std::ceil(2 * longest / h)));
+    for (int i = 0; i <= n; ++i)
+      for (int j = 0; i + j <= n; ++j) {
+        const Vec3 x = p[0] + (p[1] - p[0]) * (double(i) / n) + (p[2] - p[0]) * (double(j) / n);
+        worst = std::max(worst, std::min(scene.distance_within(x, 20 * h), 20 * h));
+      }
+  }
+  return worst / h;
+}
+
+}  // namespace
+
+TEST(Octree, SplitLeavesGivesTheChildrenTheBuildJudgedAndKeepsTheRest) {
+  const auto s = test::sample(test::model("bracket.stl"), FrameOptions{100, 0, 1});
+  Octree tree = build_octree(s.grid);
+  const TriangleMesh before = dual_contour(tree, s.grid);
+  // The coarsest leaf, and a grid-level one (which cannot split).
+  std::vector<Octree::Node> leaves = tree.leaves();
+  const auto coarsest = *std::min_element(leaves.begin(), leaves.end(),
+                                          [](const auto& a, const auto& b) { return a.level < b.level; });
+  ASSERT_LT(coarsest.level + 1, tree.depth());
+  const auto finest = *std::max_element(leaves.begin(), leaves.end(),
+                                        [](const auto& a, const auto& b) { return a.level < b.level; });
+  ASSERT_EQ(finest.level, tree.depth());
+  std::vector<std::vector<Vec3>> old_vertices;  // per leaf, before the split
+  for (const auto& l : leaves) {
+    old_vertices.emplace_back();
+    for (std::uint32_t v = 0; v < tree.vertex_count(l); ++v)
+      old_vertices.back().push_back(tree.vertex_positions()[tree.first_vertex(l) + v]);
+  }
+  const std::size_t old_leaves = leaves.size();
+  std::vector<std::uint64_t> keys{tree.key(coarsest), tree.key(finest)};
+  std::sort(keys.begin(), keys.end());
+  EXPECT_EQ(tree.split_leaves(s.grid, {}, keys), 1u);
+  const std::vector<Octree::Node> after = tree.leaves();
+  // The leaf is gone, its children (1 to 8 of them, every one holding surface) took its place.
+  EXPECT_GT(after.size(), old_leaves);
+  EXPECT_LE(after.size(), old_leaves + 7);
+  std::size_t children = 0;
+  for (const auto& l : after) {
+    EXPECT_FALSE(l.level == coarsest.level && l.code == coarsest.code);
+    if (l.level == coarsest.level + 1 && (l.code >> 3) == coarsest.code) {
+      ++children;
+      // A child's vertex lies in the child's box.
+      const auto o = tree.origin(l);
+      const Box box = node_box(s.frame, o, tree.size(l));
+      EXPECT_TRUE(box.contains(tree.vertex_positions()[tree.first_vertex(l)], 1e-12));
+    }
+  }
+  EXPECT_EQ(children, after.size() - old_leaves + 1);
+  // Every other leaf kept its vertex.
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < leaves.size(); ++i) {
+    const auto& l = leaves[i];
+    if (l.level == coarsest.level && l.code == coarsest.code) continue;
+    for (const auto& m : after)
+      if (m.level == l.level && m.code == l.code) {
+        ASSERT_EQ(tree.vertex_count(m), old_vertices[i].size());
+        for (std::uint32_t v = 0; v < tree.vertex_count(m); ++v)
+          EXPECT_EQ(tree.vertex_positions()[tree.first_vertex(m) + v], old_vertices[i][v]);
+        ++kept;
+      }
+  }
+  EXPECT_EQ(kept, old_leaves - 1);
+  // Still a closed 2-manifold of the same topology.
+  const TriangleMesh m = dual_contour(tree, s.grid);
+  const auto t0 = test::topology(before), t1 = test::topology(m);
+  EXPECT_TRUE(t1.closed_manifold());
+  EXPECT_EQ(t1.euler(), t0.euler());
+  EXPECT_GT(m.triangle_count(), before.triangle_count());
+}
+
+TEST(Octree, RefinementBoundsTheDistanceToTheInput) {
+  // The bracket at N = 256: without refinement a few big triangles cut across curved
+  // rims by more than a cell; with it every sample of every triangle is within the bound
+  // (the check samples every 2 cells, so a little beyond it between samples).
+  const auto s = test::sample(test::model("bracket.stl"), FrameOptions{256, 0, 1});
+  const double h = s.frame.min_spacing();
+  Octree plain = build_octree(s.grid);
+  const TriangleMesh unrefined = dual_contour(plain, s.grid);
+  const double before = max_distance_cells(unrefined, *s.scene, h);
+  EXPECT_GT(before, 0.9);
+  Octree tree = build_octree(s.grid);
+  DcRefineOptions ro;
+  ro.max_error = 0.5;
+  DcRefineStats rs;
+  const TriangleMesh m = refined_dual_contour(tree, s.grid, *s.scene, {}, ro, nullptr, &rs);
+  const double after = max_distance_cells(m, *s.scene, h);
+  EXPECT_LE(after, 0.6);
+  EXPECT_GT(rs.split_leaves, 0u);
+  EXPECT_EQ(rs.far_triangles, 0u);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), test::topology(unrefined).euler());
+  // A few more triangles, not many: the refinement is local.
+  EXPECT_LE(m.triangle_count(), unrefined.triangle_count() * 12 / 10);
+  std::printf("bracket N=256: max distance %.2f -> %.2f cells, %zu -> %zu triangles, %d rounds, %zu leaves split\n",
+              before, after, unrefined.triangle_count(), m.triangle_count(), rs.rounds, rs.split_leaves);
+  // Off: the tree's own mesh.
+  Octree again = build_octree(s.grid);
+  ro.max_error = 0;
+  EXPECT_EQ(canonical(refined_dual_contour(again, s.grid, *s.scene, {}, ro)), canonical(unrefined));
+}

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <cmath>
 
 #include "mesh_checks.h"
@@ -160,4 +162,29 @@ TEST(Sampling, CrossingCountIsPredictedFromTheSurfaceArea) {
       const double predicted = expected_crossings(s.mesh, s.frame);
       EXPECT_NEAR(predicted, static_cast<double>(s.grid.crossing_count()), 0.03 * predicted) << name << " N=" << n;
     }
+}
+
+TEST(Scene, AnyWithinAgreesWithTheDistance) {
+  const TriangleMesh sphere = test::make_sphere(Vec3(0.1, -0.2, 0.3), 0.7);
+  const Scene scene(sphere, Vec3(0.1, -0.2, 0.3));
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.2, 1.2), r(0.001, 0.5);
+  int near = 0;
+  for (int i = 0; i < 4000; ++i) {
+    const Vec3 p(u(rng), u(rng), u(rng));
+    const double radius = r(rng);
+    const double d = scene.distance_within(p, 2);
+    if (std::abs(d - radius) < 1e-9) continue;
+    std::uint32_t tri = 0xFFFFFFFFu;
+    const bool any = scene.any_within(p, radius, &tri);
+    EXPECT_EQ(any, d <= radius) << p.transpose() << " r " << radius << " d " << d;
+    if (any) {
+      ++near;
+      ASSERT_LT(tri, sphere.triangle_count());
+      const Vec3 x = closest_point_on_triangle(p, scene.local_vertex(tri, 0), scene.local_vertex(tri, 1),
+                                               scene.local_vertex(tri, 2));
+      EXPECT_LE((x - p).norm(), radius * (1 + 1e-9));
+    }
+  }
+  EXPECT_GT(near, 500);
 }
