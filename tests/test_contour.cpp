@@ -6,6 +6,7 @@
 
 #include "mesh_checks.h"
 #include "box_checks.h"
+#include "quads.h"
 #include "shapes.h"
 
 using namespace octomesh;
@@ -128,4 +129,47 @@ TEST(MarchingCubesTable, AmbiguousFacesSeparateTheInsideCorners) {
   EXPECT_EQ(detail::mc_table()[(1 << 0) | (1 << 3)].polygons.size(), 2u);
   // Corners 0 and 7 inside (the cube's diagonal): two separate triangles too.
   EXPECT_EQ(detail::mc_table()[(1 << 0) | (1 << 7)].polygons.size(), 2u);
+}
+
+namespace {
+
+/// Whether the two triangles t[0..2], t[3..5] of a split face the same way.
+bool same_facing(const std::vector<Vec3>& p, const std::uint32_t* t, const Vec3& normal) {
+  const Vec3 a = (p[t[1]] - p[t[0]]).cross(p[t[2]] - p[t[0]]), b = (p[t[4]] - p[t[3]]).cross(p[t[5]] - p[t[3]]);
+  return a.dot(normal) > 0 && b.dot(normal) > 0;
+}
+
+}  // namespace
+
+TEST(QuadSplit, ConcaveQuadInAPlaneIsSplitAlongItsInnerDiagonal) {
+  // A dart in the plane z = 0 (vertex 2 pushed in past the diagonal 1-3): the diagonal
+  // 0-2 lies inside it, 1-3 outside, where the two triangles would overlap.
+  const std::vector<Vec3> p = {Vec3(0, 0, 0), Vec3(2, -1, 0), Vec3(0.5, 0, 0), Vec3(2, 1, 0)};
+  // Counter-clockwise seen from +z: 0, 1, 2, 3.
+  const std::vector<Vec3> n(4, Vec3(0, 0, 1));
+  const std::uint32_t q[4] = {0, 1, 2, 3};
+  std::uint32_t t[6];
+  detail::split_quad(q, p, n, 1e-12, t);
+  EXPECT_TRUE(same_facing(p, t, Vec3(0, 0, 1)));
+  EXPECT_EQ(std::set<std::uint32_t>({t[0], t[1], t[2]}), std::set<std::uint32_t>({0, 1, 2}));
+  // The same dart with its notch at vertex 1: the inner diagonal is 1-3.
+  const std::vector<Vec3> r = {p[1], p[2], p[3], p[0]};
+  detail::split_quad(q, r, n, 1e-12, t);
+  EXPECT_TRUE(same_facing(r, t, Vec3(0, 0, 1)));
+  EXPECT_EQ(std::set<std::uint32_t>({t[0], t[1], t[2]}), std::set<std::uint32_t>({0, 1, 3}));
+}
+
+TEST(QuadSplit, ThreeVerticesOnALineGiveNoSliver) {
+  // Vertices 0, 1, 2 on a crease (the x axis, between the faces z = 0 and y = 0, their
+  // normals those of y = 0), 3 off it on z = 0: the diagonal 0-2 fits the tangent planes
+  // exactly but makes the zero-area triangle 0-1-2.
+  const std::vector<Vec3> p = {Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(2, 0, 0), Vec3(1, 1, 0)};
+  const std::vector<Vec3> n = {Vec3(0, -1, 0), Vec3(0, -1, 0), Vec3(0, -1, 0), Vec3(0, 0, 1)};
+  const std::uint32_t q[4] = {0, 1, 2, 3};
+  std::uint32_t t[6];
+  detail::split_quad(q, p, n, 1e-12, t);
+  for (int k = 0; k < 2; ++k) {
+    const std::uint32_t* s = t + 3 * k;
+    EXPECT_GT((p[s[1]] - p[s[0]]).cross(p[s[2]] - p[s[0]]).norm(), 0.5) << k;
+  }
 }

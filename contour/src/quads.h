@@ -39,8 +39,24 @@ inline void split_quad(const std::uint32_t q[4], const std::vector<Vec3>& pos, c
   const Vec3* p[4] = {&pos[q[0]], &pos[q[1]], &pos[q[2]], &pos[q[3]]};
   const Vec3* n[4] = {&nrm[q[0]], &nrm[q[1]], &nrm[q[2]], &nrm[q[3]]};
   const double e02 = diagonal_error(p, n, 0, 2), e13 = diagonal_error(p, n, 1, 3);
+  // A split folds when one of its triangles faces against the quad's normals or against
+  // the other triangle (a concave quad split along its outer diagonal: the triangles
+  // overlap, often in one plane on a flat CAD face).
+  // A triangle of almost no area next to a real one (three vertices on one feature line)
+  // counts as a fold too: it is a sliver that touches its neighbours.
+  const Vec3 normal = *n[0] + *n[1] + *n[2] + *n[3];
+  auto area2 = [&](int a, int b, int c) { return Vec3((*p[b] - *p[a]).cross(*p[c] - *p[a])); };
+  const Vec3 t02[2] = {area2(0, 1, 2), area2(0, 2, 3)}, t13[2] = {area2(0, 1, 3), area2(1, 2, 3)};
+  const double size = t02[0].norm() + t02[1].norm() + t13[0].norm() + t13[1].norm();
+  auto folds = [&](const Vec3* t) {
+    return t[0].dot(normal) <= 0 || t[1].dot(normal) <= 0 || t[0].dot(t[1]) <= 0 ||
+           std::min(t[0].norm(), t[1].norm()) <= 1e-6 * size;
+  };
+  const bool fold02 = folds(t02), fold13 = folds(t13);
   bool split02;
-  if (std::fabs(e02 - e13) > tie) {
+  if (fold02 != fold13) {
+    split02 = fold13;
+  } else if (std::fabs(e02 - e13) > tie) {
     split02 = e02 < e13;
   } else {
     const double a = std::max(max_corner_cos(*p[0], *p[1], *p[2]), max_corner_cos(*p[0], *p[2], *p[3]));
