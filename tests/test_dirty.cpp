@@ -281,4 +281,30 @@ TEST(DirtyInput, ASinglePlaneBoundsNothing) {
   EXPECT_GT(s.grid.stats().vertices_by_winding, 0u);
 }
 
+// A zero-area triangle the reader drops leaves a slit: three boundary edges along one
+// line. It changes no winding number, so it is no hole, and the mesh stays on the fast
+// path (fandisk remeshed by uniform DC has 77 such triangles: at N = 1024 sampling took
+// 7.3 s through the winding number, 1.1 s without it).
+TEST(DirtyInput, ASlitIsNoHole) {
+  TriangleMesh box = test::make_box(Vec3(0, 0, 0), Vec3(1, 1, 1));
+  // The face x = 0 is (0, 4, 6) + (0, 6, 2); a vertex on the diagonal 0-6 splits the first
+  // triangle only: a T-junction, the slit 0-8-6.
+  box.xyz.insert(box.xyz.end(), {0.0, 0.5, 0.5});
+  ASSERT_EQ(box.tri[0], 0u);
+  box.tri.erase(box.tri.begin(), box.tri.begin() + 3);
+  box.tri.insert(box.tri.end(), {0, 4, 8, 8, 4, 6});
+  TriangleMesh oriented = box;
+  EXPECT_EQ(orient_shells(oriented).open_edges, 3u);
+  EXPECT_TRUE(hole_boxes(box, 0).empty());
+  // A real hole: one triangle less.
+  TriangleMesh holed = box;
+  holed.tri.resize(holed.tri.size() - 3);
+  EXPECT_EQ(hole_boxes(holed, 0).size(), 1u);
+  const auto s = test::sample(box, FrameOptions{40, 0, 1});
+  EXPECT_EQ(s.grid.winding(), nullptr);
+  const TriangleMesh m = dual_contour(build_octree(s.grid), s.grid);
+  EXPECT_TRUE(test::topology(m).closed_manifold());
+  EXPECT_NEAR(test::volume(m), 1.0, 1e-9);
+}
+
 }  // namespace octomesh

@@ -128,12 +128,18 @@ OrientStats orient_shells(TriangleMesh& mesh) {
 }
 
 std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin) {
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> edges;
+  struct Edge {
+    std::uint32_t lo, hi;
+    bool forward;  // the face runs lo -> hi
+    bool operator<(const Edge& o) const { return lo != o.lo ? lo < o.lo : hi < o.hi; }
+    bool same(const Edge& o) const { return lo == o.lo && hi == o.hi; }
+  };
+  std::vector<Edge> edges;
   edges.reserve(3 * mesh.triangle_count());
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
     for (int c = 0; c < 3; ++c) {
       const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
-      edges.push_back({std::min(a, b), std::max(a, b)});
+      edges.push_back({std::min(a, b), std::max(a, b), a < b});
     }
   std::sort(edges.begin(), edges.end());
   // Boundary edges joined into loops by their shared vertices (union-find).
@@ -143,16 +149,34 @@ std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin) {
     while (parent[v] != v) v = parent[v] = parent[parent[v]];
     return v;
   };
+  auto point = [&](std::uint32_t v) {
+    return Vec3(mesh.xyz[3 * v] - mesh.xyz[0], mesh.xyz[3 * v + 1] - mesh.xyz[1], mesh.xyz[3 * v + 2] - mesh.xyz[2]);
+  };
   std::vector<std::uint32_t> on_boundary;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> directed;  // boundary edges, as their face runs
   for (std::size_t a = 0; a < edges.size();) {
     std::size_t b = a + 1;
-    while (b < edges.size() && edges[b] == edges[a]) ++b;
+    while (b < edges.size() && edges[b].same(edges[a])) ++b;
     if ((b - a) % 2 == 1) {
-      parent[find(edges[a].first)] = find(edges[a].second);
-      on_boundary.insert(on_boundary.end(), {edges[a].first, edges[a].second});
+      parent[find(edges[a].lo)] = find(edges[a].hi);
+      on_boundary.insert(on_boundary.end(), {edges[a].lo, edges[a].hi});
+      directed.push_back(edges[a].forward ? std::make_pair(edges[a].lo, edges[a].hi)
+                                          : std::make_pair(edges[a].hi, edges[a].lo));
     }
     a = b;
   }
+  // Each loop's vector area: a loop of none is a slit (the trace of a zero-area triangle
+  // the reader dropped), which changes no winding number and is no hole.
+  std::vector<std::pair<std::uint32_t, Vec3>> areas;
+  for (const auto& [from, to] : directed) areas.push_back({find(from), point(from).cross(point(to))});
+  std::sort(areas.begin(), areas.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  auto loop_area = [&](std::uint32_t root) {
+    auto it = std::lower_bound(areas.begin(), areas.end(), root,
+                               [](const auto& e, std::uint32_t r) { return e.first < r; });
+    Vec3 sum = Vec3::Zero();
+    for (; it != areas.end() && it->first == root; ++it) sum += it->second;
+    return 0.5 * sum.norm();
+  };
   std::sort(on_boundary.begin(), on_boundary.end());
   on_boundary.erase(std::unique(on_boundary.begin(), on_boundary.end()), on_boundary.end());
   std::vector<std::pair<std::uint32_t, Box>> loops;  // root, box
@@ -170,7 +194,12 @@ std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin) {
       box.lo = box.lo.cwiseMin(loops[b].second.lo);
       box.hi = box.hi.cwiseMax(loops[b].second.hi);
     }
-    const double grow = 0.25 * (box.hi - box.lo).norm() + margin;
+    const double size = (box.hi - box.lo).norm();
+    if (loop_area(loops[a].first) <= 1e-9 * size * size) {
+      a = b;
+      continue;
+    }
+    const double grow = 0.25 * size + margin;
     box.lo.array() -= grow;
     box.hi.array() += grow;
     out.push_back(box);

@@ -512,7 +512,8 @@ OrientStats orient_shells(TriangleMesh& mesh);
 
 /// Boxes around the input's holes: each loop of boundary edges (edges of one face, or of
 /// an odd number of faces), its bounding box grown by a quarter of its diagonal plus
-/// `margin`. The winding number passes 1/2 away from the triangles only on a hole's
+/// `margin`; a loop of no area (a slit, such as a dropped zero-area triangle leaves) is no
+/// hole. The winding number passes 1/2 away from the triangles only on a hole's
 /// closure, which these boxes are taken to contain.
 std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
 
