@@ -20,11 +20,12 @@ std::size_t available_memory();
 /// Resident memory of this process now (bytes).
 std::size_t resident_memory();
 
-/// Bytes per crossing measured on fandisk at N = 256..1024 (peak after sampling minus
-/// before it: 119-122 for adaptive DC, 126-156 for DMC), with a margin; sampling itself
-/// holds about 34 per crossing more while it runs.
+/// Bytes per crossing measured on fandisk at N = 1024: sampling holds about 36 while it
+/// runs (most of it the Hermite data it keeps); beyond that, adaptive DC's octree and mesh
+/// take 15 (its cells come per slab) and DMC's 85. The constants add a margin.
 inline constexpr double sampling_bytes_per_crossing = 40;
-inline constexpr double meshing_bytes_per_crossing = 180;
+inline constexpr double dc_bytes_per_crossing = 40;
+inline constexpr double dmc_bytes_per_crossing = 180;
 /// A level set's band (--vdb): per crossing, about (2 band + 1) voxels of 4 bytes plus
 /// the tree, measured ~60 at band 3; scaled with the band.
 inline double level_set_bytes_per_crossing(double band) { return 10 * (2 * band + 1); }

@@ -199,7 +199,8 @@ int run_mesh(const MeshArgs& args) {
   const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
   const std::size_t limit = memory_limit(args.memory_limit_gb);
   // Bytes per crossing of everything after sampling: the octree and mesh, the level set.
-  const double after_sampling = octomesh::app::meshing_bytes_per_crossing +
+  const double after_sampling = (args.method == "dmc" ? octomesh::app::dmc_bytes_per_crossing
+                                                     : octomesh::app::dc_bytes_per_crossing) +
                                 (args.vdb.empty() ? 0.0 : octomesh::app::level_set_bytes_per_crossing(args.band));
   if (vdb_input && (!args.mesh_lines.empty() || args.voxel_size > 0 || args.max_depth > 0 || !args.vdb.empty())) {
     std::fprintf(stderr, "octomesh: a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, "
