@@ -618,20 +618,24 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
     const auto up = static_cast<std::size_t>(std::lower_bound(p.begin(), p.end(), t - d) - p.begin());
     return up == 0 || up >= p.size() ? static_cast<std::uint32_t>(p.size()) : static_cast<std::uint32_t>(up - 1);
   };
+  // f(i) for each edge (i, i+1) of line (axis, u, v) that holds a crossing, once.
+  auto for_each_edge_with_crossings = [&](int axis, std::uint32_t u, std::uint32_t v, auto&& f) {
+    const auto none = static_cast<std::uint32_t>(frame_.plane_count(axis));
+    std::uint32_t last = none;
+    for (const Crossing& c : line(axis, u, v)) {
+      const std::uint32_t i = edge_of(axis, c.t);
+      if (i == none || i == last) continue;
+      f(i);
+      last = i;
+    }
+  };
   // The z-lines' crossing edges, by the slab they lie in: (j << 22 | i) of the line.
   std::vector<std::vector<std::uint64_t>> z_edges(nz);
   {
     std::vector<std::vector<std::pair<std::uint32_t, std::uint32_t>>> per_j(ny);  // (k, i)
     tbb::parallel_for(std::uint32_t(0), ny, [&](std::uint32_t j) {
-      for (std::uint32_t i = 0; i < nx; ++i) {
-        std::uint32_t last = nz;
-        for (const Crossing& c : line(2, i, j)) {
-          const std::uint32_t k = edge_of(2, c.t);
-          if (k == nz || k == last) continue;
-          per_j[j].push_back({k, i});
-          last = k;
-        }
-      }
+      for (std::uint32_t i = 0; i < nx; ++i)
+        for_each_edge_with_crossings(2, i, j, [&](std::uint32_t k) { per_j[j].push_back({k, i}); });
     });
     for (std::uint32_t j = 0; j < ny; ++j)
       for (const auto& [k, i] : per_j[j]) z_edges[k].push_back(std::uint64_t(j) << 22 | i);
@@ -662,13 +666,7 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
     };
     for (std::uint32_t k2 = k; k2 <= k + 1 && k2 < nz; ++k2) {
       for (std::uint32_t j = 0; j < ny; ++j) {
-        std::uint32_t last = nx;
-        for (const Crossing& c : line(0, j, k2)) {
-          const std::uint32_t i = edge_of(0, c.t);
-          if (i == nx || i == last) continue;
-          x_edge(i, j, false);
-          last = i;
-        }
+        for_each_edge_with_crossings(0, j, k2, [&](std::uint32_t i) { x_edge(i, j, false); });
         const auto r = runs(j, k2);
         for (std::size_t q = 0; q < r.size(); q += 2) {
           if (r[q] > 0 && edge(0, r[q] - 1, j, k2).empty()) x_edge(r[q] - 1, j, true);
@@ -679,15 +677,8 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
             if (edge(1, i, j, k2).empty()) y_edge(i, j, true);
           });
       }
-      for (std::uint32_t i = 0; i < nx; ++i) {
-        std::uint32_t last = ny;
-        for (const Crossing& c : line(1, k2, i)) {
-          const std::uint32_t j = edge_of(1, c.t);
-          if (j == ny || j == last) continue;
-          y_edge(i, j, false);
-          last = j;
-        }
-      }
+      for (std::uint32_t i = 0; i < nx; ++i)
+        for_each_edge_with_crossings(1, k2, i, [&](std::uint32_t j) { y_edge(i, j, false); });
     }
     for (const std::uint64_t e : z_edges[k]) z_edge(static_cast<std::uint32_t>(e & 0x3FFFFF), static_cast<std::uint32_t>(e >> 22), false);
     if (k + 1 < nz)

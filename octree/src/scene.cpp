@@ -84,6 +84,20 @@ bool any_triangle(RTCPointQueryFunctionArguments* args) {
   return true;
 }
 
+/// Embree's point query around p (local coordinates) within radius, calling back per
+/// triangle in reach with query_data as its user pointer.
+void point_query(RTCScene scene, const Vec3& p, double radius, RTCPointQueryFunction callback, void* query_data) {
+  RTCPointQuery query;
+  query.x = static_cast<float>(p[0]);
+  query.y = static_cast<float>(p[1]);
+  query.z = static_cast<float>(p[2]);
+  query.time = 0.f;
+  query.radius = static_cast<float>(radius) * (1 + 1e-6f);
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(scene, &query, &ctx, callback, query_data);
+}
+
 }  // namespace
 
 Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -204,29 +218,13 @@ bool Scene::first_hit(const Vec3& origin, const Vec3& dir, RawHit& hit) const {
 
 double Scene::distance_within(const Vec3& p, double radius) const {
   NearestQuery q{this, p, radius * radius};
-  RTCPointQuery query;
-  query.x = static_cast<float>(p[0]);
-  query.y = static_cast<float>(p[1]);
-  query.z = static_cast<float>(p[2]);
-  query.time = 0.f;
-  query.radius = static_cast<float>(radius) * (1 + 1e-6f);
-  RTCPointQueryContext ctx;
-  rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(impl_->scene, &query, &ctx, nearest_triangle, &q);
+  point_query(impl_->scene, p, radius, nearest_triangle, &q);
   return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
 }
 
 bool Scene::any_within(const Vec3& p, double radius, std::uint32_t* triangle) const {
   NearestQuery q{this, p, radius * radius};
-  RTCPointQuery query;
-  query.x = static_cast<float>(p[0]);
-  query.y = static_cast<float>(p[1]);
-  query.z = static_cast<float>(p[2]);
-  query.time = 0.f;
-  query.radius = static_cast<float>(radius) * (1 + 1e-6f);
-  RTCPointQueryContext ctx;
-  rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(impl_->scene, &query, &ctx, any_triangle, &q);
+  point_query(impl_->scene, p, radius, any_triangle, &q);
   if (q.found && triangle) *triangle = q.triangle;
   return q.found;
 }
