@@ -126,15 +126,15 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
   // Triangles found near the input, by their corner positions: a later round meets them
   // again wherever their leaves did not split.
   auto corners_hash = [&](const std::uint32_t* v) {
-    std::uint64_t h = 1469598103934665603ull;
+    std::uint64_t hash = 1469598103934665603ull;
     for (int c = 0; c < 3; ++c)
       for (int a = 0; a < 3; ++a) {
         std::uint64_t bits;
         std::memcpy(&bits, &mesh.xyz[3 * v[c] + a], 8);
-        h = (h ^ bits) * 1099511628211ull;
-        h ^= h >> 29;
+        hash = (hash ^ bits) * 1099511628211ull;
+        hash ^= hash >> 29;
       }
-    return h;
+    return hash;
   };
   std::vector<std::uint64_t> near;  // sorted
   for (int round = 0; options.max_error > 0 && round < options.max_rounds; ++round) {
