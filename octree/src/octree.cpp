@@ -290,9 +290,9 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     }
   };
   const double d = frame.perturbation();
-  // Calls f(point, normal) for the crossings of edges along `axis` in the closed box of
-  // vertices o..o+s that lie on its upper faces (rim) or in all of it.
-  auto for_each_box_crossing = [&](const std::array<std::uint32_t, 3>& o, std::uint32_t s, bool rim_only, auto&& f) {
+  // Calls f(point, normal) for the crossings on the grid edges of the closed box of
+  // vertices o..o+s that lie on its three upper faces.
+  auto for_each_rim_crossing = [&](const std::array<std::uint32_t, 3>& o, std::uint32_t s, auto&& f) {
     for (int axis = 0; axis < 3; ++axis) {
       const int au = (axis + 1) % 3, av = (axis + 2) % 3;
       if (o[axis] >= frame.cells(axis)) continue;
@@ -301,7 +301,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
       const std::uint32_t u_end = std::min(o[au] + s, frame.plane_count(au) - 1);
       const std::uint32_t v_end = std::min(o[av] + s, frame.plane_count(av) - 1);
       for (std::uint32_t v = o[av]; v <= v_end; ++v) {
-        const bool whole_row = !rim_only || v == o[av] + s;
+        const bool whole_row = v == o[av] + s;
         for (std::uint32_t u = whole_row ? o[au] : o[au] + s; u <= u_end; ++u) {
           const std::span<const Crossing> all = grid.line(axis, u, v);
           if (all.empty() || all.back().t <= from) continue;
@@ -342,7 +342,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     const bool safe = topology_safe(grid, origin, s, grid.corner_case(origin, s));
     if (!dmc && !safe) return sum;
     Summary closed = sum;
-    for_each_box_crossing(origin, s, true, [&](const Vec3& x, const Vec3& nn) { closed.add(x, nn); });
+    for_each_rim_crossing(origin, s, [&](const Vec3& x, const Vec3& nn) { closed.add(x, nn); });
     const Box box = node_box(frame, origin, s);
     const QefSolution sol = closed.qef.solve(box, options.qef);
     const double rms = closed.qef.empty() ? 0 : std::sqrt(sol.error / closed.qef.count());
@@ -354,7 +354,8 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     if (!one_sheet) {
       if (!dmc) return sum;
       seen.clear();
-      for_each_box_crossing(origin, s, false, [&](const Vec3& x, const Vec3& nn) { seen.push_back({x, nn}); });
+      grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s},
+                             [&](const Vec3& x, const Vec3& nn) { seen.push_back({x, nn}); });
       if (!two_sheets(seen, box, max_half, max_rms, options.qef)) return sum;
     }
     tree.levels_[L].leaf[n] = 1;
