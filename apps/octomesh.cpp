@@ -19,6 +19,7 @@
 #include "check.h"
 #include "memory.h"
 #include "report_page.h"
+#include "octomesh/check.h"
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
@@ -84,6 +85,7 @@ struct MeshArgs {
   octomesh::OctreeOptions octree;
   octomesh::DmcOptions dmc;
   octomesh::DcRefineOptions refine;
+  bool fix_intersections = true;
   int max_depth = 0;
   bool uniform = false;
   bool check = false;
@@ -329,7 +331,12 @@ int run_mesh(const MeshArgs& args) {
     } else {
       // A level set as input has no triangles to measure the error against.
       octomesh::DcRefineStats rs;
-      out = scene_ptr ? octomesh::refined_dual_contour(tree, grid, *scene_ptr, oo, args.refine, &cs, &rs)
+      octomesh::DcRefineOptions refine = args.refine;
+      if (args.fix_intersections)
+        refine.intersections = [](const octomesh::TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+          return octomesh::self_intersecting_pairs(m, &only);
+        };
+      out = scene_ptr ? octomesh::refined_dual_contour(tree, grid, *scene_ptr, oo, refine, &cs, &rs)
                       : octomesh::dual_contour(tree, grid, &cs);
       tree.release_decisions();
       octree_stats["leaves_per_level"] = tree.leaves_per_level();
@@ -337,7 +344,11 @@ int run_mesh(const MeshArgs& args) {
                                     {"rounds", rs.rounds},
                                     {"split_leaves", rs.split_leaves},
                                     {"checked_triangles", rs.checked_triangles},
-                                    {"far_triangles", rs.far_triangles}};
+                                    {"far_triangles", rs.far_triangles},
+                                    {"intersections_checked", bool(refine.intersections)},
+                                    {"intersecting_pairs", rs.intersecting_pairs},
+                                    {"first_intersecting_pairs", rs.first_pairs},
+                                    {"moved_vertices", rs.moved_vertices}};
     }
   }
   stage("contour");
@@ -621,6 +632,9 @@ int main(int argc, char** argv) {
                    "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  mesh->add_option("--fix-intersections", m.fix_intersections,
+                   "dc: split coarse leaves at triangles that intersect other triangles")
+      ->capture_default_str();
   mesh->add_option("--snap", m.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.5));

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <map>
+#include <random>
 
 #include "mesh_checks.h"
 #include "octomesh/check.h"
@@ -167,6 +168,62 @@ TEST(Check, TrianglesSharingVerticesIntersectOnlyBeyondThem) {
   EXPECT_EQ(shared({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {2, 2, -1}, {2, 2, 1}}, {0, 1, 2, 0, 3, 4}), 1u);  // meet along x = y
   // Coplanar with a common vertex, one inside the other's angle.
   EXPECT_EQ(shared({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0.2, 0.1, 0}, {0.1, 0.2, 0}}, {0, 1, 2, 0, 3, 4}), 1u);
+}
+
+namespace {
+/// A grid of n x n vertices in the plane through c spanned by u and v, jittered in the
+/// plane by up to `in` spacings and off it by up to `off` (relative), with every 7th
+/// vertex thrown 1.6 spacings away so that the triangles around it fold over others.
+TriangleMesh jittered_sheet(int n, const Vec3& c, const Vec3& u, const Vec3& v, double in, double off, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> r(-1, 1);
+  const Vec3 w = u.cross(v).normalized();
+  TriangleMesh m;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      double a = i + in * r(rng), b = j + in * r(rng);
+      if ((i * n + j) % 7 == 3) a += 1.6;
+      const Vec3 p = c + a * u + b * v + off * r(rng) * w;
+      m.xyz.insert(m.xyz.end(), {p[0], p[1], p[2]});
+    }
+  for (int j = 0; j + 1 < n; ++j)
+    for (int i = 0; i + 1 < n; ++i) {
+      const auto k = static_cast<std::uint32_t>(j * n + i), up = k + static_cast<std::uint32_t>(n);
+      m.tri.insert(m.tri.end(), {k, k + 1, up + 1, k, up + 1, up});
+    }
+  return m;
+}
+}  // namespace
+
+TEST(Check, QuickRejectionNeverChangesTheAnswer) {
+  // Flat faces are where the quick test in doubles does its work (neighbours coplanar up
+  // to rounding); folds put pairs on either side of every decision. The exact test of
+  // every candidate pair must give the same list.
+  const Vec3 u = Vec3(0.3, 0.1, -0.2) / 7, v = Vec3(-0.1, 0.25, 0.15) / 7;
+  const std::vector<TriangleMesh> meshes = {
+      jittered_sheet(30, {0, 0, 0}, {1, 0, 0}, {0, 1, 0}, 0.3, 0, 1),         // exactly planar
+      jittered_sheet(30, {0.1, 0.2, 0.3}, u, v, 0.3, 1e-15, 2),              // coplanar up to rounding
+      jittered_sheet(30, {0.1, 0.2, 0.3}, u, v, 0.3, 1e-3, 3),               // bumpy
+      jittered_sheet(30, {1e3, -2e3, 5e2}, u * 1e3, v * 1e3, 0.45, 1e-12, 4)  // far from the origin
+  };
+  std::size_t total = 0;
+  for (std::size_t k = 0; k < meshes.size(); ++k) {
+    const auto quick = self_intersecting_pairs(meshes[k]);
+    const auto exact = self_intersecting_pairs(meshes[k], nullptr, false);
+    EXPECT_EQ(quick, exact) << "sheet " << k;
+    EXPECT_GT(exact.size(), 0u) << "sheet " << k;
+    total += exact.size();
+    // Only the pairs with a flagged triangle: exactly those of the full list.
+    std::vector<std::uint8_t> flag(meshes[k].triangle_count(), 0);
+    for (std::size_t t = 0; t < flag.size(); t += 5) flag[t] = 1;
+    std::vector<std::pair<std::size_t, std::size_t>> expected;
+    for (const auto& p : exact)
+      if (flag[p.first] || flag[p.second]) expected.push_back(p);
+    EXPECT_EQ(self_intersecting_pairs(meshes[k], &flag), expected) << "sheet " << k;
+  }
+  std::printf("%zu intersecting pairs over the four sheets\n", total);
+  // And the pairs agree with check_mesh's count.
+  EXPECT_EQ(check_mesh(meshes[1]).self_intersecting_pairs, self_intersecting_pairs(meshes[1]).size());
 }
 
 TEST(Check, OverlappingCubesIntersectOnlyAcrossParts) {

@@ -77,8 +77,16 @@ TEST(Cli, MaxErrorRefinesAdaptiveDualContouring) {
   EXPECT_GE(refine["rounds"].get<int>(), 1);
   EXPECT_GT(refine["split_leaves"].get<std::size_t>(), 0u);
   EXPECT_EQ(refine["far_triangles"].get<std::size_t>(), 0u);
-  const auto off = run(" --max-error 0", "off");
+  EXPECT_TRUE(refine["intersections_checked"].get<bool>());
+  EXPECT_EQ(refine["intersecting_pairs"].get<std::size_t>(), 0u);
+  EXPECT_GT(refine["first_intersecting_pairs"].get<std::size_t>(), 0u);
+  // The written mesh has none either, by `octomesh check`.
+  const CliRun c = octomesh_cli("check " + q(d / "on.obj") + " --require no-self-intersections");
+  EXPECT_EQ(c.code, 0) << c.output;
+  const auto off = run(" --max-error 0 --fix-intersections false", "off");
   EXPECT_EQ(off["octree"]["refinement"]["rounds"].get<int>(), 0);
+  EXPECT_FALSE(off["octree"]["refinement"]["intersections_checked"].get<bool>());
+  EXPECT_EQ(octomesh_cli("check " + q(d / "off.obj") + " --require no-self-intersections").code, 4);
   EXPECT_GT(on["output"]["triangles"].get<std::size_t>(), off["output"]["triangles"].get<std::size_t>());
   EXPECT_EQ(octomesh_cli("mesh " + bracket + " -o " + q(d / "x.obj") + " --max-error -1").code, 1);
 }

@@ -5,6 +5,7 @@
 #include <tbb/global_control.h>
 
 #include "box_checks.h"
+#include "octomesh/check.h"
 #include "mesh_checks.h"
 #include "shapes.h"
 
@@ -276,4 +277,43 @@ TEST(Octree, RefinementBoundsTheDistanceToTheInput) {
   Octree again = build_octree(s.grid);
   ro.max_error = 0;
   EXPECT_EQ(canonical(refined_dual_contour(again, s.grid, *s.scene, {}, ro)), canonical(unrefined));
+}
+
+TEST(Octree, RefinementRemovesSelfIntersections) {
+  // Adaptive DC's triangles cross each other where a coarse leaf's big triangle passes
+  // through finer ones on a curved surface (the rocket) and where QEF points clamped to
+  // their cells fold the fans around sharp corners (the bracket). With the exact pair
+  // test given, the refinement leaves none, the mesh stays closed, 2-manifold, of the
+  // same topology and within a cell (a moved vertex cuts its sharp corner: 0.30 -> 0.70
+  // cells on the bracket), with few more triangles.
+  DcRefineOptions ro;
+  ro.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  for (const char* name : {"bracket.stl", "rocket.stl"}) {
+    const auto s = test::sample(test::model(name), FrameOptions{256, 0, 1});
+    const double h = s.frame.min_spacing();
+    Octree plain = build_octree(s.grid);
+    const TriangleMesh before = refined_dual_contour(plain, s.grid, *s.scene, {}, DcRefineOptions{});
+    const auto pairs_before = self_intersecting_pairs(before);
+    EXPECT_GT(pairs_before.size(), 50u) << name;
+    // The quick test in doubles changes nothing on a real mesh of flat CAD faces either.
+    EXPECT_EQ(pairs_before, self_intersecting_pairs(before, nullptr, false)) << name;
+    Octree tree = build_octree(s.grid);
+    DcRefineStats rs;
+    const TriangleMesh m = refined_dual_contour(tree, s.grid, *s.scene, {}, ro, nullptr, &rs);
+    EXPECT_EQ(self_intersecting_pairs(m, nullptr, false).size(), 0u) << name;
+    EXPECT_EQ(rs.intersecting_pairs, 0u) << name;
+    EXPECT_GT(rs.first_pairs, 0u) << name;
+    const auto t = test::topology(m);
+    EXPECT_TRUE(t.closed_manifold()) << name;
+    EXPECT_EQ(t.euler(), test::topology(before).euler()) << name;
+    const double far = max_distance_cells(m, *s.scene, h);
+    EXPECT_LE(far, 0.8) << name;
+    EXPECT_LE(m.triangle_count(), before.triangle_count() * 115 / 100) << name;
+    std::printf("%s N=256: %zu -> 0 intersecting pairs, %zu -> %zu triangles, %d rounds, %zu leaves split, %zu vertices "
+                "moved, max distance %.2f cells\n",
+                name, pairs_before.size(), before.triangle_count(), m.triangle_count(), rs.rounds, rs.split_leaves,
+                rs.moved_vertices, far);
+  }
 }

@@ -62,6 +62,19 @@ class OctreeContourer {
   std::vector<std::array<std::uint32_t, 4>>& quads_;
 };
 
+/// Where a vertex goes when its triangles intersect others: the input's closest point to
+/// its mass point (the mean of its crossings, inside its leaf), if that lies in the leaf's
+/// box, else the mass point itself.
+Vec3 repair_place(const Octree& tree, const HermiteGrid& grid, const Scene& scene, std::uint32_t id, const Node& leaf) {
+  const Vec3 mass = tree.vertex_qefs()[id].mass_point();
+  const Box box = node_box(grid.frame(), tree.origin(leaf), tree.size(leaf));
+  Vec3 closest;
+  if (scene.closest_within(mass - scene.centre(), (box.hi - box.lo).norm(), closest) &&
+      box.contains(closest + scene.centre()))
+    return closest + scene.centre();
+  return mass;
+}
+
 }  // namespace
 
 TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats,
@@ -137,7 +150,12 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
     return hash;
   };
   std::vector<std::uint64_t> near;  // sorted
-  for (int round = 0; options.max_error > 0 && round < options.max_rounds; ++round) {
+  // Intersecting pairs of the last mesh, by their triangles' corner hashes: pairs of
+  // triangles that are still there need no new test.
+  std::vector<std::uint64_t> previous;  // sorted hashes of the last mesh's triangles
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> previous_pairs;
+  const bool check_error = options.max_error > 0, check_pairs = bool(options.intersections);
+  for (int round = 0; (check_error || check_pairs) && round <= options.max_rounds; ++round) {
     // The leaf of every output vertex, coarse or at the grid level.
     std::vector<Octree::Node> leaf(ids.size());
     tbb::parallel_for(std::size_t(0), ids.size(), [&](std::size_t v) { leaf[v] = tree.leaf_of_vertex(ids[v]); });
@@ -146,9 +164,10 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
     std::vector<std::uint64_t> hashes(nt, 0);
     tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
       const std::uint32_t* v = &mesh.tri[3 * t];
+      hashes[t] = corners_hash(v);
       bool coarse = false;
       for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < tree.depth();
-      if (!coarse) return;  // leaves of one or two cells only: within a cell or so anyway
+      if (!coarse || !check_error) return;  // leaves of one or two cells only: within a cell or so anyway
       Vec3 p[3];
       for (int c = 0; c < 3; ++c) p[c] = Vec3(mesh.xyz[3 * v[c]], mesh.xyz[3 * v[c] + 1], mesh.xyz[3 * v[c] + 2]) - centre;
       const double longest = std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
@@ -158,7 +177,6 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       // anchor, pinion, couplingdown at N = 512) had a side of 8 cells or more.
       if (longest < options.min_side * h) return;
       const int n = std::min(static_cast<int>(std::ceil(longest / (2 * h))), options.max_samples_per_side);
-      hashes[t] = corners_hash(v);
       if (std::binary_search(near.begin(), near.end(), hashes[t])) return;
       checked[t] = 1;
       // The input triangle that was near the last sample is tried first: neighbouring
@@ -193,11 +211,97 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       }
     }
     rs.far_triangles = far_count;
-    if (keys.empty()) break;
-    std::sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-    const std::size_t split = tree.split_leaves(grid, octree_options, keys);
-    if (split == 0) break;
+    std::vector<std::uint32_t> to_move;  // tree vertex ids
+    std::vector<std::uint64_t> deep;  // keys of leaves to split down to the grid level
+    if (check_pairs) {
+      // Test the triangles that are new since the last mesh; keep the pairs of old ones.
+      std::vector<std::uint8_t> fresh(nt, 1);
+      std::vector<std::size_t> order(nt);
+      for (std::size_t t = 0; t < nt; ++t) {
+        order[t] = t;
+        fresh[t] = !std::binary_search(previous.begin(), previous.end(), hashes[t]);
+      }
+      std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
+      if (!previous_pairs.empty()) {
+        std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return hashes[x] < hashes[y]; });
+        auto find = [&](std::uint64_t hash) {
+          auto it = std::lower_bound(order.begin(), order.end(), hash,
+                                     [&](std::size_t t, std::uint64_t v) { return hashes[t] < v; });
+          return it != order.end() && hashes[*it] == hash ? *it : nt;
+        };
+        for (const auto& [a, b] : previous_pairs) {
+          const std::size_t f = find(a), g = find(b);
+          if (f < nt && g < nt && !fresh[f] && !fresh[g]) pairs.push_back({std::min(f, g), std::max(f, g)});
+        }
+        std::sort(pairs.begin(), pairs.end());
+      }
+      previous = hashes;
+      std::sort(previous.begin(), previous.end());
+      previous_pairs.clear();
+      for (const auto& [f, g] : pairs) previous_pairs.push_back({hashes[f], hashes[g]});
+      rs.intersecting_pairs = pairs.size();
+      if (round == 0) rs.first_pairs = pairs.size();
+      auto movable = [&](std::uint32_t id, const Octree::Node& l) {
+        return tree.vertex_positions()[id] != repair_place(tree, grid, scene, id, l);
+      };
+      for (const auto& [f, g] : pairs) {
+        // 1. A vertex of a leaf of one or two cells that its QEF put on the leaf's box
+        //    (the minimiser lay outside): such vertices make most folds at sharp
+        //    features; it moves to its mass point, inside the box.
+        bool moved = false;
+        for (std::size_t t : {f, g})
+          for (int c = 0; c < 3; ++c) {
+            const std::uint32_t v = mesh.tri[3 * t + c], id = ids[v];
+            const Octree::Node& l = leaf[v];
+            if (l.level + 1 < tree.depth() || !movable(id, l)) continue;
+            const Box box = node_box(grid.frame(), tree.origin(l), tree.size(l));
+            const Vec3& p = tree.vertex_positions()[id];
+            if ((p.array() <= box.lo.array()).any() || (p.array() >= box.hi.array()).any()) {
+              to_move.push_back(id);
+              moved = true;
+            }
+          }
+        if (moved) continue;
+        // 2. Otherwise the coarse leaves split (a big triangle between coarse vertices
+        //    cuts through the finer ones beside it on a curved surface).
+        bool coarse = false;
+        for (std::size_t t : {f, g})
+          for (int c = 0; c < 3; ++c) {
+            const Octree::Node& l = leaf[mesh.tri[3 * t + c]];
+            if (l.level < tree.depth()) {
+              keys.push_back(tree.key(l));
+              if (round >= options.split_to_grid_from_round) deep.push_back(tree.key(l));
+              coarse = true;
+            }
+          }
+        if (coarse) continue;
+        // 3. Grid cells only: all six vertices move to their mass points.
+        for (std::size_t t : {f, g})
+          for (int c = 0; c < 3; ++c) {
+            const std::uint32_t v = mesh.tri[3 * t + c], id = ids[v];
+            if (movable(id, leaf[v])) to_move.push_back(id);
+          }
+      }
+    }
+    // The last round only checks (max_rounds rounds change the tree).
+    if ((keys.empty() && to_move.empty()) || round == options.max_rounds) break;
+    // Moves first: vertex ids change when leaves split (the places of kept leaves stay).
+    std::sort(to_move.begin(), to_move.end());
+    to_move.erase(std::unique(to_move.begin(), to_move.end()), to_move.end());
+    for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, grid, scene, id, tree.leaf_of_vertex(id)));
+    rs.moved_vertices += to_move.size();
+    std::size_t split = 0;
+    if (!keys.empty()) {
+      std::sort(keys.begin(), keys.end());
+      keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+      std::sort(deep.begin(), deep.end());
+      std::vector<std::uint8_t> levels(keys.size(), 1);
+      for (std::size_t i = 0; i < keys.size(); ++i)
+        if (std::binary_search(deep.begin(), deep.end(), keys[i]))
+          levels[i] = static_cast<std::uint8_t>(tree.depth() - static_cast<int>(keys[i] >> 58));
+      split = tree.split_leaves(grid, octree_options, keys, levels);
+    }
+    if (split == 0 && to_move.empty()) break;
     rs.split_leaves += split;
     ++rs.rounds;
     mesh = dual_contour(tree, grid, stats, &ids);

@@ -168,6 +168,13 @@ Octree::Node Octree::child(const Node& n, int octant) const {
   Node c;
   c.level = static_cast<std::uint8_t>(n.level + 1);
   c.code = (n.code << 3) | static_cast<std::uint64_t>(octant);
+  const Level& up = levels_[n.level];
+  if (!up.child_mask.empty()) {  // a finished tree: children are contiguous, in octant order
+    const unsigned mask = up.child_mask[n.index];
+    c.index = (mask >> octant) & 1u ? up.first_child[n.index] + static_cast<std::uint32_t>(__builtin_popcount(mask & ((1u << octant) - 1)))
+                                    : empty;
+    return c;
+  }
   const auto& codes = levels_[c.level].code;
   auto it = std::lower_bound(codes.begin(), codes.end(), c.code);
   c.index = (it != codes.end() && *it == c.code) ? static_cast<std::uint32_t>(it - codes.begin()) : empty;
@@ -206,7 +213,8 @@ std::size_t Octree::memory_bytes() const {
   std::size_t b = (positions_.capacity() + normals_.capacity()) * sizeof(Vec3) + errors_.capacity() * sizeof(double) +
                   qefs_.capacity() * sizeof(Qef);
   for (const auto& l : levels_)
-    b += l.code.capacity() * 8 + l.leaf.capacity() + l.corner_case.capacity() + l.first_vertex.capacity() * 4;
+    b += l.code.capacity() * 8 + l.leaf.capacity() + l.corner_case.capacity() + l.first_vertex.capacity() * 4 +
+         l.first_child.capacity() * 4 + l.child_mask.capacity();
   for (const auto& l : decided_) b += l.code.capacity() * 8 + l.leaf.capacity();
   return b;
 }
@@ -428,15 +436,42 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
       }
     }
   }
+  // Where the children of each internal node start in the next level, and which exist.
+  for (int L = 0; L < D; ++L) {
+    auto& up = levels_[L];
+    const auto& below = levels_[L + 1].code;
+    up.first_child.assign(up.code.size(), 0);
+    up.child_mask.assign(up.code.size(), 0);
+    std::size_t c = 0;
+    for (std::size_t n = 0; n < up.code.size(); ++n) {
+      while (c < below.size() && (below[c] >> 3) < up.code[n]) ++c;
+      up.first_child[n] = static_cast<std::uint32_t>(c);
+      for (; c < below.size() && (below[c] >> 3) == up.code[n]; ++c) up.child_mask[n] |= std::uint8_t(1u << (below[c] & 7));
+    }
+  }
   // Leaf vertices: per surface component at the grid level, one per coarse leaf.
+  // Leaves the previous tree had too (split_leaves) keep their corner case and vertices.
   const auto& table = detail::mc_table();
+  std::vector<std::vector<std::uint32_t>> kept(D + 1);  // per level: the leaf's index in the old tree, or empty
   for (int L = 0; L <= D; ++L) {
     auto& lvl = levels_[L];
     const std::uint32_t s = 1u << (D - L);
     lvl.corner_case.assign(lvl.code.size(), 0);
     lvl.first_vertex.assign(lvl.code.size() + 1, 0);
+    kept[L].assign(lvl.code.size(), empty);
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
+      if (static_cast<std::size_t>(L) < old_levels.size()) {
+        const Level& was = old_levels[L];
+        const auto it = std::lower_bound(was.code.begin(), was.code.end(), lvl.code[n]);
+        const auto m = static_cast<std::size_t>(it - was.code.begin());
+        if (it != was.code.end() && *it == lvl.code[n] && was.leaf[m]) {
+          kept[L][n] = static_cast<std::uint32_t>(m);
+          lvl.corner_case[n] = was.corner_case[m];
+          lvl.first_vertex[n + 1] = was.first_vertex[m + 1] - was.first_vertex[m];
+          return;
+        }
+      }
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       lvl.corner_case[n] = static_cast<std::uint8_t>(grid.corner_case(origin, s));
@@ -465,19 +500,16 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
     tbb::parallel_for(std::size_t(0), lvl.code.size(), [&](std::size_t n) {
       if (!lvl.leaf[n]) return;
       const std::uint32_t first = lvl.first_vertex[n];
-      if (static_cast<std::size_t>(L) < old_levels.size()) {
+      if (kept[L][n] != empty) {
         const Level& was = old_levels[L];
-        const auto it = std::lower_bound(was.code.begin(), was.code.end(), lvl.code[n]);
-        const auto m = static_cast<std::size_t>(it - was.code.begin());
-        if (it != was.code.end() && *it == lvl.code[n] && was.leaf[m]) {
-          for (std::uint32_t v = was.first_vertex[m], w = first; v < was.first_vertex[m + 1]; ++v, ++w) {
-            positions_[w] = old_positions[v];
-            normals_[w] = old_normals[v];
-            errors_[w] = old_errors[v];
-            qefs_[w] = old_qefs[v];
-          }
-          return;
+        const std::uint32_t m = kept[L][n];
+        for (std::uint32_t v = was.first_vertex[m], w = first; v < was.first_vertex[m + 1]; ++v, ++w) {
+          positions_[w] = old_positions[v];
+          normals_[w] = old_normals[v];
+          errors_[w] = old_errors[v];
+          qefs_[w] = old_qefs[v];
         }
+        return;
       }
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
@@ -503,17 +535,29 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
 }
 
 std::size_t Octree::split_leaves(const HermiteGrid& grid, const OctreeOptions& options,
-                                 const std::vector<std::uint64_t>& keys) {
+                                 const std::vector<std::uint64_t>& keys, const std::vector<std::uint8_t>& levels) {
+  constexpr std::uint64_t code_bits = (std::uint64_t(1) << 58) - 1;
   std::size_t split = 0;
-  for (const std::uint64_t key : keys) {
-    const auto L = static_cast<std::size_t>(key >> 58);
-    if (L >= decided_.size() - 1) continue;  // grid cells do not split
-    const auto& codes = decided_[L].code;
-    const auto it = std::lower_bound(codes.begin(), codes.end(), key & ((std::uint64_t(1) << 58) - 1));
-    if (it == codes.end() || *it != (key & ((std::uint64_t(1) << 58) - 1))) continue;
-    std::uint8_t& leaf = decided_[L].leaf[it - codes.begin()];
-    split += leaf;
-    leaf = 0;
+  std::vector<std::uint64_t> now, next;
+  for (std::size_t i = 0; i < keys.size(); ++i) {
+    const auto L0 = static_cast<std::size_t>(keys[i] >> 58);
+    now.assign(1, keys[i] & code_bits);
+    const int deep = levels.empty() ? 1 : std::max<int>(1, levels[i]);
+    for (std::size_t L = L0; L < L0 + deep && L + 1 < decided_.size() && !now.empty(); ++L) {
+      next.clear();
+      for (const std::uint64_t code : now) {
+        const auto& codes = decided_[L].code;
+        const auto it = std::lower_bound(codes.begin(), codes.end(), code);
+        if (it == codes.end() || *it != code) continue;
+        std::uint8_t& leaf = decided_[L].leaf[it - codes.begin()];
+        // Only the named leaf counts; below it, the children it had.
+        if (L == L0 && !leaf) break;
+        split += L == L0;
+        leaf = 0;
+        for (std::uint64_t o = 0; o < 8; ++o) next.push_back(code << 3 | o);
+      }
+      now.swap(next);
+    }
   }
   if (split) finish(grid, options);
   return split;

@@ -53,7 +53,8 @@ struct NearestQuery {
   Vec3 p;        // query point, local coordinates, double
   double best2;  // squared distance of the nearest triangle found so far
   bool found = false;
-  std::uint32_t triangle = 0;  // any_within: the triangle found
+  std::uint32_t triangle = 0;  // the (nearest) triangle found
+  Vec3 closest = Vec3::Zero();  // nearest_triangle: the closest point found
 };
 
 bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
@@ -65,6 +66,8 @@ bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
   if (d2 > q->best2) return false;
   q->best2 = d2;
   q->found = true;
+  q->triangle = t;
+  q->closest = x;
   // Shrink the search, with a margin for the float bounds of the BVH.
   args->query->radius = std::min(args->query->radius, static_cast<float>(std::sqrt(d2) * (1 + 1e-6) + 1e-30));
   return true;
@@ -220,6 +223,13 @@ double Scene::distance_within(const Vec3& p, double radius) const {
   NearestQuery q{this, p, radius * radius};
   point_query(impl_->scene, p, radius, nearest_triangle, &q);
   return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
+}
+
+bool Scene::closest_within(const Vec3& p, double radius, Vec3& closest) const {
+  NearestQuery q{this, p, radius * radius};
+  point_query(impl_->scene, p, radius, nearest_triangle, &q);
+  if (q.found) closest = q.closest;
+  return q.found;
 }
 
 bool Scene::any_within(const Vec3& p, double radius, std::uint32_t* triangle) const {

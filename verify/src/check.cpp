@@ -5,10 +5,13 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
 #include <CGAL/intersections.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <unordered_set>
 
@@ -62,11 +65,159 @@ bool intersect_beyond_shared(const std::array<Point, 3>& a, const std::array<Poi
   return CGAL::coplanar(a[0], a[1], a[2], b[2]) && CGAL::coplanar_orientation(a[0], a[1], a[2], b[2]) == CGAL::POSITIVE;
 }
 
-void find_self_intersections(const TriangleMesh& m, const std::vector<char>& degenerate, const CheckOptions& options,
-                             MeshCheck& r) {
-  using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::size_t>;
-  std::vector<Box> boxes;
-  boxes.reserve(m.triangle_count());
+/// A quick, conservative answer to intersect_beyond_shared: true only when the triangles
+/// (vertex indices; shared vertices have the same index) certainly meet nowhere beyond
+/// their shared vertices; false means "ask the exact test". Neighbouring triangles of a
+/// mesh on a flat face are coplanar up to rounding, where the exact predicates' filters
+/// fail and fall back to exact arithmetic; this handles them in doubles.
+/// Both are projected along the axis closest to a's normal (no axis lies in a's plane, so
+/// a common point beyond the shared ones would project to one too), and an edge line of
+/// either projection must have the rest of its own triangle strictly on one side and the
+/// other triangle's corners strictly on the other side (those on the line: shared ones).
+bool surely_apart(const double* xyz, const std::array<std::uint32_t, 3>& a, const std::array<std::uint32_t, 3>& b) {
+  double p[6][3];  // a's corners, then b's, relative to a's first
+  const std::uint32_t ids[6] = {a[0], a[1], a[2], b[0], b[1], b[2]};
+  for (int i = 0; i < 6; ++i)
+    for (int k = 0; k < 3; ++k) p[i][k] = xyz[3 * ids[i] + k] - xyz[3 * a[0] + k];
+  double n[3];
+  for (int k = 0; k < 3; ++k) {
+    const int u = (k + 1) % 3, v = (k + 2) % 3;
+    n[k] = p[1][u] * p[2][v] - p[1][v] * p[2][u];
+  }
+  int drop = 0;
+  for (int k = 1; k < 3; ++k)
+    if (std::abs(n[k]) > std::abs(n[drop])) drop = k;
+  const int u = (drop + 1) % 3, v = (drop + 2) % 3;
+  double q[6][2], size = 0;
+  for (int i = 0; i < 6; ++i) {
+    q[i][0] = p[i][u];
+    q[i][1] = p[i][v];
+    size = std::max({size, std::abs(q[i][0]), std::abs(q[i][1])});
+  }
+  // Far above the rounding of these differences and products (about 20 eps size^2).
+  const double margin = 1e-11 * size * size;
+  auto side = [&](int o, int e, int x) {
+    return (q[e][0] - q[o][0]) * (q[x][1] - q[o][1]) - (q[e][1] - q[o][1]) * (q[x][0] - q[o][0]);
+  };
+  if (std::abs(side(0, 1, 2)) <= margin) return false;  // a's projection nearly degenerate
+  // Corner i of b is corner i of a for i < shared.
+  auto same = [&](int i, int j) { return ids[i] == ids[j]; };
+  for (int t = 0; t < 2; ++t)
+    for (int c = 0; c < 3; ++c) {
+      const int o = 3 * t + c, e = 3 * t + (c + 1) % 3;
+      double own = 0;  // the sign of its own triangle's third corner
+      bool ok = true;
+      for (int x = 0; x < 6 && ok; ++x) {
+        if (same(x, o) || same(x, e)) continue;
+        const double f = side(o, e, x);
+        const bool mine = x / 3 == t;
+        if (std::abs(f) <= margin) ok = false;
+        else if (mine && own == 0) own = f;
+        else if (mine) ok = (f > 0) == (own > 0);
+      }
+      if (!ok || own == 0) continue;
+      for (int x = 0; x < 6 && ok; ++x) {
+        if (same(x, o) || same(x, e) || x / 3 == t) continue;
+        // A corner of the other triangle that is one of this triangle's own (shared)
+        // lies on its side, not across.
+        bool own_corner = false;
+        for (int y = 3 * t; y < 3 * t + 3; ++y) own_corner = own_corner || same(x, y);
+        ok = !own_corner && (side(o, e, x) > 0) != (own > 0);
+      }
+      if (ok) return true;
+    }
+  return false;
+}
+
+using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::size_t>;
+/// Ranges this small are scanned instead of split further by CGAL's segment tree: the
+/// default (10) took 2.5 times as long on 50K-triangle meshes (0.094 s, 0.037 at 1000).
+constexpr std::ptrdiff_t cutoff = 1000;
+
+/// Calls `test` on every pair of overlapping boxes. A large set is halved at the median
+/// centre along its longest extent: the boxes wholly below it together with those across
+/// it, and the boxes wholly above it with their pairs across, go in parallel (CGAL's own
+/// parallel mode copies every range four times and was slower on two cores).
+template <class Test>
+void self_pairs(std::vector<Box> boxes, const Test& test) {
+  constexpr std::size_t serial = 16384;
+  if (boxes.size() >= serial) {
+    double lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::numeric_limits<double>::infinity();
+      hi[k] = -lo[k];
+    }
+    for (const Box& b : boxes)
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], b.min_coord(k) + b.max_coord(k));
+        hi[k] = std::max(hi[k], b.min_coord(k) + b.max_coord(k));
+      }
+    int k = 0;
+    for (int d = 1; d < 3; ++d)
+      if (hi[d] - lo[d] > hi[k] - lo[k]) k = d;
+    std::vector<double> centre(boxes.size());
+    for (std::size_t i = 0; i < boxes.size(); ++i) centre[i] = 0.5 * (boxes[i].min_coord(k) + boxes[i].max_coord(k));
+    std::nth_element(centre.begin(), centre.begin() + centre.size() / 2, centre.end());
+    const double split = centre[centre.size() / 2];
+    std::vector<Box> low, high, across;
+    for (const Box& b : boxes) (b.max_coord(k) < split ? low : b.min_coord(k) > split ? high : across).push_back(b);
+    if (4 * across.size() < boxes.size() && !low.empty() && !high.empty()) {
+      std::vector<Box>().swap(boxes);
+      low.insert(low.end(), across.begin(), across.end());
+      tbb::parallel_invoke([&] { self_pairs(std::move(low), test); },
+                           [&] {
+                             CGAL::box_intersection_d(high.begin(), high.end(), across.begin(), across.end(), test, cutoff);
+                             self_pairs(std::move(high), test);
+                           });
+      return;
+    }
+  }
+  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), test, cutoff);
+}
+
+/// Drops the boxes of `rest` that overlap no box of `near`, by a 64^3 grid of buckets over
+/// their bounds (a bucket is marked when a box of `near` touches it).
+void keep_near(const std::vector<Box>& near, std::vector<Box>& rest) {
+  constexpr int n = 64;
+  double lo[3], step[3];
+  for (int k = 0; k < 3; ++k) {
+    double l = std::numeric_limits<double>::infinity(), h = -l;
+    for (const Box& b : near) {
+      l = std::min(l, b.min_coord(k));
+      h = std::max(h, b.max_coord(k));
+    }
+    lo[k] = l;
+    step[k] = h > l ? (h - l) / n : 1;
+  }
+  auto bucket = [&](double x, int k) {
+    return static_cast<int>(std::clamp(std::floor((x - lo[k]) / step[k]), 0.0, double(n - 1)));
+  };
+  auto outside = [&](const Box& b) {
+    for (int k = 0; k < 3; ++k)
+      if (b.max_coord(k) < lo[k] || b.min_coord(k) > lo[k] + n * step[k]) return true;
+    return false;
+  };
+  std::vector<std::uint8_t> marked(std::size_t(n) * n * n, 0);
+  auto visit = [&](const Box& b, auto&& f) {
+    for (int z = bucket(b.min_coord(2), 2); z <= bucket(b.max_coord(2), 2); ++z)
+      for (int y = bucket(b.min_coord(1), 1); y <= bucket(b.max_coord(1), 1); ++y)
+        for (int x = bucket(b.min_coord(0), 0); x <= bucket(b.max_coord(0), 0); ++x)
+          if (f((std::size_t(z) * n + y) * n + x)) return true;
+    return false;
+  };
+  for (const Box& b : near) visit(b, [&](std::size_t i) { return marked[i] = 1, false; });
+  rest.erase(std::remove_if(rest.begin(), rest.end(),
+                            [&](const Box& b) { return outside(b) || !visit(b, [&](std::size_t i) { return marked[i] != 0; }); }),
+             rest.end());
+}
+
+/// Pairs of non-degenerate triangles that meet beyond their shared vertices and edges;
+/// with `only`, just the pairs with at least one flagged triangle. Parallel (TBB), sorted.
+std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const TriangleMesh& m,
+                                                                  const std::vector<char>& degenerate,
+                                                                  const std::vector<std::uint8_t>* only,
+                                                                  bool quick_reject = true) {
+  std::vector<Box> flagged, rest;
   for (std::size_t f = 0; f < m.triangle_count(); ++f) {
     if (degenerate[f]) continue;
     double lo[3], hi[3];
@@ -77,10 +228,10 @@ void find_self_intersections(const TriangleMesh& m, const std::vector<char>& deg
         hi[a] = std::max(hi[a], m.xyz[3 * m.tri[3 * f + c] + a]);
       }
     }
-    boxes.emplace_back(CGAL::Bbox_3(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]), f);
+    (!only || (*only)[f] ? flagged : rest).emplace_back(CGAL::Bbox_3(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]), f);
   }
   auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
-  std::vector<std::pair<std::size_t, std::size_t>> found;
+  tbb::enumerable_thread_specific<std::vector<std::pair<std::size_t, std::size_t>>> found;
   auto test = [&](const Box& x, const Box& y) {
     const std::size_t f = std::min(x.info(), y.info()), g = std::max(x.info(), y.info());
     const std::uint32_t* tf = &m.tri[3 * f];
@@ -96,7 +247,7 @@ void find_self_intersections(const TriangleMesh& m, const std::vector<char>& deg
           ++shared;
         }
     if (shared == 3) {  // the same triangle twice: they overlap everywhere
-      found.push_back({f, g});
+      found.local().push_back({f, g});
       return;
     }
     int ka = shared, kb = shared;
@@ -104,19 +255,36 @@ void find_self_intersections(const TriangleMesh& m, const std::vector<char>& deg
       if (std::find(a.begin(), a.begin() + shared, tf[i]) == a.begin() + shared) a[ka++] = tf[i];
       if (std::find(b.begin(), b.begin() + shared, tg[i]) == b.begin() + shared) b[kb++] = tg[i];
     }
+    if (quick_reject && surely_apart(m.xyz.data(), a, b)) return;
     const std::array<Point, 3> pa{point(a[0]), point(a[1]), point(a[2])};
     const std::array<Point, 3> pb{point(b[0]), point(b[1]), point(b[2])};
-    if (intersect_beyond_shared(pa, pb, shared)) found.push_back({f, g});
+    if (intersect_beyond_shared(pa, pb, shared)) found.local().push_back({f, g});
   };
-  CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), test);
-  std::sort(found.begin(), found.end());
-  r.self_intersections_checked = true;
-  r.self_intersecting_pairs = found.size();
-  found.resize(std::min(found.size(), options.max_examples));
-  r.intersecting_examples = std::move(found);
+  if (!rest.empty() && !flagged.empty()) {
+    keep_near(flagged, rest);
+    CGAL::box_intersection_d(flagged.begin(), flagged.end(), rest.begin(), rest.end(), test, cutoff);
+  }
+  self_pairs(std::move(flagged), test);
+  std::vector<std::pair<std::size_t, std::size_t>> all;
+  for (const auto& part : found) all.insert(all.end(), part.begin(), part.end());
+  std::sort(all.begin(), all.end());
+  all.erase(std::unique(all.begin(), all.end()), all.end());
+  return all;
 }
 
 }  // namespace
+
+std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const TriangleMesh& m,
+                                                                       const std::vector<std::uint8_t>* only,
+                                                                       bool quick_reject) {
+  std::vector<char> degenerate(m.triangle_count(), 0);
+  auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
+  for (std::size_t f = 0; f < m.triangle_count(); ++f) {
+    const std::uint32_t a = m.tri[3 * f], b = m.tri[3 * f + 1], c = m.tri[3 * f + 2];
+    degenerate[f] = a == b || b == c || a == c || CGAL::collinear(point(a), point(b), point(c));
+  }
+  return intersecting_pairs(m, degenerate, only, quick_reject);
+}
 
 MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
   MeshCheck r;
@@ -281,7 +449,13 @@ MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
     r.min_angle = 0;
   }
 
-  if (options.self_intersections) find_self_intersections(m, degenerate, options, r);
+  if (options.self_intersections) {
+    std::vector<std::pair<std::size_t, std::size_t>> found = intersecting_pairs(m, degenerate, nullptr);
+    r.self_intersections_checked = true;
+    r.self_intersecting_pairs = found.size();
+    found.resize(std::min(found.size(), options.max_examples));
+    r.intersecting_examples = std::move(found);
+  }
   return r;
 }
 

@@ -12,6 +12,8 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <utility>
 #include <vector>
 
 #include "octomesh/mesh.h"
@@ -52,12 +54,28 @@ struct DcRefineOptions {
   int max_rounds = 8;
   int max_samples_per_side = 8;  ///< samples along a triangle's longest side, at most
   double min_side = 4;            ///< finest cells: shorter triangles are not checked
+  /// When given: the pairs of triangles of a mesh that intersect, of those with at least
+  /// one flagged triangle (verify/'s exact test). Each round then also removes the
+  /// intersections: per pair, vertices of leaves of one or two cells that sit on their
+  /// leaf's box move to their mass points; failing that, the coarse leaves at the six
+  /// vertices split; failing that (grid cells only), all six move to their mass points.
+  /// Rounds go on until no pair is left or nothing more can change.
+  std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>
+      intersections;
+  /// From this round on, a coarse leaf at an intersection splits down to the grid level,
+  /// not one level: splitting makes new pairs with the leaves around, and one level at a
+  /// time still left pairs on the pinion at N = 256 after 8 rounds (this way: 5 rounds,
+  /// none left).
+  int split_to_grid_from_round = 2;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves
   std::size_t split_leaves = 0;       ///< coarse leaves replaced by their children
   std::size_t checked_triangles = 0;  ///< triangle checks, over all rounds (those at a coarse vertex)
   std::size_t far_triangles = 0;      ///< triangles beyond max_error at the last check
+  std::size_t intersecting_pairs = 0; ///< at the last check (with `intersections`)
+  std::size_t first_pairs = 0;        ///< ... at the first check
+  std::size_t moved_vertices = 0;     ///< grid-level vertices moved to their mass points
 };
 /// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
 /// round, splits the coarse leaves at the vertices of every triangle that strays farther

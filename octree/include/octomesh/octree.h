@@ -104,6 +104,8 @@ class Scene {
   /// Distance from a point (local coordinates) to the nearest input triangle, computed in
   /// double, when it is at most `radius`; +infinity otherwise (Embree point query).
   double distance_within(const Vec3& local_point, double radius) const;
+  /// The closest point of the input (local coordinates) when within `radius`.
+  bool closest_within(const Vec3& local_point, double radius, Vec3& closest) const;
   /// Whether some input triangle lies within `radius` of the point (local coordinates):
   /// distance_within(p, radius) <= radius, stopping at the first triangle found (its
   /// index goes to *triangle when given).
@@ -401,8 +403,13 @@ class Octree {
   /// Replaces the given coarse leaves (keys) by their children, which the build had
   /// judged leaves on their own, and recomputes the vertices; grid-level leaves and keys
   /// that name no leaf are ignored. Returns how many leaves split. Ju's topology test
-  /// held for each child, so the tree stays safe for Dual Contouring.
-  std::size_t split_leaves(const HermiteGrid& grid, const OctreeOptions& options, const std::vector<std::uint64_t>& keys);
+  /// held for each child, so the tree stays safe for Dual Contouring. With `levels`
+  /// (one per key), a key's leaf splits that many levels down (its children split too,
+  /// and theirs, ...; at most to the grid level).
+  std::size_t split_leaves(const HermiteGrid& grid, const OctreeOptions& options, const std::vector<std::uint64_t>& keys,
+                           const std::vector<std::uint8_t>& levels = {});
+  /// Puts a vertex elsewhere (a contouring repair); the place stays while its leaf does.
+  void move_vertex(std::uint32_t vertex, const Vec3& position) { positions_[vertex] = position; }
   /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
   void release_decisions() { std::vector<Level>().swap(decided_); }
 
@@ -415,6 +422,8 @@ class Octree {
     std::vector<std::uint8_t> leaf;
     std::vector<std::uint8_t> corner_case;       // leaves only (0 for internal nodes)
     std::vector<std::uint32_t> first_vertex;     // size + 1, leaves only
+    std::vector<std::uint32_t> first_child;      // finished tree: index of the first child in the next level
+    std::vector<std::uint8_t> child_mask;        // ... and a bit per octant that has a child
   };
   int depth_ = 0;
   std::vector<Level> levels_;

@@ -50,4 +50,15 @@ struct MeshCheck {
 /// Checks a triangle soup as it is: nothing is welded, dropped or repaired first.
 MeshCheck check_mesh(const TriangleMesh& mesh, const CheckOptions& options = {});
 
+/// Every pair (f, g), f < g, of non-degenerate triangles that meet other than at the
+/// vertices and edges they share (exact predicates), sorted. Degenerate triangles (a
+/// repeated vertex, three collinear corners) take no part. With `only` (a flag per
+/// triangle), just the pairs with at least one flagged triangle. Parallel. A quick test in
+/// doubles first sets apart the pairs that certainly do not meet (it handles the nearly
+/// coplanar neighbours of flat faces, where the exact predicates' filters fail);
+/// `quick_reject = false` sends every pair to the exact test (for testing).
+std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const TriangleMesh& mesh,
+                                                                       const std::vector<std::uint8_t>* only = nullptr,
+                                                                       bool quick_reject = true);
+
 }  // namespace octomesh
