@@ -1,4 +1,5 @@
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -196,9 +197,13 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
           }
         }
     });
-    for (std::size_t t = 0; t < nt; ++t)
-      if (checked[t] && !far[t]) near.push_back(hashes[t]);
-    std::sort(near.begin(), near.end());
+    {
+      const std::size_t old_size = near.size();
+      for (std::size_t t = 0; t < nt; ++t)
+        if (checked[t] && !far[t]) near.push_back(hashes[t]);
+      tbb::parallel_sort(near.begin() + static_cast<std::ptrdiff_t>(old_size), near.end());
+      std::inplace_merge(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(old_size), near.end());
+    }
     std::vector<std::uint64_t> keys;
     std::size_t far_count = 0;
     for (std::size_t t = 0; t < nt; ++t) {
@@ -216,18 +221,17 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
     if (check_pairs) {
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
-      std::vector<std::size_t> order(nt);
-      for (std::size_t t = 0; t < nt; ++t) {
-        order[t] = t;
+      tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
         fresh[t] = !std::binary_search(previous.begin(), previous.end(), hashes[t]);
-      }
+      });
       std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
+      std::vector<std::pair<std::uint64_t, std::size_t>> by_hash(nt);
+      tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { by_hash[t] = {hashes[t], t}; });
+      tbb::parallel_sort(by_hash.begin(), by_hash.end());
       if (!previous_pairs.empty()) {
-        std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return hashes[x] < hashes[y]; });
         auto find = [&](std::uint64_t hash) {
-          auto it = std::lower_bound(order.begin(), order.end(), hash,
-                                     [&](std::size_t t, std::uint64_t v) { return hashes[t] < v; });
-          return it != order.end() && hashes[*it] == hash ? *it : nt;
+          auto it = std::lower_bound(by_hash.begin(), by_hash.end(), std::pair<std::uint64_t, std::size_t>(hash, 0));
+          return it != by_hash.end() && it->first == hash ? it->second : nt;
         };
         for (const auto& [a, b] : previous_pairs) {
           const std::size_t f = find(a), g = find(b);
@@ -235,8 +239,8 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
         }
         std::sort(pairs.begin(), pairs.end());
       }
-      previous = hashes;
-      std::sort(previous.begin(), previous.end());
+      previous.resize(nt);
+      tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { previous[t] = by_hash[t].first; });
       previous_pairs.clear();
       for (const auto& [f, g] : pairs) previous_pairs.push_back({hashes[f], hashes[g]});
       rs.intersecting_pairs = pairs.size();

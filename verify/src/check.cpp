@@ -5,7 +5,9 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
 #include <CGAL/intersections.h>
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
 #include <algorithm>
@@ -129,7 +131,10 @@ bool surely_apart(const double* xyz, const std::array<std::uint32_t, 3>& a, cons
   return false;
 }
 
-using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, std::size_t>;
+/// A triangle's bounding box; its handle points at the triangle's first index in the
+/// mesh, which is also its id (no shared counter: boxes are made in parallel).
+using Box = CGAL::Box_intersection_d::Box_with_handle_d<double, 3, const std::uint32_t*,
+                                                        CGAL::Box_intersection_d::ID_FROM_HANDLE>;
 /// Ranges this small are scanned instead of split further by CGAL's segment tree: the
 /// default (10) took 2.5 times as long on 50K-triangle meshes (0.094 s, 0.037 at 1000).
 constexpr std::ptrdiff_t cutoff = 1000;
@@ -175,65 +180,86 @@ void self_pairs(std::vector<Box> boxes, const Test& test) {
   CGAL::box_self_intersection_d(boxes.begin(), boxes.end(), test, cutoff);
 }
 
-/// Drops the boxes of `rest` that overlap no box of `near`, by a 64^3 grid of buckets over
-/// their bounds (a bucket is marked when a box of `near` touches it).
-void keep_near(const std::vector<Box>& near, std::vector<Box>& rest) {
-  constexpr int n = 64;
-  double lo[3], step[3];
-  for (int k = 0; k < 3; ++k) {
-    double l = std::numeric_limits<double>::infinity(), h = -l;
-    for (const Box& b : near) {
-      l = std::min(l, b.min_coord(k));
-      h = std::max(h, b.max_coord(k));
+/// The bounding box of triangle f.
+Box triangle_box(const TriangleMesh& m, std::size_t f) {
+  double lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = hi[a] = m.xyz[3 * m.tri[3 * f] + a];
+    for (int c = 1; c < 3; ++c) {
+      lo[a] = std::min(lo[a], m.xyz[3 * m.tri[3 * f + c] + a]);
+      hi[a] = std::max(hi[a], m.xyz[3 * m.tri[3 * f + c] + a]);
     }
-    lo[k] = l;
-    step[k] = h > l ? (h - l) / n : 1;
   }
+  return Box(lo, hi, &m.tri[3 * f]);
+}
+
+/// The boxes of the triangles `take` accepts that may overlap a box of `near`: those
+/// touching a bucket that a box of `near` touches (hashed buckets about twice the size of
+/// `near`'s median box). Only these boxes are made: on a big mesh with few boxes near,
+/// writing a box per triangle cost more than the test.
+template <class Take>
+std::vector<Box> boxes_near(const std::vector<Box>& near, const TriangleMesh& m, const Take& take) {
+  std::vector<Box> out;
+  if (near.empty()) return out;
+  std::vector<double> extent(near.size());
+  double lo[3];
+  for (int k = 0; k < 3; ++k) lo[k] = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    double e = 0;
+    for (int k = 0; k < 3; ++k) {
+      e = std::max(e, near[i].max_coord(k) - near[i].min_coord(k));
+      lo[k] = std::min(lo[k], near[i].min_coord(k));
+    }
+    extent[i] = e;
+  }
+  std::nth_element(extent.begin(), extent.begin() + extent.size() / 2, extent.end());
+  double step = 2 * extent[extent.size() / 2];
+  for (int k = 0; k < 3; ++k) step = std::max(step, 1e-9 * std::abs(lo[k]));
+  if (!(step > 0)) step = 1;
+  // Bucket coordinates from lo, clamped into 21 bits each (the first bucket takes all below).
   auto bucket = [&](double x, int k) {
-    return static_cast<int>(std::clamp(std::floor((x - lo[k]) / step[k]), 0.0, double(n - 1)));
+    return static_cast<std::uint64_t>(std::clamp(std::floor((x - lo[k]) / step), -1.0, double((1 << 21) - 2)) + 1);
   };
-  auto outside = [&](const Box& b) {
-    for (int k = 0; k < 3; ++k)
-      if (b.max_coord(k) < lo[k] || b.min_coord(k) > lo[k] + n * step[k]) return true;
+  auto for_buckets = [&](const Box& b, auto&& f) {
+    for (std::uint64_t z = bucket(b.min_coord(2), 2); z <= bucket(b.max_coord(2), 2); ++z)
+      for (std::uint64_t y = bucket(b.min_coord(1), 1); y <= bucket(b.max_coord(1), 1); ++y)
+        for (std::uint64_t x = bucket(b.min_coord(0), 0); x <= bucket(b.max_coord(0), 0); ++x)
+          if (f((z << 42) | (y << 21) | x)) return true;
     return false;
   };
-  std::vector<std::uint8_t> marked(std::size_t(n) * n * n, 0);
-  auto visit = [&](const Box& b, auto&& f) {
-    for (int z = bucket(b.min_coord(2), 2); z <= bucket(b.max_coord(2), 2); ++z)
-      for (int y = bucket(b.min_coord(1), 1); y <= bucket(b.max_coord(1), 1); ++y)
-        for (int x = bucket(b.min_coord(0), 0); x <= bucket(b.max_coord(0), 0); ++x)
-          if (f((std::size_t(z) * n + y) * n + x)) return true;
-    return false;
-  };
-  for (const Box& b : near) visit(b, [&](std::size_t i) { return marked[i] = 1, false; });
-  rest.erase(std::remove_if(rest.begin(), rest.end(),
-                            [&](const Box& b) { return outside(b) || !visit(b, [&](std::size_t i) { return marked[i] != 0; }); }),
-             rest.end());
+  std::unordered_set<std::uint64_t> marked;
+  for (const Box& b : near) for_buckets(b, [&](std::uint64_t key) { return marked.insert(key), false; });
+  tbb::enumerable_thread_specific<std::vector<Box>> parts;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m.triangle_count()), [&](const tbb::blocked_range<std::size_t>& r) {
+    auto& part = parts.local();
+    for (std::size_t f = r.begin(); f < r.end(); ++f) {
+      if (!take(f)) continue;
+      const Box b = triangle_box(m, f);
+      if (for_buckets(b, [&](std::uint64_t key) { return marked.count(key) > 0; })) part.push_back(b);
+    }
+  });
+  for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
+  return out;
 }
 
 /// Pairs of non-degenerate triangles that meet beyond their shared vertices and edges;
 /// with `only`, just the pairs with at least one flagged triangle. Parallel (TBB), sorted.
-std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const TriangleMesh& m,
-                                                                  const std::vector<char>& degenerate,
+/// `degenerate(f)`: whether triangle f takes no part.
+template <class Degenerate>
+std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const TriangleMesh& m, const Degenerate& degenerate,
                                                                   const std::vector<std::uint8_t>* only,
                                                                   bool quick_reject = true) {
-  std::vector<Box> flagged, rest;
-  for (std::size_t f = 0; f < m.triangle_count(); ++f) {
-    if (degenerate[f]) continue;
-    double lo[3], hi[3];
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = hi[a] = m.xyz[3 * m.tri[3 * f] + a];
-      for (int c = 1; c < 3; ++c) {
-        lo[a] = std::min(lo[a], m.xyz[3 * m.tri[3 * f + c] + a]);
-        hi[a] = std::max(hi[a], m.xyz[3 * m.tri[3 * f + c] + a]);
-      }
-    }
-    (!only || (*only)[f] ? flagged : rest).emplace_back(CGAL::Bbox_3(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]), f);
-  }
+  std::vector<Box> flagged;
+  flagged.reserve(only ? static_cast<std::size_t>(std::count(only->begin(), only->end(), 1)) : m.triangle_count());
+  for (std::size_t f = 0; f < m.triangle_count(); ++f)
+    if ((!only || (*only)[f]) && !degenerate(f)) flagged.push_back(triangle_box(m, f));
+  std::vector<Box> rest;
+  if (only) rest = boxes_near(flagged, m, [&](std::size_t f) { return !(*only)[f] && !degenerate(f); });
   auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
   tbb::enumerable_thread_specific<std::vector<std::pair<std::size_t, std::size_t>>> found;
   auto test = [&](const Box& x, const Box& y) {
-    const std::size_t f = std::min(x.info(), y.info()), g = std::max(x.info(), y.info());
+    const auto index = [&](const Box& b) { return static_cast<std::size_t>(b.handle() - m.tri.data()) / 3; };
+    const std::size_t f = std::min(index(x), index(y)), g = std::max(index(x), index(y));
     const std::uint32_t* tf = &m.tri[3 * f];
     const std::uint32_t* tg = &m.tri[3 * g];
     // Order the corners so the shared vertices come first, in the same order in both.
@@ -261,7 +287,6 @@ std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const Triang
     if (intersect_beyond_shared(pa, pb, shared)) found.local().push_back({f, g});
   };
   if (!rest.empty() && !flagged.empty()) {
-    keep_near(flagged, rest);
     CGAL::box_intersection_d(flagged.begin(), flagged.end(), rest.begin(), rest.end(), test, cutoff);
   }
   self_pairs(std::move(flagged), test);
@@ -277,12 +302,12 @@ std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const Triang
 std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const TriangleMesh& m,
                                                                        const std::vector<std::uint8_t>* only,
                                                                        bool quick_reject) {
-  std::vector<char> degenerate(m.triangle_count(), 0);
   auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
-  for (std::size_t f = 0; f < m.triangle_count(); ++f) {
+  // Asked only of the triangles that take part (with `only`, those flagged or near them).
+  auto degenerate = [&](std::size_t f) {
     const std::uint32_t a = m.tri[3 * f], b = m.tri[3 * f + 1], c = m.tri[3 * f + 2];
-    degenerate[f] = a == b || b == c || a == c || CGAL::collinear(point(a), point(b), point(c));
-  }
+    return a == b || b == c || a == c || CGAL::collinear(point(a), point(b), point(c));
+  };
   return intersecting_pairs(m, degenerate, only, quick_reject);
 }
 
@@ -450,7 +475,8 @@ MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
   }
 
   if (options.self_intersections) {
-    std::vector<std::pair<std::size_t, std::size_t>> found = intersecting_pairs(m, degenerate, nullptr);
+    std::vector<std::pair<std::size_t, std::size_t>> found =
+        intersecting_pairs(m, [&](std::size_t f) { return degenerate[f] != 0; }, nullptr);
     r.self_intersections_checked = true;
     r.self_intersecting_pairs = found.size();
     found.resize(std::min(found.size(), options.max_examples));
