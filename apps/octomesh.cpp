@@ -345,7 +345,7 @@ int run_mesh(const MeshArgs& args) {
                                     {"split_leaves", rs.split_leaves},
                                     {"checked_triangles", rs.checked_triangles},
                                     {"far_triangles", rs.far_triangles},
-                                    {"intersections_checked", bool(refine.intersections)},
+                                    {"intersections_checked", scene_ptr && refine.intersections},
                                     {"intersecting_pairs", rs.intersecting_pairs},
                                     {"first_intersecting_pairs", rs.first_pairs},
                                     {"moved_vertices", rs.moved_vertices}};

@@ -227,6 +227,24 @@ TEST(Write, EveryFormatReadsBack) {
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 5);
 }
 
+TEST(Write, TextAndPlyKeepDoublesExactly) {
+  // Coordinates a float cannot hold: OBJ, OFF and PLY give them back bit for bit (a DC
+  // mesh free of self-intersections stays so); STL holds floats only.
+  TempDir d;
+  TriangleMesh in;
+  in.xyz = {0.1 + 1e-12, -2.0 / 3, 1e-20, 1.0 / 3, 7e5 + 1e-9, -0.3, 1 + 1e-15, 2, 3};
+  in.tri = {0, 1, 2};
+  for (const char* name : {"o.obj", "o.off", "o.ply"}) {
+    octomesh::write_mesh(d / name, in);
+    const auto back = read_mesh(d / name, octomesh::ReadOptions{.keep_all = true}).mesh;
+    EXPECT_EQ(back.xyz, in.xyz) << name;
+  }
+  octomesh::write_mesh(d / "o.stl", in);
+  const auto back = read_mesh(d / "o.stl", octomesh::ReadOptions{.keep_all = true}).mesh;
+  ASSERT_EQ(back.xyz.size(), in.xyz.size());
+  EXPECT_EQ(back.xyz[0], static_cast<double>(static_cast<float>(in.xyz[0])));
+}
+
 TEST(Write, FailureLeavesTheTargetAndNoTemporary) {
   TempDir d;
   const auto in = read_mesh(d.file("t.stl", ascii_tetra)).mesh;

@@ -247,6 +247,41 @@ TEST(Octree, SplitLeavesGivesTheChildrenTheBuildJudgedAndKeepsTheRest) {
   EXPECT_GT(m.triangle_count(), before.triangle_count());
 }
 
+TEST(Octree, SplitLeavesDownToTheGridLevel) {
+  // With a level count, the leaf splits and so do its children, down to the grid: every
+  // leaf inside its box is then a grid cell, and the mesh stays closed and 2-manifold.
+  const auto s = test::sample(test::model("bracket.stl"), FrameOptions{100, 0, 1});
+  Octree tree = build_octree(s.grid);
+  const TriangleMesh before = dual_contour(tree, s.grid);
+  const std::vector<Octree::Node> leaves = tree.leaves();
+  const auto coarsest = *std::min_element(leaves.begin(), leaves.end(),
+                                          [](const auto& a, const auto& b) { return a.level < b.level; });
+  ASSERT_LT(coarsest.level + 2, tree.depth());
+  const auto lo = tree.origin(coarsest);
+  const std::uint32_t size = tree.size(coarsest);
+  const std::size_t grid_cells_inside_before = std::count_if(leaves.begin(), leaves.end(), [&](const auto& l) {
+    const auto o = tree.origin(l);
+    return l.level == tree.depth() && o[0] >= lo[0] && o[0] < lo[0] + size && o[1] >= lo[1] && o[1] < lo[1] + size &&
+           o[2] >= lo[2] && o[2] < lo[2] + size;
+  });
+  EXPECT_EQ(grid_cells_inside_before, 0u);
+  EXPECT_EQ(tree.split_leaves(s.grid, {}, {tree.key(coarsest)}, {static_cast<std::uint8_t>(tree.depth() - coarsest.level)}),
+            1u);
+  std::size_t inside = 0;
+  for (const auto& l : tree.leaves()) {
+    const auto o = tree.origin(l);
+    if (o[0] < lo[0] || o[0] >= lo[0] + size || o[1] < lo[1] || o[1] >= lo[1] + size || o[2] < lo[2] ||
+        o[2] >= lo[2] + size)
+      continue;
+    EXPECT_EQ(l.level, tree.depth());
+    ++inside;
+  }
+  EXPECT_GT(inside, 1u);
+  const TriangleMesh m = dual_contour(tree, s.grid);
+  EXPECT_TRUE(test::topology(m).closed_manifold());
+  EXPECT_EQ(test::topology(m).euler(), test::topology(before).euler());
+}
+
 TEST(Octree, RefinementBoundsTheDistanceToTheInput) {
   // The bracket at N = 256: without refinement a few big triangles cut across curved
   // rims by more than a cell; with it every sample of every triangle is within the bound

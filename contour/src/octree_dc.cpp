@@ -251,7 +251,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       for (const auto& [f, g] : pairs) {
         // 1. A vertex of a leaf of one or two cells that its QEF put on the leaf's box
         //    (the minimiser lay outside): such vertices make most folds at sharp
-        //    features; it moves to its mass point, inside the box.
+        //    features; it moves inside the box (repair_place).
         bool moved = false;
         for (std::size_t t : {f, g})
           for (int c = 0; c < 3; ++c) {
@@ -279,7 +279,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
             }
           }
         if (coarse) continue;
-        // 3. Grid cells only: all six vertices move to their mass points.
+        // 3. Grid cells only: all six vertices move (repair_place).
         for (std::size_t t : {f, g})
           for (int c = 0; c < 3; ++c) {
             const std::uint32_t v = mesh.tri[3 * t + c], id = ids[v];

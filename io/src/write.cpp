@@ -122,10 +122,11 @@ void write_off(TempFile& f, const TriangleMesh& m) {
 void write_ply(TempFile& f, const TriangleMesh& m) {
   static_assert(std::endian::native == std::endian::little, "binary writers assume a little-endian host");
   f.write("ply\nformat binary_little_endian 1.0\ncomment octomesh\nelement vertex " + std::to_string(m.vertex_count()) +
-          "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+          "\nproperty double x\nproperty double y\nproperty double z\nelement face " +
           std::to_string(m.triangle_count()) + "\nproperty list uchar uint vertex_indices\nend_header\n");
-  std::vector<float> xyz(m.xyz.begin(), m.xyz.end());
-  f.write(xyz.data(), xyz.size() * sizeof(float));
+  // Doubles, as computed: rounded to floats, nearly flat neighbours can fold over each
+  // other (adaptive DC's intersection-free pinion at N = 1024 had 5,795 pairs in floats).
+  f.write(m.xyz.data(), m.xyz.size() * sizeof(double));
   std::vector<char> buf;
   buf.reserve(13 * m.triangle_count());
   for (std::size_t t = 0; t < m.triangle_count(); ++t) {
