@@ -633,7 +633,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_option("--fix-intersections", m.fix_intersections,
-                   "dc: split coarse leaves at triangles that intersect other triangles")
+                   "dc: remove self-intersecting triangles (split the coarse leaves at them, move clamped vertices)")
       ->capture_default_str();
   mesh->add_option("--snap", m.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()

@@ -57,9 +57,10 @@ struct DcRefineOptions {
   /// When given: the pairs of triangles of a mesh that intersect, of those with at least
   /// one flagged triangle (verify/'s exact test). Each round then also removes the
   /// intersections: per pair, vertices of leaves of one or two cells that sit on their
-  /// leaf's box move to their mass points; failing that, the coarse leaves at the six
-  /// vertices split; failing that (grid cells only), all six move to their mass points.
-  /// Rounds go on until no pair is left or nothing more can change.
+  /// leaf's box move inside it (to the input point nearest their mass point, or the mass
+  /// point); failing that, the coarse leaves at the six vertices split; failing that (grid
+  /// cells only), all six vertices move so. Rounds go on until no pair is left, nothing
+  /// more can change or max_rounds is reached.
   std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>
       intersections;
   /// From this round on, a coarse leaf at an intersection splits down to the grid level,
@@ -75,7 +76,7 @@ struct DcRefineStats {
   std::size_t far_triangles = 0;      ///< triangles beyond max_error at the last check
   std::size_t intersecting_pairs = 0; ///< at the last check (with `intersections`)
   std::size_t first_pairs = 0;        ///< ... at the first check
-  std::size_t moved_vertices = 0;     ///< grid-level vertices moved to their mass points
+  std::size_t moved_vertices = 0;     ///< vertices moved inside their leaves, over all rounds
 };
 /// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
 /// round, splits the coarse leaves at the vertices of every triangle that strays farther
