@@ -165,7 +165,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
     std::vector<std::uint64_t> hashes(nt, 0);
     tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
       const std::uint32_t* v = &mesh.tri[3 * t];
-      hashes[t] = corners_hash(v);
+      if (check_pairs) hashes[t] = corners_hash(v);  // every triangle: the pairs are kept by hash
       bool coarse = false;
       for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < tree.depth();
       if (!coarse || !check_error) return;  // leaves of one or two cells only: within a cell or so anyway
@@ -178,6 +178,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       // anchor, pinion, couplingdown at N = 512) had a side of 8 cells or more.
       if (longest < options.min_side * h) return;
       const int n = std::min(static_cast<int>(std::ceil(longest / (2 * h))), options.max_samples_per_side);
+      if (!check_pairs) hashes[t] = corners_hash(v);
       if (std::binary_search(near.begin(), near.end(), hashes[t])) return;
       checked[t] = 1;
       // The input triangle that was near the last sample is tried first: neighbouring

@@ -168,16 +168,12 @@ Octree::Node Octree::child(const Node& n, int octant) const {
   Node c;
   c.level = static_cast<std::uint8_t>(n.level + 1);
   c.code = (n.code << 3) | static_cast<std::uint64_t>(octant);
+  // Children are contiguous in the next level, in octant order (finish() records where).
   const Level& up = levels_[n.level];
-  if (!up.child_mask.empty()) {  // a finished tree: children are contiguous, in octant order
-    const unsigned mask = up.child_mask[n.index];
-    c.index = (mask >> octant) & 1u ? up.first_child[n.index] + static_cast<std::uint32_t>(__builtin_popcount(mask & ((1u << octant) - 1)))
-                                    : empty;
-    return c;
-  }
-  const auto& codes = levels_[c.level].code;
-  auto it = std::lower_bound(codes.begin(), codes.end(), c.code);
-  c.index = (it != codes.end() && *it == c.code) ? static_cast<std::uint32_t>(it - codes.begin()) : empty;
+  const unsigned mask = up.child_mask[n.index];
+  c.index = (mask >> octant) & 1u
+                ? up.first_child[n.index] + static_cast<std::uint32_t>(__builtin_popcount(mask & ((1u << octant) - 1)))
+                : empty;
   return c;
 }
 

@@ -422,7 +422,7 @@ class Octree {
     std::vector<std::uint8_t> leaf;
     std::vector<std::uint8_t> corner_case;       // leaves only (0 for internal nodes)
     std::vector<std::uint32_t> first_vertex;     // size + 1, leaves only
-    std::vector<std::uint32_t> first_child;      // finished tree: index of the first child in the next level
+    std::vector<std::uint32_t> first_child;      // internal nodes: index of the first child in the next level
     std::vector<std::uint8_t> child_mask;        // ... and a bit per octant that has a child
   };
   int depth_ = 0;
