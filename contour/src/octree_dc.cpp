@@ -153,7 +153,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
   std::vector<std::uint64_t> near;  // sorted
   // Intersecting pairs of the last mesh, by their triangles' corner hashes: pairs of
   // triangles that are still there need no new test.
-  std::vector<std::uint64_t> previous;  // sorted hashes of the last mesh's triangles
+  std::vector<std::pair<std::uint64_t, std::size_t>> previous;  // (hash, index) of the last mesh's triangles, sorted
   std::vector<std::pair<std::uint64_t, std::uint64_t>> previous_pairs;
   const bool check_error = options.max_error > 0, check_pairs = bool(options.intersections);
   for (int round = 0; (check_error || check_pairs) && round <= options.max_rounds; ++round) {
@@ -223,7 +223,8 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
       tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
-        fresh[t] = !std::binary_search(previous.begin(), previous.end(), hashes[t]);
+        const auto it = std::lower_bound(previous.begin(), previous.end(), std::pair<std::uint64_t, std::size_t>(hashes[t], 0));
+        fresh[t] = it == previous.end() || it->first != hashes[t];
       });
       std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
       std::vector<std::pair<std::uint64_t, std::size_t>> by_hash(nt);
@@ -240,8 +241,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
         }
         std::sort(pairs.begin(), pairs.end());
       }
-      previous.resize(nt);
-      tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { previous[t] = by_hash[t].first; });
+      previous = std::move(by_hash);
       previous_pairs.clear();
       for (const auto& [f, g] : pairs) previous_pairs.push_back({hashes[f], hashes[g]});
       rs.intersecting_pairs = pairs.size();
