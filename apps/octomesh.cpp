@@ -2,6 +2,7 @@
 //
 // Exit codes: 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not written,
 // 4 a --require failed, 5 out of memory or internal error.
+#include <malloc.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -582,7 +583,19 @@ int run_check(const CheckArgs& args) {
 
 }  // namespace
 
+// glibc serves blocks above its mmap threshold (128 KB, growing to at most 32 MB) with fresh
+// mappings and unmaps them on free, and gives the top of the heap back above 128 KB: each of
+// the many large, short-lived vectors of a run (per-block crossings, per-slab cells, the
+// octree's levels per refinement round) then pays its page faults again. Keeping blocks up
+// to 32 MB on the heap and the freed heap mapped removes most of them (fandisk N = 1024:
+// page faults 12% of the run; bench/RESULTS.md has the before/after figures).
+void tune_allocator() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+}
+
 int main(int argc, char** argv) {
+  tune_allocator();
   CLI::App app{"octomesh: watertight surface meshes from triangle-mesh CAD models by dual contouring"};
   app.require_subcommand(1);
   MeshArgs m;
