@@ -188,3 +188,53 @@ TEST(Scene, AnyWithinAgreesWithTheDistance) {
   }
   EXPECT_GT(near, 500);
 }
+
+TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
+  // Every cell with an edge that holds a crossing or changes sign, flagged when one of its
+  // sign-changing edges holds none; from the bitmap per slab and from sorting alike.
+  std::array<std::vector<double>, 3> planes;
+  for (int a = 0; a < 3; ++a)
+    for (double x = -1.8; x < 1.85; x += (std::fabs(x) < 0.4 ? 0.05 : 0.11) + 0.01 * a) planes[a].push_back(x);
+  TriangleMesh open = test::make_sphere(Vec3::Zero(), 1.0);
+  open.tri.resize(open.tri.size() - 3 * 48);  // one ring of the cap off: a hole
+  std::vector<std::pair<std::string, test::Sampled>> cases;
+  cases.emplace_back("bracket", test::sample(test::model("bracket.stl"), FrameOptions{40, 0, 1}));
+  cases.emplace_back("torus graded", test::sample(test::model("torus.stl"), Frame::from_planes(planes, bounds_of(test::model("torus.stl")))));
+  cases.emplace_back("open sphere", test::sample(open, FrameOptions{30, 0, 1}));
+  // Signs by the crossings' vote: across the hole they change where no crossing is.
+  cases.emplace_back("open sphere voted", test::sample(open, FrameOptions{30, 0, 1}, {SignMethod::crossings}));
+  for (const auto& [name, s] : cases) {
+    const HermiteGrid& g = s.grid;
+    const std::uint32_t n[3] = {s.frame.plane_count(0), s.frame.plane_count(1), s.frame.plane_count(2)};
+    std::vector<std::vector<std::uint64_t>> expected(n[2]);
+    std::size_t flagged = 0;
+    for (std::uint32_t k = 0; k < n[2]; ++k)
+      for (std::uint32_t j = 0; j < n[1]; ++j)
+        for (std::uint32_t i = 0; i < n[0]; ++i) {
+          bool any = false, no_data = false;
+          for (int axis = 0; axis < 3; ++axis)
+            for (int e = 0; e < 4; ++e) {
+              std::uint32_t v[3] = {i, j, k};
+              v[(axis + 1) % 3] += e & 1;
+              v[(axis + 2) % 3] += e >> 1;
+              if (v[axis] + 1 >= n[axis] || v[(axis + 1) % 3] >= n[(axis + 1) % 3] || v[(axis + 2) % 3] >= n[(axis + 2) % 3])
+                continue;
+              std::uint32_t w[3] = {v[0], v[1], v[2]};
+              ++w[axis];
+              const bool crossing = !g.edge(axis, v[0], v[1], v[2]).empty();
+              const bool change = g.inside_or_outer(v[0], v[1], v[2]) != g.inside_or_outer(w[0], w[1], w[2]);
+              any = any || crossing || change;
+              no_data = no_data || (change && !crossing);
+            }
+          if (any) expected[k].push_back((std::uint64_t(j) << 22 | i) << 1 | std::uint64_t(no_data));
+          flagged += no_data;
+        }
+    std::size_t cells = 0;
+    for (const auto& slab : expected) cells += slab.size();
+    EXPECT_GT(cells, 1000u) << name;
+    if (name == "open sphere voted") EXPECT_GT(flagged, 0u);
+    EXPECT_EQ(g.surface_cells(), expected) << name << " (bitmap)";
+    EXPECT_EQ(g.surface_cells(0), expected) << name << " (sorted)";
+    std::printf("%s: %zu surface cells, %zu around a sign change without a crossing\n", name.c_str(), cells, flagged);
+  }
+}

@@ -1,6 +1,8 @@
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "octomesh/octree.h"
@@ -69,7 +71,7 @@ void crossings_of_line(const Scene& scene, int axis, const Vec3& local_origin, d
 
 }  // namespace
 
-void HermiteGrid::finish_axis(int axis, const std::vector<std::uint32_t>& counts, std::vector<Crossing>&& all) {
+void HermiteGrid::finish_axis(int axis, const std::vector<std::uint32_t>& counts, UninitializedVector<Crossing>&& all) {
   Lines& L = lines_[axis];
   const std::size_t nlines = static_cast<std::size_t>(L.nu) * L.nv;
   L.offset.resize(nlines + 1);
@@ -108,7 +110,7 @@ HermiteGrid hermite_from_crossings(const Frame& frame,
       return a.first != b.first ? a.first < b.first : a.second.t < b.second.t;
     });
     std::vector<std::uint32_t> counts(nlines, 0);
-    std::vector<Crossing> all;
+    UninitializedVector<Crossing> all;
     all.reserve(list.size());
     for (const auto& [line, c] : list) {
       if (line >= nlines) throw GridError("a crossing on a line beyond the grid");
@@ -160,14 +162,15 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
         counts[id] = static_cast<std::uint32_t>(out.size() - before);
       }
     });
-    std::vector<Crossing> all;
-    std::size_t total = 0;
-    for (const auto& bo : block_out) total += bo.size();
-    all.reserve(total);
-    for (auto& bo : block_out) {
-      all.insert(all.end(), bo.begin(), bo.end());
-      std::vector<Crossing>().swap(bo);
-    }
+    // The blocks' crossings, gathered in parallel into one array in line order.
+    std::vector<std::size_t> block_offset(nblocks + 1, 0);
+    for (std::size_t b = 0; b < nblocks; ++b) block_offset[b + 1] = block_offset[b] + block_out[b].size();
+    UninitializedVector<Crossing> all;
+    all.resize(block_offset.back());
+    tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
+      std::copy(block_out[b].begin(), block_out[b].end(), all.begin() + block_offset[b]);
+      std::vector<Crossing>().swap(block_out[b]);
+    });
     grid.finish_axis(axis, counts, std::move(all));
     SamplingStats& s = grid.stats_;
     for (std::size_t b = 0; b < nblocks; ++b) {
@@ -248,7 +251,7 @@ void HermiteGrid::close_holes(const WindingNumber& winding) {
       return x.first != y.first ? x.first < y.first : x.second.t < y.second.t;
     });
     Lines& L = lines_[axis];
-    std::vector<Crossing> merged;
+    UninitializedVector<Crossing> merged;
     merged.reserve(L.crossings.size() + add.size());
     std::vector<std::uint32_t> offset(L.offset.size());
     std::size_t q = 0;
@@ -608,7 +611,7 @@ std::vector<SignEdge> HermiteGrid::sign_edges() const {
   return all;
 }
 
-std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
+std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t bitmap_limit) const {
   const std::uint32_t nx = frame_.plane_count(0), ny = frame_.plane_count(1), nz = frame_.plane_count(2);
   const double d = frame_.perturbation();
   // Index i of the edge (i, i+1) along `axis` that holds a crossing at t: x_i + d < t <= x_{i+1} + d;
@@ -645,10 +648,29 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
     return std::span<const std::uint32_t>(runs_.data() + run_offset_[id], runs_.data() + run_offset_[id + 1]);
   };
   std::vector<std::vector<std::uint64_t>> out(nz);
+  // Bitmaps of a slab's cells (bit j * nx + i): any, and around a sign change without data.
+  const std::size_t slab_cells = static_cast<std::size_t>(nx) * ny;
+  const bool bitmap = slab_cells <= bitmap_limit;
+  const std::size_t words = bitmap ? (slab_cells + 63) / 64 : 0;
+  tbb::enumerable_thread_specific<std::pair<std::vector<std::uint64_t>, std::vector<std::uint64_t>>> bitmaps(
+      [&] { return std::pair(std::vector<std::uint64_t>(words, 0), std::vector<std::uint64_t>(words, 0)); });
   tbb::parallel_for(std::uint32_t(0), nz, [&](std::uint32_t k) {
     std::vector<std::uint64_t>& cells = out[k];
+    std::vector<std::uint64_t>* any = nullptr;
+    std::vector<std::uint64_t>* no_data_bits = nullptr;
+    if (bitmap) {
+      auto& b = bitmaps.local();
+      any = &b.first;
+      no_data_bits = &b.second;
+    }
     auto add = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
-      cells.push_back((std::uint64_t(j) << 22 | i) << 1 | std::uint64_t(no_data));
+      if (bitmap) {
+        const std::size_t bit = static_cast<std::size_t>(j) * nx + i;
+        (*any)[bit >> 6] |= std::uint64_t(1) << (bit & 63);
+        (*no_data_bits)[bit >> 6] |= std::uint64_t(no_data) << (bit & 63);
+      } else {
+        cells.push_back((std::uint64_t(j) << 22 | i) << 1 | std::uint64_t(no_data));
+      }
     };
     // The cells of slab k around an edge along x or y at (i, j) on plane k2 of z (k or k + 1),
     // and around an edge along z at (i, j) in the slab.
@@ -686,6 +708,23 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells() const {
         for_each_difference(runs(j, k), runs(j, k + 1), [&](std::uint32_t i, bool) {
           if (edge(2, i, j, k).empty()) z_edge(i, j, true);
         });
+    if (bitmap) {
+      // Read back in order (j, then i) and cleared for the thread's next slab.
+      std::size_t count = 0;
+      for (std::size_t w = 0; w < words; ++w) count += static_cast<std::size_t>(std::popcount((*any)[w]));
+      cells.reserve(count);
+      for (std::size_t w = 0; w < words; ++w) {
+        for (std::uint64_t a = (*any)[w]; a != 0; a &= a - 1) {
+          const int b = std::countr_zero(a);
+          const std::size_t bit = w * 64 + static_cast<std::size_t>(b);
+          const auto i = static_cast<std::uint32_t>(bit % nx), j = static_cast<std::uint32_t>(bit / nx);
+          cells.push_back((std::uint64_t(j) << 22 | i) << 1 | (((*no_data_bits)[w] >> b) & 1));
+        }
+        (*any)[w] = 0;
+        (*no_data_bits)[w] = 0;
+      }
+      return;
+    }
     // Sorted and unique by cell; a cell is without data when any of its edges is.
     std::sort(cells.begin(), cells.end());
     std::size_t w = 0;

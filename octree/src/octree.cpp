@@ -231,7 +231,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   // or it lies around a sign change without a crossing (where the winding number closes a
   // hole, or a vote decided): no Hermite data tells a coarse leaf where the surface is
   // there. Keys: Morton code << 1 | mergeable.
-  std::vector<std::uint64_t> keys;
+  UninitializedVector<std::uint64_t> keys;
   {
     const std::vector<std::vector<std::uint64_t>> slabs = grid.surface_cells();
     std::vector<std::size_t> offset(slabs.size() + 1, 0);
@@ -249,13 +249,12 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     });
   }
   tbb::parallel_sort(keys.begin(), keys.end());
-  tree.levels_[D].code.resize(keys.size());
   std::vector<std::uint8_t> mergeable(keys.size());
   tbb::parallel_for(std::size_t(0), keys.size(), [&](std::size_t n) {
-    tree.levels_[D].code[n] = keys[n] >> 1;
     mergeable[n] = keys[n] & 1;
+    keys[n] >>= 1;
   });
-  std::vector<std::uint64_t>().swap(keys);
+  tree.levels_[D].code = std::move(keys);  // in place: no second array of the finest level
   tree.levels_[D].leaf.assign(tree.levels_[D].code.size(), 1);
 
   // Every level's nodes: the parents of the level below, with the range of their children.

@@ -54,9 +54,8 @@ namespace {
 /// Truncated pseudo-inverse solve of M y = r for a symmetric positive semi-definite M
 /// of size 1..3; eigenvalues below `cut` are dropped. Returns the rank used.
 template <int N>
-int truncated_solve(const Eigen::Matrix<double, N, N>& m, const Eigen::Matrix<double, N, 1>& r, double cut,
-                    Eigen::Matrix<double, N, 1>& y) {
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, N, N>> es(m);
+int truncated_solve(const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, N, N>>& es,
+                    const Eigen::Matrix<double, N, 1>& r, double cut, Eigen::Matrix<double, N, 1>& y) {
   y.setZero();
   int rank = 0;
   for (int i = 0; i < N; ++i) {
@@ -69,27 +68,40 @@ int truncated_solve(const Eigen::Matrix<double, N, N>& m, const Eigen::Matrix<do
   }
   return rank;
 }
+template <int N>
+int truncated_solve(const Eigen::Matrix<double, N, N>& m, const Eigen::Matrix<double, N, 1>& r, double cut,
+                    Eigen::Matrix<double, N, 1>& y) {
+  return truncated_solve<N>(Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, N, N>>(m), r, cut, y);
+}
 
 }  // namespace
 
 QefSolution Qef::solve_unconstrained(const QefOptions& options) const {
+  double lmax;
+  return solve_unconstrained(options, lmax);
+}
+
+QefSolution Qef::solve_unconstrained(const QefOptions& options, double& lmax) const {
   QefSolution s;
   const Vec3 c = mass_sum_ / std::max(count_, 1);  // relative to origin_
+  lmax = 0;
   if (count_ == 0) {
     s.point = origin_;
     return s;
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ata_);
-  const double lmax = es.eigenvalues().maxCoeff();
+  // One eigendecomposition gives both the cut and the solve.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ata_);
+  lmax = es.eigenvalues().maxCoeff();
   Vec3 y;
-  s.rank = truncated_solve<3>(ata_, Vec3(atb_ - ata_ * c), options.eigen_threshold * lmax, y);
+  s.rank = truncated_solve<3>(es, Vec3(atb_ - ata_ * c), options.eigen_threshold * lmax, y);
   s.point = origin_ + c + y;
   s.error = error(s.point);
   return s;
 }
 
 QefSolution Qef::solve(const Box& box, const QefOptions& options) const {
-  QefSolution best = solve_unconstrained(options);
+  double lmax;
+  QefSolution best = solve_unconstrained(options, lmax);
   if (count_ == 0) {
     best.point = 0.5 * (box.lo + box.hi);
     return best;
@@ -103,8 +115,7 @@ QefSolution Qef::solve(const Box& box, const QefOptions& options) const {
   // E is convex: its minimum over the box lies in the relative interior of a face,
   // edge or corner, where it is the minimum of E restricted to that feature. Try all
   // 26 and keep the lowest feasible one (ties: nearest to the mass point).
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ata_);
-  const double cut = options.eigen_threshold * es.eigenvalues().maxCoeff();
+  const double cut = options.eigen_threshold * lmax;
   const Vec3 lo = box.lo - origin_, hi = box.hi - origin_;
   const Vec3 c = (mass_sum_ / count_).cwiseMax(lo).cwiseMin(hi);
   double best_err = std::numeric_limits<double>::infinity();

@@ -14,6 +14,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "octomesh/mesh.h"
@@ -123,6 +124,31 @@ class Scene {
   Vec3 centre_;
   std::unique_ptr<Impl> impl_;
 };
+
+/// An allocator that leaves trivially constructible elements uninitialised when a vector
+/// grows by resize(): large buffers that threads fill in parallel right after sizing them
+/// are not first zeroed (and their pages faulted in) by one thread.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = UninitializedAllocator<U>;
+  };
+  UninitializedAllocator() = default;
+  template <class U>
+  UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+/// A vector whose resize() leaves new trivially constructible elements uninitialised.
+template <class T>
+using UninitializedVector = std::vector<T, UninitializedAllocator<T>>;
 
 /// One surface crossing of a grid line.
 struct Crossing {
@@ -239,8 +265,10 @@ class HermiteGrid {
   /// of cells (lowest vertex on z plane k; nz planes, the last slab beyond the grid): cell
   /// (i, j, k) as (j << 22 | i) << 1 | flag, sorted and unique, where the flag says the
   /// cell is around a sign change without a crossing. One pass over the lines per slab,
-  /// in parallel over slabs.
-  std::vector<std::vector<std::uint64_t>> surface_cells() const;
+  /// in parallel over slabs; the cells of a slab are marked in a bitmap per thread and read
+  /// back in order, or sorted where a slab has more than `bitmap_limit` cells (the same
+  /// result with less memory).
+  std::vector<std::vector<std::uint64_t>> surface_cells(std::size_t bitmap_limit = std::size_t(1) << 26) const;
   std::size_t crossing_count() const;
   /// The input's winding number when the sampling built one (open input, or asked for):
   /// the rule the grid's signs follow, for point queries elsewhere (DMC); else null.
@@ -255,7 +283,7 @@ class HermiteGrid {
   struct Lines {
     std::uint32_t nu = 0, nv = 0;
     std::vector<std::uint32_t> offset;  // nu * nv + 1
-    std::vector<Crossing> crossings;
+    UninitializedVector<Crossing> crossings;
     std::vector<std::uint8_t> consistent;  // per line
   };
   std::uint32_t line_id(int axis, std::uint32_t u, std::uint32_t v) const { return u + lines_[axis].nu * v; }
@@ -268,7 +296,7 @@ class HermiteGrid {
   /// is 1/2 on it (bisection), with the normal against its gradient.
   void close_holes(const WindingNumber& winding);
   /// Offsets, consistency flags and counts of one axis from its crossings in line order.
-  void finish_axis(int axis, const std::vector<std::uint32_t>& counts, std::vector<Crossing>&& all);
+  void finish_axis(int axis, const std::vector<std::uint32_t>& counts, UninitializedVector<Crossing>&& all);
   /// Inside runs of x-line (j, k); returns how its states were decided (0 crossings,
   /// 1 vote, 2 winding number).
   int runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
@@ -418,7 +446,7 @@ class Octree {
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
   void finish(const HermiteGrid& grid, const OctreeOptions& options);
   struct Level {
-    std::vector<std::uint64_t> code;
+    UninitializedVector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;
     std::vector<std::uint8_t> corner_case;       // leaves only (0 for internal nodes)
     std::vector<std::uint32_t> first_vertex;     // size + 1, leaves only

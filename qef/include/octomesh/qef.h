@@ -54,6 +54,8 @@ class Qef {
 
  private:
   void translate(const Vec3& new_origin);
+  /// solve_unconstrained, also giving the largest eigenvalue of AᵀA.
+  QefSolution solve_unconstrained(const QefOptions& options, double& lmax) const;
 
   Vec3 origin_ = Vec3::Zero();
   Eigen::Matrix3d ata_ = Eigen::Matrix3d::Zero();
