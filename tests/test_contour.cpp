@@ -173,3 +173,47 @@ TEST(QuadSplit, ThreeVerticesOnALineGiveNoSliver) {
     EXPECT_GT((p[s[1]] - p[s[0]]).cross(p[s[2]] - p[s[0]]).norm(), 0.5) << k;
   }
 }
+
+TEST(DualContour, ARingThroughAnAmbiguousFaceStaysManifold) {
+  // A ring of bars through the grid vertices (1,1,1) (1,1,2) (1,2,2) (2,2,2) (3,2,2)
+  // (3,2,1) (3,1,1) (2,1,1): its hole, 0.4 cells wide, is narrowest at the face x = 2
+  // between cells (1,1,1) and (2,1,1), whose inside corners are two diagonal ones of the
+  // ring, and each cell holds one polygon through both of the face's segments. With the
+  // standard table (MC's: a torus) the two cells' single vertices share the four quads of
+  // the face's edges, a non-manifold edge (seen on elephant-with-holes at N = 512). DC
+  // joins that face instead: each cell gets a vertex per segment, and the sub-cell hole
+  // closes there: a closed 2-manifold sphere.
+  const std::array<Vec3, 8> ring = {Vec3(1, 1, 1), Vec3(1, 1, 2), Vec3(1, 2, 2), Vec3(2, 2, 2),
+                                    Vec3(3, 2, 2), Vec3(3, 2, 1), Vec3(3, 1, 1), Vec3(2, 1, 1)};
+  TriangleMesh bars;
+  for (std::size_t b = 0; b < ring.size(); ++b) {
+    const Vec3 &p = ring[b], &q = ring[(b + 1) % ring.size()];
+    const Vec3 r = Vec3::Constant(0.3);
+    bars = test::joined(bars, make_box(p.cwiseMin(q) - r, p.cwiseMax(q) + r));
+  }
+  std::array<std::vector<double>, 3> planes;
+  for (int a = 0; a < 3; ++a)
+    for (int x = -1; x <= 5; ++x) planes[a].push_back(x);
+  const auto s = test::sample(bars, Frame::from_planes(planes, bounds_of(bars)));
+  const HermiteGrid& g = s.grid;
+  // The configuration: the face is ambiguous and one polygon passes it twice on each side.
+  // (Plane -1 has index 0: the cells at (1,1,1) and (2,1,1) have indices (2,2,2), (3,2,2).)
+  const int a = g.corner_case({2, 2, 2}), b = g.corner_case({3, 2, 2});
+  ASSERT_EQ(a, 0xd3);
+  ASSERT_EQ(b, 0xcb);
+  ASSERT_TRUE(detail::one_polygon_through_face(a, 1));  // +x face of cell (1,1,1)
+  ASSERT_TRUE(detail::one_polygon_through_face(b, 0));  // -x face of cell (2,1,1)
+  EXPECT_EQ(detail::mc_table()[a].polygons.size(), 1u);
+  EXPECT_EQ(g.dc_cell_case({2, 2, 2}).polygons.size(), 2u);
+  EXPECT_EQ(g.dc_cell_case({3, 2, 2}).polygons.size(), 2u);
+  const test::Topology mc = test::topology(marching_cubes(g));
+  EXPECT_TRUE(mc.closed_manifold());
+  EXPECT_EQ(mc.euler(), 0);  // the ring: a torus
+  for (const bool adaptive : {false, true}) {
+    const TriangleMesh m = adaptive ? dual_contour(build_octree(g), g) : dual_contour(g);
+    const test::Topology t = test::topology(m);
+    EXPECT_TRUE(t.closed_manifold()) << (adaptive ? "adaptive" : "uniform");
+    EXPECT_EQ(t.nonmanifold_edges, 0u) << (adaptive ? "adaptive" : "uniform");
+    EXPECT_EQ(t.euler(), 2) << (adaptive ? "adaptive" : "uniform");
+  }
+}

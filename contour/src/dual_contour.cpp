@@ -12,15 +12,12 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
   const std::vector<SignEdge> edges = grid.sign_edges();
   const std::vector<std::uint64_t> cells = detail::cells_of(edges);
   const Frame& frame = grid.frame();
-  const auto& table = detail::mc_table();
-
-  // Corner case of every cell, then one vertex per surface component.
-  std::vector<std::uint8_t> cases(cells.size());
+  // MC case of every cell, then one vertex per surface component.
+  std::vector<const detail::McCase*> cases(cells.size());
   std::vector<std::uint32_t> first(cells.size() + 1, 0);
   tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {
-    cases[c] = static_cast<std::uint8_t>(
-        grid.corner_case({detail::key_i(cells[c]), detail::key_j(cells[c]), detail::key_k(cells[c])}));
-    first[c + 1] = static_cast<std::uint32_t>(table[cases[c]].polygons.size());
+    cases[c] = &grid.dc_cell_case({detail::key_i(cells[c]), detail::key_j(cells[c]), detail::key_k(cells[c])});
+    first[c + 1] = static_cast<std::uint32_t>(cases[c]->polygons.size());
   });
   for (std::size_t c = 0; c < cells.size(); ++c) first[c + 1] += first[c];
 
@@ -28,7 +25,7 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
   std::vector<std::uint8_t> no_data(pos.size()), constrained(pos.size());
   tbb::parallel_for(std::size_t(0), cells.size(), [&](std::size_t c) {
     const std::uint32_t i = detail::key_i(cells[c]), j = detail::key_j(cells[c]), k = detail::key_k(cells[c]);
-    const detail::McCase& mc = table[cases[c]];
+    const detail::McCase& mc = *cases[c];
     const Box box = frame.cell_box(i, j, k);
     for (std::size_t comp = 0; comp < mc.polygons.size(); ++comp) {
       Qef qef;
@@ -65,7 +62,7 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
     std::uint32_t q[4];
     for (int m = 0; m < 4; ++m) {
       const std::uint32_t c = detail::index_of(cells, keys[m]);
-      const int comp = table[cases[c]].polygon_of_edge[se.axis * 4 + local[m]];
+      const int comp = cases[c]->polygon_of_edge[se.axis * 4 + local[m]];
       q[m] = first[c] + static_cast<std::uint32_t>(comp);
     }
     if (!se.inside_first) std::swap(q[1], q[3]);  // the normal points to -axis

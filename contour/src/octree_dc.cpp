@@ -46,12 +46,11 @@ class OctreeContourer {
     const bool in0 = g_.inside_or_outer(p0[0], p0[1], p0[2]);
     const bool in1 = g_.inside_or_outer(p0[0] + (a == 0) * s, p0[1] + (a == 1) * s, p0[2] + (a == 2) * s);
     if (in0 == in1) return;
-    const auto& table = detail::mc_table();
     std::array<std::uint32_t, 4> v;
     for (int m = 0; m < 4; ++m) {
       std::uint32_t id = t_.first_vertex(q[m]);
-      if (t_.vertex_count(q[m]) > 1)
-        id += static_cast<std::uint32_t>(table[t_.corner_case(q[m])].polygon_of_edge[a * 4 + quad_local_edge[m]]);
+      if (t_.vertex_count(q[m]) > 1)  // a grid cell with several polygons
+        id += static_cast<std::uint32_t>(g_.dc_cell_case(t_.origin(q[m]), t_.corner_case(q[m])).polygon_of_edge[a * 4 + quad_local_edge[m]]);
       v[m] = id;
     }
     if (!in0) std::swap(v[1], v[3]);  // the surface faces -a

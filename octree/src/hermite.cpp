@@ -741,6 +741,20 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t b
   return out;
 }
 
+const detail::McCase& HermiteGrid::dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const {
+  const int ambiguous = detail::ambiguous_faces(cc);
+  int join = 0;
+  for (int f = 0; f < 6; ++f) {
+    if (!((ambiguous >> f) & 1) || !detail::one_polygon_through_face(cc, f)) continue;
+    const int axis = f / 2, side = f % 2;
+    if (side == 0 && o[axis] == 0) continue;  // nothing beyond the first plane (all outside)
+    std::array<std::uint32_t, 3> n = o;
+    n[axis] = side ? n[axis] + 1 : n[axis] - 1;
+    if (detail::one_polygon_through_face(corner_case(n), f ^ 1)) join |= 1 << f;
+  }
+  return join ? detail::mc_case(cc, join) : detail::mc_table()[cc];
+}
+
 std::size_t HermiteGrid::crossing_count() const {
   return lines_[0].crossings.size() + lines_[1].crossings.size() + lines_[2].crossings.size();
 }

@@ -108,4 +108,19 @@ int ambiguous_faces(int signs) {
   return mask;
 }
 
+bool one_polygon_through_face(int signs, int face) {
+  const int axis = face / 2, side = face % 2;
+  const McCase& mc = mc_table()[signs];
+  int polygon = -1;
+  for (int e = 0; e < 12; ++e) {
+    const int c0 = edge_corner(e, 0), c1 = edge_corner(e, 1);
+    if (((c0 >> axis) & 1) != side || ((c1 >> axis) & 1) != side) continue;  // not on the face
+    const int p = mc.polygon_of_edge[e];
+    if (p < 0) continue;
+    if (polygon >= 0 && p != polygon) return false;
+    polygon = p;
+  }
+  return polygon >= 0;
+}
+
 }  // namespace octomesh::detail

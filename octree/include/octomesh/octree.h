@@ -125,6 +125,10 @@ class Scene {
   std::unique_ptr<Impl> impl_;
 };
 
+namespace detail {
+struct McCase;
+}
+
 /// An allocator that leaves trivially constructible elements uninitialised when a vector
 /// grows by resize(): large buffers that threads fill in parallel right after sizing them
 /// are not first zeroed (and their pages faulted in) by one thread.
@@ -250,6 +254,15 @@ class HermiteGrid {
       cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
     return cc;
   }
+  /// The Marching Cubes case of grid cell o as Dual Contouring uses it (a vertex per
+  /// polygon): the standard table's, except on an ambiguous face through which the cells
+  /// on both sides each pass one polygon twice. Their two vertices would share four quads
+  /// there (a non-manifold edge), so that face joins its inside corners instead; the rule
+  /// depends on the two cells alone, so both decide alike, and after joining each cell has
+  /// a polygon per segment of the face.
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o) const { return dc_cell_case(o, corner_case(o)); }
+  /// The same, given the cell's corner case.
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const;
   /// Every grid edge that holds at least one crossing (inside_first is unused).
   std::vector<SignEdge> crossing_edges() const;
   /// Inside/outside state of a grid vertex.
@@ -521,6 +534,9 @@ const std::array<McCase, 256>& mc_table();
 const McCase& mc_case(int signs, int join_inside);
 /// The faces (bit 2 * axis + side) whose inside corners lie on one diagonal.
 int ambiguous_faces(int signs);
+/// Whether the standard table's case passes one polygon through both segments of the
+/// ambiguous face f (bit index 2 * axis + side).
+bool one_polygon_through_face(int signs, int face);
 
 }  // namespace detail
 
