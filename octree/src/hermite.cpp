@@ -648,26 +648,28 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t b
     return std::span<const std::uint32_t>(runs_.data() + run_offset_[id], runs_.data() + run_offset_[id + 1]);
   };
   std::vector<std::vector<std::uint64_t>> out(nz);
-  // Bitmaps of a slab's cells (bit j * nx + i): any, and around a sign change without data.
+  // Bitmaps of a slab's cells (bit j * nx + i): any, and around a sign change without data;
+  // a bit per word of `any` that has one set, so reading back visits only the words the
+  // surface touched (the cost stays with the surface, not the slab's area).
+  struct Bitmaps {
+    std::vector<std::uint64_t> any, no_data, words;
+  };
   const std::size_t slab_cells = static_cast<std::size_t>(nx) * ny;
   const bool bitmap = slab_cells <= bitmap_limit;
   const std::size_t words = bitmap ? (slab_cells + 63) / 64 : 0;
-  tbb::enumerable_thread_specific<std::pair<std::vector<std::uint64_t>, std::vector<std::uint64_t>>> bitmaps(
-      [&] { return std::pair(std::vector<std::uint64_t>(words, 0), std::vector<std::uint64_t>(words, 0)); });
+  tbb::enumerable_thread_specific<Bitmaps> bitmaps([&] {
+    return Bitmaps{std::vector<std::uint64_t>(words, 0), std::vector<std::uint64_t>(words, 0),
+                   std::vector<std::uint64_t>((words + 63) / 64, 0)};
+  });
   tbb::parallel_for(std::uint32_t(0), nz, [&](std::uint32_t k) {
     std::vector<std::uint64_t>& cells = out[k];
-    std::vector<std::uint64_t>* any = nullptr;
-    std::vector<std::uint64_t>* no_data_bits = nullptr;
-    if (bitmap) {
-      auto& b = bitmaps.local();
-      any = &b.first;
-      no_data_bits = &b.second;
-    }
+    Bitmaps* bits = bitmap ? &bitmaps.local() : nullptr;
     auto add = [&](std::uint32_t i, std::uint32_t j, bool no_data) {
       if (bitmap) {
-        const std::size_t bit = static_cast<std::size_t>(j) * nx + i;
-        (*any)[bit >> 6] |= std::uint64_t(1) << (bit & 63);
-        (*no_data_bits)[bit >> 6] |= std::uint64_t(no_data) << (bit & 63);
+        const std::size_t bit = static_cast<std::size_t>(j) * nx + i, w = bit >> 6;
+        bits->any[w] |= std::uint64_t(1) << (bit & 63);
+        bits->no_data[w] |= std::uint64_t(no_data) << (bit & 63);
+        bits->words[w >> 6] |= std::uint64_t(1) << (w & 63);
       } else {
         cells.push_back((std::uint64_t(j) << 22 | i) << 1 | std::uint64_t(no_data));
       }
@@ -710,19 +712,24 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t b
         });
     if (bitmap) {
       // Read back in order (j, then i) and cleared for the thread's next slab.
+      auto for_each_word = [&](auto&& f) {
+        for (std::size_t q = 0; q < bits->words.size(); ++q)
+          for (std::uint64_t m = bits->words[q]; m != 0; m &= m - 1) f(q * 64 + static_cast<std::size_t>(std::countr_zero(m)));
+      };
       std::size_t count = 0;
-      for (std::size_t w = 0; w < words; ++w) count += static_cast<std::size_t>(std::popcount((*any)[w]));
+      for_each_word([&](std::size_t w) { count += static_cast<std::size_t>(std::popcount(bits->any[w])); });
       cells.reserve(count);
-      for (std::size_t w = 0; w < words; ++w) {
-        for (std::uint64_t a = (*any)[w]; a != 0; a &= a - 1) {
+      for_each_word([&](std::size_t w) {
+        for (std::uint64_t a = bits->any[w]; a != 0; a &= a - 1) {
           const int b = std::countr_zero(a);
           const std::size_t bit = w * 64 + static_cast<std::size_t>(b);
           const auto i = static_cast<std::uint32_t>(bit % nx), j = static_cast<std::uint32_t>(bit / nx);
-          cells.push_back((std::uint64_t(j) << 22 | i) << 1 | (((*no_data_bits)[w] >> b) & 1));
+          cells.push_back((std::uint64_t(j) << 22 | i) << 1 | ((bits->no_data[w] >> b) & 1));
         }
-        (*any)[w] = 0;
-        (*no_data_bits)[w] = 0;
-      }
+        bits->any[w] = 0;
+        bits->no_data[w] = 0;
+      });
+      std::fill(bits->words.begin(), bits->words.end(), 0);
       return;
     }
     // Sorted and unique by cell; a cell is without data when any of its edges is.
