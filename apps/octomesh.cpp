@@ -589,7 +589,7 @@ int run_check(const CheckArgs& args) {
 // octree's levels per refinement round) then pays its page faults again. Keeping blocks up
 // to 32 MB on the heap and the freed heap mapped removes most of them (fandisk N = 1024:
 // page faults 12% of the run; bench/RESULTS.md has the before/after figures).
-void tune_allocator() {
+static void tune_allocator() {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }

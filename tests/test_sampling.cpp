@@ -199,7 +199,8 @@ TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
   open.tri.resize(open.tri.size() - 3 * 48);  // one ring of the cap off: a hole
   std::vector<std::pair<std::string, test::Sampled>> cases;
   cases.emplace_back("bracket", test::sample(test::model("bracket.stl"), FrameOptions{40, 0, 1}));
-  cases.emplace_back("torus graded", test::sample(test::model("torus.stl"), Frame::from_planes(planes, bounds_of(test::model("torus.stl")))));
+  const TriangleMesh torus = test::model("torus.stl");
+  cases.emplace_back("torus graded", test::sample(torus, Frame::from_planes(planes, bounds_of(torus))));
   cases.emplace_back("open sphere", test::sample(open, FrameOptions{30, 0, 1}));
   // Signs by the crossings' vote: across the hole they change where no crossing is.
   cases.emplace_back("open sphere voted", test::sample(open, FrameOptions{30, 0, 1}, {SignMethod::crossings}));
@@ -214,11 +215,11 @@ TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
           bool any = false, no_data = false;
           for (int axis = 0; axis < 3; ++axis)
             for (int e = 0; e < 4; ++e) {
+              const int au = (axis + 1) % 3, av = (axis + 2) % 3;
               std::uint32_t v[3] = {i, j, k};
-              v[(axis + 1) % 3] += e & 1;
-              v[(axis + 2) % 3] += e >> 1;
-              if (v[axis] + 1 >= n[axis] || v[(axis + 1) % 3] >= n[(axis + 1) % 3] || v[(axis + 2) % 3] >= n[(axis + 2) % 3])
-                continue;
+              v[au] += e & 1;
+              v[av] += e >> 1;
+              if (v[axis] + 1 >= n[axis] || v[au] >= n[au] || v[av] >= n[av]) continue;
               std::uint32_t w[3] = {v[0], v[1], v[2]};
               ++w[axis];
               const bool crossing = !g.edge(axis, v[0], v[1], v[2]).empty();

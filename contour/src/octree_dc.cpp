@@ -49,8 +49,10 @@ class OctreeContourer {
     std::array<std::uint32_t, 4> v;
     for (int m = 0; m < 4; ++m) {
       std::uint32_t id = t_.first_vertex(q[m]);
-      if (t_.vertex_count(q[m]) > 1)  // a grid cell with several polygons
-        id += static_cast<std::uint32_t>(g_.dc_cell_case(t_.origin(q[m]), t_.corner_case(q[m])).polygon_of_edge[a * 4 + quad_local_edge[m]]);
+      if (t_.vertex_count(q[m]) > 1) {  // a grid cell with several polygons
+        const detail::McCase& mc = g_.dc_cell_case(t_.origin(q[m]), t_.corner_case(q[m]));
+        id += static_cast<std::uint32_t>(mc.polygon_of_edge[a * 4 + quad_local_edge[m]]);
+      }
       v[m] = id;
     }
     if (!in0) std::swap(v[1], v[3]);  // the surface faces -a

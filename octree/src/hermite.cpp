@@ -714,7 +714,8 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t b
       // Read back in order (j, then i) and cleared for the thread's next slab.
       auto for_each_word = [&](auto&& f) {
         for (std::size_t q = 0; q < bits->words.size(); ++q)
-          for (std::uint64_t m = bits->words[q]; m != 0; m &= m - 1) f(q * 64 + static_cast<std::size_t>(std::countr_zero(m)));
+          for (std::uint64_t m = bits->words[q]; m != 0; m &= m - 1)
+            f(q * 64 + static_cast<std::size_t>(std::countr_zero(m)));
       };
       std::size_t count = 0;
       for_each_word([&](std::size_t w) { count += static_cast<std::size_t>(std::popcount(bits->any[w])); });

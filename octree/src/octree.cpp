@@ -470,9 +470,9 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       lvl.corner_case[n] = static_cast<std::uint8_t>(grid.corner_case(origin, s));
-      lvl.first_vertex[n + 1] =
-          L == D && !dmc ? std::max<std::uint32_t>(1, static_cast<std::uint32_t>(grid.dc_cell_case(origin, lvl.corner_case[n]).polygons.size()))
-                         : 1;
+      const bool per_polygon = L == D && !dmc;  // DC's grid cells: a vertex per polygon
+      const std::size_t polygons = per_polygon ? grid.dc_cell_case(origin, lvl.corner_case[n]).polygons.size() : 1;
+      lvl.first_vertex[n + 1] = static_cast<std::uint32_t>(std::max<std::size_t>(1, polygons));
     });
   }
   // Counts sit at first_vertex[n + 1]; turn them into offsets over all levels.
@@ -509,7 +509,8 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       const Box box = node_box(frame, origin, s);
-      const detail::McCase& mc = L == D && !dmc ? grid.dc_cell_case(origin, lvl.corner_case[n]) : table[lvl.corner_case[n]];
+      const detail::McCase& mc =
+          L == D && !dmc ? grid.dc_cell_case(origin, lvl.corner_case[n]) : table[lvl.corner_case[n]];
       const std::size_t comps = mc.polygons.size() > 1 && !dmc ? mc.polygons.size() : 1;
       for (std::size_t comp = 0; comp < comps; ++comp) {
         Qef qef;

@@ -260,7 +260,9 @@ class HermiteGrid {
   /// there (a non-manifold edge), so that face joins its inside corners instead; the rule
   /// depends on the two cells alone, so both decide alike, and after joining each cell has
   /// a polygon per segment of the face.
-  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o) const { return dc_cell_case(o, corner_case(o)); }
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o) const {
+    return dc_cell_case(o, corner_case(o));
+  }
   /// The same, given the cell's corner case.
   const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const;
   /// Every grid edge that holds at least one crossing (inside_first is unused).
