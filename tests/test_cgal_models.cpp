@@ -150,6 +150,23 @@ TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   EXPECT_LE(d.hausdorff, 3 * h);
 }
 
+// The bracket (models/, no download needed): bolt holes through plates 8 units thick,
+// fillets and the sharp edges between them.
+TEST(Bracket, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
+  const auto s = test::sample(test::model("bracket.stl"), FrameOptions{256, 0, 1});
+  const TriangleMesh m = dmc(s);
+  const auto t = test::topology(m);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), -4);  // genus 3: the three bolt holes
+  const double h = s.frame.min_spacing();
+  const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 2, 30});
+  print_distance("bracket DMC N=256", m, d, h);
+  EXPECT_LE(d.feature_mean, 0.05 * h);  // the sharp edges survive
+  EXPECT_LE(d.mean, 0.05 * h);
+  // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
+  EXPECT_LE(d.hausdorff, 3 * h);
+}
+
 TEST(CheckOnCgalData, VerdictsOnKnownMeshes) {
   struct Case {
     const char* name;
