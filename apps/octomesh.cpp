@@ -328,7 +328,8 @@ int run_mesh(const MeshArgs& args) {
                    {"degenerate_dropped", ds.degenerate_dropped}, {"forced_diagonals", ds.forced_diagonals},
                    {"collapsed_edges", ds.collapsed_edges},       {"tiny_components", ds.tiny_components},
                    {"split_vertices", ds.split_vertices},
-                   {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges}};
+                   {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges},
+                   {"far_cells", ds.far_cells}};
     } else {
       // A level set as input has no triangles to measure the error against.
       octomesh::DcRefineStats rs;
@@ -431,6 +432,7 @@ int run_mesh(const MeshArgs& args) {
       settings["near"] = args.dmc.near;
       settings["snap"] = args.dmc.snap;
       settings["max leaf"] = args.dmc.max_leaf_cells;
+      settings["max error"] = args.dmc.max_error;
     }
     Json data = {{"title", "octomesh " + args.method + ": " + std::filesystem::path(args.output).filename().string()},
                  {"subtitle", args.input + " → " + args.output},
@@ -660,6 +662,11 @@ int main(int argc, char** argv) {
   mesh->add_option("--dmc-rounds", m.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
       ->capture_default_str()
       ->check(CLI::Range(0, 64));
+  mesh->add_option("--dmc-max-error", m.dmc.max_error,
+                   "dmc: split the leaves of dual cells with a triangle farther than this from the input "
+                   "(finest cells; 0: off)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
   mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");

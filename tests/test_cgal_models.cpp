@@ -146,8 +146,9 @@ TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   print_distance("fandisk DMC N=256", m, d, h);
   EXPECT_LE(d.feature_mean, 0.1 * h);  // the sharp edges survive
   EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 10);
-  // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
-  EXPECT_LE(d.hausdorff, 3 * h);
+  // Leaves whose triangles stray more than a cell split (DmcOptions::max_error); 1.32
+  // cells are left where the input's edges run between dual vertices (2.57 without).
+  EXPECT_LE(d.hausdorff, 1.6 * h);
 }
 
 // The bracket (models/, no download needed): bolt holes through plates 8 units thick,
@@ -163,8 +164,8 @@ TEST(Bracket, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   print_distance("bracket DMC N=256", m, d, h);
   EXPECT_LE(d.feature_mean, 0.05 * h);  // the sharp edges survive
   EXPECT_LE(d.mean, 0.05 * h);
-  // Known gap, bounded so it cannot grow silently: coarse leaves cut into the surface.
-  EXPECT_LE(d.hausdorff, 3 * h);
+  // Within a cell: leaves whose triangles stray farther split (2.07 cells without).
+  EXPECT_LE(d.hausdorff, h);
 }
 
 TEST(CheckOnCgalData, VerdictsOnKnownMeshes) {

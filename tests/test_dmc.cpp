@@ -318,6 +318,46 @@ TEST(Dmc, ThinRoomSurvivesWhereDualContouringLosesItsWalls) {
   EXPECT_LT(m.triangle_count(), dc.triangle_count() / 3);
 }
 
+// A coarse leaf's vertex can stand for too much: on the bracket at N = 256 triangles cut
+// across the air by two cells. Leaves of dual cells with a triangle farther than
+// DmcOptions::max_error (a cell) from the input split until none is left.
+TEST(Dmc, LeavesWhoseTrianglesStrayFromTheInputSplit) {
+  const auto s = test::sample(test::model("bracket.stl"), FrameOptions{256, 0, 1});
+  const double h = s.frame.min_spacing();
+  // The farthest of each triangle's centroid and edge midpoints from the input.
+  auto worst = [&](const TriangleMesh& m) {
+    double w = 0;
+    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+      Vec3 c[3];
+      for (int k = 0; k < 3; ++k) {
+        const auto p = m.vertex(m.tri[3 * t + k]);
+        c[k] = Vec3(p[0], p[1], p[2]) - s.scene->centre();
+      }
+      for (const Vec3& q : {Vec3((c[0] + c[1] + c[2]) / 3), Vec3(0.5 * (c[0] + c[1])), Vec3(0.5 * (c[1] + c[2])),
+                            Vec3(0.5 * (c[2] + c[0]))})
+        w = std::max(w, s.scene->distance_within(q, 10 * h));
+    }
+    return w;
+  };
+  DmcOptions off;
+  off.max_error = 0;
+  DmcStats st_off, st_on;
+  const Octree t_off = build_dmc_octree(s.grid, *s.scene, {}, off, &st_off);
+  const TriangleMesh m_off = dual_marching_cubes(t_off, s.grid, *s.scene, off);
+  const Octree t_on = build_dmc_octree(s.grid, *s.scene, {}, {}, &st_on);
+  const TriangleMesh m_on = dual_marching_cubes(t_on, s.grid, *s.scene);
+  const double w_off = worst(m_off), w_on = worst(m_on);
+  std::printf("bracket DMC N=256: farthest triangle point %.2f cells (%zu leaves) without, %.2f cells (%zu leaves) with\n",
+              w_off / h, t_off.leaves().size(), w_on / h, t_on.leaves().size());
+  EXPECT_GT(w_off, 1.5 * h);  // the gap is there without the rounds
+  EXPECT_LE(w_on, 1.01 * h);  // collapsing edges shorter than the snap distance moves a vertex a little
+  EXPECT_EQ(st_on.far_cells, 0u);
+  EXPECT_GT(t_on.leaves().size(), t_off.leaves().size());
+  const auto t = test::topology(m_on);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), -4);
+}
+
 TEST(Dmc, SameOutputForAnyThreadCount) {
   auto run = [](int threads) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);

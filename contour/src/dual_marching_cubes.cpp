@@ -187,6 +187,8 @@ class DualField {
   double near() const { return near_; }
   /// Distance to the input when within the near distance, +infinity otherwise.
   double distance(const Vec3& p) const { return scene_.distance_within(p - scene_.centre(), near_); }
+  /// Distance to the input when within r, +infinity otherwise.
+  double distance_within(const Vec3& p, double r) const { return scene_.distance_within(p - scene_.centre(), r); }
 
   std::vector<Node> leaves;  // by octree vertex index (one vertex per leaf)
   std::vector<Vec3> pos;
@@ -450,6 +452,11 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
   return split;
 }
 
+namespace {
+TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options,
+                         DmcStats* stats, std::vector<std::uint64_t>* far);
+}  // namespace
+
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
   options.contouring = OctreeOptions::Contouring::dmc;
@@ -463,7 +470,12 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     options.split = split;
     Octree tree = build_octree(grid, options);
     std::size_t bad = 0;
-    const std::vector<std::uint64_t> more = dmc_conflicts(tree, grid, scene, dmc, &bad);
+    std::vector<std::uint64_t> more = dmc_conflicts(tree, grid, scene, dmc, &bad);
+    if (more.empty() && dmc.max_error > 0) {  // the topology holds: now the distance
+      DmcStats contoured;
+      contour_dmc(tree, grid, scene, dmc, &contoured, &more);
+      if (stats) stats->far_cells = contoured.far_cells;
+    }
     if (stats) {
       stats->refinement_rounds = round;
       stats->conflicting_edges = bad;
@@ -475,8 +487,12 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
   }
 }
 
-TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
-                                 const DmcOptions& options, DmcStats* stats) {
+namespace {
+
+/// Dual Marching Cubes; with `far`, also the leaves to split for the triangles that stray
+/// farther than options.max_error from the input (keys as Octree::key).
+TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options,
+                         DmcStats* stats, std::vector<std::uint64_t>* far) {
   const double h = grid.frame().min_spacing();
   const double snap = options.snap * h;
   DualField field(tree, grid, scene, options);
@@ -606,6 +622,40 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
     }
   });
 
+  // Triangles that stray from the input: a coarse leaf's vertex stands for too much of
+  // it (a concave corner cut across the air between a fin and the body, a flat fold of
+  // two triangles between the same vertices). Tested at the centroid and the edge
+  // midpoints, before the short edges are collapsed; their cells' coarsest leaves split.
+  std::size_t far_triangles = 0;
+  if (far) {
+    const double tol = options.max_error * h;
+    const std::size_t nv = field.leaves.size();
+    std::vector<std::uint8_t> bad(corners.size(), 0);
+    tbb::parallel_for(std::size_t(0), corners.size(), [&](std::size_t c) {
+      for (std::size_t f = tri_first[c]; f < tri_first[c + 1] && !bad[c]; ++f) {
+        if (tri[3 * f] == none) continue;
+        const Vec3 &a = crossing[tri[3 * f]], &b = crossing[tri[3 * f + 1]], &d = crossing[tri[3 * f + 2]];
+        for (const Vec3& q : {Vec3((a + b + d) / 3), Vec3(0.5 * (a + b)), Vec3(0.5 * (b + d)), Vec3(0.5 * (d + a))})
+          if (!(field.distance_within(q, tol) <= tol)) {
+            bad[c] = 1;
+            break;
+          }
+      }
+    });
+    for (std::size_t c = 0; c < corners.size(); ++c) {
+      if (!bad[c]) continue;
+      ++far_triangles;
+      int lo = tree.depth();
+      for (std::uint32_t v : corners[c])
+        if (v < nv) lo = std::min<int>(lo, field.leaves[v].level);
+      if (lo >= tree.depth()) continue;  // grid cells cannot split
+      for (std::uint32_t v : corners[c])
+        if (v < nv && field.leaves[v].level == lo) far->push_back(tree.key(field.leaves[v]));
+    }
+    std::sort(far->begin(), far->end());
+    far->erase(std::unique(far->begin(), far->end()), far->end());
+  }
+
   // The surface, one vertex per sign-changing dual edge, then without its short edges.
   TriangleMesh mesh;
   mesh.xyz.resize(3 * crossing.size());
@@ -649,8 +699,16 @@ TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, co
     stats->split_vertices = split;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
+    if (far) stats->far_cells = far_triangles;
   }
   return mesh;
+}
+
+}  // namespace
+
+TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                 const DmcOptions& options, DmcStats* stats) {
+  return contour_dmc(tree, grid, scene, options, stats, nullptr);
 }
 
 }  // namespace octomesh

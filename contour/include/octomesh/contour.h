@@ -97,6 +97,9 @@ struct DmcOptions {
   double snap = 0.01;
   /// Rounds of refinement by build_dmc_octree.
   int max_rounds = 12;
+  /// build_dmc_octree also splits the leaves of dual cells with a triangle farther than
+  /// this from the input (finest cells; 0: no such rounds), once no dual edge conflicts.
+  double max_error = 1.0;
   /// build_dmc_octree keeps leaves at most this many finest cells wide (a power of two; 0:
   /// no limit). Bigger leaves let a dual vertex on the surface stand for too much air or
   /// solid: at 4, DMC's topology was right on every model in models/ and fandisk at N = 256;
@@ -119,6 +122,7 @@ struct DmcStats {
   std::size_t split_vertices = 0;      ///< vertex copies keeping touching sheets apart (2-manifold)
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
+  std::size_t far_cells = 0;           ///< dual cells with a triangle farther than max_error (last round)
 };
 
 /// A cell of the octree's dual grid: corner c is the leaf on side c of the octree vertex
