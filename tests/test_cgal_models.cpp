@@ -237,7 +237,9 @@ TEST(OpenModels, ComeOutClosedAndCoverTheirInput) {
     const TriangleMesh m = dual_contour(build_octree(s.grid, {}), s.grid);
     const auto t = test::topology(m);
     EXPECT_TRUE(t.closed_manifold()) << c.name;
-    if (c.euler != 0) EXPECT_EQ(t.euler(), c.euler) << c.name;
+    if (c.euler != 0) {
+      EXPECT_EQ(t.euler(), c.euler) << c.name;
+    }
     const double h = s.frame.min_spacing();
     DistanceOptions o;
     o.sample_spacing = h / 2;
@@ -246,6 +248,8 @@ TEST(OpenModels, ComeOutClosedAndCoverTheirInput) {
                 "crossings\n",
                 c.name, m.triangle_count(), t.euler(), d.ref_to_mesh / h, s.grid.stats().winding_evaluations,
                 s.grid.stats().closure_crossings);
-    if (c.covered) EXPECT_LE(d.ref_to_mesh, 1.5 * h) << c.name;
+    if (c.covered) {
+      EXPECT_LE(d.ref_to_mesh, 1.5 * h) << c.name;
+    }
   }
 }

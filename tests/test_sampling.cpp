@@ -233,7 +233,9 @@ TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
     std::size_t cells = 0;
     for (const auto& slab : expected) cells += slab.size();
     EXPECT_GT(cells, 1000u) << name;
-    if (name == "open sphere voted") EXPECT_GT(flagged, 0u);
+    if (name == "open sphere voted") {
+      EXPECT_GT(flagged, 0u);
+    }
     EXPECT_EQ(g.surface_cells(), expected) << name << " (bitmap)";
     EXPECT_EQ(g.surface_cells(0), expected) << name << " (sorted)";
     std::printf("%s: %zu surface cells, %zu around a sign change without a crossing\n", name.c_str(), cells, flagged);

@@ -489,8 +489,9 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
 
 namespace {
 
-/// Dual Marching Cubes; with `far`, also the leaves to split for the triangles that stray
-/// farther than options.max_error from the input (keys as Octree::key).
+/// Dual Marching Cubes; with `far`, only the leaves to split for the triangles that stray
+/// farther than options.max_error from the input (keys as Octree::key; sorted, unique;
+/// stats->far_cells) and an empty mesh.
 TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options,
                          DmcStats* stats, std::vector<std::uint64_t>* far) {
   const double h = grid.frame().min_spacing();
@@ -626,8 +627,8 @@ TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scen
   // it (a concave corner cut across the air between a fin and the body, a flat fold of
   // two triangles between the same vertices). Tested at the centroid and the edge
   // midpoints, before the short edges are collapsed; their cells' coarsest leaves split.
-  std::size_t far_triangles = 0;
   if (far) {
+    std::size_t far_cells = 0;
     const double tol = options.max_error * h;
     const std::size_t nv = field.leaves.size();
     std::vector<std::uint8_t> bad(corners.size(), 0);
@@ -644,7 +645,7 @@ TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scen
     });
     for (std::size_t c = 0; c < corners.size(); ++c) {
       if (!bad[c]) continue;
-      ++far_triangles;
+      ++far_cells;
       int lo = tree.depth();
       for (std::uint32_t v : corners[c])
         if (v < nv) lo = std::min<int>(lo, field.leaves[v].level);
@@ -654,6 +655,8 @@ TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scen
     }
     std::sort(far->begin(), far->end());
     far->erase(std::unique(far->begin(), far->end()), far->end());
+    if (stats) stats->far_cells = far_cells;
+    return {};
   }
 
   // The surface, one vertex per sign-changing dual edge, then without its short edges.
@@ -699,7 +702,6 @@ TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scen
     stats->split_vertices = split;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
-    if (far) stats->far_cells = far_triangles;
   }
   return mesh;
 }

@@ -148,8 +148,9 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
                                          const DmcOptions& options = {}, std::size_t* conflicting_edges = nullptr);
 
 /// The octree for Dual Marching Cubes: build_octree in its dmc mode, then, round after
-/// round, the leaves dmc_conflicts names are split (OctreeOptions::split) until none is
-/// left or max_rounds is reached.
+/// round, the leaves dmc_conflicts names are split (OctreeOptions::split); in a round
+/// with none to split, the coarsest leaves of the dual cells with a triangle farther than
+/// DmcOptions::max_error from the input are; until none is left or max_rounds is reached.
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
