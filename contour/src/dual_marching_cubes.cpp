@@ -471,10 +471,14 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     Octree tree = build_octree(grid, options);
     std::size_t bad = 0;
     std::vector<std::uint64_t> more = dmc_conflicts(tree, grid, scene, dmc, &bad);
-    if (more.empty() && dmc.max_error > 0) {  // the topology holds: now the distance
+    if (dmc.max_error > 0) {
       DmcStats contoured;
-      contour_dmc(tree, grid, scene, dmc, &contoured, &more);
+      std::vector<std::uint64_t> far;
+      contour_dmc(tree, grid, scene, dmc, &contoured, &far);
       if (stats) stats->far_cells = contoured.far_cells;
+      std::vector<std::uint64_t> both;
+      std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
+      more = std::move(both);
     }
     if (stats) {
       stats->refinement_rounds = round;

@@ -98,7 +98,7 @@ struct DmcOptions {
   /// Rounds of refinement by build_dmc_octree.
   int max_rounds = 12;
   /// build_dmc_octree also splits the leaves of dual cells with a triangle farther than
-  /// this from the input (finest cells; 0: no such rounds), once no dual edge conflicts.
+  /// this from the input (finest cells; 0: off).
   double max_error = 1.0;
   /// build_dmc_octree keeps leaves at most this many finest cells wide (a power of two; 0:
   /// no limit). Bigger leaves let a dual vertex on the surface stand for too much air or
@@ -148,9 +148,9 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
                                          const DmcOptions& options = {}, std::size_t* conflicting_edges = nullptr);
 
 /// The octree for Dual Marching Cubes: build_octree in its dmc mode, then, round after
-/// round, the leaves dmc_conflicts names are split (OctreeOptions::split); in a round
-/// with none to split, the coarsest leaves of the dual cells with a triangle farther than
-/// DmcOptions::max_error from the input are; until none is left or max_rounds is reached.
+/// round, the leaves dmc_conflicts names are split (OctreeOptions::split), and so are the
+/// coarsest leaves of the dual cells with a triangle farther than DmcOptions::max_error
+/// from the input, until none is left or max_rounds is reached.
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
