@@ -186,7 +186,7 @@ class DualField {
   Segments& segments() { return segments_.local(); }
   double near() const { return near_; }
   /// Distance to the input when within the near distance, +infinity otherwise.
-  double distance(const Vec3& p) const { return scene_.distance_within(p - scene_.centre(), near_); }
+  double distance(const Vec3& p) const { return distance_within(p, near_); }
   /// Distance to the input when within r, +infinity otherwise.
   double distance_within(const Vec3& p, double r) const { return scene_.distance_within(p - scene_.centre(), r); }
 
@@ -383,11 +383,8 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   return a < b ? (std::uint64_t(a) << 32 | b) : (std::uint64_t(b) << 32 | a);
 }
 
-}  // namespace
-
-std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
-                                         const DmcOptions& options, std::size_t* conflicting_edges) {
-  DualField field(tree, grid, scene, options);
+/// dmc_conflicts on a tree's dual field (its leaves' states are left as they are).
+std::vector<std::uint64_t> conflicts_in(DualField& field, const Octree& tree, std::size_t* conflicting_edges) {
   field.collect(true);
   // Every edge of those cells between two distinct dual vertices, one a leaf's, and every
   // face and body diagonal whose ends agree (the surface must not bulge into a cell whose
@@ -452,10 +449,16 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
   return split;
 }
 
-namespace {
-TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options,
+TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid& grid, const DmcOptions& options,
                          DmcStats* stats, std::vector<std::uint64_t>* far);
+
 }  // namespace
+
+std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                         const DmcOptions& options, std::size_t* conflicting_edges) {
+  DualField field(tree, grid, scene, options);
+  return conflicts_in(field, tree, conflicting_edges);
+}
 
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
@@ -470,11 +473,14 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     options.split = split;
     Octree tree = build_octree(grid, options);
     std::size_t bad = 0;
-    std::vector<std::uint64_t> more = dmc_conflicts(tree, grid, scene, dmc, &bad);
+    // One dual field for both checks: the leaves' states cost a distance query and
+    // segment rays each.
+    DualField field(tree, grid, scene, dmc);
+    std::vector<std::uint64_t> more = conflicts_in(field, tree, &bad);
     if (dmc.max_error > 0) {
       DmcStats contoured;
       std::vector<std::uint64_t> far;
-      contour_dmc(tree, grid, scene, dmc, &contoured, &far);
+      contour_dmc(field, tree, grid, dmc, &contoured, &far);
       if (stats) stats->far_cells = contoured.far_cells;
       std::vector<std::uint64_t> both;
       std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
@@ -493,14 +499,13 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
 
 namespace {
 
-/// Dual Marching Cubes; with `far`, only the leaves to split for the triangles that stray
-/// farther than options.max_error from the input (keys as Octree::key; sorted, unique;
-/// stats->far_cells) and an empty mesh.
-TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options,
+/// Dual Marching Cubes on a tree's dual field; with `far`, only the leaves to split for
+/// the triangles that stray farther than options.max_error from the input (keys as
+/// Octree::key; sorted, unique; stats->far_cells) and an empty mesh.
+TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid& grid, const DmcOptions& options,
                          DmcStats* stats, std::vector<std::uint64_t>* far) {
   const double h = grid.frame().min_spacing();
   const double snap = options.snap * h;
-  DualField field(tree, grid, scene, options);
   field.collect(false);
   const std::size_t flipped = field.flip_isolated();
   if (flipped) field.collect(false);
@@ -714,7 +719,8 @@ TriangleMesh contour_dmc(const Octree& tree, const HermiteGrid& grid, const Scen
 
 TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
                                  const DmcOptions& options, DmcStats* stats) {
-  return contour_dmc(tree, grid, scene, options, stats, nullptr);
+  DualField field(tree, grid, scene, options);
+  return contour_dmc(field, tree, grid, options, stats, nullptr);
 }
 
 }  // namespace octomesh
