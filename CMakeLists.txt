@@ -23,6 +23,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+# The libraries also go into the Python extension module (a shared object).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 # ASan + UBSan for the whole build (scripts/sanitize); the tests then carry the label
 # "sanitize" as well.
@@ -40,6 +42,10 @@ if(OCTOMESH_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+if(OCTOMESH_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_subdirectory(io)
 add_subdirectory(qef)
 add_subdirectory(octree)
@@ -47,10 +53,11 @@ add_subdirectory(contour)
 add_subdirectory(verify)
 add_subdirectory(report)
 add_subdirectory(vdb)
+add_subdirectory(mesher)
 add_subdirectory(apps)
+add_subdirectory(python)
 add_subdirectory(bench)
 
 if(OCTOMESH_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()

@@ -1,3 +1,3 @@
-add_executable(octomesh octomesh.cpp check.cpp memory.cpp report_page.cpp)
-target_link_libraries(octomesh PRIVATE octomesh::io octomesh::octree octomesh::contour octomesh::verify octomesh::report octomesh::vdb CLI11::CLI11
+add_executable(octomesh octomesh.cpp progress.cpp report_page.cpp)
+target_link_libraries(octomesh PRIVATE octomesh::mesher octomesh::io octomesh::report octomesh::verify CLI11::CLI11
                       nlohmann_json::nlohmann_json TBB::tbb)

@@ -1,99 +1,83 @@
-// octomesh: triangle-mesh CAD models to dual-contoured surface meshes.
-//
-// Exit codes: 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not written,
-// 4 a --require failed, 5 out of memory or internal error.
+// octomesh: triangle-mesh CAD models to dual-contoured surface meshes. Option parsing,
+// the pipeline call (mesher/), writing and printing; exit codes from the error's kind
+// (octomesh::exit_code): 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not
+// written, 4 a --require failed, 5 out of memory or internal error, 130 interrupted.
 #include <malloc.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <nlohmann/json.hpp>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-#include <tbb/global_control.h>
 
-#include "check.h"
-#include "memory.h"
-#include "report_page.h"
-#include "octomesh/check.h"
-#include "octomesh/contour.h"
 #include "octomesh/io.h"
-#include "octomesh/octree.h"
-#include "octomesh/vdb.h"
+#include "octomesh/mesher.h"
+#include "progress.h"
+#include "report_page.h"
 
 namespace {
 
-using octomesh::Frame;
-using Json = nlohmann::ordered_json;
+using octomesh::Error;
+using octomesh::ErrorKind;
+using octomesh::Json;
 
-enum Exit { ok = 0, usage = 1, bad_input = 2, bad_output = 3, requirement_failed = 4, internal = 5 };
+enum Exit { ok = 0, usage = 1, requirement_failed = 4 };
 
 const std::map<std::string, octomesh::SignMethod> sign_methods = {{"auto", octomesh::SignMethod::automatic},
                                                                   {"crossings", octomesh::SignMethod::crossings},
                                                                   {"winding", octomesh::SignMethod::winding}};
 
-constexpr const char* no_solid =
-    "the surface encloses no solid: no grid vertex has a winding number of 1/2 or more (an open sheet, such as a "
-    "single plane, bounds nothing)";
-
-std::size_t memory_limit(double gb) {
-  return gb > 0 ? static_cast<std::size_t>(gb * 1e9)
-                : static_cast<std::size_t>(0.8 * static_cast<double>(octomesh::app::available_memory()));
+// Ctrl-C: the first SIGINT (or SIGTERM) asks the run to stop (it polls this flag a few
+// times a second and throws Error(cancelled) before any output is written); a second one
+// ends the process at once.
+std::atomic<bool> interrupted{false};
+extern "C" void on_interrupt(int sig) {
+  interrupted.store(true);
+  std::signal(sig, SIG_DFL);
 }
 
-/// Before sampling: the per-line arrays and, from the surface area, the crossings and
-/// everything that grows with them.
-void check_memory_before_sampling(std::size_t limit, const octomesh::TriangleMesh& mesh, const Frame& frame,
-                                  double per_crossing, bool open) {
-  const double crossings = octomesh::expected_crossings(mesh, frame);
-  // Open input also builds the winding number's tree over the triangles.
-  const double tree = open ? octomesh::WindingNumber::bytes_per_triangle * static_cast<double>(mesh.triangle_count()) : 0;
-  char what[160];
-  std::snprintf(what, sizeof what, "%u x %u x %u cells, about %.3g crossings predicted from the surface area",
-                frame.cells(0), frame.cells(1), frame.cells(2), crossings);
-  octomesh::app::check_memory(limit,
-                              static_cast<double>(octomesh::line_array_bytes(frame)) + crossings * per_crossing + tree,
-                              what);
+/// Hooks that print progress and stop on Ctrl-C.
+octomesh::RunHooks cli_hooks(octomesh::app::ProgressPrinter& printer) {
+  octomesh::RunHooks hooks;
+  hooks.progress = [&printer](std::string_view stage, std::size_t done, std::size_t total) {
+    printer.report(stage, done, total);
+  };
+  hooks.cancelled = [] { return interrupted.load(); };
+  return hooks;
 }
 
-Json orientation_json(const octomesh::OrientStats& o) {
-  return {{"shells", o.shells},
-          {"faces_flipped", o.faces_flipped},
-          {"shells_without_orientation", o.shells_without_orientation},
-          {"open_edges", o.open_edges},
-          {"reversed", o.reversed}};
+/// Runs a pipeline call; its errors about the input (a mesh in memory there) name the
+/// file: the mesh lines' for errors about them, else the input's.
+template <class F>
+auto naming_the_input(const std::string& input, const std::string& mesh_lines, F&& call) {
+  try {
+    return call();
+  } catch (const Error& e) {
+    if ((e.kind() != ErrorKind::invalid_input && e.kind() != ErrorKind::resource_limit) || !e.file().empty()) throw;
+    const bool lines = !mesh_lines.empty() && std::string_view(e.what()).starts_with("mesh lines");
+    throw Error(e.kind(), e.what(), lines ? mesh_lines : input);
+  }
 }
 
-Json signs_json(const octomesh::SamplingStats& ss) {
-  return {{"by_crossings", ss.vertices_by_crossings},
-          {"by_vote", ss.vertices_by_vote},
-          {"by_winding_number", ss.vertices_by_winding},
-          {"winding_evaluations", ss.winding_evaluations},
-          {"closure_crossings", ss.closure_crossings},
-          {"closure_missed", ss.closure_missed}};
+void throw_if_interrupted() {
+  if (interrupted.load()) throw Error(ErrorKind::cancelled, "interrupted");
 }
+
 struct MeshArgs {
-  std::string input, output, mesh_lines, stats_file, method = "dc";
-  int resolution = 256;
-  double voxel_size = 0;
-  int threads = 0;
-  double eigen_threshold = octomesh::QefOptions{}.eigen_threshold;
-  octomesh::OctreeOptions octree;
-  octomesh::DmcOptions dmc;
-  octomesh::DcRefineOptions refine;
-  bool fix_intersections = true;
-  int max_depth = 0;
-  bool uniform = false;
+  std::string input, output, mesh_lines, stats_file, method = "dc", progress = "auto";
+  octomesh::MeshOptions options;  // filled by the parser, except what needs a file (mesh lines)
   bool check = false;
   std::string report, vdb;
   double band = 3;
   std::vector<std::string> require;
-  octomesh::SignMethod sign = octomesh::SignMethod::automatic;
   double memory_limit_gb = 0;  // 0: 80% of the machine's (or the cgroup's) memory
   bool verbose = false, quiet = false;
 };
@@ -102,7 +86,7 @@ struct CheckArgs {
   std::string mesh, reference, json, report;
   int image_size = 480;
   std::vector<std::string> require;
-  octomesh::app::CheckSettings settings;
+  octomesh::CheckSettings settings;
   bool no_self_intersections = false;
   bool quiet = false;
 };
@@ -112,19 +96,6 @@ double peak_memory_mb() {
   getrusage(RUSAGE_SELF, &ru);
   return static_cast<double>(ru.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
-
-class Stopwatch {
- public:
-  double lap() {
-    const auto now = std::chrono::steady_clock::now();
-    const double s = std::chrono::duration<double>(now - last_).count();
-    last_ = now;
-    return s;
-  }
-
- private:
-  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
-};
 
 /// Reads the mesh-lines JSON ({"x": [...], "y": [...], "z": [...]}); throws InputError.
 std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
@@ -149,31 +120,13 @@ std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
   return planes;
 }
 
-Json level_set_json(const std::string& file, const octomesh::LevelSet& ls, const octomesh::LevelSetStats& s) {
-  return {{"file", file},
-          {"voxel_size", ls.voxel_size()},
-          {"background", ls.background()},
-          {"active_voxels", s.active_voxels},
-          {"inside_voxels", s.inside_voxels},
-          {"candidate_voxels", s.candidates},
-          {"uncertain_sign_voxels", s.uncertain_sign},
-          {"bytes", s.bytes}};
-}
-
 bool same_file(const std::string& a, const std::string& b) {
   std::error_code ec;
   return std::filesystem::exists(b, ec) && std::filesystem::equivalent(a, b, ec);
 }
 
-int run_mesh(const MeshArgs& args) {
-  const bool progress = !args.quiet && isatty(STDERR_FILENO);
-  auto note = [&](const char* stage) {
-    if (progress) std::fprintf(stderr, "\r\033[K%s...", stage);
-  };
-  std::optional<tbb::global_control> threads;
-  if (args.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, args.threads);
-
-  for (const std::string& out : {args.output, args.stats_file, args.report,
+int run_mesh(MeshArgs& args) {
+  for (const std::string& out : {args.output, args.stats_file, args.vdb, args.report,
                                  args.report.empty() ? std::string() : octomesh::app::json_path_for(args.report)})
     if (!out.empty() && same_file(args.input, out)) {
       std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", out.c_str());
@@ -185,254 +138,99 @@ int run_mesh(const MeshArgs& args) {
     std::fprintf(stderr, "octomesh: %s: unknown output format (use .obj, .ply, .stl or .off)\n", args.output.c_str());
     return usage;
   }
-
-  // Requirements are checked before any work, so a typo costs nothing.
-  const bool has_reference = std::filesystem::path(args.input).extension() != ".vdb";
-  const auto requirements = octomesh::app::parse_requirements(args.require, has_reference, true);
-
-  Json stats;
-  Json times, memory;
-  Stopwatch clock, total;
-  auto stage = [&](const char* name) {
-    times[name] = clock.lap();
-    memory[name] = peak_memory_mb();
-  };
-  // The input: a mesh, sampled by ray casting, or a level set, whose zero crossings are the
-  // Hermite data (no mesh, so no DMC and no distance checks).
-  const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
-  const std::size_t limit = memory_limit(args.memory_limit_gb);
-  // Bytes per crossing of everything after sampling: the octree and mesh, the level set.
-  const double after_sampling = (args.method == "dmc" ? octomesh::app::dmc_bytes_per_crossing
-                                                     : octomesh::app::dc_bytes_per_crossing) +
-                                (args.vdb.empty() ? 0.0 : octomesh::app::level_set_bytes_per_crossing(args.band));
-  if (vdb_input && (!args.mesh_lines.empty() || args.voxel_size > 0 || args.max_depth > 0 || !args.vdb.empty())) {
-    std::fprintf(stderr, "octomesh: a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, "
-                         "--max-depth and --vdb do not apply\n");
-    return usage;
-  }
-  if (vdb_input && args.sign != octomesh::SignMethod::automatic) {
-    std::fprintf(stderr, "octomesh: a level-set input has its signs in its values: --sign does not apply\n");
-    return usage;
-  }
-  if (!args.vdb.empty() && !args.mesh_lines.empty()) {
-    std::fprintf(stderr, "octomesh: --vdb needs a uniform grid, not --mesh-lines\n");
-    return usage;
-  }
   if (!args.vdb.empty() && std::filesystem::path(args.vdb).extension() != ".vdb") {
     std::fprintf(stderr, "octomesh: %s: the level set goes to a .vdb file\n", args.vdb.c_str());
     return usage;
   }
-  note("reading");
+  // Requirements and options are checked before any work, so a typo costs nothing.
+  const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
+  const auto requirements = octomesh::parse_requirements(args.require, !vdb_input, true);
+  octomesh::MeshOptions& o = args.options;
+  o.method = args.method == "dmc" ? octomesh::Method::dmc : args.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
+  o.memory_limit = args.memory_limit_gb * 1e9;
+  o.check = args.check || !requirements.empty() || !args.report.empty();
+  o.level_set_band = args.vdb.empty() ? 0 : args.band;
+  octomesh::validate(o);
+
+  octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(args.progress, args.quiet, isatty(STDERR_FILENO)),
+                                         stderr);
+  const octomesh::RunHooks hooks = cli_hooks(printer);
+  Json read_times;
+  auto lap = [clock = std::chrono::steady_clock::now()]() mutable {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - clock).count();
+    clock = now;
+    return s;
+  };
+  // The input: a mesh, or a level set whose zero crossings are the Hermite data (no
+  // triangles, so no distance checks).
+  printer.report("read", 0, 1);
   octomesh::ReadResult in;
   std::optional<octomesh::LevelSet> level_set;
-  if (vdb_input) {
-    try {
-      level_set = octomesh::LevelSet::read(args.input);
-    } catch (const octomesh::VdbError& e) {
-      throw octomesh::InputError(args.input, 0, e.what());
-    }
-  } else {
+  if (vdb_input)
+    level_set = octomesh::LevelSet::read(args.input);
+  else
     in = octomesh::read_mesh(args.input);
-  }
-  stage("read");
-  // Each shell consistent with most of its faces, and the whole facing outward.
-  const octomesh::OrientStats orientation = vdb_input ? octomesh::OrientStats{} : octomesh::orient_shells(in.mesh);
+  if (!args.mesh_lines.empty()) o.mesh_lines = read_mesh_lines(args.mesh_lines);
+  const double read_seconds = lap();
+  printer.report("read", 1, 1);
+  throw_if_interrupted();
 
-  Frame frame;
-  std::unique_ptr<octomesh::Scene> scene_ptr;
-  std::optional<octomesh::HermiteGrid> grid_storage;
-  if (vdb_input) {
-    note("finding zero crossings");
-    grid_storage.emplace(octomesh::hermite_from_level_set(*level_set));
-    frame = grid_storage->frame();
-    if (args.method == "dmc") {
-      // DMC casts segment rays and asks point queries, which need triangles: the level
-      // set's zero surface at voxel resolution (uniform DC) stands in as the input mesh,
-      // sampled again on the same voxels.
-      in.mesh = octomesh::dual_contour(*grid_storage);
-      scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
-      grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame, {octomesh::SignMethod::crossings}));
-    }
-    stage("sample");
-  } else {
-    const octomesh::Bounds bounds = octomesh::bounds_of(in.mesh);
-    try {
-      // --max-depth D: the grid of 2^D cells per axis, less the padding on both sides.
-      const int resolution = args.max_depth > 0 ? (1 << args.max_depth) - 2 : args.resolution;
-      frame = args.mesh_lines.empty() ? Frame::uniform(bounds, {resolution, args.voxel_size, 1})
-                                      : Frame::from_planes(read_mesh_lines(args.mesh_lines), bounds);
-    } catch (const octomesh::GridError& e) {
-      std::fprintf(stderr, "octomesh: %s%s%s\n", args.mesh_lines.empty() ? "" : args.mesh_lines.c_str(),
-                   args.mesh_lines.empty() ? "" : ": ", e.what());
-      return args.mesh_lines.empty() ? usage : bad_input;
-    }
-    note("building the BVH");
-    scene_ptr = std::make_unique<octomesh::Scene>(in.mesh, frame.centre());
-    stage("bvh");
-    check_memory_before_sampling(limit, in.mesh, frame, octomesh::app::sampling_bytes_per_crossing + after_sampling,
-                                 orientation.open_edges > 0 || args.sign == octomesh::SignMethod::winding);
-    note("casting rays");
-    octomesh::SamplingOptions so;
-    so.sign = args.sign;
-    grid_storage.emplace(octomesh::sample_hermite(*scene_ptr, frame, so));
-    stage("sample");
+  octomesh::MeshResult result = naming_the_input(args.input, args.mesh_lines, [&] {
+    return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks) : octomesh::mesh(in.mesh, o, hooks);
+  });
+  lap();
+  Json& stats = result.stats;
+  stats["input"]["file"] = args.input;
+  if (!vdb_input) {
+    // The reader dropped what it found; the pipeline's own cleaning found nothing more.
+    stats["input"]["degenerate_dropped"] = in.stats.degenerate_dropped + stats["input"]["degenerate_dropped"].get<std::size_t>();
+    stats["input"]["duplicates_dropped"] = in.stats.duplicates_dropped + stats["input"]["duplicates_dropped"].get<std::size_t>();
   }
-  const octomesh::HermiteGrid& grid = *grid_storage;
-  if (!grid.any_inside()) throw octomesh::InputError(args.input, 0, no_solid);
-  octomesh::app::check_memory(limit, static_cast<double>(grid.crossing_count()) * after_sampling,
-                              std::to_string(grid.crossing_count()) + " crossings to mesh");
-  Json vdb_stats;
-  if (!args.vdb.empty()) {
-    note("writing the level set");
-    octomesh::LevelSetOptions lo;
-    lo.band = args.band;
-    octomesh::LevelSetStats ls;
-    const octomesh::LevelSet exported = octomesh::LevelSet::from_mesh(*scene_ptr, grid, lo, &ls);
-    exported.write(args.vdb);
-    vdb_stats = level_set_json(args.vdb, exported, ls);
-    stage("vdb");
+  stats["output"]["file"] = args.output;
+  if (result.level_set) {
+    throw_if_interrupted();
+    printer.report("write vdb", 0, 1);
+    result.level_set->write(args.vdb);
+    stats["vdb"]["file"] = args.vdb;
   }
-  octomesh::ContourStats cs;
-  octomesh::ContourOptions copt;
-  copt.qef.eigen_threshold = args.eigen_threshold;
-  octomesh::TriangleMesh out;
-  Json octree_stats, dmc_stats;
-  if (args.method == "mc") {
-    note("contouring");
-    out = octomesh::marching_cubes(grid, &cs);
-  } else if (args.uniform && args.method == "dc") {
-    note("contouring");
-    out = octomesh::dual_contour(grid, copt, &cs);
-  } else {
-    note("building the octree");
-    octomesh::OctreeOptions oo = args.octree;
-    oo.qef = copt.qef;
-    if (args.uniform) oo.min_depth = octomesh::octree_depth(frame);  // every leaf at the grid level
-    octomesh::DmcStats ds;
-    octomesh::Octree tree = args.method == "dmc" ? octomesh::build_dmc_octree(grid, *scene_ptr, oo, args.dmc, &ds)
-                                                       : octomesh::build_octree(grid, oo);
-    stage("octree");
-    octree_stats = {{"depth", tree.depth()},
-                    {"nodes", tree.node_count()},
-                    {"leaves_per_level", tree.leaves_per_level()},
-                    {"bytes", tree.memory_bytes()},
-                    {"angle", oo.angle},
-                    {"error", oo.error},
-                    {"min_depth", oo.min_depth}};
-    note("contouring");
-    if (args.method == "dmc") {
-      out = octomesh::dual_marching_cubes(tree, grid, *scene_ptr, args.dmc, &ds);
-      dmc_stats = {{"dual_cells", ds.dual_cells},         {"dual_vertices", ds.dual_vertices},
-                   {"on_surface", ds.on_surface},         {"dual_edges", ds.dual_edges},
-                   {"snapped", ds.snapped},               {"unresolved", ds.unresolved},
-                   {"degenerate_dropped", ds.degenerate_dropped}, {"forced_diagonals", ds.forced_diagonals},
-                   {"collapsed_edges", ds.collapsed_edges},       {"tiny_components", ds.tiny_components},
-                   {"split_vertices", ds.split_vertices},
-                   {"refinement_rounds", ds.refinement_rounds},   {"conflicting_edges", ds.conflicting_edges},
-                   {"far_cells", ds.far_cells}};
-    } else {
-      // A level set as input has no triangles to measure the error against.
-      octomesh::DcRefineStats rs;
-      octomesh::DcRefineOptions refine = args.refine;
-      if (args.fix_intersections)
-        refine.intersections = [](const octomesh::TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-          return octomesh::self_intersecting_pairs(m, &only);
-        };
-      out = scene_ptr ? octomesh::refined_dual_contour(tree, grid, *scene_ptr, oo, refine, &cs, &rs)
-                      : octomesh::dual_contour(tree, grid, &cs);
-      tree.release_decisions();
-      octree_stats["leaves_per_level"] = tree.leaves_per_level();
-      octree_stats["refinement"] = {{"max_error_cells", scene_ptr ? args.refine.max_error : 0.0},
-                                    {"rounds", rs.rounds},
-                                    {"split_leaves", rs.split_leaves},
-                                    {"checked_triangles", rs.checked_triangles},
-                                    {"far_triangles", rs.far_triangles},
-                                    {"intersections_checked", scene_ptr && refine.intersections},
-                                    {"intersecting_pairs", rs.intersecting_pairs},
-                                    {"first_intersecting_pairs", rs.first_pairs},
-                                    {"moved_vertices", rs.moved_vertices}};
-    }
-  }
-  stage("contour");
-  note("writing");
-  octomesh::write_mesh(args.output, out);
-  stage("write");
-  bool passed = true;
-  if (args.check || !requirements.empty() || !args.report.empty()) {
-    note("checking");
-    octomesh::app::CheckSettings cs_settings;
-    cs_settings.cell = frame.min_spacing();
-    Json check = octomesh::app::check_report(out, vdb_input ? nullptr : &in.mesh, cs_settings);
-    passed = octomesh::app::evaluate_requirements(check, requirements);
-    stats["check"] = check;
-    stage("check");
-  }
-  times["total"] = total.lap();
-  if (progress) std::fprintf(stderr, "\r\033[K");
-
-  const auto& ss = grid.stats();
-  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
-  stats["input"] = {{"file", args.input},
-                    {"triangles", in.mesh.triangle_count()},
-                    {"vertices", in.mesh.vertex_count()},
-                    {"degenerate_dropped", in.stats.degenerate_dropped},
-                    {"duplicates_dropped", in.stats.duplicates_dropped},
-                    {"orientation", orientation_json(orientation)}};
-  if (vdb_input) {
-    // A level set: its voxels; for DMC the triangles above are its zero surface's.
-    stats["input"]["level_set_voxels"] = level_set->active_voxels();
-    stats["input"]["triangles_are_the_zero_surface"] = args.method == "dmc";
-  }
-  stats["grid"] = {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}},
-                   {"uniform", frame.is_uniform()},
-                   {"min_spacing", frame.min_spacing()},
-                   {"max_spacing", frame.max_spacing()}};
-  stats["sampling"] = {{"rays", sum3(ss.rays)},
-                       {"raw_hits", sum3(ss.raw_hits)},
-                       {"crossings", sum3(ss.crossings)},
-                       {"crossings_per_axis", ss.crossings},
-                       {"tangent_dropped", sum3(ss.tangent_dropped)},
-                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
-                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
-                       {"repaired_vertices", ss.repaired_vertices},
-                       {"vertex_signs", signs_json(ss)},
-                       {"hermite_bytes", grid.memory_bytes()}};
-  if (!octree_stats.is_null()) stats["octree"] = octree_stats;
-  stats["output"] = {{"file", args.output},
-                     {"method", args.method},
-                     {"adaptive", args.method != "mc" && !args.uniform},
-                     {"vertices", out.vertex_count()},
-                     {"triangles", out.triangle_count()},
-                     {"sign_edges", cs.sign_edges},
-                     {"cells", cs.cells},
-                     {"cells_without_data", cs.cells_without_data},
-                     {"constrained_vertices", cs.constrained}};
-  if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
-  if (!vdb_stats.is_null()) stats["vdb"] = vdb_stats;
+  throw_if_interrupted();
+  printer.report("write", 0, 1);
+  octomesh::write_mesh(args.output, result.mesh);
+  const double write_seconds = lap();
+  printer.report("write", 1, 1);
+  Json times = {{"read", read_seconds}};
+  for (const auto& [k, v] : stats["seconds"].items()) times[k] = v;
+  times["write"] = write_seconds;
+  times["total"] = times["total"].get<double>() + read_seconds + write_seconds;
   stats["seconds"] = times;
   stats["peak_memory_mb"] = peak_memory_mb();
-  stats["peak_memory_mb_after"] = memory;
-  stats["threads"] = args.threads;
-
+  stats["threads"] = o.threads;
+  bool passed = true;
+  if (stats.contains("check")) passed = octomesh::evaluate_requirements(stats["check"], requirements);
   if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
   if (!args.report.empty()) {
-    note("writing the report");
+    printer.report("report", 0, 1);
+    const octomesh::Frame* none = nullptr;
+    (void)none;
+    const Json& grid = stats["grid"];
     Json settings = {{"input", args.input},       {"output", args.output},
-                     {"method", args.method},     {"adaptive", args.method != "mc" && !args.uniform},
-                     {"grid cells", std::to_string(frame.cells(0)) + " x " + std::to_string(frame.cells(1)) + " x " +
-                                        std::to_string(frame.cells(2))},
-                     {"finest cell", frame.min_spacing()}, {"input triangles", in.mesh.triangle_count()},
-                     {"threads", args.threads > 0 ? std::to_string(args.threads) : std::string("all cores")}};
-    if (args.method != "mc" && !args.uniform) {
-      settings["angle"] = args.octree.angle;
-      settings["error"] = args.octree.error;
-      settings["min depth"] = args.octree.min_depth;
+                     {"method", args.method},     {"adaptive", stats["output"]["adaptive"]},
+                     {"grid cells", std::to_string(grid["cells"][0].get<int>()) + " x " +
+                                        std::to_string(grid["cells"][1].get<int>()) + " x " +
+                                        std::to_string(grid["cells"][2].get<int>())},
+                     {"finest cell", result.cell}, {"input triangles", in.mesh.triangle_count()},
+                     {"threads", o.threads > 0 ? std::to_string(o.threads) : std::string("all cores")}};
+    if (stats["output"]["adaptive"].get<bool>()) {
+      settings["angle"] = o.octree.angle;
+      settings["error"] = o.octree.error;
+      settings["min depth"] = o.octree.min_depth;
     }
-    if (args.method == "dmc") {
-      settings["near"] = args.dmc.near;
-      settings["snap"] = args.dmc.snap;
-      settings["max leaf"] = args.dmc.max_leaf_cells;
-      settings["max error"] = args.dmc.max_error;
+    if (o.method == octomesh::Method::dmc) {
+      settings["near"] = o.dmc.near;
+      settings["snap"] = o.dmc.snap;
+      settings["max leaf"] = o.dmc.max_leaf_cells;
+      settings["max error"] = o.dmc.max_error;
     }
     Json data = {{"title", "octomesh " + args.method + ": " + std::filesystem::path(args.output).filename().string()},
                  {"subtitle", args.input + " → " + args.output},
@@ -440,25 +238,29 @@ int run_mesh(const MeshArgs& args) {
                  {"stats", stats},
                  {"check", stats["check"]}};
     octomesh::app::ReportSettings rs;
-    rs.cell = frame.min_spacing();
-    octomesh::app::write_report(args.report, out, vdb_input ? nullptr : &in.mesh, data, rs);
+    rs.cell = result.cell;
+    octomesh::app::write_report(args.report, result.mesh, vdb_input ? nullptr : &in.mesh, data, rs);
   }
+  printer.clear();
   if (!args.quiet) {
+    const Json& t = stats["seconds"];
+    const Json& sm = stats["sampling"];
+    const Json& grid = stats["grid"]["cells"];
     std::fprintf(stderr,
                  "octomesh %s: %zu input triangles -> %zu vertices, %zu triangles (%s)\n"
-                 "  grid %u x %u x %u cells, %zu rays, %zu crossings, %zu inconsistent lines\n"
+                 "  grid %d x %d x %d cells, %zu rays, %zu crossings, %zu inconsistent lines\n"
                  "  seconds: read %.3f, bvh %.3f, sample %.3f, octree %.3f, contour %.3f, write %.3f, total %.3f\n"
                  "  peak memory %.1f MB\n",
-                 args.method.c_str(), in.mesh.triangle_count(), out.vertex_count(), out.triangle_count(),
-                 args.output.c_str(), frame.cells(0), frame.cells(1), frame.cells(2), sum3(ss.rays),
-                 sum3(ss.crossings), sum3(ss.inconsistent_lines), times["read"].get<double>(),
-                 times.value("bvh", 0.0), times["sample"].get<double>(), times.value("octree", 0.0),
-                 times["contour"].get<double>(), times["write"].get<double>(), times["total"].get<double>(),
-                 peak_memory_mb());
-    if (!octree_stats.is_null()) std::fprintf(stderr, "  octree depth %d, leaves per level %s\n",
-                                              octree_stats["depth"].get<int>(),
-                                              octree_stats["leaves_per_level"].dump().c_str());
-    if (stats.contains("check")) std::fprintf(stderr, "check:\n%s", octomesh::app::summary(stats["check"]).c_str());
+                 args.method.c_str(), stats["input"]["triangles"].get<std::size_t>(), result.mesh.vertex_count(),
+                 result.mesh.triangle_count(), args.output.c_str(), grid[0].get<int>(), grid[1].get<int>(),
+                 grid[2].get<int>(), sm["rays"].get<std::size_t>(), sm["crossings"].get<std::size_t>(),
+                 sm["inconsistent_lines"].get<std::size_t>(), t.value("read", 0.0), t.value("bvh", 0.0),
+                 t.value("sample", 0.0), t.value("octree", 0.0), t.value("contour", 0.0), t.value("write", 0.0),
+                 t.value("total", 0.0), stats["peak_memory_mb"].get<double>());
+    if (stats.contains("octree"))
+      std::fprintf(stderr, "  octree depth %d, leaves per level %s\n", stats["octree"]["depth"].get<int>(),
+                   stats["octree"]["leaves_per_level"].dump().c_str());
+    if (stats.contains("check")) std::fprintf(stderr, "check:\n%s", octomesh::summary(stats["check"]).c_str());
     if (args.verbose) std::fprintf(stderr, "%s\n", stats.dump(2).c_str());
   }
   return passed ? ok : requirement_failed;
@@ -477,8 +279,6 @@ struct VdbArgs {
 
 
 int run_vdb(const VdbArgs& args) {
-  std::optional<tbb::global_control> threads;
-  if (args.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, args.threads);
   if (std::filesystem::path(args.output).extension() != ".vdb") {
     std::fprintf(stderr, "octomesh: %s: the level set goes to a .vdb file\n", args.output.c_str());
     return usage;
@@ -488,45 +288,44 @@ int run_vdb(const VdbArgs& args) {
       std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", out.c_str());
       return usage;
     }
-  Stopwatch clock;
-  Json times;
-  octomesh::ReadResult in = octomesh::read_mesh(args.input);
-  times["read"] = clock.lap();
-  const octomesh::OrientStats orientation = octomesh::orient_shells(in.mesh);
-  // The same grid as `octomesh mesh` (voxels beyond it are outside), so both agree.
-  const Frame frame = Frame::uniform(octomesh::bounds_of(in.mesh), {args.resolution, args.voxel_size, 1});
-  octomesh::Scene scene(in.mesh, frame.centre());
-  times["bvh"] = clock.lap();
-  check_memory_before_sampling(memory_limit(args.memory_limit_gb), in.mesh, frame,
-                               octomesh::app::sampling_bytes_per_crossing +
-                                   octomesh::app::level_set_bytes_per_crossing(args.band),
-                               orientation.open_edges > 0 || args.sign == octomesh::SignMethod::winding);
-  octomesh::SamplingOptions so;
-  so.sign = args.sign;
-  const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame, so);
-  if (!grid.any_inside()) throw octomesh::InputError(args.input, 0, no_solid);
-  times["sample"] = clock.lap();
+  octomesh::MeshOptions o;
+  o.frame = {args.resolution, args.voxel_size, 1};
+  o.threads = args.threads;
+  o.sampling.sign = args.sign;
+  o.memory_limit = args.memory_limit_gb * 1e9;
   octomesh::LevelSetOptions lo;
   lo.band = args.band;
-  octomesh::LevelSetStats ls;
-  const octomesh::LevelSet level_set = octomesh::LevelSet::from_mesh(scene, grid, lo, &ls);
-  times["distances"] = clock.lap();
-  level_set.write(args.output);
-  times["write"] = clock.lap();
-  Json stats = {{"input", {{"file", args.input}, {"triangles", in.mesh.triangle_count()},
-                          {"orientation", orientation_json(orientation)}}},
-                {"level_set", level_set_json(args.output, level_set, ls)},
-                {"vertex_signs", signs_json(grid.stats())},
-                {"grid", {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}}}},
-                {"seconds", times},
-                {"peak_memory_mb", peak_memory_mb()}};
+  octomesh::app::ProgressPrinter printer(octomesh::app::progress_style("auto", args.quiet, isatty(STDERR_FILENO)),
+                                         stderr);
+  const auto start = std::chrono::steady_clock::now();
+  printer.report("read", 0, 1);
+  octomesh::ReadResult in = octomesh::read_mesh(args.input);
+  const double read_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  octomesh::LevelSetResult r =
+      naming_the_input(args.input, {}, [&] { return octomesh::level_set(in.mesh, o, lo, cli_hooks(printer)); });
+  throw_if_interrupted();
+  printer.report("write", 0, 1);
+  auto clock = std::chrono::steady_clock::now();
+  r.level_set.write(args.output);
+  Json& stats = r.stats;
+  stats["input"]["file"] = args.input;
+  stats["level_set"]["file"] = args.output;
+  stats["seconds"]["read"] = read_seconds;
+  stats["seconds"]["write"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - clock).count();
+  stats["peak_memory_mb"] = peak_memory_mb();
   if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
-  if (!args.quiet)
-    std::fprintf(stderr, "octomesh vdb: %zu input triangles -> %zu band voxels (%zu inside, %zu uncertain signs), voxel %g, "
-                         "band %g voxels (%s)\n  seconds: sample %.3f, distances %.3f, write %.3f; peak memory %.1f MB\n",
-                 in.mesh.triangle_count(), ls.active_voxels, ls.inside_voxels, ls.uncertain_sign, frame.min_spacing(),
-                 args.band, args.output.c_str(), times["sample"].get<double>(), times["distances"].get<double>(),
-                 times["write"].get<double>(), peak_memory_mb());
+  printer.clear();
+  if (!args.quiet) {
+    const Json& ls = stats["level_set"];
+    std::fprintf(stderr,
+                 "octomesh vdb: %zu input triangles -> %zu band voxels (%zu inside, %zu uncertain signs), voxel %g, "
+                 "band %g voxels (%s)\n  seconds: sample %.3f, distances %.3f, write %.3f; peak memory %.1f MB\n",
+                 stats["input"]["triangles"].get<std::size_t>(), ls["active_voxels"].get<std::size_t>(),
+                 ls["inside_voxels"].get<std::size_t>(), ls["uncertain_sign_voxels"].get<std::size_t>(),
+                 ls["voxel_size"].get<double>(), args.band, args.output.c_str(), stats["seconds"]["sample"].get<double>(),
+                 stats["seconds"]["distances"].get<double>(), stats["seconds"]["write"].get<double>(),
+                 stats["peak_memory_mb"].get<double>());
+  }
   return ok;
 }
 
@@ -546,18 +345,18 @@ int run_check(const CheckArgs& args) {
         return usage;
       }
   const auto requirements =
-      octomesh::app::parse_requirements(args.require, !args.reference.empty(), args.settings.cell > 0);
+      octomesh::parse_requirements(args.require, !args.reference.empty(), args.settings.cell > 0);
   octomesh::ReadOptions keep;
   keep.keep_all = true;  // degenerate and duplicate faces are findings, not noise
   const octomesh::ReadResult mesh = octomesh::read_mesh(args.mesh, keep);
   std::optional<octomesh::ReadResult> reference;
   if (!args.reference.empty()) reference = octomesh::read_mesh(args.reference);
-  octomesh::app::CheckSettings settings = args.settings;
+  octomesh::CheckSettings settings = args.settings;
   settings.self_intersections = !args.no_self_intersections;
-  Json report = octomesh::app::check_report(mesh.mesh, reference ? &reference->mesh : nullptr, settings);
+  Json report = octomesh::check_report(mesh.mesh, reference ? &reference->mesh : nullptr, settings);
   report["mesh"]["file"] = args.mesh;
   if (reference) report["distance"]["reference"] = args.reference;
-  const bool passed = octomesh::app::evaluate_requirements(report, requirements);
+  const bool passed = octomesh::evaluate_requirements(report, requirements);
   if (!args.report.empty()) {
     Json settings = {{"mesh", args.mesh}, {"reference", args.reference.empty() ? Json(nullptr) : Json(args.reference)}};
     settings["cell"] = settings_cell_or_null(args.settings.cell);
@@ -579,7 +378,7 @@ int run_check(const CheckArgs& args) {
   }
   if (!args.quiet && args.json != "-")
     std::printf("%s%s\n%s", args.mesh.c_str(), reference ? (" against " + args.reference).c_str() : "",
-                octomesh::app::summary(report).c_str());
+                octomesh::summary(report).c_str());
   return passed ? ok : requirement_failed;
 }
 
@@ -604,10 +403,10 @@ int main(int argc, char** argv) {
   CLI::App* mesh = app.add_subcommand("mesh", "mesh a model (STL, OBJ, PLY, OFF)");
   mesh->add_option("input", m.input, "input mesh")->required();
   mesh->add_option("-o,--output", m.output, "output mesh (.obj, .ply, .stl, .off)")->required();
-  auto* res = mesh->add_option("--resolution", m.resolution, "cells along the longest side")
+  auto* res = mesh->add_option("--resolution", m.options.frame.resolution, "cells along the longest side")
                   ->capture_default_str()
                   ->check(CLI::Range(1, 1 << 20));
-  auto* vox = mesh->add_option("--voxel-size", m.voxel_size, "cell size (instead of --resolution)")
+  auto* vox = mesh->add_option("--voxel-size", m.options.frame.voxel_size, "cell size (instead of --resolution)")
                   ->check(CLI::PositiveNumber);
   auto* lines = mesh->add_option("--mesh-lines", m.mesh_lines, "JSON file with x, y, z arrays of grid planes");
   res->excludes(vox);
@@ -617,57 +416,57 @@ int main(int argc, char** argv) {
                    "(marching cubes, uniform)")
       ->capture_default_str()
       ->check(CLI::IsMember({"dc", "dmc", "mc"}));
-  mesh->add_option("--threads", m.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  mesh->add_option("--threads", m.options.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   mesh->add_option("--memory-limit", m.memory_limit_gb,
                    "GB the run may use (default: 80% of physical memory); a run predicted to need more stops first "
                    "(exit 5)")
       ->check(CLI::PositiveNumber);
-  mesh->add_option("--sign", m.sign,
+  mesh->add_option("--sign", m.options.sampling.sign,
                    "inside/outside of grid vertices (inside where the winding number is >= 1/2): crossings (along "
                    "the grid lines; lines that do not pair up vote), winding (generalized winding number), auto "
                    "(crossings, and the winding number where a line's crossings do not pair up)")
       ->transform(CLI::CheckedTransformer(sign_methods))
       ->default_str("auto");
-  mesh->add_option("--eigen-threshold", m.eigen_threshold, "QEF: relative eigenvalue cut-off")
+  mesh->add_option("--eigen-threshold", m.options.octree.qef.eigen_threshold, "QEF: relative eigenvalue cut-off")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
-  auto* depth = mesh->add_option("--max-depth", m.max_depth, "octree depth: a grid of 2^D cells per axis (instead of --resolution)")
+  auto* depth = mesh->add_option("--max-depth", m.options.max_depth, "octree depth: a grid of 2^D cells per axis (instead of --resolution)")
                     ->check(CLI::Range(2, 19));
   depth->excludes(res)->excludes(vox)->excludes(lines);
-  mesh->add_option("--min-depth", m.octree.min_depth, "octree levels above this are always split")
+  mesh->add_option("--min-depth", m.options.octree.min_depth, "octree levels above this are always split")
       ->capture_default_str()
       ->check(CLI::Range(0, 19));
-  mesh->add_option("--angle", m.octree.angle, "split while crossing normals diverge more than this (degrees) ...")
+  mesh->add_option("--angle", m.options.octree.angle, "split while crossing normals diverge more than this (degrees) ...")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 180.0));
-  mesh->add_option("--error", m.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
+  mesh->add_option("--error", m.options.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  mesh->add_option("--max-error", m.refine.max_error,
+  mesh->add_option("--max-error", m.options.refine.max_error,
                    "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  mesh->add_option("--fix-intersections", m.fix_intersections,
+  mesh->add_option("--fix-intersections", m.options.fix_intersections,
                    "dc: remove self-intersecting triangles (split the coarse leaves at them, move clamped vertices)")
       ->capture_default_str();
-  mesh->add_option("--snap", m.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
+  mesh->add_option("--snap", m.options.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.5));
-  mesh->add_option("--near", m.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
+  mesh->add_option("--near", m.options.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
-  mesh->add_option("--max-leaf", m.dmc.max_leaf_cells, "dmc: widest leaf, in finest cells (0: no limit)")
+  mesh->add_option("--max-leaf", m.options.dmc.max_leaf_cells, "dmc: widest leaf, in finest cells (0: no limit)")
       ->capture_default_str()
       ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024}));
-  mesh->add_option("--dmc-rounds", m.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
+  mesh->add_option("--dmc-rounds", m.options.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
       ->capture_default_str()
       ->check(CLI::Range(0, 64));
-  mesh->add_option("--dmc-max-error", m.dmc.max_error,
+  mesh->add_option("--dmc-max-error", m.options.dmc.max_error,
                    "dmc: split the leaves of dual cells with a triangle farther than this from the input "
                    "(finest cells; 0: off)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1e6));
-  mesh->add_flag("--uniform", m.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
+  mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
   mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")
@@ -679,6 +478,11 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
   mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");
+  mesh->add_option("--progress", m.progress,
+                   "progress on stderr: auto (a bar per stage on a terminal, a line per stage elsewhere), bar, lines, "
+                   "json (one event a line) or none")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "bar", "lines", "json", "none"}));
 
   CheckArgs c;
   CLI::App* check = app.add_subcommand("check", "check a mesh (any triangle soup): topology, self-intersections, "
@@ -745,36 +549,22 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? ok : usage;
   }
-  const std::string input_of_run = *mesh ? m.input : (*vdb ? v.input : std::string());
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
   try {
     if (*mesh) return run_mesh(m);
     if (*check) return run_check(c);
     if (*report) return run_check(rep);
     if (*vdb) return run_vdb(v);
-  } catch (const octomesh::VdbError& e) {
-    std::fprintf(stderr, "octomesh: %s\n", e.what());
-    return bad_output;
-  } catch (const octomesh::app::RequirementError& e) {
-    std::fprintf(stderr, "octomesh: %s\n", e.what());
-    return usage;
-  } catch (const octomesh::InputError& e) {
-    std::fprintf(stderr, "octomesh: %s\n", e.what());
-    return bad_input;
-  } catch (const octomesh::OutputError& e) {
-    std::fprintf(stderr, "octomesh: cannot write %s\n", e.what());
-    return bad_output;
-  } catch (const octomesh::GridError& e) {
-    std::fprintf(stderr, "octomesh: %s\n", e.what());
-    return usage;
-  } catch (const octomesh::app::MemoryLimitError& e) {
-    std::fprintf(stderr, "octomesh: %s: %s\n", input_of_run.c_str(), e.what());
-    return internal;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "octomesh: %s%s\n", e.kind() == ErrorKind::internal ? "internal error: " : "", e.what());
+    return octomesh::exit_code(e.kind());
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "octomesh: out of memory (an allocation failed; try --memory-limit or a lower resolution)\n");
-    return internal;
+    return octomesh::exit_code(ErrorKind::resource_limit);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "octomesh: internal error: %s\n", e.what());
-    return internal;
+    return octomesh::exit_code(ErrorKind::internal);
   }
   return usage;
 }

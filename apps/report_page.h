@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "check.h"
+#include "octomesh/mesher.h"
 #include "octomesh/mesh.h"
 
 namespace octomesh::app {

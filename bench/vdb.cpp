@@ -9,6 +9,7 @@
 
 #include "bench_support.h"
 #include "octomesh/io.h"
+#include "octomesh/mesher.h"
 #include "octomesh/vdb.h"
 
 int main(int argc, char** argv) {
@@ -26,11 +27,13 @@ int main(int argc, char** argv) {
     const octomesh::Frame frame = octomesh::Frame::uniform(octomesh::bounds_of(mesh), {std::atoi(argv[2]), 0, 1});
     octomesh::LevelSet ls;
     if (which == "ours") {
-      octomesh::Scene scene(mesh, frame.centre());
-      const octomesh::HermiteGrid grid = octomesh::sample_hermite(scene, frame);
-      s["sample"] = lap();
-      ls = octomesh::LevelSet::from_mesh(scene, grid);
-      s["distances"] = lap();
+      // The pipeline's call, as `octomesh vdb` makes it.
+      octomesh::MeshOptions o;
+      o.frame = {std::atoi(argv[2]), 0, 1};
+      octomesh::LevelSetResult r = octomesh::level_set(mesh, o, {});
+      for (const char* stage : {"prepare", "bvh", "sample", "distances"}) s[stage] = r.stats["seconds"][stage];
+      lap();
+      ls = std::move(r.level_set);
     } else {
       ls = octomesh::LevelSet::openvdb_mesh_to_level_set(mesh, frame, 3);
       s["mesh_to_level_set"] = lap();

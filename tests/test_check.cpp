@@ -321,6 +321,7 @@ TEST(Check, AgreesWithTheTestsOwnTopologyOnMeshedModels) {
     const auto t = test::topology(m);
     CheckOptions o;
     o.self_intersections = false;
+    o.weld = false;  // the test's own topology reads the index triples as they are
     const MeshCheck c = check_mesh(m, o);
     EXPECT_EQ(c.boundary_edges, t.boundary_edges) << name;
     EXPECT_EQ(c.nonmanifold_edges, t.nonmanifold_edges) << name;
@@ -330,6 +331,32 @@ TEST(Check, AgreesWithTheTestsOwnTopologyOnMeshedModels) {
     EXPECT_EQ(c.closed && c.manifold && c.oriented, t.closed_manifold()) << name;
     EXPECT_FALSE(c.self_intersections_checked);
   }
+}
+
+TEST(Check, WeldsVerticesByPositionBeforeItsVerdicts) {
+  // Two unit cubes sharing the edge x = 1, y = 1 through vertices of their own: by index
+  // two closed manifolds, by position (as every downstream tool sees them) four triangles
+  // on one edge.
+  const TriangleMesh a = unit_cube();
+  TriangleMesh two = test::joined(a, test::make_box({1, 1, 0}, {2, 2, 1}));
+  const MeshCheck welded = check_mesh(two);
+  EXPECT_EQ(welded.welded_vertices, 2u);  // the two ends of the shared edge
+  EXPECT_EQ(welded.vertices, 14u);
+  EXPECT_EQ(welded.nonmanifold_edges, 1u);
+  EXPECT_FALSE(welded.manifold);
+  EXPECT_TRUE(welded.closed);
+  CheckOptions raw;
+  raw.weld = false;
+  const MeshCheck by_index = check_mesh(two, raw);
+  EXPECT_EQ(by_index.welded_vertices, 0u);
+  EXPECT_EQ(by_index.vertices, 16u);
+  EXPECT_TRUE(by_index.manifold);
+  // Sharing only a vertex: a pinch after welding.
+  const MeshCheck corner = check_mesh(test::joined(a, test::make_box({1, 1, 1}, {2, 2, 2})));
+  EXPECT_EQ(corner.welded_vertices, 1u);
+  EXPECT_EQ(corner.nonmanifold_edges, 0u);
+  EXPECT_EQ(corner.nonmanifold_vertices, 1u);
+  EXPECT_FALSE(corner.manifold);
 }
 
 TEST(Distance, MeshAgainstItselfIsZero) {

@@ -421,9 +421,10 @@ TEST(Cli, VdbExportAndLevelSetInput) {
   r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "back.obj") + " --check --require closed,manifold,oriented -q");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_TRUE(octomesh::test::topology(octomesh::read_mesh(d / "back.obj").mesh).closed_manifold());
-  // DMC on a level set (through its zero surface at voxel resolution).
-  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "dmc.obj") +
-                   " --method dmc --check --require closed,manifold,oriented,genus==0 -q");
+  // DMC on a level set (through its zero surface at voxel resolution): closed, but not
+  // 2-manifold after welding vertices by position (DMC leaves coincident vertices under two
+  // indices and zero-area faces; README "Known limits").
+  r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "dmc.obj") + " --method dmc --check --require closed -q");
   ASSERT_EQ(r.code, 0) << r.output;
   // What a level set cannot do, and bad files.
   r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "x.obj") + " --require 'hausdorff<=1'");

@@ -7,6 +7,7 @@
 
 #include "mesh_checks.h"
 #include "octomesh/contour.h"
+#include "octomesh/mesher.h"
 #include "octomesh/verify.h"
 #include "shapes.h"
 
@@ -29,28 +30,19 @@ TriangleMesh holed_sphere(const Vec3& c, const Eigen::Matrix3d& R) {
 struct Meshed {
   TriangleMesh mesh;
   double cell = 0;
-  SamplingStats stats;
-  OrientStats orientation;
+  Json stats;  ///< the run's statistics (the --stats JSON)
 };
 
-/// What `octomesh mesh` does: clean, orient the shells, sample, adaptive DC (or DMC).
-Meshed mesh_as_the_cli(TriangleMesh soup, int resolution, SignMethod sign = SignMethod::automatic, bool dmc = false) {
-  ReadStats rs;
-  detail::clean_triangles(soup, rs);
-  Meshed out;
-  out.orientation = orient_shells(soup);
-  SamplingOptions so;
-  so.sign = sign;
-  const test::Sampled s = test::sample(std::move(soup), FrameOptions{resolution, 0, 1}, so);
-  out.cell = s.frame.min_spacing();
-  out.stats = s.grid.stats();
-  if (dmc) {
-    const Octree tree = build_dmc_octree(s.grid, *s.scene, {}, {});
-    out.mesh = dual_marching_cubes(tree, s.grid, *s.scene, {});
-  } else {
-    out.mesh = dual_contour(build_octree(s.grid, {}), s.grid);
-  }
-  return out;
+/// What `octomesh mesh` does (the pipeline call): clean, orient the shells, sample,
+/// adaptive DC refined and repaired (or DMC).
+Meshed mesh_as_the_cli(const TriangleMesh& soup, int resolution, SignMethod sign = SignMethod::automatic,
+                       bool dmc = false) {
+  MeshOptions o;
+  o.frame.resolution = resolution;
+  o.sampling.sign = sign;
+  if (dmc) o.method = Method::dmc;
+  MeshResult r = mesh(soup, o);
+  return {std::move(r.mesh), r.cell, std::move(r.stats)};
 }
 
 /// Closed, 2-manifold, outward, with the given number of components' Euler
@@ -194,9 +186,10 @@ TEST(DirtyInput, SphereWithAHoleFacingAnyWay) {
   // With the hole facing +x, the x-lines through it do not pair up: the winding number
   // decides their vertices, and closes the hole with crossings where it is 1/2.
   const Meshed x = mesh_as_the_cli(holed_sphere(c, rotation(0, M_PI / 2, 0)), 48);
-  EXPECT_GT(x.stats.vertices_by_winding, 0u);
-  EXPECT_GT(x.stats.closure_crossings, 0u);
-  EXPECT_EQ(x.stats.closure_missed, 0u);
+  const Json& signs = x.stats["sampling"]["vertex_signs"];
+  EXPECT_GT(signs["by_winding_number"].get<std::size_t>(), 0u);
+  EXPECT_GT(signs["closure_crossings"].get<std::size_t>(), 0u);
+  EXPECT_EQ(signs["closure_missed"].get<std::size_t>(), 0u);
   // DMC asks the same rule at its dual vertices and on its dual edges.
   for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(0.7, 0.4, 0.2)}) {
     const Meshed m = mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, true);

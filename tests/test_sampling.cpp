@@ -203,7 +203,7 @@ TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
   cases.emplace_back("torus graded", test::sample(torus, Frame::from_planes(planes, bounds_of(torus))));
   cases.emplace_back("open sphere", test::sample(open, FrameOptions{30, 0, 1}));
   // Signs by the crossings' vote: across the hole they change where no crossing is.
-  cases.emplace_back("open sphere voted", test::sample(open, FrameOptions{30, 0, 1}, {SignMethod::crossings}));
+  cases.emplace_back("open sphere voted", test::sample(open, FrameOptions{30, 0, 1}, SamplingOptions{SignMethod::crossings, 0.25, {}}));
   for (const auto& [name, s] : cases) {
     const HermiteGrid& g = s.grid;
     const std::uint32_t n[3] = {s.frame.plane_count(0), s.frame.plane_count(1), s.frame.plane_count(2)};

@@ -469,7 +469,11 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     options.min_depth = std::max(options.min_depth, octree_depth(grid.frame()) - levels);
   }
   std::vector<std::uint64_t> split = options.split;
-  for (int round = 0;; ++round) {
+  int round = 0;
+  // The builds of every round report as the round they are in (and stop there when cancelled).
+  if (dmc.tick) options.tick = [&](std::size_t, std::size_t) { dmc.tick(round, dmc.max_rounds + 1); };
+  for (;; ++round) {
+    if (dmc.tick) dmc.tick(round, dmc.max_rounds + 1);
     options.split = split;
     Octree tree = build_octree(grid, options);
     std::size_t bad = 0;

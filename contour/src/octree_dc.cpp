@@ -158,6 +158,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
   std::vector<std::pair<std::uint64_t, std::uint64_t>> previous_pairs;
   const bool check_error = options.max_error > 0, check_pairs = bool(options.intersections);
   for (int round = 0; (check_error || check_pairs) && round <= options.max_rounds; ++round) {
+    if (options.tick) options.tick(round, options.max_rounds + 1);
     // The leaf of every output vertex, coarse or at the grid level.
     std::vector<Octree::Node> leaf(ids.size());
     tbb::parallel_for(std::size_t(0), ids.size(), [&](std::size_t v) { leaf[v] = tree.leaf_of_vertex(ids[v]); });

@@ -11,14 +11,6 @@
 
 namespace octomesh {
 
-InputError::InputError(const std::filesystem::path& file, std::size_t line, const std::string& what)
-    : std::runtime_error(file.string() + (line ? ":" + std::to_string(line) : std::string()) + ": " + what),
-      file_(file),
-      line_(line) {}
-
-OutputError::OutputError(const std::filesystem::path& file, const std::string& what)
-    : std::runtime_error(file.string() + ": " + what), file_(file) {}
-
 MeshFormat format_of(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });

@@ -1,3 +1,4 @@
+#include <atomic>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -129,6 +130,11 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
   grid.frame_ = frame;
   const double delta = frame.perturbation();
   const double merge = options.merge_fraction * delta;
+  std::size_t total_blocks = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    total_blocks += (std::size_t(frame.plane_count((axis + 1) % 3)) * frame.plane_count((axis + 2) % 3) +
+                     lines_per_block - 1) / lines_per_block;
+  std::atomic<std::size_t> blocks_done{0};
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
     HermiteGrid::Lines& L = grid.lines_[axis];
@@ -161,6 +167,7 @@ HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const Samplin
         crossings_of_line(scene, axis, local, start, raw, merge, hits, merged, out, block_tangent[b]);
         counts[id] = static_cast<std::uint32_t>(out.size() - before);
       }
+      if (options.tick) options.tick(++blocks_done, total_blocks);
     });
     // The blocks' crossings, gathered in parallel into one array in line order.
     std::vector<std::size_t> block_offset(nblocks + 1, 0);

@@ -1,3 +1,4 @@
+#include <atomic>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -384,7 +385,11 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   };
   std::vector<Summary> above(tree.levels_[top].code.size());
   tbb::enumerable_thread_specific<std::vector<std::pair<Vec3, Vec3>>> crossings;
-  tbb::parallel_for(std::size_t(0), above.size(), [&](std::size_t n) { above[n] = visit(top, n, crossings.local()); });
+  std::atomic<std::size_t> subtrees{0};
+  tbb::parallel_for(std::size_t(0), above.size(), [&](std::size_t n) {
+    above[n] = visit(top, n, crossings.local());
+    if (options.tick) options.tick(++subtrees, above.size());
+  });
   for (int L = top - 1; L >= 0; --L) {
     std::vector<Summary> level(tree.levels_[L].code.size());
     for (std::size_t n = 0; n < level.size(); ++n) {

@@ -48,7 +48,7 @@ LevelSet LevelSet::from_mesh(const Scene& scene, const HermiteGrid& grid, const 
                              LevelSetStats* stats) {
   init_openvdb();
   const Frame& frame = grid.frame();
-  if (!frame.is_uniform()) throw VdbError("a level set needs a uniform grid (not --mesh-lines)");
+  if (!frame.is_uniform()) throw VdbError("a level set needs a uniform grid (not --mesh-lines)", ErrorKind::invalid_options);
   const double h = frame.min_spacing();
   const double width = options.band * h;
   const float background = static_cast<float>(width);
@@ -162,14 +162,15 @@ LevelSet LevelSet::read(const std::filesystem::path& path) {
       }
     }
     file.close();
-    if (!found) throw VdbError(path.string() + ": no float grid of class level set in the file");
+    if (!found) throw VdbError(path.string() + ": no float grid of class level set in the file", ErrorKind::invalid_input);
     if (!found->transform().isLinear() || !found->transform().hasUniformScale())
-      throw VdbError(path.string() + ": the level set's transform is not a uniform linear scale");
+      throw VdbError(path.string() + ": the level set's transform is not a uniform linear scale",
+                     ErrorKind::invalid_input);
     LevelSet ls;
     ls.impl_->grid = openvdb::gridPtrCast<FloatGrid>(found);
     return ls;
   } catch (const openvdb::Exception& e) {
-    throw VdbError(path.string() + ": " + e.what());
+    throw VdbError(path.string() + ": " + e.what(), ErrorKind::invalid_input);
   }
 }
 
@@ -257,7 +258,7 @@ TriangleMesh openvdb_volume_to_mesh(const LevelSet& ls, double adaptivity) {
 }
 
 HermiteGrid hermite_from_level_set(const LevelSet& ls) {
-  if (ls.active_voxels() == 0) throw VdbError("the level set has no active voxels");
+  if (ls.active_voxels() == 0) throw VdbError("the level set has no active voxels", ErrorKind::invalid_input);
   std::array<int, 3> lo{}, hi{};
   ls.active_bounds(lo, hi);
   // Planes at the voxels, one voxel of outside padding beyond the band on every side.

@@ -311,8 +311,38 @@ std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const T
   return intersecting_pairs(m, degenerate, only, quick_reject);
 }
 
-MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
+namespace {
+
+/// The soup with every vertex index replaced by the lowest index at the same position.
+TriangleMesh welded_by_position(const TriangleMesh& in) {
+  const std::size_t nv = in.vertex_count();
+  std::vector<std::uint32_t> order(nv);
+  std::iota(order.begin(), order.end(), 0u);
+  auto at = [&](std::uint32_t v) { return std::array<double, 3>{in.xyz[3 * v], in.xyz[3 * v + 1], in.xyz[3 * v + 2]}; };
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const auto pa = at(a), pb = at(b);
+    return pa != pb ? pa < pb : a < b;
+  });
+  std::vector<std::uint32_t> canonical(nv);
+  for (std::size_t i = 0; i < nv; ++i)
+    canonical[order[i]] = i > 0 && at(order[i]) == at(order[i - 1]) ? canonical[order[i - 1]] : order[i];
+  TriangleMesh out;
+  out.xyz = in.xyz;
+  out.tri.resize(in.tri.size());
+  for (std::size_t i = 0; i < in.tri.size(); ++i) out.tri[i] = canonical[in.tri[i]];
+  return out;
+}
+
+}  // namespace
+
+MeshCheck check_mesh(const TriangleMesh& input, const CheckOptions& options) {
   MeshCheck r;
+  std::vector<char> input_used(input.vertex_count(), 0);
+  for (std::uint32_t v : input.tri) input_used[v] = 1;
+  const std::size_t input_vertices = static_cast<std::size_t>(std::count(input_used.begin(), input_used.end(), 1));
+  // Vertices at one position are one vertex, as every downstream tool sees them.
+  const TriangleMesh welded = options.weld ? welded_by_position(input) : TriangleMesh{};
+  const TriangleMesh& m = options.weld ? welded : input;
   const std::size_t nf = m.triangle_count(), nv = m.vertex_count();
   r.triangles = nf;
   auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
@@ -336,7 +366,8 @@ MeshCheck check_mesh(const TriangleMesh& m, const CheckOptions& options) {
   std::vector<char> used(nv, 0);
   for (std::uint32_t v : m.tri) used[v] = 1;
   r.vertices = static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
-  r.isolated_vertices = nv - r.vertices;
+  r.isolated_vertices = nv - input_vertices;
+  r.welded_vertices = input_vertices - r.vertices;
 
   // Edges: every use by a triangle, sorted so the uses of one edge are adjacent.
   std::vector<EdgeUse> uses;

@@ -68,6 +68,9 @@ struct DcRefineOptions {
   /// time still left pairs on the pinion at N = 256 after 8 rounds (this way: 5 rounds,
   /// none left).
   int split_to_grid_from_round = 2;
+  /// Called once per round (done = rounds so far, total = max_rounds + 1), where a cancel
+  /// stops the refinement.
+  Tick tick;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves
@@ -105,6 +108,9 @@ struct DmcOptions {
   /// solid: at 4, DMC's topology was right on every model in models/ and fandisk at N = 256;
   /// at 8 or more the rocket, the bracket and fandisk got handles (bench/RESULTS.md).
   int max_leaf_cells = 4;
+  /// build_dmc_octree: called once per refinement round (done = rounds so far, total =
+  /// max_rounds + 1), where a cancel stops it.
+  Tick tick;
 };
 
 struct DmcStats {

@@ -12,30 +12,23 @@
 #include <string>
 #include <string_view>
 
+#include "octomesh/error.h"
 #include "octomesh/mesh.h"
 
 namespace octomesh {
 
-/// The input file cannot be read or is not a valid mesh.
-class InputError : public std::runtime_error {
+/// The input file cannot be read or is not a valid mesh (ErrorKind::invalid_input).
+class InputError : public Error {
  public:
-  InputError(const std::filesystem::path& file, std::size_t line, const std::string& what);
-  const std::filesystem::path& file() const { return file_; }
-  std::size_t line() const { return line_; }  ///< 1-based; 0 when the error has no line
-
- private:
-  std::filesystem::path file_;
-  std::size_t line_;
+  InputError(const std::filesystem::path& file, std::size_t line, const std::string& what)
+      : Error(ErrorKind::invalid_input, what, file, line) {}
 };
 
-/// The output file cannot be written; the target is left as it was.
-class OutputError : public std::runtime_error {
+/// The output file cannot be written; the target is left as it was (ErrorKind::output).
+class OutputError : public Error {
  public:
-  OutputError(const std::filesystem::path& file, const std::string& what);
-  const std::filesystem::path& file() const { return file_; }
-
- private:
-  std::filesystem::path file_;
+  OutputError(const std::filesystem::path& file, const std::string& what)
+      : Error(ErrorKind::output, "cannot write: " + what, file) {}
 };
 
 enum class MeshFormat { stl, obj, ply, off };
@@ -73,9 +66,9 @@ ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& optio
 ReadResult read_mesh_data(std::string_view data, MeshFormat format, const std::filesystem::path& path,
                           const ReadOptions& options = {});
 
-/// Writes a mesh (format by extension: OBJ and OFF text with round-trip doubles,
-/// PLY and STL binary in floats) to a temporary file beside `path`, then renames
-/// it into place. On failure the target is untouched and no temporary is left.
+/// Writes a mesh (format by extension: OBJ and OFF text with round-trip doubles, PLY
+/// binary in doubles, STL binary in floats, the one format that cannot hold doubles) to
+/// a temporary file beside `path`, then renames it into place. On failure the target is untouched and no temporary is left.
 void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh);
 
 /// Writes bytes (a JSON or HTML report) the same safe way: temporary file, then rename.

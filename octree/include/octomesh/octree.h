@@ -17,21 +17,23 @@
 #include <utility>
 #include <vector>
 
+#include "octomesh/error.h"
 #include "octomesh/mesh.h"
+#include "octomesh/progress.h"
 #include "octomesh/qef.h"
 
 namespace octomesh {
 
-/// Invalid grid settings (resolution, voxel size, mesh lines).
-class GridError : public std::runtime_error {
+/// Invalid grid settings (resolution, voxel size, mesh lines): ErrorKind::invalid_options.
+class GridError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit GridError(const std::string& what) : Error(ErrorKind::invalid_options, what) {}
 };
 
-/// Embree reported an error (out of memory, invalid arguments).
-class SceneError : public std::runtime_error {
+/// Embree reported an error (out of memory, invalid arguments): ErrorKind::internal.
+class SceneError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit SceneError(const std::string& what) : Error(ErrorKind::internal, what) {}
 };
 
 struct FrameOptions {
@@ -189,6 +191,8 @@ struct SamplingOptions {
   /// Hits closer than this fraction of the grid perturbation are one crossing
   /// (rays through shared edges and vertices hit two or more triangles there).
   double merge_fraction = 0.25;
+  /// Progress over the blocks of lines (all three axes), and where a cancel stops it.
+  Tick tick;
 };
 
 struct SamplingStats {
@@ -393,6 +397,8 @@ struct OctreeOptions {
   /// a contouring method (Dual Marching Cubes splits leaves whose dual edges disagree
   /// with the surface).
   std::vector<std::uint64_t> split;
+  /// Progress over the subtrees the build decides in parallel, and where a cancel stops it.
+  Tick tick;
 };
 
 /// A linear octree over the grid frame in integer index space: level 0 is the root,

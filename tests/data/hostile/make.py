@@ -86,7 +86,7 @@ put("huge_count.ply", binary_ply(False, declared_v=2**31 - 1), 2, "huge_count.pl
 put("cut.ply", binary_ply(True)[:-6], 2, "cut.ply: binary PLY ends inside face")
 put("range.ply", ply_header("ascii", 3, 1) + "0 0 0\n1 0 0\n1 1 0\n3 0 1 7\n", 2, "range.ply:14: face 0: vertex index 7 is out of range")
 put("format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n", 2, "format.ply:2: unknown PLY format")
-put("no_header_end.ply:5: file ends inside the header", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n", 2, "no_header_end.ply:5: file ends inside the header")
+put("no_header_end.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n", 2, "no_header_end.ply:5: file ends inside the header")
 
 with open(os.path.join(here, "expected.json"), "w") as f:
     json.dump(cases, f, indent=1, sort_keys=True)

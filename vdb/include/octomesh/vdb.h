@@ -10,14 +10,17 @@
 #include <stdexcept>
 #include <string>
 
+#include "octomesh/error.h"
 #include "octomesh/mesh.h"
 #include "octomesh/octree.h"
 
 namespace octomesh {
 
-class VdbError : public std::runtime_error {
+/// A level set cannot be read, written or made (ErrorKind::output by default: a file
+/// that cannot be written; reading a level set as input throws ErrorKind::invalid_input).
+class VdbError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit VdbError(const std::string& what, ErrorKind kind = ErrorKind::output) : Error(kind, what) {}
 };
 
 struct LevelSetOptions {

@@ -15,11 +15,15 @@ struct CheckOptions {
   bool self_intersections = true;  ///< the costliest check; off skips it (reported as not run)
   int angle_bins = 18;             ///< histogram of every triangle angle over [0, 180) degrees
   std::size_t max_examples = 10;   ///< self-intersecting pairs listed, lowest face indices first
+  /// Vertices at the same position are one vertex (as downstream tools weld them) before
+  /// any verdict; false checks the index triples as they are.
+  bool weld = true;
 };
 
 struct MeshCheck {
-  std::size_t vertices = 0;          ///< used by at least one triangle
+  std::size_t vertices = 0;          ///< distinct positions used by at least one triangle
   std::size_t isolated_vertices = 0; ///< in the file, used by no triangle
+  std::size_t welded_vertices = 0;   ///< used vertices at the position of another (one vertex after welding)
   std::size_t triangles = 0;
   std::size_t edges = 0;             ///< undirected edges of the triangles with three distinct vertices
   std::size_t components = 0;        ///< connected by shared vertices
@@ -47,7 +51,8 @@ struct MeshCheck {
   std::vector<std::size_t> min_angle_histogram;         ///< counts of each triangle's smallest angle, same bins
 };
 
-/// Checks a triangle soup as it is: nothing is welded, dropped or repaired first.
+/// Checks a triangle soup: vertices at one position are welded (CheckOptions::weld);
+/// nothing is dropped or repaired. Counts and verdicts are those of the welded soup.
 MeshCheck check_mesh(const TriangleMesh& mesh, const CheckOptions& options = {});
 
 /// Every pair (f, g), f < g, of non-degenerate triangles that meet other than at the

@@ -1,4 +1,4 @@
-#include "check.h"
+#include "octomesh/mesher.h"
 
 #include <cmath>
 #include <cstdio>
@@ -7,7 +7,7 @@
 #include "octomesh/check.h"
 #include "octomesh/verify.h"
 
-namespace octomesh::app {
+namespace octomesh {
 namespace {
 
 /// Figures with a length: absolute, relative to the reference's diagonal, in cells.
@@ -91,29 +91,29 @@ std::vector<Requirement> parse_requirements(const std::vector<std::string>& item
     }
     const auto it = known().find(name);
     if (it == known().end())
-      throw RequirementError("unknown requirement '" + raw + "' (known: " + known_names() + ")");
+      throw Error(ErrorKind::invalid_options, "unknown requirement '" + raw + "' (known: " + known_names() + ")");
     const Known& k = it->second;
     r.pointer = k.pointer;
     if (k.length) r.pointer += suffix == "_cells" ? "/cells" : suffix == "_rel" ? "/relative" : "/absolute";
     r.needs_reference = k.reference;
     r.needs_cell = suffix == "_cells";
     if (k.verdict) {
-      if (at != std::string::npos) throw RequirementError("requirement '" + raw + "' takes no comparison");
+      if (at != std::string::npos) throw Error(ErrorKind::invalid_options, "requirement '" + raw + "' takes no comparison");
     } else {
       if (at == std::string::npos)
-        throw RequirementError("requirement '" + raw + "' needs a comparison, for example " + name + "<=1");
+        throw Error(ErrorKind::invalid_options, "requirement '" + raw + "' needs a comparison, for example " + name + "<=1");
       std::size_t len = (at + 1 < raw.size() && raw[at + 1] == '=') ? 2 : 1;
       r.op = raw.substr(at, len);
-      if (r.op == "=") throw RequirementError("requirement '" + raw + "': use == for equality");
+      if (r.op == "=") throw Error(ErrorKind::invalid_options, "requirement '" + raw + "': use == for equality");
       const std::string number = raw.substr(at + len);
       char* end = nullptr;
       r.value = std::strtod(number.c_str(), &end);
       if (number.empty() || *end != '\0' || !std::isfinite(r.value))
-        throw RequirementError("requirement '" + raw + "': '" + number + "' is not a number");
+        throw Error(ErrorKind::invalid_options, "requirement '" + raw + "': '" + number + "' is not a number");
     }
     if (r.needs_reference && !have_reference)
-      throw RequirementError("requirement '" + raw + "' needs a reference (--ref)");
-    if (r.needs_cell && !have_cell) throw RequirementError("requirement '" + raw + "' needs the cell size (--cell)");
+      throw Error(ErrorKind::invalid_options, "requirement '" + raw + "' needs a reference (--ref)");
+    if (r.needs_cell && !have_cell) throw Error(ErrorKind::invalid_options, "requirement '" + raw + "' needs the cell size (--cell)");
     out.push_back(std::move(r));
   }
   return out;
@@ -127,6 +127,7 @@ Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const
   for (const auto& [f, g] : c.intersecting_examples) examples.push_back({f, g});
   Json m = {{"vertices", c.vertices},
             {"isolated_vertices", c.isolated_vertices},
+            {"welded_vertices", c.welded_vertices},
             {"triangles", c.triangles},
             {"edges", c.edges},
             {"components", c.components},
@@ -212,12 +213,12 @@ std::string summary(const Json& r) {
   char buf[2048];
   std::string s;
   std::snprintf(buf, sizeof buf,
-                "  %zu vertices, %zu triangles, %zu components, Euler %lld, genus %s\n"
+                "  %zu vertices (%zu welded by position), %zu triangles, %zu components, Euler %lld, genus %s\n"
                 "  closed %s (%zu boundary edges), 2-manifold %s (%zu non-manifold edges, %zu vertices), "
                 "orientable %s, oriented %s\n"
                 "  self-intersecting pairs %s, degenerate faces %zu, duplicate faces %zu\n"
                 "  angles: min %.2f, mean %.2f, max %.2f degrees\n",
-                m["vertices"].get<std::size_t>(), m["triangles"].get<std::size_t>(), m["components"].get<std::size_t>(),
+                m["vertices"].get<std::size_t>(), m.value("welded_vertices", std::size_t(0)), m["triangles"].get<std::size_t>(), m["components"].get<std::size_t>(),
                 m["euler"].get<long long>(), m["genus"].is_null() ? "-" : std::to_string(m["genus"].get<int>()).c_str(),
                 yes(m["closed"]), m["boundary_edges"].get<std::size_t>(), yes(m["manifold"]),
                 m["nonmanifold_edges"].get<std::size_t>(), m["nonmanifold_vertices"].get<std::size_t>(),
@@ -256,4 +257,4 @@ std::string summary(const Json& r) {
   return s;
 }
 
-}  // namespace octomesh::app
+}  // namespace octomesh

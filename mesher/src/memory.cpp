@@ -1,11 +1,13 @@
 #include "memory.h"
 
+#include "octomesh/error.h"
+
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
 
-namespace octomesh::app {
+namespace octomesh::detail {
 
 std::size_t available_memory() {
   const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
@@ -32,7 +34,7 @@ void check_memory(std::size_t limit, double need, const std::string& what) {
                 "the run would need about %.2f GB (%s), more than the memory limit of %.2f GB; lower the "
                 "resolution or raise --memory-limit",
                 total / 1e9, what.c_str(), static_cast<double>(limit) / 1e9);
-  throw MemoryLimitError(buf);
+  throw Error(ErrorKind::resource_limit, buf);
 }
 
-}  // namespace octomesh::app
+}  // namespace octomesh::detail

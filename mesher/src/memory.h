@@ -6,13 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace octomesh::app {
-
-/// The run would need more memory than its limit (exit 5, before allocating it).
-class MemoryLimitError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+namespace octomesh::detail {
 
 /// Physical memory, or the cgroup's limit when that is lower (bytes).
 std::size_t available_memory();
@@ -30,8 +24,8 @@ inline constexpr double dmc_bytes_per_crossing = 180;
 /// the tree, measured ~60 at band 3; scaled with the band.
 inline double level_set_bytes_per_crossing(double band) { return 10 * (2 * band + 1); }
 
-/// Throws MemoryLimitError when `resident_memory() + need` exceeds `limit`; `what`
+/// Throws Error(resource_limit) when `resident_memory() + need` exceeds `limit`; `what`
 /// says what the bytes are for.
 void check_memory(std::size_t limit, double need, const std::string& what);
 
-}  // namespace octomesh::app
+}  // namespace octomesh::detail

@@ -1,0 +1,145 @@
+// The pipeline: one call from a triangle mesh (or a level set) to the output mesh and its
+// statistics. This is the only place where the stages are wired together; the command
+// line, the Python package, the tests and the benchmarks call it.
+//
+//   mesh            TriangleMesh -> cleaned, shells oriented -> frame, Embree scene ->
+//                   Hermite data -> octree -> DC (refined, self-intersections removed),
+//                   DMC or MC -> MeshResult (mesh and the `--stats` JSON)
+//   mesh_level_set  a level set's zero crossings as the Hermite data, then the same
+//   level_set       the input's narrow band of exact signed distances (OpenVDB)
+//   check_report    the `octomesh check` report of any mesh, with distances to a reference
+//
+// Errors: octomesh::Error (error.h) with its kind; invalid options are found before any
+// work. Progress and cancellation: RunHooks.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "octomesh/contour.h"
+#include "octomesh/error.h"
+#include "octomesh/mesh.h"
+#include "octomesh/octree.h"
+#include "octomesh/vdb.h"
+
+namespace octomesh {
+
+using Json = nlohmann::ordered_json;
+
+enum class Method { dc, dmc, mc };
+/// "dc", "dmc", "mc".
+const char* method_name(Method m);
+
+/// Every option of a run. The modules' own option structs, one copy each (the QEF's are
+/// octree.qef); the defaults are the command line's.
+struct MeshOptions {
+  Method method = Method::dc;
+  /// Cells along the longest side (resolution), or the cell size (voxel_size > 0); padding
+  /// empty cells on every side.
+  FrameOptions frame;
+  /// A non-uniform rectilinear grid instead (all three non-empty): strictly increasing
+  /// plane coordinates enclosing the model with a cell to spare.
+  std::array<std::vector<double>, 3> mesh_lines;
+  /// > 0: the octree's depth; the grid then has 2^max_depth cells per axis.
+  int max_depth = 0;
+  /// No adaptivity: DC on the uniform grid, DMC with every leaf at the grid level.
+  bool uniform = false;
+  SamplingOptions sampling;
+  OctreeOptions octree;
+  DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)
+  bool fix_intersections = true;
+  DmcOptions dmc;
+  /// Bytes the run may use (0: 80% of physical memory or of the cgroup's limit); a run
+  /// predicted to need more stops with ErrorKind::resource_limit before the work.
+  double memory_limit = 0;
+  /// Worker threads (0: all cores); the output is the same for any count.
+  int threads = 0;
+  /// Also check the output against the input (the check report goes to stats["check"]).
+  bool check = false;
+  /// > 0: also make the input's level set with this half-width in voxels (MeshResult::level_set).
+  double level_set_band = 0;
+};
+
+/// Throws Error(invalid_options) naming the first option that is out of range or not finite.
+void validate(const MeshOptions& options);
+
+/// What a run reports as it goes. `progress(stage, done, total)` is called from the
+/// calling thread of mesh() or from a worker thread, never from two at once; a stage
+/// starts with done = 0 and ends with done = total. `cancelled()` is polled at least a few
+/// times a second; once it returns true the run stops with Error(cancelled) and returns
+/// nothing. Either may be empty.
+struct RunHooks {
+  std::function<void(std::string_view stage, std::size_t done, std::size_t total)> progress;
+  std::function<bool()> cancelled;
+};
+
+struct MeshResult {
+  TriangleMesh mesh;
+  /// The `--stats` JSON: input, grid, sampling, octree, output, seconds, memory (and
+  /// check, vdb, dmc where they ran). The caller adds file names.
+  Json stats;
+  double cell = 0;                    ///< the finest grid spacing
+  std::optional<LevelSet> level_set;  ///< with MeshOptions::level_set_band > 0
+};
+
+/// Meshes a triangle soup: degenerate and duplicate triangles dropped, shells oriented,
+/// then the run the options describe. Throws Error: invalid_input (no triangle, or a
+/// surface that encloses no solid), invalid_options, resource_limit, cancelled, internal.
+MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
+
+/// Meshes the zero level of a level set (its zero crossings are the Hermite data; DMC
+/// meshes its zero surface at voxel resolution again). The grid is the level set's own:
+/// frame, mesh_lines, max_depth and level_set_band must be left at their defaults.
+MeshResult mesh_level_set(const LevelSet& level_set, const MeshOptions& options = {}, const RunHooks& hooks = {});
+
+struct LevelSetResult {
+  LevelSet level_set;
+  Json stats;  ///< input, level_set, vertex_signs, grid, seconds, peak memory
+};
+/// The input's narrow band of exact signed distances on the grid `octomesh mesh` would
+/// use (options.frame, options.sampling.sign, options.memory_limit, options.threads), signed
+/// by the mesher's own inside/outside rule.
+LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, const LevelSetOptions& band,
+                         const RunHooks& hooks = {});
+
+// ---- Checks (CGAL, in verify/): the report of `octomesh check` ----
+
+struct CheckSettings {
+  double cell = 0;            ///< finest cell size: distances also in cells (0: unknown)
+  double accuracy = 0;        ///< distance sample spacing (0: cell / 4, or diagonal / 2000)
+  double feature_angle = 30;  ///< reference edges sharper than this are features
+  bool self_intersections = true;
+};
+
+/// The report of a mesh (topology after welding vertices by position, self-intersections,
+/// angles), with distances to the reference when there is one.
+Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const CheckSettings& settings);
+
+/// One parsed `--require` item: a verdict ("closed") or a comparison ("hausdorff_cells<=1").
+struct Requirement {
+  std::string text;
+  std::string pointer;  ///< JSON pointer into the report
+  std::string op;       ///< empty for verdicts, else <=, <, >=, >, ==
+  double value = 0;
+  bool needs_reference = false, needs_cell = false;
+};
+
+/// Parses a comma-separated list; throws Error(invalid_options) naming the bad item and
+/// the names it knows.
+std::vector<Requirement> parse_requirements(const std::vector<std::string>& items, bool have_reference,
+                                            bool have_cell);
+
+/// Adds "requirements" (each with its verdict and value) and "passed" to the report;
+/// returns whether every requirement holds.
+bool evaluate_requirements(Json& report, const std::vector<Requirement>& requirements);
+
+/// A short human-readable summary of the report.
+std::string summary(const Json& report);
+
+}  // namespace octomesh

@@ -1,0 +1,499 @@
+#include "octomesh/mesher.h"
+
+#include <sys/resource.h>
+#include <tbb/task_arena.h>
+
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <mutex>
+
+#include "memory.h"
+#include "octomesh/check.h"
+#include "octomesh/io.h"
+
+namespace octomesh {
+namespace {
+
+constexpr const char* no_solid =
+    "the surface encloses no solid: no grid vertex has a winding number of 1/2 or more (an open sheet, such as a "
+    "single plane, bounds nothing)";
+
+double peak_memory_mb() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<double>(ru.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+/// The stages of one run: their times and memory for the stats, the caller's progress
+/// hook (at most every 50 ms within a stage, always at its start and end) and its cancel
+/// hook (polled at every report and tick). Ticks come from worker threads: one lock.
+class Run {
+ public:
+  explicit Run(const RunHooks& hooks) : hooks_(hooks) {}
+
+  /// Ends the current stage and starts the next.
+  void stage(const char* name) {
+    std::lock_guard lock(mutex_);
+    end_stage();
+    stage_ = name;
+    done_ = 0;
+    total_ = 1;
+    stage_start_ = last_report_ = Clock::now();
+    if (hooks_.progress) hooks_.progress(stage_, 0, 1);
+    poll();
+  }
+  /// Ends the last stage; the stats' "total".
+  void finish() {
+    std::lock_guard lock(mutex_);
+    end_stage();
+    times["total"] = seconds(start_, Clock::now());
+  }
+  /// A Tick for the current stage's loops.
+  Tick tick() {
+    return [this](std::size_t done, std::size_t total) {
+      std::lock_guard lock(mutex_);
+      const auto now = Clock::now();
+      // Workers finish out of order: report the most done so far, never less.
+      done_ = std::max(done_, std::min(done, total));
+      total_ = total;
+      if (hooks_.progress && (done_ >= total || now - last_report_ > std::chrono::milliseconds(50))) {
+        hooks_.progress(stage_, done_, total);
+        last_report_ = now;
+      }
+      poll();
+    };
+  }
+  /// Throws Error(cancelled) when the caller asks to stop.
+  void check_cancelled() {
+    std::lock_guard lock(mutex_);
+    poll();
+  }
+
+  Json times = Json::object(), memory = Json::object();
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+  void end_stage() {
+    if (stage_.empty()) return;
+    times[stage_] = seconds(stage_start_, Clock::now());
+    memory[stage_] = peak_memory_mb();
+    if (hooks_.progress) hooks_.progress(stage_, total_, total_);
+    stage_.clear();
+  }
+  void poll() {
+    if (hooks_.cancelled && hooks_.cancelled()) throw Error(ErrorKind::cancelled, "cancelled");
+  }
+  const RunHooks& hooks_;
+  std::mutex mutex_;
+  std::string stage_;
+  std::size_t done_ = 0, total_ = 1;
+  Clock::time_point start_ = Clock::now(), stage_start_, last_report_;
+};
+
+std::size_t memory_limit(const MeshOptions& o) {
+  return o.memory_limit > 0 ? static_cast<std::size_t>(o.memory_limit)
+                            : static_cast<std::size_t>(0.8 * static_cast<double>(detail::available_memory()));
+}
+
+/// Before sampling: the per-line arrays and, from the surface area, the crossings and
+/// everything that grows with them (and the winding number's tree on open input).
+void check_memory_before_sampling(std::size_t limit, const TriangleMesh& mesh, const Frame& frame,
+                                  double per_crossing, bool open) {
+  const double crossings = expected_crossings(mesh, frame);
+  const double tree = open ? WindingNumber::bytes_per_triangle * static_cast<double>(mesh.triangle_count()) : 0;
+  char what[160];
+  std::snprintf(what, sizeof what, "%u x %u x %u cells, about %.3g crossings predicted from the surface area",
+                frame.cells(0), frame.cells(1), frame.cells(2), crossings);
+  detail::check_memory(limit, static_cast<double>(line_array_bytes(frame)) + crossings * per_crossing + tree, what);
+}
+
+/// Bytes per crossing of everything after sampling: the octree and mesh, the level set.
+double bytes_after_sampling(const MeshOptions& o) {
+  return (o.method == Method::dmc ? detail::dmc_bytes_per_crossing : detail::dc_bytes_per_crossing) +
+         (o.level_set_band > 0 ? detail::level_set_bytes_per_crossing(o.level_set_band) : 0.0);
+}
+
+Json orientation_json(const OrientStats& o) {
+  return {{"shells", o.shells},
+          {"faces_flipped", o.faces_flipped},
+          {"shells_without_orientation", o.shells_without_orientation},
+          {"open_edges", o.open_edges},
+          {"reversed", o.reversed}};
+}
+
+Json signs_json(const SamplingStats& ss) {
+  return {{"by_crossings", ss.vertices_by_crossings},
+          {"by_vote", ss.vertices_by_vote},
+          {"by_winding_number", ss.vertices_by_winding},
+          {"winding_evaluations", ss.winding_evaluations},
+          {"closure_crossings", ss.closure_crossings},
+          {"closure_missed", ss.closure_missed}};
+}
+
+Json level_set_json(const LevelSet& ls, const LevelSetStats& s) {
+  return {{"voxel_size", ls.voxel_size()},
+          {"background", ls.background()},
+          {"active_voxels", s.active_voxels},
+          {"inside_voxels", s.inside_voxels},
+          {"candidate_voxels", s.candidates},
+          {"uncertain_sign_voxels", s.uncertain_sign},
+          {"bytes", s.bytes}};
+}
+
+Json grid_json(const Frame& frame) {
+  return {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}},
+          {"uniform", frame.is_uniform()},
+          {"min_spacing", frame.min_spacing()},
+          {"max_spacing", frame.max_spacing()}};
+}
+
+/// A copy of the input fit to mesh: indices and coordinates checked, degenerate and
+/// duplicate triangles dropped, shells oriented.
+struct Prepared {
+  TriangleMesh mesh;
+  ReadStats cleaned;
+  OrientStats orientation;
+};
+
+Prepared prepare(const TriangleMesh& input) {
+  if (input.tri.size() % 3 != 0 || input.xyz.size() % 3 != 0)
+    throw Error(ErrorKind::invalid_input, "the mesh's arrays do not hold whole triangles and vertices");
+  const std::size_t nv = input.vertex_count();
+  for (std::size_t i = 0; i < input.tri.size(); ++i)
+    if (input.tri[i] >= nv)
+      throw Error(ErrorKind::invalid_input, "triangle " + std::to_string(i / 3) + " uses vertex " +
+                                                std::to_string(input.tri[i]) + " of " + std::to_string(nv));
+  for (std::size_t i = 0; i < input.xyz.size(); ++i)
+    if (!std::isfinite(input.xyz[i]) || std::abs(input.xyz[i]) > ReadOptions{}.max_abs_coordinate)
+      throw Error(ErrorKind::invalid_input, "vertex " + std::to_string(i / 3) + " has a non-finite or huge coordinate");
+  Prepared p;
+  p.mesh = input;
+  p.cleaned.triangles_read = input.triangle_count();
+  detail::clean_triangles(p.mesh, p.cleaned);
+  if (p.mesh.tri.empty())
+    throw Error(ErrorKind::invalid_input, input.tri.empty() ? std::string("the mesh holds no triangles")
+                                                            : "no valid triangle: all " +
+                                                                  std::to_string(input.triangle_count()) +
+                                                                  " triangles are degenerate or duplicates");
+  // Each shell consistent with most of its faces, and the whole facing outward.
+  p.orientation = orient_shells(p.mesh);
+  return p;
+}
+
+Frame make_frame(const TriangleMesh& mesh, const MeshOptions& o) {
+  const Bounds bounds = bounds_of(mesh);
+  if (o.mesh_lines[0].empty()) {
+    FrameOptions fo = o.frame;
+    // max_depth D: the grid of 2^D cells per axis, less the padding on both sides.
+    if (o.max_depth > 0) fo.resolution = (1 << o.max_depth) - 2 * fo.padding, fo.voxel_size = 0;
+    return Frame::uniform(bounds, fo);
+  }
+  try {
+    return Frame::from_planes(o.mesh_lines, bounds);
+  } catch (const GridError& e) {
+    // The planes are data about the input's grid: invalid input, as a bad file is.
+    throw Error(ErrorKind::invalid_input, e.what());
+  }
+}
+
+/// Octree, contouring and the stats of everything after sampling.
+void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, Run& run, MeshResult& result) {
+  const Frame& frame = grid.frame();
+  ContourStats cs;
+  TriangleMesh out;
+  Json octree_stats, dmc_stats;
+  if (o.method == Method::mc) {
+    run.stage("contour");
+    out = marching_cubes(grid, &cs);
+  } else if (o.uniform && o.method == Method::dc) {
+    run.stage("contour");
+    ContourOptions copt;
+    copt.qef = o.octree.qef;
+    out = dual_contour(grid, copt, &cs);
+  } else {
+    run.stage("octree");
+    OctreeOptions oo = o.octree;
+    oo.tick = run.tick();
+    if (o.uniform) oo.min_depth = octree_depth(frame);  // every leaf at the grid level
+    DmcStats ds;
+    DmcOptions dmc = o.dmc;
+    dmc.tick = run.tick();
+    Octree tree = o.method == Method::dmc ? build_dmc_octree(grid, *scene, oo, dmc, &ds) : build_octree(grid, oo);
+    octree_stats = {{"depth", tree.depth()},
+                    {"nodes", tree.node_count()},
+                    {"leaves_per_level", tree.leaves_per_level()},
+                    {"bytes", tree.memory_bytes()},
+                    {"angle", oo.angle},
+                    {"error", oo.error},
+                    {"min_depth", oo.min_depth}};
+    run.stage("contour");
+    if (o.method == Method::dmc) {
+      out = dual_marching_cubes(tree, grid, *scene, dmc, &ds);
+      dmc_stats = {{"dual_cells", ds.dual_cells},
+                   {"dual_vertices", ds.dual_vertices},
+                   {"on_surface", ds.on_surface},
+                   {"dual_edges", ds.dual_edges},
+                   {"snapped", ds.snapped},
+                   {"unresolved", ds.unresolved},
+                   {"degenerate_dropped", ds.degenerate_dropped},
+                   {"forced_diagonals", ds.forced_diagonals},
+                   {"collapsed_edges", ds.collapsed_edges},
+                   {"tiny_components", ds.tiny_components},
+                   {"split_vertices", ds.split_vertices},
+                   {"refinement_rounds", ds.refinement_rounds},
+                   {"conflicting_edges", ds.conflicting_edges},
+                   {"far_cells", ds.far_cells}};
+    } else {
+      // A level set as input has no triangles to measure the error against.
+      DcRefineStats rs;
+      DcRefineOptions refine = o.refine;
+      refine.tick = run.tick();
+      if (o.fix_intersections)
+        refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+          return self_intersecting_pairs(m, &only);
+        };
+      out = scene ? refined_dual_contour(tree, grid, *scene, oo, refine, &cs, &rs) : dual_contour(tree, grid, &cs);
+      tree.release_decisions();
+      octree_stats["leaves_per_level"] = tree.leaves_per_level();
+      octree_stats["refinement"] = {{"max_error_cells", scene ? o.refine.max_error : 0.0},
+                                    {"rounds", rs.rounds},
+                                    {"split_leaves", rs.split_leaves},
+                                    {"checked_triangles", rs.checked_triangles},
+                                    {"far_triangles", rs.far_triangles},
+                                    {"intersections_checked", scene && refine.intersections},
+                                    {"intersecting_pairs", rs.intersecting_pairs},
+                                    {"first_intersecting_pairs", rs.first_pairs},
+                                    {"moved_vertices", rs.moved_vertices}};
+    }
+  }
+  const SamplingStats& ss = grid.stats();
+  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
+  Json& stats = result.stats;
+  stats["grid"] = grid_json(frame);
+  stats["sampling"] = {{"rays", sum3(ss.rays)},
+                       {"raw_hits", sum3(ss.raw_hits)},
+                       {"crossings", sum3(ss.crossings)},
+                       {"crossings_per_axis", ss.crossings},
+                       {"tangent_dropped", sum3(ss.tangent_dropped)},
+                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
+                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
+                       {"repaired_vertices", ss.repaired_vertices},
+                       {"vertex_signs", signs_json(ss)},
+                       {"hermite_bytes", grid.memory_bytes()}};
+  if (!octree_stats.is_null()) stats["octree"] = octree_stats;
+  stats["output"] = {{"method", method_name(o.method)},
+                     {"adaptive", o.method != Method::mc && !o.uniform},
+                     {"vertices", out.vertex_count()},
+                     {"triangles", out.triangle_count()},
+                     {"sign_edges", cs.sign_edges},
+                     {"cells", cs.cells},
+                     {"cells_without_data", cs.cells_without_data},
+                     {"constrained_vertices", cs.constrained}};
+  if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
+  result.mesh = std::move(out);
+  result.cell = frame.min_spacing();
+}
+
+/// The check (with the input as reference where there is one), then the times.
+void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result) {
+  if (o.check) {
+    run.stage("check");
+    CheckSettings cs;
+    cs.cell = result.cell;
+    result.stats["check"] = check_report(result.mesh, reference, cs);
+  }
+  run.finish();
+  result.stats["seconds"] = run.times;
+  result.stats["peak_memory_mb"] = peak_memory_mb();
+  result.stats["peak_memory_mb_after"] = run.memory;
+  result.stats["threads"] = o.threads;
+}
+
+/// Runs f in an arena of the options' thread count: the run's loops (ours, Embree's and
+/// CGAL's TBB work) use at most that many threads, whatever other runs in the process use.
+template <class F>
+void in_arena(int threads, F&& f) {
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  arena.execute(f);
+}
+
+void check_range(bool ok, const char* option, const std::string& expected, double value) {
+  if (ok) return;
+  char got[64];
+  std::snprintf(got, sizeof got, "%g", value);
+  throw Error(ErrorKind::invalid_options, std::string("option ") + option + " must be " + expected + " (got " + got + ")");
+}
+
+void check_number(double v, const char* option, double lo, double hi) {
+  char expected[96];
+  std::snprintf(expected, sizeof expected, "a number from %g to %g", lo, hi);
+  check_range(std::isfinite(v) && v >= lo && v <= hi, option, expected, v);
+}
+
+}  // namespace
+
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::dc: return "dc";
+    case Method::dmc: return "dmc";
+    case Method::mc: return "mc";
+  }
+  return "dc";
+}
+
+void validate(const MeshOptions& o) {
+  check_number(o.frame.resolution, "--resolution", 1, 1 << 20);
+  check_number(o.frame.voxel_size, "--voxel-size", 0, 1e300);
+  check_number(o.frame.padding, "padding", 1, 1 << 10);
+  check_range(o.max_depth == 0 || (o.max_depth >= 2 && o.max_depth <= 19), "--max-depth", "0 or from 2 to 19",
+              o.max_depth);
+  const bool lines = !o.mesh_lines[0].empty() || !o.mesh_lines[1].empty() || !o.mesh_lines[2].empty();
+  if (lines && (o.mesh_lines[0].empty() || o.mesh_lines[1].empty() || o.mesh_lines[2].empty()))
+    throw Error(ErrorKind::invalid_options, "option --mesh-lines needs planes along x, y and z");
+  if (lines && (o.frame.voxel_size > 0 || o.max_depth > 0))
+    throw Error(ErrorKind::invalid_options, "option --mesh-lines excludes --voxel-size and --max-depth");
+  if (o.max_depth > 0 && o.frame.voxel_size > 0)
+    throw Error(ErrorKind::invalid_options, "option --max-depth excludes --voxel-size");
+  check_number(o.octree.min_depth, "--min-depth", 0, 19);
+  check_number(o.octree.angle, "--angle", 0, 180);
+  check_number(o.octree.error, "--error", 0, 1e300);
+  check_number(o.octree.max_residual_cells, "max_residual_cells", 0, 1e300);
+  check_number(o.octree.qef.eigen_threshold, "--eigen-threshold", 0, 1);
+  check_number(o.refine.max_error, "--max-error", 0, 1e300);
+  check_number(o.refine.max_rounds, "refine max_rounds", 0, 1000);
+  check_number(o.dmc.near, "--near", 0, 1);
+  check_number(o.dmc.snap, "--snap", 0, 0.5);
+  check_number(o.dmc.max_rounds, "--dmc-rounds", 0, 64);
+  check_number(o.dmc.max_error, "--dmc-max-error", 0, 1e6);
+  const int leaf = o.dmc.max_leaf_cells;
+  check_range(leaf >= 0 && leaf <= 1024 && (leaf & (leaf - 1)) == 0, "--max-leaf", "0 or a power of two up to 1024",
+              leaf);
+  check_number(o.memory_limit, "--memory-limit", 0, 1e300);
+  check_number(o.threads, "--threads", 0, 1 << 16);
+  check_range(o.level_set_band == 0 || (o.level_set_band >= 1 && o.level_set_band <= 64), "--band",
+              "0 (no level set) or from 1 to 64", o.level_set_band);
+  if (o.level_set_band > 0 && lines)
+    throw Error(ErrorKind::invalid_options, "a level set needs a uniform grid, not --mesh-lines");
+  check_number(o.sampling.merge_fraction, "merge_fraction", 0, 1);
+}
+
+MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
+  validate(options);
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] {
+    run.stage("prepare");
+    Prepared in = prepare(input);
+    const Frame frame = make_frame(in.mesh, options);
+    run.stage("bvh");
+    const Scene scene(in.mesh, frame.centre());
+    const std::size_t limit = memory_limit(options);
+    const double after = bytes_after_sampling(options);
+    check_memory_before_sampling(limit, in.mesh, frame, detail::sampling_bytes_per_crossing + after,
+                                 in.orientation.open_edges > 0 || options.sampling.sign == SignMethod::winding);
+    run.stage("sample");
+    SamplingOptions so = options.sampling;
+    so.tick = run.tick();
+    const HermiteGrid grid = sample_hermite(scene, frame, so);
+    if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+    detail::check_memory(limit, static_cast<double>(grid.crossing_count()) * after,
+                         std::to_string(grid.crossing_count()) + " crossings to mesh");
+    result.stats["input"] = {{"triangles", in.mesh.triangle_count()},
+                             {"vertices", in.mesh.vertex_count()},
+                             {"degenerate_dropped", in.cleaned.degenerate_dropped},
+                             {"duplicates_dropped", in.cleaned.duplicates_dropped},
+                             {"orientation", orientation_json(in.orientation)}};
+    if (options.level_set_band > 0) {
+      run.stage("vdb");
+      LevelSetOptions lo;
+      lo.band = options.level_set_band;
+      LevelSetStats ls;
+      result.level_set = LevelSet::from_mesh(scene, grid, lo, &ls);
+      result.stats["vdb"] = level_set_json(*result.level_set, ls);
+    }
+    contour(grid, &scene, options, run, result);
+    finish(&in.mesh, options, run, result);
+  });
+  return result;
+}
+
+MeshResult mesh_level_set(const LevelSet& level_set, const MeshOptions& options, const RunHooks& hooks) {
+  validate(options);
+  if (!options.mesh_lines[0].empty() || options.frame.voxel_size > 0 || options.max_depth > 0 ||
+      options.level_set_band > 0)
+    throw Error(ErrorKind::invalid_options,
+                "a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, --max-depth and "
+                "--vdb do not apply");
+  if (options.sampling.sign != SignMethod::automatic)
+    throw Error(ErrorKind::invalid_options, "a level-set input has its signs in its values: --sign does not apply");
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] {
+    run.stage("sample");
+    std::optional<HermiteGrid> grid(hermite_from_level_set(level_set));
+    const Frame frame = grid->frame();
+    // DMC casts segment rays and asks point queries, which need triangles: the level set's
+    // zero surface at voxel resolution (uniform DC) stands in as the input mesh, sampled
+    // again on the same voxels.
+    TriangleMesh surface;
+    std::unique_ptr<Scene> scene;
+    if (options.method == Method::dmc) {
+      surface = dual_contour(*grid);
+      scene = std::make_unique<Scene>(surface, frame.centre());
+      SamplingOptions so;
+      so.sign = SignMethod::crossings;
+      so.tick = run.tick();
+      grid.emplace(sample_hermite(*scene, frame, so));
+    }
+    if (!grid->any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+    result.stats["input"] = {{"triangles", surface.triangle_count()},
+                             {"vertices", surface.vertex_count()},
+                             {"level_set_voxels", level_set.active_voxels()},
+                             {"triangles_are_the_zero_surface", options.method == Method::dmc}};
+    contour(*grid, scene.get(), options, run, result);
+    finish(nullptr, options, run, result);
+  });
+  return result;
+}
+
+LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, const LevelSetOptions& band,
+                         const RunHooks& hooks) {
+  validate(options);
+  check_number(band.band, "--band", 1, 64);
+  if (!options.mesh_lines[0].empty())
+    throw Error(ErrorKind::invalid_options, "a level set needs a uniform grid, not --mesh-lines");
+  std::optional<LevelSetResult> result;
+  Run run(hooks);
+  in_arena(options.threads, [&] {
+    run.stage("prepare");
+    Prepared in = prepare(input);
+    // The same grid as mesh() (voxels beyond it are outside), so both agree.
+    const Frame frame = make_frame(in.mesh, options);
+    run.stage("bvh");
+    const Scene scene(in.mesh, frame.centre());
+    check_memory_before_sampling(memory_limit(options), in.mesh, frame,
+                                 detail::sampling_bytes_per_crossing + detail::level_set_bytes_per_crossing(band.band),
+                                 in.orientation.open_edges > 0 || options.sampling.sign == SignMethod::winding);
+    run.stage("sample");
+    SamplingOptions so = options.sampling;
+    so.tick = run.tick();
+    const HermiteGrid grid = sample_hermite(scene, frame, so);
+    if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+    run.stage("distances");
+    LevelSetStats ls;
+    result.emplace(LevelSetResult{LevelSet::from_mesh(scene, grid, band, &ls), Json::object()});
+    run.finish();
+    result->stats = {{"input",
+                      {{"triangles", in.mesh.triangle_count()}, {"orientation", orientation_json(in.orientation)}}},
+                     {"level_set", level_set_json(result->level_set, ls)},
+                     {"vertex_signs", signs_json(grid.stats())},
+                     {"grid", {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}}}},
+                     {"seconds", run.times},
+                     {"peak_memory_mb", peak_memory_mb()}};
+  });
+  return std::move(*result);
+}
+
+}  // namespace octomesh

@@ -1,0 +1,72 @@
+"""octomesh: watertight, sharp surface meshes from triangle-mesh CAD models.
+
+    import octomesh
+    vertices, faces = octomesh.read("part.stl")
+    result = octomesh.mesh(vertices, faces, resolution=256)
+    result.vertices, result.faces, result.stats["output"]["triangles"]
+    octomesh.check(result.vertices, result.faces, ref=(vertices, faces))["mesh"]["manifold"]
+
+Arrays: any array-like; vertices n x 3 (float64), faces m x 3 integer indices. Results are
+read-only numpy arrays (vertices float64, faces int64). Keyword names are the command
+line's long options (``--max-error`` is ``max_error``); ``None`` keeps the default.
+Errors: ValueError for bad arrays (naming the argument), octomesh.InputError for input
+that bounds no solid or has no valid triangle, octomesh.OptionsError (a ValueError) for
+options out of range, octomesh.Cancelled when the progress callback returned False,
+KeyboardInterrupt on Ctrl-C. The GIL is released while meshing.
+"""
+
+from ._octomesh import (  # noqa: F401
+    Cancelled,
+    Error,
+    InputError,
+    OptionsError,
+    ResourceError,
+    Result,
+    read,
+    write,
+)
+from . import _octomesh
+
+__all__ = ["mesh", "check", "read", "write", "level_set", "Result", "Error", "InputError", "OptionsError",
+           "ResourceError", "Cancelled"]
+
+
+def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, max_depth=None, method="dc",
+         uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
+         near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
+         memory_limit=None, threads=None, eigen_threshold=None, check=False, progress=None):
+    """Meshes a triangle soup; returns a Result (vertices, faces, stats).
+
+    resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
+    {"x": [...], "y": [...], "z": [...]} plane coordinates). method: "dc" (adaptive dual
+    contouring, sharp), "dmc" (dual marching cubes, keeps thin walls) or "mc". check: also
+    check the output against the input (stats["check"]). progress: a callable(stage, done,
+    total) called from this thread; returning False cancels (octomesh.Cancelled). The other
+    options are the command line's (``octomesh mesh --help``); memory_limit is in GB.
+    """
+    options = dict(resolution=resolution, voxel_size=voxel_size, mesh_lines=mesh_lines, max_depth=max_depth,
+                   method=method, uniform=uniform, angle=angle, error=error, min_depth=min_depth,
+                   max_error=max_error, fix_intersections=fix_intersections, near=near, snap=snap,
+                   max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
+                   memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check)
+    if voxel_size is not None or mesh_lines is not None or max_depth is not None:
+        options["resolution"] = None
+    return _octomesh._mesh(vertices, faces, options, progress)
+
+
+def check(vertices, faces, ref=None, cell=None, *, accuracy=None, feature_angle=30.0, self_intersections=True):
+    """The report of ``octomesh check --json`` as a dict: topology after welding vertices by
+    position, self-intersecting pairs (exact predicates), angles and, with ref=(vertices,
+    faces), distances to it (in cells too when cell is given)."""
+    ref_vertices, ref_faces = (None, None) if ref is None else ref
+    return _octomesh._check(vertices, faces, ref_vertices, ref_faces, float(cell or 0), float(accuracy or 0),
+                            float(feature_angle), bool(self_intersections))
+
+
+def level_set(vertices, faces, path, *, resolution=256, voxel_size=None, band=3.0, sign="auto", threads=None,
+              memory_limit=None, progress=None):
+    """Writes the input's narrow band of exact signed distances to an OpenVDB file (as
+    ``octomesh vdb``); returns its statistics."""
+    options = dict(resolution=None if voxel_size is not None else resolution, voxel_size=voxel_size, sign=sign,
+                   threads=threads, memory_limit=memory_limit)
+    return _octomesh._level_set(vertices, faces, str(path), options, float(band), progress)

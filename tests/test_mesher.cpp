@@ -1,0 +1,201 @@
+// The pipeline call (mesher/): the same mesh as the stages wired by hand, progress for
+// every stage, cancellation, options and input refused before any work.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "mesh_checks.h"
+#include "octomesh/check.h"
+#include "octomesh/mesher.h"
+#include "shapes.h"
+
+namespace octomesh {
+namespace {
+
+TEST(Mesher, MatchesTheStagesWiredByHand) {
+  // The default run is adaptive DC, refined to half a cell, self-intersections removed.
+  const TriangleMesh bracket = test::model("bracket.stl");
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult r = mesh(bracket, o);
+
+  test::Sampled s = test::sample(bracket, FrameOptions{64, 0, 1});
+  Octree tree = build_octree(s.grid, {});
+  DcRefineOptions refine;
+  refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  const TriangleMesh by_hand = refined_dual_contour(tree, s.grid, *s.scene, {}, refine);
+  EXPECT_EQ(r.mesh.xyz, by_hand.xyz);
+  EXPECT_EQ(r.mesh.tri, by_hand.tri);
+  EXPECT_EQ(r.cell, s.frame.min_spacing());
+  EXPECT_EQ(r.stats["output"]["triangles"].get<std::size_t>(), by_hand.triangle_count());
+  EXPECT_EQ(r.stats["grid"]["cells"][0].get<std::uint32_t>(), s.frame.cells(0));
+  EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
+}
+
+TEST(Mesher, ReportsEveryStageInOrderFromZeroToTotal) {
+  std::vector<std::string> stages;
+  std::map<std::string, std::pair<std::size_t, std::size_t>> last;
+  bool monotone = true;
+  std::mutex m;
+  int concurrent = 0, most = 0;
+  RunHooks hooks;
+  hooks.progress = [&](std::string_view stage, std::size_t done, std::size_t total) {
+    std::lock_guard lock(m);  // the pipeline promises one call at a time; count overlaps
+    most = std::max(most, ++concurrent);
+    const std::string name(stage);
+    if (stages.empty() || stages.back() != name) {
+      stages.push_back(name);
+      EXPECT_EQ(done, 0u) << name;
+    } else if (done < last[name].first) {
+      monotone = false;
+    }
+    EXPECT_LE(done, total) << name;
+    last[name] = {done, total};
+    --concurrent;
+  };
+  // Cancellation is polled inside the long loops too, not only between stages.
+  std::map<std::string, int> polls;
+  hooks.cancelled = [&] {
+    std::lock_guard lock(m);
+    ++polls[stages.empty() ? std::string() : stages.back()];
+    return false;
+  };
+  MeshOptions o;
+  o.frame.resolution = 48;
+  o.check = true;
+  const MeshResult r = mesh(test::model("rocket.stl"), o, hooks);
+  const std::vector<std::string> expected = {"prepare", "bvh", "sample", "octree", "contour", "check"};
+  EXPECT_EQ(stages, expected);
+  EXPECT_TRUE(monotone);
+  EXPECT_EQ(most, 1);
+  for (const auto& [name, dt] : last) EXPECT_EQ(dt.first, dt.second) << name << " did not end at its total";
+  for (const std::string& s : expected) EXPECT_TRUE(r.stats["seconds"].contains(s)) << s;
+  // Beyond the one poll at each stage's start: once per block of lines, per subtree, per round.
+  EXPECT_GT(polls["sample"], 3);
+  EXPECT_GT(polls["octree"], 3);
+  EXPECT_GT(polls["contour"], 1);
+  EXPECT_TRUE(r.stats["check"]["mesh"]["manifold"].get<bool>());
+}
+
+TEST(Mesher, CancelStopsTheRunWithTheCancelledKind) {
+  for (const char* at : {"prepare", "sample", "octree", "contour"}) {
+    std::atomic<bool> cancel{false};
+    std::string stage_at_stop;
+    RunHooks hooks;
+    hooks.progress = [&](std::string_view stage, std::size_t, std::size_t) {
+      if (stage == at) cancel = true;
+      stage_at_stop = stage;
+    };
+    hooks.cancelled = [&] { return cancel.load(); };
+    MeshOptions o;
+    o.frame.resolution = 96;
+    try {
+      mesh(test::model("bracket.stl"), o, hooks);
+      ADD_FAILURE() << "not cancelled at " << at;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::cancelled) << e.what();
+      EXPECT_EQ(stage_at_stop, at);  // stopped in the stage where it was asked to
+    }
+  }
+}
+
+TEST(Mesher, InvalidOptionsAreRefusedBeforeAnyWork) {
+  const TriangleMesh cube = test::make_box({0, 0, 0}, {1, 1, 1});
+  auto kind_of = [&](const MeshOptions& o) {
+    bool started = false;
+    RunHooks hooks;
+    hooks.progress = [&](std::string_view, std::size_t, std::size_t) { started = true; };
+    try {
+      mesh(cube, o, hooks);
+    } catch (const Error& e) {
+      EXPECT_FALSE(started) << e.what();
+      return e.kind();
+    }
+    return ErrorKind::internal;
+  };
+  MeshOptions o;
+  o.octree.error = std::nan("");
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);
+  o = {};
+  o.octree.angle = -1;
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);
+  o = {};
+  o.refine.max_error = INFINITY;
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);
+  o = {};
+  o.dmc.max_leaf_cells = 3;
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);
+  o = {};
+  o.frame.resolution = 0;
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);
+  o = {};
+  o.mesh_lines[0] = {0, 1};
+  EXPECT_EQ(kind_of(o), ErrorKind::invalid_options);  // y and z missing
+  try {
+    validate(MeshOptions{});
+  } catch (const Error& e) {
+    ADD_FAILURE() << "the defaults are invalid: " << e.what();
+  }
+}
+
+TEST(Mesher, InvalidInputNamesWhatIsWrong) {
+  auto message_of = [](const TriangleMesh& m) {
+    try {
+      mesh(m, {});
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input) << e.what();
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  TriangleMesh bad = test::make_box({0, 0, 0}, {1, 1, 1});
+  bad.tri[4] = 8;  // past the 8 vertices
+  EXPECT_NE(message_of(bad).find("triangle 1 uses vertex 8 of 8"), std::string::npos) << message_of(bad);
+  bad = test::make_box({0, 0, 0}, {1, 1, 1});
+  bad.xyz[5] = std::nan("");
+  EXPECT_NE(message_of(bad).find("vertex 1"), std::string::npos);
+  EXPECT_NE(message_of(TriangleMesh{}).find("no triangles"), std::string::npos);
+  TriangleMesh plane;  // one square: bounds no solid
+  plane.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  plane.tri = {0, 1, 2, 0, 2, 3};
+  EXPECT_NE(message_of(plane).find("encloses no solid"), std::string::npos);
+}
+
+TEST(Mesher, TwoRunsAtOnceGiveTheBytesOfOne) {
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const TriangleMesh rocket = test::model("rocket.stl");
+  const MeshResult alone = mesh(rocket, o);
+  MeshResult a, b;
+  MeshOptions two = o;
+  two.threads = 1;
+  std::thread ta([&] { a = mesh(rocket, o); });
+  std::thread tb([&] { b = mesh(rocket, two); });
+  ta.join();
+  tb.join();
+  for (const MeshResult* r : {&a, &b}) {
+    EXPECT_EQ(r->mesh.xyz, alone.mesh.xyz);
+    EXPECT_EQ(r->mesh.tri, alone.mesh.tri);
+  }
+}
+
+TEST(Mesher, LevelSetRoundTripMeshesClosed) {
+  const TriangleMesh sphere = test::make_sphere({0, 0, 0}, 1.0);
+  MeshOptions o;
+  o.frame.resolution = 32;
+  const LevelSetResult ls = level_set(sphere, o, {});
+  EXPECT_GT(ls.stats["level_set"]["active_voxels"].get<std::size_t>(), 0u);
+  MeshOptions back;
+  const MeshResult r = mesh_level_set(ls.level_set, back);
+  EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
+  back.frame.voxel_size = 0.1;  // the level set has its own voxels
+  EXPECT_THROW(mesh_level_set(ls.level_set, back), Error);
+}
+
+}  // namespace
+}  // namespace octomesh
