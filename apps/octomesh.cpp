@@ -188,13 +188,12 @@ int run_mesh(MeshArgs& args) {
     stats["input"]["duplicates_dropped"] = in.stats.duplicates_dropped + stats["input"]["duplicates_dropped"].get<std::size_t>();
   }
   stats["output"]["file"] = args.output;
+  throw_if_interrupted();  // the last moment to stop with nothing written
   if (result.level_set) {
-    throw_if_interrupted();
     printer.report("write vdb", 0, 1);
     result.level_set->write(args.vdb);
     stats["vdb"]["file"] = args.vdb;
   }
-  throw_if_interrupted();
   printer.report("write", 0, 1);
   octomesh::write_mesh(args.output, result.mesh);
   const double write_seconds = lap();
@@ -557,7 +556,10 @@ int main(int argc, char** argv) {
     if (*report) return run_check(rep);
     if (*vdb) return run_vdb(v);
   } catch (const Error& e) {
-    std::fprintf(stderr, "octomesh: %s%s\n", e.kind() == ErrorKind::internal ? "internal error: " : "", e.what());
+    if (e.kind() == ErrorKind::cancelled)
+      std::fprintf(stderr, "octomesh: interrupted; no output was written\n");
+    else
+      std::fprintf(stderr, "octomesh: %s%s\n", e.kind() == ErrorKind::internal ? "internal error: " : "", e.what());
     return octomesh::exit_code(e.kind());
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "octomesh: out of memory (an allocation failed; try --memory-limit or a lower resolution)\n");

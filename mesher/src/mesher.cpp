@@ -37,7 +37,7 @@ class Run {
     std::lock_guard lock(mutex_);
     end_stage();
     stage_ = name;
-    done_ = 0;
+    done_ = reported_ = 0;
     total_ = 1;
     stage_start_ = last_report_ = Clock::now();
     if (hooks_.progress) hooks_.progress(stage_, 0, 1);
@@ -57,8 +57,9 @@ class Run {
       // Workers finish out of order: report the most done so far, never less.
       done_ = std::max(done_, std::min(done, total));
       total_ = total;
-      if (hooks_.progress && (done_ >= total || now - last_report_ > std::chrono::milliseconds(50))) {
+      if (hooks_.progress && done_ > reported_ && (done_ >= total || now - last_report_ > std::chrono::milliseconds(50))) {
         hooks_.progress(stage_, done_, total);
+        reported_ = done_;
         last_report_ = now;
       }
       poll();
@@ -79,7 +80,7 @@ class Run {
     if (stage_.empty()) return;
     times[stage_] = seconds(stage_start_, Clock::now());
     memory[stage_] = peak_memory_mb();
-    if (hooks_.progress) hooks_.progress(stage_, total_, total_);
+    if (hooks_.progress && reported_ < total_) hooks_.progress(stage_, total_, total_);
     stage_.clear();
   }
   void poll() {
@@ -88,7 +89,7 @@ class Run {
   const RunHooks& hooks_;
   std::mutex mutex_;
   std::string stage_;
-  std::size_t done_ = 0, total_ = 1;
+  std::size_t done_ = 0, reported_ = 0, total_ = 1;
   Clock::time_point start_ = Clock::now(), stage_start_, last_report_;
 };
 
@@ -328,7 +329,10 @@ void check_range(bool ok, const char* option, const std::string& expected, doubl
 
 void check_number(double v, const char* option, double lo, double hi) {
   char expected[96];
-  std::snprintf(expected, sizeof expected, "a number from %g to %g", lo, hi);
+  if (hi >= 1e300)
+    std::snprintf(expected, sizeof expected, "a finite number >= %g", lo);
+  else
+    std::snprintf(expected, sizeof expected, "a number from %g to %g", lo, hi);
   check_range(std::isfinite(v) && v >= lo && v <= hi, option, expected, v);
 }
 

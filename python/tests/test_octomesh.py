@@ -1,0 +1,226 @@
+"""The Python package: in-memory meshing equals the command line, arrays are checked,
+progress and cancel, threads, files round-trip through meshio."""
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import octomesh
+from conftest import MODELS, box, run_cli
+
+
+def test_mesh_in_memory_equals_the_command_line(bracket, tmp_path):
+    out = tmp_path / "b.ply"  # PLY holds doubles: the bytes of the positions survive
+    r = run_cli("mesh", os.path.join(MODELS, "bracket.stl"), "-o", out, "--resolution", 96, "-q")
+    assert r.returncode == 0, r.stderr
+    v_cli, f_cli = octomesh.read(str(out))
+    result = octomesh.mesh(*bracket, resolution=96)
+    assert np.array_equal(result.vertices, v_cli)
+    assert np.array_equal(result.faces, f_cli)
+    assert result.stats["output"]["triangles"] == len(f_cli)
+    assert result.vertices.dtype == np.float64 and result.faces.dtype == np.int64
+    assert result.vertices.shape[1] == 3 and result.faces.shape[1] == 3
+
+
+def test_results_are_read_only(bracket):
+    result = octomesh.mesh(*bracket, resolution=32)
+    with pytest.raises(ValueError):
+        result.vertices[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        result.faces[0, 0] = 0
+
+
+def test_any_array_like_is_accepted():
+    v, f = box((0, 0, 0), (1, 1, 1))
+    from_lists = octomesh.mesh(v.tolist(), f.tolist(), resolution=16)
+    from_int32 = octomesh.mesh(v.astype(np.float32), f.astype(np.int32), resolution=16)
+    assert len(from_lists.faces) == 12  # a box: one vertex per corner, 12 triangles
+    assert np.array_equal(from_lists.faces, from_int32.faces)
+    # Exact corners: the box's vertices are the output's.
+    assert np.allclose(sorted(map(tuple, from_lists.vertices)), sorted(map(tuple, v)), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("vertices, faces, argument, words", [
+    (np.zeros((4, 2)), [[0, 1, 2]], "vertices", "shape (n, 3)"),
+    ([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]], [[0, 1, 2]], "vertices", "non-finite"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]], "faces", "out of range"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, -1]], "faces", "out of range"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0.0, 1.0, 2.0]], "faces", "integer"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1]], "faces", "shape (m, 3)"),
+    ("not numbers", [[0, 1, 2]], "vertices", ""),
+])
+def test_bad_arrays_raise_value_error_naming_the_argument(vertices, faces, argument, words):
+    with pytest.raises(ValueError) as e:
+        octomesh.mesh(vertices, faces)
+    assert str(e.value).startswith(argument + ":"), str(e.value)
+    assert words in str(e.value)
+
+
+def test_invalid_input_and_options():
+    v, f = box((0, 0, 0), (1, 1, 1))
+    with pytest.raises(octomesh.InputError, match="encloses no solid"):
+        octomesh.mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 1, 2]])  # a sheet bounds nothing
+    with pytest.raises(octomesh.InputError, match="no triangles"):
+        octomesh.mesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=int))
+    with pytest.raises(ValueError, match="--error"):
+        octomesh.mesh(v, f, error=float("nan"))
+    with pytest.raises(octomesh.OptionsError, match="--resolution"):
+        octomesh.mesh(v, f, resolution=0)
+    with pytest.raises(ValueError, match="method"):
+        octomesh.mesh(v, f, method="quads")
+    with pytest.raises(TypeError):
+        octomesh.mesh(v, f, resolutoin=32)  # a misspelt keyword
+
+
+def test_progress_is_called_from_the_calling_thread(bracket):
+    events, threads = [], set()
+
+    def progress(stage, done, total):
+        events.append((stage, done, total))
+        threads.add(threading.get_ident())
+
+    octomesh.mesh(*bracket, resolution=48, progress=progress)
+    assert threads == {threading.get_ident()}
+    stages = [s for s, _, _ in events]
+    for stage in ("prepare", "bvh", "sample", "octree", "contour"):
+        assert stage in stages
+        assert (stage, 0) in [(s, d) for s, d, _ in events]  # each stage starts at 0
+        ends = [(d, t) for s, d, t in events if s == stage]
+        assert ends[-1][0] == ends[-1][1]  # ... and ends at its total
+    assert all(0 <= d <= t for _, d, t in events)
+
+
+def test_returning_false_cancels(bracket):
+    seen = []
+
+    def stop_in_sampling(stage, done, total):
+        seen.append(stage)
+        return stage != "sample"
+
+    with pytest.raises(octomesh.Cancelled):
+        octomesh.mesh(*bracket, resolution=96, progress=stop_in_sampling)
+    assert seen[-1] == "sample"  # nothing after the stage that said stop
+    # The package is usable again after a cancel.
+    assert len(octomesh.mesh(*bracket, resolution=32).faces) > 0
+
+
+def test_an_exception_in_the_callback_reaches_the_caller(bracket):
+    def fail(stage, done, total):
+        raise RuntimeError("from the callback")
+
+    with pytest.raises(RuntimeError, match="from the callback"):
+        octomesh.mesh(*bracket, resolution=32, progress=fail)
+
+
+def test_two_threads_get_the_results_of_one_after_the_other(bracket):
+    v, f = octomesh.read(os.path.join(MODELS, "rocket.stl"))
+    one = octomesh.mesh(*bracket, resolution=80)
+    two = octomesh.mesh(v, f, resolution=80)
+    results = {}
+
+    def run(name, args):
+        results[name] = octomesh.mesh(*args, resolution=80)
+
+    ta = threading.Thread(target=run, args=("bracket", bracket))
+    tb = threading.Thread(target=run, args=("rocket", (v, f)))
+    ta.start(), tb.start()
+    ta.join(), tb.join()
+    assert np.array_equal(results["bracket"].vertices, one.vertices)
+    assert np.array_equal(results["bracket"].faces, one.faces)
+    assert np.array_equal(results["rocket"].vertices, two.vertices)
+    assert np.array_equal(results["rocket"].faces, two.faces)
+
+
+def test_check_reports_topology_and_distances(bracket):
+    result = octomesh.mesh(*bracket, resolution=64)
+    cell = result.stats["grid"]["min_spacing"]
+    report = octomesh.check(result.vertices, result.faces, ref=bracket, cell=cell)
+    m = report["mesh"]
+    assert m["closed"] and m["manifold"] and m["oriented"]
+    assert m["self_intersecting_pairs"] == 0
+    assert m["euler"] == -4  # the bracket's genus 3
+    assert report["distance"]["hausdorff"]["cells"] <= 1.0
+    # Two cubes sharing an edge through vertices of their own: non-manifold once welded.
+    a, fa = box((0, 0, 0), (1, 1, 1))
+    b, fb = box((1, 1, 0), (2, 2, 1))
+    two = octomesh.check(np.vstack([a, b]), np.vstack([fa, fb + 8]))["mesh"]
+    assert two["welded_vertices"] == 2 and two["nonmanifold_edges"] == 1 and not two["manifold"]
+
+
+def test_read_write_round_trip_with_meshio(bracket, tmp_path):
+    meshio = pytest.importorskip("meshio")
+    result = octomesh.mesh(*bracket, resolution=48)
+    for ext in ("obj", "off", "ply"):
+        path = tmp_path / ("out." + ext)
+        octomesh.write(str(path), result.vertices, result.faces)
+        m = meshio.read(str(path))
+        assert np.allclose(m.points, result.vertices, rtol=0, atol=1e-12), ext
+        assert np.array_equal(m.cells_dict["triangle"], result.faces), ext
+    # A mesh meshio wrote, read by octomesh.
+    path = tmp_path / "from_meshio.obj"
+    meshio.write_points_cells(str(path), result.vertices, [("triangle", result.faces)])
+    v, f = octomesh.read(str(path))
+    assert np.allclose(v, result.vertices, rtol=0, atol=1e-9)
+    assert np.array_equal(f, result.faces)
+
+
+def test_read_names_the_file_and_line(tmp_path):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    with pytest.raises(octomesh.InputError, match=r"bad\.obj:4"):
+        octomesh.read(str(bad))
+    with pytest.raises(octomesh.InputError, match="missing"):
+        octomesh.read(str(tmp_path / "missing.stl"))
+
+
+def test_level_set_writes_a_vdb_the_command_line_meshes_back(tmp_path):
+    v, f = octomesh.read(os.path.join(MODELS, "sphere.stl"))
+    path = tmp_path / "s.vdb"
+    stats = octomesh.level_set(v, f, path, resolution=32)
+    assert stats["level_set"]["active_voxels"] > 1000
+    assert path.exists()
+    r = run_cli("mesh", path, "-o", tmp_path / "back.obj", "--check", "--require", "closed,manifold", "-q")
+    assert r.returncode == 0, r.stderr
+
+
+def test_keyboard_interrupt_stops_a_run(bracket):
+    """Ctrl-C (SIGINT to the process) raises KeyboardInterrupt in the meshing thread."""
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    start = time.monotonic()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        octomesh.mesh(*bracket, resolution=1024)
+    elapsed = time.monotonic() - start
+    timer.join()
+    assert elapsed < 0.3 + 2.0, elapsed  # measured: about 0.1 s after the signal
+    assert len(octomesh.mesh(*bracket, resolution=32).faces) > 0  # usable afterwards
+
+
+def test_ctrl_c_stops_the_command_line_without_output(tmp_path):
+    """SIGINT during sampling: exit 130, a message, no output file, no temporary left."""
+    from conftest import BINARY
+    if not BINARY:
+        pytest.skip("OCTOMESH_BINARY is not set (run through ctest)")
+    out = tmp_path / "b.ply"
+    p = subprocess.Popen([BINARY, "mesh", os.path.join(MODELS, "bracket.stl"), "-o", str(out), "--resolution",
+                          "1024", "--progress", "json"], stderr=subprocess.PIPE, text=True)
+    events = []
+    for line in p.stderr:
+        events.append(json.loads(line))
+        if events[-1]["stage"] == "sample":
+            break
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    rest = p.stderr.read()
+    code = p.wait()
+    elapsed = time.monotonic() - sent
+    assert code == 130, rest
+    assert "interrupted" in rest or "cancelled" in rest, rest
+    assert elapsed < 2.0, elapsed  # measured: well under a second
+    assert list(tmp_path.iterdir()) == []
+    assert {"stage", "done", "total", "seconds"} <= set(events[0])
