@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "mesh_checks.h"
@@ -547,4 +548,37 @@ TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
   }
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
   EXPECT_EQ(octomesh_cli("mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 64 --memory-limit 2 -q").code, 0);
+}
+
+TEST(Cli, NonFiniteOptionsAreUsageErrors) {
+  TempDir d;
+  for (const char* bad : {"--error nan", "--max-error nan", "--eigen-threshold nan", "--dmc-max-error inf"}) {
+    const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "c.obj") + " " + bad);
+    EXPECT_EQ(r.code, 1) << bad << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(d / "c.obj")) << bad;
+  }
+  const CliRun r = octomesh_cli("mesh " + cube + " -o " + q(d / "c.obj") + " --error nan");
+  EXPECT_NE(r.output.find("--error must be a finite number"), std::string::npos) << r.output;
+}
+
+TEST(Cli, ProgressAsJsonIsOneEventALine) {
+  TempDir d;
+  const std::string cmd = std::string(OCTOMESH_BINARY) + " mesh " + cube + " -o " + q(d / "c.obj") +
+                          " --resolution 16 --progress json 2>&1 >/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_TRUE(p);
+  char buf[4096];
+  std::string all;
+  while (std::size_t n = fread(buf, 1, sizeof buf, p)) all.append(buf, n);
+  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << all;
+  std::istringstream lines(all);
+  std::vector<std::string> stages;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("{", 0) != 0) continue;  // the summary follows the events
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_LE(j["done"].get<std::size_t>(), j["total"].get<std::size_t>()) << line;
+    if (stages.empty() || stages.back() != j["stage"]) stages.push_back(j["stage"]);
+  }
+  const std::vector<std::string> expected = {"read", "prepare", "bvh", "sample", "octree", "contour", "write"};
+  EXPECT_EQ(stages, expected) << all;
 }
