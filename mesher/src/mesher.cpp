@@ -336,6 +336,33 @@ void check_number(double v, const char* option, double lo, double hi) {
   check_range(std::isfinite(v) && v >= lo && v <= hi, option, expected, v);
 }
 
+/// The input prepared, its frame, scene and Hermite data: the stages mesh() and
+/// level_set() share. Memory is checked before casting a ray (with `bytes_after` per
+/// crossing for what follows the sampling).
+struct SampledInput {
+  std::unique_ptr<Prepared> in;  // on the heap: the scene refers to its mesh
+  Frame frame;
+  std::unique_ptr<Scene> scene;
+  std::optional<HermiteGrid> grid;
+};
+
+SampledInput sample_input(const TriangleMesh& input, const MeshOptions& o, Run& run, double bytes_after) {
+  SampledInput s;
+  run.stage("prepare");
+  s.in = std::make_unique<Prepared>(prepare(input));
+  s.frame = make_frame(s.in->mesh, o);
+  run.stage("bvh");
+  s.scene = std::make_unique<Scene>(s.in->mesh, s.frame.centre());
+  check_memory_before_sampling(memory_limit(o), s.in->mesh, s.frame, detail::sampling_bytes_per_crossing + bytes_after,
+                               s.in->orientation.open_edges > 0 || o.sampling.sign == SignMethod::winding);
+  run.stage("sample");
+  SamplingOptions so = o.sampling;
+  so.tick = run.tick();
+  s.grid.emplace(sample_hermite(*s.scene, s.frame, so));
+  if (!s.grid->any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+  return s;
+}
+
 }  // namespace
 
 const char* method_name(Method m) {
@@ -388,22 +415,10 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
   MeshResult result;
   Run run(hooks);
   in_arena(options.threads, [&] {
-    run.stage("prepare");
-    Prepared in = prepare(input);
-    const Frame frame = make_frame(in.mesh, options);
-    run.stage("bvh");
-    const Scene scene(in.mesh, frame.centre());
-    const std::size_t limit = memory_limit(options);
-    const double after = bytes_after_sampling(options);
-    check_memory_before_sampling(limit, in.mesh, frame, detail::sampling_bytes_per_crossing + after,
-                                 in.orientation.open_edges > 0 || options.sampling.sign == SignMethod::winding);
-    run.stage("sample");
-    SamplingOptions so = options.sampling;
-    so.tick = run.tick();
-    const HermiteGrid grid = sample_hermite(scene, frame, so);
-    if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
-    detail::check_memory(limit, static_cast<double>(grid.crossing_count()) * after,
-                         std::to_string(grid.crossing_count()) + " crossings to mesh");
+    const SampledInput s = sample_input(input, options, run, bytes_after_sampling(options));
+    detail::check_memory(memory_limit(options), static_cast<double>(s.grid->crossing_count()) * bytes_after_sampling(options),
+                         std::to_string(s.grid->crossing_count()) + " crossings to mesh");
+    const Prepared& in = *s.in;
     result.stats["input"] = {{"triangles", in.mesh.triangle_count()},
                              {"vertices", in.mesh.vertex_count()},
                              {"degenerate_dropped", in.cleaned.degenerate_dropped},
@@ -414,10 +429,10 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
       LevelSetOptions lo;
       lo.band = options.level_set_band;
       LevelSetStats ls;
-      result.level_set = LevelSet::from_mesh(scene, grid, lo, &ls);
+      result.level_set = LevelSet::from_mesh(*s.scene, *s.grid, lo, &ls);
       result.stats["vdb"] = level_set_json(*result.level_set, ls);
     }
-    contour(grid, &scene, options, run, result);
+    contour(*s.grid, s.scene.get(), options, run, result);
     finish(&in.mesh, options, run, result);
   });
   return result;
@@ -471,20 +486,12 @@ LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, 
   std::optional<LevelSetResult> result;
   Run run(hooks);
   in_arena(options.threads, [&] {
-    run.stage("prepare");
-    Prepared in = prepare(input);
     // The same grid as mesh() (voxels beyond it are outside), so both agree.
-    const Frame frame = make_frame(in.mesh, options);
-    run.stage("bvh");
-    const Scene scene(in.mesh, frame.centre());
-    check_memory_before_sampling(memory_limit(options), in.mesh, frame,
-                                 detail::sampling_bytes_per_crossing + detail::level_set_bytes_per_crossing(band.band),
-                                 in.orientation.open_edges > 0 || options.sampling.sign == SignMethod::winding);
-    run.stage("sample");
-    SamplingOptions so = options.sampling;
-    so.tick = run.tick();
-    const HermiteGrid grid = sample_hermite(scene, frame, so);
-    if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+    const SampledInput s = sample_input(input, options, run, detail::level_set_bytes_per_crossing(band.band));
+    const Prepared& in = *s.in;
+    const Frame& frame = s.frame;
+    const HermiteGrid& grid = *s.grid;
+    const Scene& scene = *s.scene;
     run.stage("distances");
     LevelSetStats ls;
     result.emplace(LevelSetResult{LevelSet::from_mesh(scene, grid, band, &ls), Json::object()});
