@@ -241,6 +241,19 @@ int run_mesh(MeshArgs& args) {
     octomesh::app::write_report(args.report, result.mesh, vdb_input ? nullptr : &in.mesh, data, rs);
   }
   printer.clear();
+  // What the output lost is said even with -q: nothing is lost silently.
+  if (stats.contains("coverage") && stats["coverage"]["lost_places"].get<std::size_t>() > 0) {
+    const Json& c = stats["coverage"];
+    const Json& at = c["places"][0]["farthest"];
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: %zu place%s of the input lie%s farther than %g cell%s from the output "
+                 "(the farthest %s%.2f cells, at %.6g %.6g %.6g): parts thinner than a cell or lost walls; a finer "
+                 "--resolution or --method dmc may keep them (stats: coverage)\n",
+                 args.input.c_str(), c["lost_places"].get<std::size_t>(), c["lost_places"].get<std::size_t>() == 1 ? "" : "s",
+                 c["lost_places"].get<std::size_t>() == 1 ? "s" : "", o.lost_distance, o.lost_distance == 1 ? "" : "s",
+                 c["places"][0]["at_least"].get<bool>() ? "at least " : "", c["max_distance_cells"].get<double>(),
+                 at[0].get<double>(), at[1].get<double>(), at[2].get<double>());
+  }
   if (!args.quiet) {
     const Json& t = stats["seconds"];
     const Json& sm = stats["sampling"];
@@ -465,6 +478,10 @@ int main(int argc, char** argv) {
                    "(finest cells; 0: off)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1e6));
+  mesh->add_option("--lost-distance", m.options.lost_distance,
+                   "input farther than this (finest cells) from the output is reported lost (stderr, stats; 0: off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");

@@ -582,3 +582,15 @@ TEST(Cli, ProgressAsJsonIsOneEventALine) {
   const std::vector<std::string> expected = {"read", "prepare", "bvh", "sample", "octree", "contour", "write"};
   EXPECT_EQ(stages, expected) << all;
 }
+
+TEST(Cli, LostPartsAreReportedOnStderrEvenWhenQuiet) {
+  TempDir d;
+  const std::string rocket = std::string(OCTOMESH_MODELS_DIR) + "/rocket.stl";
+  const CliRun r = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 64 -q");
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("warning: " + rocket + ": "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("farther than 1 cell from the output"), std::string::npos) << r.output;
+  const CliRun fine = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 -q");
+  EXPECT_EQ(fine.code, 0);
+  EXPECT_EQ(fine.output, "");
+}

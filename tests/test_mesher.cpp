@@ -10,6 +10,7 @@
 #include "mesh_checks.h"
 #include "octomesh/check.h"
 #include "octomesh/mesher.h"
+#include "octomesh/verify.h"
 #include "shapes.h"
 
 namespace octomesh {
@@ -195,6 +196,55 @@ TEST(Mesher, LevelSetRoundTripMeshesClosed) {
   EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
   back.frame.voxel_size = 0.1;  // the level set has its own voxels
   EXPECT_THROW(mesh_level_set(ls.level_set, back), Error);
+}
+
+}  // namespace
+}  // namespace octomesh
+
+namespace octomesh {
+namespace {
+
+/// A closed box [0, 1]^3 with a cavity, its walls `w` thick (the cavity faces inward).
+TriangleMesh hollow_box(double w) {
+  return test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
+}
+
+TEST(Mesher, PartsTheOutputLostAreReported) {
+  // Walls thinner than a cell: DC fuses their two sides (the cavity is gone, Euler 2
+  // instead of 4), so the cavity's faces lie far from any output sheet facing their way.
+  const double h = 1.0 / 64;
+  MeshOptions o;
+  o.frame.resolution = 64;
+  for (const double f : {0.25, 0.1, 0.05}) {
+    const MeshResult r = mesh(hollow_box(f * h), o);
+    const Json& c = r.stats["coverage"];
+    EXPECT_GE(c["lost_places"].get<std::size_t>(), 1u) << f;
+    EXPECT_GT(c["max_distance_cells"].get<double>(), 8.0) << f;
+    EXPECT_EQ(test::topology(r.mesh).euler(), 2) << f;  // what DC does today (issue 18)
+  }
+  // A wall of four cells is kept: nothing lost.
+  const MeshResult thick = mesh(hollow_box(4 * h), o);
+  EXPECT_EQ(thick.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+  EXPECT_EQ(test::topology(thick.mesh).euler(), 4);
+  // The rocket at N = 64 loses a fin tip: reported, as far as CGAL's distances say.
+  const TriangleMesh rocket = test::model("rocket.stl");
+  const MeshResult r = mesh(rocket, o);
+  const Json& c = r.stats["coverage"];
+  EXPECT_GE(c["lost_places"].get<std::size_t>(), 1u);
+  DistanceOptions d;
+  d.sample_spacing = r.cell / 4;
+  const DistanceReport dist = measure_distance(r.mesh, rocket, d);
+  EXPECT_GT(dist.ref_to_mesh, 4 * r.cell);
+  EXPECT_NEAR(c["max_distance_cells"].get<double>(), dist.ref_to_mesh / r.cell, 0.5);
+  // No false alarms where the output is right.
+  for (const char* name : {"bracket.stl", "torus.stl", "nested_spheres.stl", "cube.stl"})
+    for (const int n : {64, 128}) {
+      MeshOptions on;
+      on.frame.resolution = n;
+      EXPECT_EQ(mesh(test::model(name), on).stats["coverage"]["lost_places"].get<std::size_t>(), 0u) << name << " " << n;
+    }
+  o.lost_distance = 0;  // off
+  EXPECT_FALSE(mesh(rocket, o).stats.contains("coverage"));
 }
 
 }  // namespace

@@ -55,11 +55,14 @@ struct NearestQuery {
   bool found = false;
   std::uint32_t triangle = 0;  // the (nearest) triangle found
   Vec3 closest = Vec3::Zero();  // nearest_triangle: the closest point found
+  const Vec3* facing = nullptr;  // when set: only triangles whose unit normal has facing . n >= 0
+  bool skip(std::uint32_t t) const { return facing && scene->normal(t).dot(*facing) < 0; }
 };
 
 bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
   auto* q = static_cast<NearestQuery*>(args->userPtr);
   const std::uint32_t t = args->primID;
+  if (q->skip(t)) return false;
   const Vec3 x = closest_point_on_triangle(q->p, q->scene->local_vertex(t, 0), q->scene->local_vertex(t, 1),
                                            q->scene->local_vertex(t, 2));
   const double d2 = (x - q->p).squaredNorm();
@@ -78,6 +81,7 @@ bool any_triangle(RTCPointQueryFunctionArguments* args) {
   auto* q = static_cast<NearestQuery*>(args->userPtr);
   if (q->found) return false;
   const std::uint32_t t = args->primID;
+  if (q->skip(t)) return false;
   const Vec3 x = closest_point_on_triangle(q->p, q->scene->local_vertex(t, 0), q->scene->local_vertex(t, 1),
                                            q->scene->local_vertex(t, 2));
   if ((x - q->p).squaredNorm() > q->best2) return false;
@@ -229,6 +233,20 @@ bool Scene::closest_within(const Vec3& p, double radius, Vec3& closest) const {
   NearestQuery q{this, p, radius * radius};
   point_query(impl_->scene, p, radius, nearest_triangle, &q);
   if (q.found) closest = q.closest;
+  return q.found;
+}
+
+double Scene::distance_facing(const Vec3& p, double radius, const Vec3& normal) const {
+  NearestQuery q{this, p, radius * radius};
+  q.facing = &normal;
+  point_query(impl_->scene, p, radius, nearest_triangle, &q);
+  return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
+}
+
+bool Scene::any_facing_within(const Vec3& p, double radius, const Vec3& normal) const {
+  NearestQuery q{this, p, radius * radius};
+  q.facing = &normal;
+  point_query(impl_->scene, p, radius, any_triangle, &q);
   return q.found;
 }
 

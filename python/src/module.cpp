@@ -204,6 +204,7 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("dmc_max_error", o.dmc.max_error);
   get("threads", o.threads);
   get("check", o.check);
+  get("lost_distance", o.lost_distance);
   double gb = 0;
   get("memory_limit", gb);
   o.memory_limit = gb * 1e9;

@@ -62,6 +62,10 @@ struct MeshOptions {
   int threads = 0;
   /// Also check the output against the input (the check report goes to stats["check"]).
   bool check = false;
+  /// In finest cells: input farther than this from the output is reported as lost
+  /// (stats["coverage"]: how many places, how far; the CLI warns on stderr): parts thinner
+  /// than a cell that the grid did not see, walls the contouring dropped. 0: not checked.
+  double lost_distance = 1;
   /// > 0: also make the input's level set with this half-width in voxels (MeshResult::level_set).
   double level_set_band = 0;
 };

@@ -113,6 +113,11 @@ class Scene {
   /// distance_within(p, radius) <= radius, stopping at the first triangle found (its
   /// index goes to *triangle when given).
   bool any_within(const Vec3& local_point, double radius, std::uint32_t* triangle = nullptr) const;
+  /// The same, counting only triangles that face the way of `normal` (a unit normal with
+  /// normal . n >= 0): the distance to the nearest sheet facing that way.
+  double distance_facing(const Vec3& local_point, double radius, const Vec3& normal) const;
+  /// Whether a triangle facing the way of `normal` lies within `radius`.
+  bool any_facing_within(const Vec3& local_point, double radius, const Vec3& normal) const;
   const TriangleMesh& mesh() const { return mesh_; }
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.

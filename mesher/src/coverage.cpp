@@ -1,0 +1,138 @@
+#include "coverage.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+
+namespace octomesh::detail {
+namespace {
+
+Vec3 vertex(const TriangleMesh& m, std::uint32_t v) { return {m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]}; }
+
+/// Samples of a triangle at most `spacing` apart, corners included: rows parallel to its
+/// longest side, `spacing` apart across it, each sampled `spacing` apart. About area /
+/// spacing^2 + perimeter / spacing points, also on long slivers.
+void samples(const TriangleMesh& m, std::size_t t, double spacing, std::vector<Vec3>& out) {
+  out.clear();
+  Vec3 p[3] = {vertex(m, m.tri[3 * t]), vertex(m, m.tri[3 * t + 1]), vertex(m, m.tri[3 * t + 2])};
+  int longest = 0;
+  for (int e = 1; e < 3; ++e)
+    if ((p[(e + 1) % 3] - p[e]).squaredNorm() > (p[(longest + 1) % 3] - p[longest]).squaredNorm()) longest = e;
+  const Vec3 a = p[longest], b = p[(longest + 1) % 3], c = p[(longest + 2) % 3];
+  const double side = (b - a).norm(), height = side > 0 ? (b - a).cross(c - a).norm() / side : 0;
+  const int rows = std::max(1, static_cast<int>(std::ceil(height / spacing)));
+  for (int r = 0; r <= rows; ++r) {
+    const double t = double(r) / rows;
+    const Vec3 from = a + (c - a) * t, to = b + (c - b) * t;
+    const int k = r == rows ? 0 : std::max(1, static_cast<int>(std::ceil(side * (1 - t) / spacing)));
+    for (int i = 0; i <= k; ++i) out.push_back(k ? Vec3(from + (to - from) * (double(i) / k)) : from);
+  }
+}
+
+struct Parent {
+  std::vector<std::size_t> p;
+  std::size_t find(std::size_t x) {
+    while (p[x] != x) x = p[x] = p[p[x]];
+    return x;
+  }
+  void join(std::size_t a, std::size_t b) {
+    a = find(a), b = find(b);
+    if (a != b) p[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+}  // namespace
+
+Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, const Vec3& centre, double bound,
+                        double spacing, const Tick& tick) {
+  Coverage cov;
+  cov.cap = 16 * bound;
+  if (output.tri.empty() || input.tri.empty()) return cov;
+  const Scene out(output, centre);
+  const std::size_t nt = input.triangle_count();
+  std::vector<std::size_t> first(nt + 1, 0);
+  {
+    std::vector<Vec3> scratch;
+    for (std::size_t t = 0; t < nt; ++t) {
+      samples(input, t, spacing, scratch);
+      first[t + 1] = first[t] + scratch.size();
+    }
+  }
+  cov.points = first[nt];
+  std::vector<float> distance(cov.points, 0);  // 0: covered; else the distance (capped)
+  std::atomic<std::size_t> blocks{0};
+  const std::size_t block = 1024, nblocks = (nt + block - 1) / block;
+  tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
+    std::vector<Vec3> pts;
+    for (std::size_t t = b * block; t < std::min(nt, (b + 1) * block); ++t) {
+      samples(input, t, spacing, pts);
+      const Vec3 a = vertex(input, input.tri[3 * t]);
+      const Vec3 n = (vertex(input, input.tri[3 * t + 1]) - a).cross(vertex(input, input.tri[3 * t + 2]) - a).normalized();
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        // Covered by a sheet of the output facing the same way: a wall whose two sides the
+        // output fused into one (a lost cavity) counts as lost too.
+        const Vec3 p = pts[i] - centre;
+        if (out.any_facing_within(p, bound, n)) continue;
+        distance[first[t] + i] = static_cast<float>(std::min(out.distance_facing(p, cov.cap, n), cov.cap));
+      }
+    }
+    if (tick) tick(++blocks, nblocks);
+  });
+  // The lost samples, joined into places through the cells of a grid two spacings wide.
+  std::vector<std::size_t> lost;
+  std::vector<Vec3> where;
+  {
+    std::vector<Vec3> pts;
+    for (std::size_t t = 0; t < nt; ++t) {
+      bool any = false;
+      for (std::size_t k = first[t]; k < first[t + 1] && !any; ++k) any = distance[k] > 0;
+      if (!any) continue;
+      samples(input, t, spacing, pts);
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        if (distance[first[t] + i] > 0) {
+          lost.push_back(first[t] + i);
+          where.push_back(pts[i]);
+        }
+    }
+  }
+  cov.lost_points = lost.size();
+  if (lost.empty()) return cov;
+  const double cell = 2 * spacing;
+  auto key = [&](const Vec3& p, int dx, int dy, int dz) {
+    const auto q = [&](int a, int d) { return static_cast<std::int64_t>(std::floor((p[a] - centre[a]) / cell)) + d; };
+    return (q(0, dx) & 0x1FFFFF) | (q(1, dy) & 0x1FFFFF) << 21 | (q(2, dz) & 0x1FFFFF) << 42;
+  };
+  std::unordered_map<std::int64_t, std::size_t> cell_of;  // a cell's first lost sample
+  Parent sets{std::vector<std::size_t>(lost.size())};
+  std::iota(sets.p.begin(), sets.p.end(), std::size_t(0));
+  for (std::size_t i = 0; i < lost.size(); ++i) {
+    const auto [it, fresh] = cell_of.emplace(key(where[i], 0, 0, 0), i);
+    if (!fresh) sets.join(i, it->second);
+  }
+  for (std::size_t i = 0; i < lost.size(); ++i)
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const auto it = cell_of.find(key(where[i], dx, dy, dz));
+          if (it != cell_of.end()) sets.join(i, it->second);
+        }
+  std::unordered_map<std::size_t, std::size_t> place_of;  // set root -> place
+  for (std::size_t i = 0; i < lost.size(); ++i) {
+    const auto [it, fresh] = place_of.emplace(sets.find(i), cov.places.size());
+    if (fresh) cov.places.push_back({where[i], 0, 0, {where[i], where[i]}});
+    LostPlace& pl = cov.places[it->second];
+    ++pl.points;
+    pl.box.lo = pl.box.lo.cwiseMin(where[i]);
+    pl.box.hi = pl.box.hi.cwiseMax(where[i]);
+    if (distance[lost[i]] > pl.distance) pl.distance = distance[lost[i]], pl.farthest = where[i];
+  }
+  std::stable_sort(cov.places.begin(), cov.places.end(),
+                   [](const LostPlace& a, const LostPlace& b) { return a.distance > b.distance; });
+  return cov;
+}
+
+}  // namespace octomesh::detail

@@ -1,0 +1,40 @@
+// Whether the output covers the input: the places where the input lies farther from the
+// output than a bound (parts thinner than a cell that the grid did not see, a wall the
+// contouring lost). The pipeline reports them in the stats and the CLI on stderr, so
+// nothing is lost silently.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "octomesh/mesh.h"
+#include "octomesh/octree.h"
+#include "octomesh/progress.h"
+
+namespace octomesh::detail {
+
+struct LostPlace {
+  Vec3 farthest = Vec3::Zero();  ///< the sample of the place farthest from the output
+  double distance = 0;           ///< its distance (capped at Coverage::cap)
+  std::size_t points = 0;        ///< lost samples in the place
+  Box box;                       ///< bounds of the place's lost samples
+};
+
+struct Coverage {
+  std::size_t points = 0;       ///< input samples checked
+  std::size_t lost_points = 0;  ///< samples farther than the bound from the output
+  /// Lost samples joined into places (samples within two spacings of each other), the
+  /// farthest first.
+  std::vector<LostPlace> places;
+  double cap = 0;  ///< distances are measured up to this (a lost place at the cap may be farther)
+};
+
+/// Samples the input (every vertex, and points `spacing` apart on every triangle) and
+/// measures each sample's distance to the nearest output triangle facing its way (normals
+/// with a non-negative dot product; Embree point queries on the output in double), so a
+/// thin wall whose two sides the output fused is lost as much as one that vanished.
+/// Deterministic; parallel over the input's triangles.
+Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, const Vec3& centre, double bound,
+                        double spacing, const Tick& tick = {});
+
+}  // namespace octomesh::detail
