@@ -48,6 +48,8 @@ endif()
 
 add_subdirectory(io)
 add_subdirectory(qef)
+add_subdirectory(solid)
+add_subdirectory(sample)
 add_subdirectory(octree)
 add_subdirectory(contour)
 add_subdirectory(verify)

@@ -10,6 +10,7 @@
 #include "bench_support.h"
 #include "octomesh/io.h"
 #include "octomesh/mesher.h"
+#include "octomesh/solid.h"
 #include "octomesh/vdb.h"
 
 int main(int argc, char** argv) {

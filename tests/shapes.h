@@ -8,6 +8,7 @@
 #include "octomesh/contour.h"
 #include "octomesh/io.h"
 #include "octomesh/octree.h"
+#include "octomesh/solid.h"
 
 namespace octomesh::test {
 

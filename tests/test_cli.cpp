@@ -579,7 +579,7 @@ TEST(Cli, ProgressAsJsonIsOneEventALine) {
     EXPECT_LE(j["done"].get<std::size_t>(), j["total"].get<std::size_t>()) << line;
     if (stages.empty() || stages.back() != j["stage"]) stages.push_back(j["stage"]);
   }
-  const std::vector<std::string> expected = {"read", "prepare", "bvh", "sample", "octree", "contour", "write"};
+  const std::vector<std::string> expected = {"read", "prepare", "bvh", "sample", "octree", "contour", "coverage", "write"};
   EXPECT_EQ(stages, expected) << all;
 }
 

@@ -7,6 +7,7 @@
 
 #include "mesh_checks.h"
 #include "octomesh/contour.h"
+#include "octomesh/solid.h"
 #include "octomesh/mesher.h"
 #include "octomesh/verify.h"
 #include "shapes.h"

@@ -11,6 +11,7 @@
 #include "collapse.h"
 #include "mesh_checks.h"
 #include "octomesh/contour.h"
+#include "octomesh/solid.h"
 #include "shapes.h"
 
 using namespace octomesh;

@@ -70,7 +70,7 @@ TEST(Mesher, ReportsEveryStageInOrderFromZeroToTotal) {
   o.frame.resolution = 48;
   o.check = true;
   const MeshResult r = mesh(test::model("rocket.stl"), o, hooks);
-  const std::vector<std::string> expected = {"prepare", "bvh", "sample", "octree", "contour", "check"};
+  const std::vector<std::string> expected = {"prepare", "bvh", "sample", "octree", "contour", "coverage", "check"};
   EXPECT_EQ(stages, expected);
   EXPECT_TRUE(monotone);
   EXPECT_EQ(most, 1);

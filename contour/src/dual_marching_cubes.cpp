@@ -12,6 +12,7 @@
 #include "collapse.h"
 #include "dual_traversal.h"
 #include "octomesh/contour.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 namespace {

@@ -12,6 +12,7 @@
 #include "memory.h"
 #include "octomesh/check.h"
 #include "octomesh/io.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 namespace {

@@ -5,7 +5,7 @@
 #include <limits>
 #include <string>
 
-#include "octomesh/octree.h"
+#include "octomesh/sample.h"
 
 namespace octomesh {
 

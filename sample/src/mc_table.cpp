@@ -1,6 +1,6 @@
 #include <algorithm>
 
-#include "octomesh/octree.h"
+#include "octomesh/sample.h"
 
 namespace octomesh::detail {
 

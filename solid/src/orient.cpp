@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <numeric>
 
-#include "octomesh/octree.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <limits>
 
-#include "octomesh/octree.h"
+#include "octomesh/sample.h"
 
 namespace octomesh {
 

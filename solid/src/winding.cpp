@@ -10,7 +10,7 @@
 #include <array>
 #include <cmath>
 
-#include "octomesh/octree.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 

@@ -6,7 +6,8 @@
 #include <bit>
 #include <cmath>
 
-#include "octomesh/octree.h"
+#include "octomesh/sample.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 

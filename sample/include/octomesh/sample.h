@@ -1,0 +1,443 @@
+// Sampling the input: the grid frame, the Embree scene and the Hermite data on the grid
+// lines.
+//
+//   Frame        padded domain and the per-axis coordinates of its grid planes
+//                (uniform, or user mesh lines), plus the re-centring origin.
+//   Scene        an Embree 3 BVH over the input triangles (robust mode, no globals).
+//   HermiteGrid  the exact surface crossings of every grid line (position and unit
+//                normal, every crossing kept) and the inside/outside state of every
+//                grid vertex, stored sparsely: memory grows with the crossings. Signs follow
+//                the inside/outside rule of solid.h.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "octomesh/error.h"
+#include "octomesh/mesh.h"
+#include "octomesh/progress.h"
+#include "octomesh/qef.h"
+
+namespace octomesh {
+
+/// Invalid grid settings (resolution, voxel size, mesh lines): ErrorKind::invalid_options.
+class GridError : public Error {
+ public:
+  explicit GridError(const std::string& what) : Error(ErrorKind::invalid_options, what) {}
+};
+
+/// Embree reported an error (out of memory, invalid arguments): ErrorKind::internal.
+class SceneError : public Error {
+ public:
+  explicit SceneError(const std::string& what) : Error(ErrorKind::internal, what) {}
+};
+
+struct FrameOptions {
+  int resolution = 256;    ///< cells along the longest side of the bounding box
+  double voxel_size = 0;   ///< when > 0, overrides resolution
+  int padding = 1;         ///< empty cells added beyond the bounding box on every side
+};
+
+/// Largest number of cells along one axis (keys pack 21 bits per axis).
+inline constexpr std::uint32_t max_cells_per_axis = (1u << 21) - 2;
+
+class Frame {
+ public:
+  /// Uniform planes: spacing h = longest side / resolution (or voxel_size), starting
+  /// `padding` cells below the box minimum, so a box corner lies on a grid vertex.
+  static Frame uniform(const Bounds& bounds, const FrameOptions& options);
+  /// User planes (strictly increasing per axis); they must enclose the bounding box
+  /// with at least one cell of margin on each side.
+  static Frame from_planes(std::array<std::vector<double>, 3> planes, const Bounds& bounds);
+
+  std::uint32_t cells(int axis) const { return static_cast<std::uint32_t>(planes_[axis].size() - 1); }
+  std::uint32_t plane_count(int axis) const { return static_cast<std::uint32_t>(planes_[axis].size()); }
+  double plane(int axis, std::uint32_t i) const { return planes_[axis][i]; }
+  const std::vector<double>& planes(int axis) const { return planes_[axis]; }
+  bool is_uniform() const { return uniform_; }
+  double min_spacing() const { return min_spacing_; }
+  double max_spacing() const { return max_spacing_; }
+  /// Origin of the local coordinates used for Embree's floats.
+  const Vec3& centre() const { return centre_; }
+  /// Grid vertices are treated as shifted by this amount along +x, +y and +z, so a
+  /// surface lying exactly on a grid plane or line is on a well-defined side of it.
+  double perturbation() const { return perturbation_; }
+  Box cell_box(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  Vec3 vertex(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return {planes_[0][i], planes_[1][j], planes_[2][k]};
+  }
+  Bounds domain() const;
+
+ private:
+  void finish();
+  std::array<std::vector<double>, 3> planes_;
+  Vec3 centre_ = Vec3::Zero();
+  double perturbation_ = 0;
+  double min_spacing_ = 0;
+  double max_spacing_ = 0;
+  bool uniform_ = false;
+};
+
+/// A hit of a ray with one input triangle.
+struct RawHit {
+  float t;
+  std::uint32_t prim;
+};
+
+class Scene {
+ public:
+  /// Builds the BVH over the mesh in coordinates relative to `centre`.
+  Scene(const TriangleMesh& mesh, const Vec3& centre);
+  ~Scene();
+  Scene(const Scene&) = delete;
+  Scene& operator=(const Scene&) = delete;
+
+  /// Every hit of the ray origin + t * e_axis, t in [0, length]; origin in local coordinates.
+  void line_hits(int axis, const Vec3& local_origin, double length, std::vector<RawHit>& hits) const;
+  /// Every hit of the segment from + t * (to - from), t in [t0, t1] (local coordinates;
+  /// t in the hits is that parameter, in float).
+  void segment_hits(const Vec3& local_from, const Vec3& local_to, double t0, double t1, std::vector<RawHit>& hits) const;
+  /// The nearest hit of the ray origin + t * dir, t >= 0 (local coordinates; t in units of
+  /// dir); false when it misses.
+  bool first_hit(const Vec3& local_origin, const Vec3& dir, RawHit& hit) const;
+  /// Distance from a point (local coordinates) to the nearest input triangle, computed in
+  /// double, when it is at most `radius`; +infinity otherwise (Embree point query).
+  double distance_within(const Vec3& local_point, double radius) const;
+  /// The closest point of the input (local coordinates) when within `radius`.
+  bool closest_within(const Vec3& local_point, double radius, Vec3& closest) const;
+  /// Whether some input triangle lies within `radius` of the point (local coordinates):
+  /// distance_within(p, radius) <= radius, stopping at the first triangle found (its
+  /// index goes to *triangle when given).
+  bool any_within(const Vec3& local_point, double radius, std::uint32_t* triangle = nullptr) const;
+  /// The same, counting only triangles that face the way of `normal` (a unit normal with
+  /// normal . n >= 0): the distance to the nearest sheet facing that way.
+  double distance_facing(const Vec3& local_point, double radius, const Vec3& normal) const;
+  /// Whether a triangle facing the way of `normal` lies within `radius`.
+  bool any_facing_within(const Vec3& local_point, double radius, const Vec3& normal) const;
+  const TriangleMesh& mesh() const { return mesh_; }
+  const Vec3& centre() const { return centre_; }
+  /// Unit normal of a triangle, from the double coordinates.
+  Vec3 normal(std::uint32_t tri) const;
+  /// Vertex of a triangle in local coordinates (double).
+  Vec3 local_vertex(std::uint32_t tri, int corner) const;
+
+ private:
+  struct Impl;
+  const TriangleMesh& mesh_;
+  Vec3 centre_;
+  std::unique_ptr<Impl> impl_;
+};
+
+namespace detail {
+struct McCase;
+}
+
+/// An allocator that leaves trivially constructible elements uninitialised when a vector
+/// grows by resize(): large buffers that threads fill in parallel right after sizing them
+/// are not first zeroed (and their pages faulted in) by one thread.
+template <class T>
+struct UninitializedAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = UninitializedAllocator<U>;
+  };
+  UninitializedAllocator() = default;
+  template <class U>
+  UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+/// A vector whose resize() leaves new trivially constructible elements uninitialised.
+template <class T>
+using UninitializedVector = std::vector<T, UninitializedAllocator<T>>;
+
+/// One surface crossing of a grid line.
+struct Crossing {
+  double t;            ///< coordinate along the line's axis (absolute)
+  float n[3];          ///< unit outward normal
+  std::int8_t sign;    ///< +1 entering the solid along +axis, -1 leaving
+};
+
+/// A grid edge whose end vertices differ in inside/outside state.
+struct SignEdge {
+  std::uint32_t i, j, k;   ///< lower vertex
+  std::uint8_t axis;
+  bool inside_first;       ///< the lower vertex is inside
+};
+
+/// How grid vertices get their inside/outside state (the rule: inside where the input's
+/// winding number is at least 1/2).
+enum class SignMethod {
+  /// From the crossings along each x-line (+1 entering, -1 leaving); a line whose
+  /// crossings do not pair up takes each vertex from the y and z lines through it (majority).
+  crossings,
+  /// The generalized winding number on every x-line with crossings (at the ends of each
+  /// stretch between crossings, bisecting where they differ).
+  winding,
+  /// Crossings on closed input (every line pairs up, or the input has no boundary edge:
+  /// then a line that does not pair up grazed an edge and the vote repairs it); on open
+  /// input (some line does not pair up and some edge has an odd number of faces), the
+  /// winding number on every line with crossings.
+  automatic,
+};
+
+struct SamplingOptions {
+  SignMethod sign = SignMethod::automatic;
+  /// Hits closer than this fraction of the grid perturbation are one crossing
+  /// (rays through shared edges and vertices hit two or more triangles there).
+  double merge_fraction = 0.25;
+  /// Progress over the blocks of lines (all three axes), and where a cancel stops it.
+  Tick tick;
+};
+
+struct SamplingStats {
+  std::array<std::size_t, 3> rays{};
+  std::array<std::size_t, 3> raw_hits{};
+  std::array<std::size_t, 3> crossings{};
+  std::array<std::size_t, 3> tangent_dropped{};   ///< coincident hits whose signs cancel
+  std::array<std::size_t, 3> inconsistent_lines{};  ///< crossings that do not pair up
+  std::size_t repaired_vertices = 0;                ///< x-line vertices not decided by their own line
+  std::size_t vertices_by_crossings = 0;            ///< states from their x-line's crossings
+  std::size_t vertices_by_vote = 0;                 ///< from the y and z lines through them
+  std::size_t vertices_by_winding = 0;              ///< from the generalized winding number
+  std::size_t winding_evaluations = 0;              ///< of it, at grid vertices (a few per crossing)
+  /// Sign changes with no input crossing (where the winding number closes a hole): their
+  /// crossing placed where the winding number is 1/2, its normal down the gradient.
+  std::size_t closure_crossings = 0;
+  std::size_t closure_missed = 0;  ///< such edges whose ends the winding number puts on one side
+};
+
+class WindingNumber;
+
+class HermiteGrid {
+ public:
+  const Frame& frame() const { return frame_; }
+  const SamplingStats& stats() const { return stats_; }
+
+  /// Crossings of the line along `axis` through plane u of axis (axis+1)%3 and plane v
+  /// of axis (axis+2)%3, sorted by t.
+  std::span<const Crossing> line(int axis, std::uint32_t u, std::uint32_t v) const;
+  /// Crossings on the grid edge from vertex (i,j,k) to its neighbour along `axis`.
+  std::span<const Crossing> edge(int axis, std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// The 3D point of a crossing of the line (axis, u, v).
+  Vec3 point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const;
+  /// Adds the planes of every crossing on the 12 edges of cell (i,j,k) to `qef`, and
+  /// their normals to `normal_sum`.
+  void accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef, Vec3& normal_sum) const;
+  /// The same for every grid edge in the closed box of vertices lo..hi (inclusive);
+  /// indices beyond the grid are ignored.
+  void accumulate_box(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, Qef& qef,
+                      Vec3& normal_sum) const;
+  /// The same for one cube edge (numbered as in detail::edge_corner) of the cell at o.
+  void accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef, Vec3& normal_sum) const {
+    const int a = edge / 4;
+    std::array<std::uint32_t, 3> p = o;
+    p[(a + 1) % 3] += edge & 1;
+    p[(a + 2) % 3] += (edge >> 1) & 1;
+    std::array<std::uint32_t, 3> q = p;
+    ++q[a];
+    accumulate_box(p, q, qef, normal_sum);  // a box of zero width on two axes: the edge
+  }
+  /// Calls f(point, normal) for every crossing on a grid edge in the closed box lo..hi.
+  template <class F>
+  void for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, F&& f) const;
+  /// Inside/outside state of a grid vertex; vertices beyond the grid are outside.
+  bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
+  }
+  /// Corner signs of the cube with lowest vertex o and side s (in cells) as an MC case:
+  /// bit c is set when corner c (x = bit 0, y = bit 1, z = bit 2) is inside.
+  int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
+    int cc = 0;
+    for (int c = 0; c < 8; ++c)
+      cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
+    return cc;
+  }
+  /// The Marching Cubes case of grid cell o as Dual Contouring uses it (a vertex per
+  /// polygon): the standard table's, except on an ambiguous face through which the cells
+  /// on both sides each pass one polygon twice. Their two vertices would share four quads
+  /// there (a non-manifold edge), so that face joins its inside corners instead; the rule
+  /// depends on the two cells alone, so both decide alike, and after joining each cell has
+  /// a polygon per segment of the face.
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o) const {
+    return dc_cell_case(o, corner_case(o));
+  }
+  /// The same, given the cell's corner case.
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const;
+  /// Every grid edge that holds at least one crossing (inside_first is unused).
+  std::vector<SignEdge> crossing_edges() const;
+  /// Inside/outside state of a grid vertex.
+  bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// Do the crossings of line (axis, u, v) pair up? Vertices on an x-line that does not
+  /// have their state from the y and z lines (a repair): less certain.
+  bool line_consistent(int axis, std::uint32_t u, std::uint32_t v) const {
+    return lines_[axis].consistent[line_id(axis, u, v)] != 0;
+  }
+  /// Every sign-changing grid edge, in a fixed order.
+  std::vector<SignEdge> sign_edges() const;
+  /// The grid cells around every edge that holds a crossing or changes sign, per slab k
+  /// of cells (lowest vertex on z plane k; nz planes, the last slab beyond the grid): cell
+  /// (i, j, k) as (j << 22 | i) << 1 | flag, sorted and unique, where the flag says the
+  /// cell is around a sign change without a crossing. One pass over the lines per slab,
+  /// in parallel over slabs; the cells of a slab are marked in a bitmap per thread and read
+  /// back in order, or sorted where a slab has more than `bitmap_limit` cells (the same
+  /// result with less memory).
+  std::vector<std::vector<std::uint64_t>> surface_cells(std::size_t bitmap_limit = std::size_t(1) << 26) const;
+  std::size_t crossing_count() const;
+  /// The input's winding number when the sampling built one (open input, or asked for):
+  /// the rule the grid's signs follow, for point queries elsewhere (DMC); else null.
+  const WindingNumber* winding() const { return winding_.get(); }
+  /// Whether any grid vertex is inside (an open sheet such as a plane bounds nothing).
+  bool any_inside() const { return !runs_.empty(); }
+  std::size_t memory_bytes() const;
+
+ private:
+  friend HermiteGrid sample_hermite(const Scene&, const Frame&, const SamplingOptions&);
+  friend HermiteGrid hermite_from_crossings(const Frame&, std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3>);
+  struct Lines {
+    std::uint32_t nu = 0, nv = 0;
+    std::vector<std::uint32_t> offset;  // nu * nv + 1
+    UninitializedVector<Crossing> crossings;
+    std::vector<std::uint8_t> consistent;  // per line
+  };
+  std::uint32_t line_id(int axis, std::uint32_t u, std::uint32_t v) const { return u + lines_[axis].nu * v; }
+  bool line_state(int axis, std::uint32_t u, std::uint32_t v, double x) const;
+  /// The sign field from the crossings; lines the method does not leave to their
+  /// crossings ask `winding` (when given) or the y and z lines.
+  void build_sign_field(const WindingNumber* winding = nullptr, SignMethod method = SignMethod::crossings,
+                        const std::vector<Box>& holes = {});
+  /// Adds a crossing to every sign-changing edge without one, where the winding number
+  /// is 1/2 on it (bisection), with the normal against its gradient.
+  void close_holes(const WindingNumber& winding);
+  /// Offsets, consistency flags and counts of one axis from its crossings in line order.
+  void finish_axis(int axis, const std::vector<std::uint32_t>& counts, UninitializedVector<Crossing>&& all);
+  /// Inside runs of x-line (j, k); returns how its states were decided (0 crossings,
+  /// 1 vote, 2 winding number).
+  int runs_of_line(std::uint32_t j, std::uint32_t k, const WindingNumber* winding, SignMethod method,
+                   std::span<const std::pair<std::uint32_t, std::uint32_t>> holes, std::vector<std::uint32_t>& out,
+                   std::size_t& evaluations) const;
+
+  Frame frame_;
+  SamplingStats stats_;
+  std::array<Lines, 3> lines_;
+  // Sign field: for each x-line, sorted half-open runs [begin, end) of inside vertex indices.
+  std::vector<std::uint32_t> run_offset_;
+  std::vector<std::uint32_t> runs_;
+  std::shared_ptr<const WindingNumber> winding_;
+};
+
+template <class F>
+void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
+                                    F&& f) const {
+  const double d = frame_.perturbation();
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    if (lo[axis] >= frame_.cells(axis)) continue;
+    // Edge (i, i+1) holds the crossings with x_i + d < t <= x_{i+1} + d.
+    const double from = frame_.plane(axis, lo[axis]) + d;
+    const double to = frame_.plane(axis, hi[axis] < frame_.cells(axis) ? hi[axis] : frame_.cells(axis)) + d;
+    const std::uint32_t u_end = hi[au] < frame_.plane_count(au) ? hi[au] : frame_.plane_count(au) - 1;
+    const std::uint32_t v_end = hi[av] < frame_.plane_count(av) ? hi[av] : frame_.plane_count(av) - 1;
+    for (std::uint32_t v = lo[av]; v <= v_end; ++v)
+      for (std::uint32_t u = lo[au]; u <= u_end; ++u) {
+        const std::span<const Crossing> all = line(axis, u, v);
+        if (all.empty() || all.back().t <= from) continue;
+        std::size_t a = 0, b = all.size();
+        while (a < b) {  // first crossing with t > from
+          const std::size_t m = (a + b) / 2;
+          if (all[m].t > from) b = m; else a = m + 1;
+        }
+        for (std::size_t c = a; c < all.size() && all[c].t <= to; ++c)
+          f(point(axis, u, v, all[c]), Vec3(all[c].n[0], all[c].n[1], all[c].n[2]));
+      }
+  }
+}
+
+/// The number of crossings sampling will find, predicted before casting a ray: a line
+/// along axis a meets a triangle once per 1/h^2 of its area projected along a, so the
+/// sum over triangles of |area vector|_1 / h^2 (min spacing for mesh lines: an upper
+/// bound there). Exact in expectation; within a few percent on real models.
+double expected_crossings(const TriangleMesh& mesh, const Frame& frame);
+
+/// Bytes of the per-line arrays sampling allocates whatever the surface (offsets and
+/// flags of 3 (N+1)^2 lines, the sign field's run offsets).
+std::size_t line_array_bytes(const Frame& frame);
+
+/// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
+/// crossings and derives the inside/outside state of every grid vertex. Parallel over
+/// lines with TBB; the result is identical for any number of threads.
+HermiteGrid sample_hermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+
+/// Hermite data from crossings found elsewhere (a level set's zero crossings): per axis,
+/// (line, crossing) pairs with line = u + plane_count((axis+1)%3) * v and the crossing's
+/// t on the edge it belongs to (x_i + perturbation < t <= x_{i+1} + perturbation).
+HermiteGrid hermite_from_crossings(const Frame& frame,
+                                   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings);
+
+namespace detail {
+
+/// Cube conventions: corner c has x = bit 0, y = bit 1, z = bit 2; edge e runs along
+/// axis e / 4 from the corner whose other two coordinates are bit 0 and bit 1 of e % 4
+/// (on axes (axis+1)%3 and (axis+2)%3).
+int edge_corner(int edge, int end);
+
+/// One hit of a ray with a triangle: t recomputed in double from the triangle's plane.
+struct RayHit {
+  double t;
+  std::uint32_t prim;
+  int entering;  ///< +1 when the ray enters the solid there (normal against the ray), -1 leaving
+};
+/// A surface crossing of a ray: coincident hits merged, with their summed sign and normal.
+struct RayCrossing {
+  double t;
+  int sign;     ///< +1 entering the solid, -1 leaving
+  Vec3 normal;  ///< unit outward normal
+};
+/// Turns the raw hits of the ray from + t * dir (local coordinates) into crossings, sorted
+/// by t: t recomputed in double from each triangle's plane; hits within `merge` (in t)
+/// are one event (rays through shared edges and vertices hit two or more triangles
+/// there), and an event whose entering and leaving triangles cancel (the ray grazes a
+/// ridge or passes between two touching solids) is no crossing; those are counted in
+/// *tangent. `scratch` is working memory. Appends to `out`.
+void merge_hits(const Scene& scene, const Vec3& from, const Vec3& dir, const std::vector<RawHit>& raw, double merge,
+                std::vector<RayHit>& scratch, std::vector<RayCrossing>& out, std::size_t* tangent = nullptr);
+
+/// Our Marching Cubes table, generated from the case's corner signs: polygons as lists
+/// of cube edges, counter-clockwise seen from outside (normals point out of the solid).
+/// An ambiguous face (inside corners on one diagonal) separates its inside corners, a
+/// rule that depends on the face alone, so neighbouring cubes always agree. Used by MC,
+/// by DC to give each surface component of a cell its own vertex, and by the octree's
+/// single-sheet test.
+struct McCase {
+  std::vector<std::vector<std::uint8_t>> polygons;
+  std::array<std::int8_t, 12> polygon_of_edge;  ///< the polygon through each cube edge, -1 without sign change
+};
+const std::array<McCase, 256>& mc_table();
+/// The same table for any choice on the ambiguous faces: bit 2 * axis + side of
+/// join_inside joins that face's inside corners instead of separating them (a rule that
+/// depends on the face alone, so cubes sharing a face agree when they choose alike).
+const McCase& mc_case(int signs, int join_inside);
+/// The faces (bit 2 * axis + side) whose inside corners lie on one diagonal.
+int ambiguous_faces(int signs);
+/// Whether the standard table's case passes one polygon through both segments of the
+/// ambiguous face f (bit index 2 * axis + side).
+bool one_polygon_through_face(int signs, int face);
+
+}  // namespace detail
+
+/// The point of triangle (a, b, c) nearest to p.
+Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+
+}  // namespace octomesh

@@ -1,0 +1,75 @@
+// The inside/outside rule: shells oriented consistently, the generalized winding number
+// (inside where it is at least 1/2) and the boxes around the input's holes.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "octomesh/mesh.h"
+#include "octomesh/qef.h"
+
+namespace octomesh {
+
+/// Total signed volume of the mesh (positive when it faces outward).
+double signed_volume(const TriangleMesh& mesh);
+/// Reverses every triangle when the signed volume is negative (an input that faces
+/// inward as a whole); returns whether it did.
+bool orient_outward(TriangleMesh& mesh);
+
+struct OrientStats {
+  std::size_t shells = 0;                     ///< connected across edges with exactly two faces
+  std::size_t faces_flipped = 0;              ///< to agree with the rest of their shell
+  std::size_t shells_without_orientation = 0; ///< no consistent orientation exists (Moebius-like)
+  std::size_t open_edges = 0;                 ///< edges of an odd number of faces (holes, gaps)
+  bool reversed = false;                      ///< the whole mesh faced inward and was reversed
+};
+/// Makes each shell (faces connected across edges shared by exactly two faces)
+/// consistently oriented, keeping the orientation of the majority of its faces (on a
+/// tie, the one with positive volume), then reverses the whole mesh when it faces inward
+/// as a whole (orient_outward). A shell that faces inward inside an outward one stays a
+/// cavity. Deterministic: shells are walked breadth-first from their lowest face.
+OrientStats orient_shells(TriangleMesh& mesh);
+
+/// Boxes around the input's holes: each loop of boundary edges (edges of one face, or of
+/// an odd number of faces), its bounding box grown by a quarter of its diagonal plus
+/// `margin`; a loop of no area (a slit, such as a dropped zero-area triangle leaves) is no
+/// hole. The winding number passes 1/2 away from the triangles only on a hole's
+/// closure, which these boxes are taken to contain.
+std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
+
+/// The generalized winding number of the triangles (Jacobson et al. 2013): the signed
+/// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
+/// smooth value between them where the mesh has holes. Evaluated through a tree of
+/// triangle clusters (Barill et al. 2018): a cluster seen from farther than `accuracy`
+/// times its radius counts as its expansion to second order about its centroid (dipole,
+/// first and second moments; at 2.5 radii within 0.0023 of the exact sum around a
+/// sphere). Thread-safe; the same value for any thread count.
+class WindingNumber {
+ public:
+  WindingNumber(const TriangleMesh& mesh, const Vec3& centre, double accuracy = 2.5);
+  /// Memory it takes per input triangle (corners, order, about one node per 4 triangles):
+  /// 212 bytes measured on 1.34M triangles (resident memory before and after).
+  static constexpr double bytes_per_triangle = 220;
+  ~WindingNumber();
+  WindingNumber(const WindingNumber&) = delete;
+  WindingNumber& operator=(const WindingNumber&) = delete;
+  /// At a point in coordinates relative to `centre`.
+  double operator()(const Vec3& local_point) const;
+  /// Where the segment a -> b passes 1/2, as its parameter in (0, 1), by 20 bisection
+  /// steps; the ends are taken to lie on opposite sides (a inside when a_inside). The
+  /// points a + t (b - a) + shift are in local coordinates.
+  double half_crossing(const Vec3& a, const Vec3& b, bool a_inside, const Vec3& shift = Vec3::Zero()) const;
+  /// The sum over every triangle, without the tree (for tests).
+  double exact(const Vec3& local_point) const;
+
+ private:
+  struct Node;
+  Vec3 centre_;
+  double beta2_;
+  std::vector<Vec3> corners_;  // 3 per triangle, relative to centre_
+  std::vector<std::uint32_t> order_;
+  std::vector<Node> nodes_;
+};
+
+}  // namespace octomesh
