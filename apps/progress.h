@@ -4,10 +4,13 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
 #include <cstddef>
 #include <cstdio>
+#include <mutex>
 #include <string>
 #include <string_view>
+#include <thread>
 
 namespace octomesh::app {
 
@@ -18,11 +21,11 @@ ProgressStyle progress_style(const std::string& name, bool quiet, bool terminal)
 
 class ProgressPrinter {
  public:
-  ProgressPrinter(ProgressStyle style, std::FILE* out) : style_(style), out_(out) {}
+  /// The bar is redrawn every quarter second by a thread of its own, so its elapsed time
+  /// moves while a stage reports nothing.
+  ProgressPrinter(ProgressStyle style, std::FILE* out);
   /// A run that failed leaves no line for its unfinished stage; a bar is cleared.
-  ~ProgressPrinter() {
-    if (bar_shown_) std::fprintf(out_, "\r\033[K");
-  }
+  ~ProgressPrinter();
   ProgressPrinter(const ProgressPrinter&) = delete;
   ProgressPrinter& operator=(const ProgressPrinter&) = delete;
 
@@ -34,9 +37,15 @@ class ProgressPrinter {
  private:
   using Clock = std::chrono::steady_clock;
   void end_stage();
+  void draw_bar();
   ProgressStyle style_;
   std::FILE* out_;
+  std::mutex mutex_;
+  std::condition_variable stop_;
+  bool stopping_ = false;
+  std::thread redraw_;
   std::string stage_;
+  double fraction_ = 0;
   Clock::time_point stage_start_ = Clock::now(), start_ = Clock::now();
   bool bar_shown_ = false;
 };

@@ -309,7 +309,7 @@ void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshR
   if (reference && o.lost_distance > 0) {
     // Samples two cells apart (every input vertex among them), so a lost part two cells
     // long in some direction, or with a vertex of the input, is seen; at that spacing the
-    // check costs about 5% of a run (bracket N = 256: 0.025 s of 0.45).
+    // check costs 5-11% of a run (fandisk N = 1024: 0.09 s of 1.74; N = 256: 0.02 of 0.21).
     run.stage("coverage");
     const double h = result.cell;
     const detail::Coverage c = detail::input_coverage(*reference, result.mesh, bounds_centre(*reference),
