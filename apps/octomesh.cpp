@@ -254,6 +254,23 @@ int run_mesh(MeshArgs& args) {
                  c["places"][0]["at_least"].get<bool>() ? "at least " : "", c["max_distance_cells"].get<double>(),
                  at[0].get<double>(), at[1].get<double>(), at[2].get<double>());
   }
+  // Guarantees the output does not meet, said as plainly.
+  const std::size_t coincident = stats["output"]["coincident_vertices"].get<std::size_t>();
+  if (coincident > 0)
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: %zu output vertices lie at the position of another: welded by position (as "
+                 "other tools weld them) the mesh is not 2-manifold there (stats: output.coincident_vertices)\n",
+                 args.output.c_str(), coincident);
+  if (stats.contains("octree") && stats["octree"].contains("refinement") &&
+      stats["octree"]["refinement"]["intersections_checked"].get<bool>()) {
+    const Json& r = stats["octree"]["refinement"];
+    const std::size_t pairs = r["intersecting_pairs"].get<std::size_t>();
+    if (pairs > 0)
+      std::fprintf(stderr,
+                   "octomesh: warning: %s: %zu pairs of output triangles still intersect after %d repair rounds "
+                   "(stats: octree.refinement.intersecting_pairs)\n",
+                   args.output.c_str(), pairs, r["rounds"].get<int>());
+  }
   if (!args.quiet) {
     const Json& t = stats["seconds"];
     const Json& sm = stats["sampling"];

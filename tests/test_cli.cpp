@@ -593,4 +593,8 @@ TEST(Cli, LostPartsAreReportedOnStderrEvenWhenQuiet) {
   const CliRun fine = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 -q");
   EXPECT_EQ(fine.code, 0);
   EXPECT_EQ(fine.output, "");
+  // Vertices at one position (DMC's): said too.
+  const CliRun dmc = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 --method dmc -q");
+  EXPECT_EQ(dmc.code, 0);
+  EXPECT_NE(dmc.output.find("output vertices lie at the position of another"), std::string::npos) << dmc.output;
 }

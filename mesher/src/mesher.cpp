@@ -3,6 +3,7 @@
 #include <sys/resource.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -157,6 +158,17 @@ Vec3 bounds_centre(const TriangleMesh& m) {
   return {0.5 * (b.lo[0] + b.hi[0]), 0.5 * (b.lo[1] + b.hi[1]), 0.5 * (b.lo[2] + b.hi[2])};
 }
 
+/// Vertices at the position of another vertex: where a mesh is 2-manifold by index but
+/// not once its vertices are welded by position (as downstream tools weld them).
+std::size_t coincident_vertices(const TriangleMesh& m) {
+  std::vector<std::array<double, 3>> p(m.vertex_count());
+  for (std::size_t v = 0; v < p.size(); ++v) p[v] = m.vertex(v);
+  std::sort(p.begin(), p.end());
+  std::size_t n = 0;
+  for (std::size_t v = 1; v < p.size(); ++v) n += p[v] == p[v - 1];
+  return n;
+}
+
 /// A copy of the input fit to mesh: indices and coordinates checked, degenerate and
 /// duplicate triangles dropped, shells oriented.
 struct Prepared {
@@ -298,7 +310,8 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
                      {"sign_edges", cs.sign_edges},
                      {"cells", cs.cells},
                      {"cells_without_data", cs.cells_without_data},
-                     {"constrained_vertices", cs.constrained}};
+                     {"constrained_vertices", cs.constrained},
+                     {"coincident_vertices", coincident_vertices(out)}};
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   result.mesh = std::move(out);
   result.cell = frame.min_spacing();
