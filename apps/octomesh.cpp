@@ -155,7 +155,6 @@ int run_mesh(MeshArgs& args) {
   octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(args.progress, args.quiet, isatty(STDERR_FILENO)),
                                          stderr);
   const octomesh::RunHooks hooks = cli_hooks(printer);
-  Json read_times;
   auto lap = [clock = std::chrono::steady_clock::now()]() mutable {
     const auto now = std::chrono::steady_clock::now();
     const double s = std::chrono::duration<double>(now - clock).count();
@@ -210,8 +209,6 @@ int run_mesh(MeshArgs& args) {
   if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
   if (!args.report.empty()) {
     printer.report("report", 0, 1);
-    const octomesh::Frame* none = nullptr;
-    (void)none;
     const Json& grid = stats["grid"];
     Json settings = {{"input", args.input},       {"output", args.output},
                      {"method", args.method},     {"adaptive", stats["output"]["adaptive"]},
