@@ -54,18 +54,24 @@ octomesh::RunHooks cli_hooks(octomesh::app::ProgressPrinter& printer) {
   return hooks;
 }
 
-/// Runs a pipeline call; its errors about the input (a mesh in memory there) name the
-/// file: the mesh lines' for errors about them, else the input's.
+/// Runs a pipeline call; its errors about the input (a mesh in memory there) name the file.
 template <class F>
-auto naming_the_input(const std::string& input, const std::string& mesh_lines, F&& call) {
+auto naming_the_input(const std::string& input, F&& call) {
   try {
     return call();
   } catch (const Error& e) {
     if ((e.kind() != ErrorKind::invalid_input && e.kind() != ErrorKind::resource_limit) || !e.file().empty()) throw;
-    const bool lines = !mesh_lines.empty() && std::string_view(e.what()).starts_with("mesh lines");
-    throw Error(e.kind(), e.what(), lines ? mesh_lines : input);
+    throw Error(e.kind(), e.what(), input);
   }
 }
+
+/// Input files are read as they are: the pipeline drops degenerate and duplicate
+/// triangles (once) and counts them in its stats.
+const octomesh::ReadOptions as_read = [] {
+  octomesh::ReadOptions r;
+  r.keep_all = true;
+  return r;
+}();
 
 void throw_if_interrupted() {
   if (interrupted.load()) throw Error(ErrorKind::cancelled, "interrupted");
@@ -169,23 +175,27 @@ int run_mesh(MeshArgs& args) {
   if (vdb_input)
     level_set = octomesh::LevelSet::read(args.input);
   else
-    in = octomesh::read_mesh(args.input);
-  if (!args.mesh_lines.empty()) o.mesh_lines = read_mesh_lines(args.mesh_lines);
+    in = octomesh::read_mesh(args.input, as_read);
+  if (!args.mesh_lines.empty()) {
+    o.mesh_lines = read_mesh_lines(args.mesh_lines);
+    // The planes must enclose the model: said of the mesh-lines file, before any work
+    // (a level set has its own voxels: the pipeline refuses the lines then).
+    if (!vdb_input) try {
+        octomesh::Frame::from_planes(o.mesh_lines, octomesh::bounds_of(in.mesh));
+      } catch (const octomesh::GridError& e) {
+        throw octomesh::InputError(args.mesh_lines, 0, e.what());
+      }
+  }
   const double read_seconds = lap();
   printer.report("read", 1, 1);
   throw_if_interrupted();
 
-  octomesh::MeshResult result = naming_the_input(args.input, args.mesh_lines, [&] {
+  octomesh::MeshResult result = naming_the_input(args.input, [&] {
     return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks) : octomesh::mesh(in.mesh, o, hooks);
   });
   lap();
   Json& stats = result.stats;
   stats["input"]["file"] = args.input;
-  if (!vdb_input) {
-    // The reader dropped what it found; the pipeline's own cleaning found nothing more.
-    stats["input"]["degenerate_dropped"] = in.stats.degenerate_dropped + stats["input"]["degenerate_dropped"].get<std::size_t>();
-    stats["input"]["duplicates_dropped"] = in.stats.duplicates_dropped + stats["input"]["duplicates_dropped"].get<std::size_t>();
-  }
   stats["output"]["file"] = args.output;
   throw_if_interrupted();  // the last moment to stop with nothing written
   if (result.level_set) {
@@ -215,7 +225,7 @@ int run_mesh(MeshArgs& args) {
                      {"grid cells", std::to_string(grid["cells"][0].get<int>()) + " x " +
                                         std::to_string(grid["cells"][1].get<int>()) + " x " +
                                         std::to_string(grid["cells"][2].get<int>())},
-                     {"finest cell", result.cell}, {"input triangles", in.mesh.triangle_count()},
+                     {"finest cell", result.cell}, {"input triangles", stats["input"]["triangles"]},
                      {"threads", o.threads > 0 ? std::to_string(o.threads) : std::string("all cores")}};
     if (stats["output"]["adaptive"].get<bool>()) {
       settings["angle"] = o.octree.angle;
@@ -235,6 +245,9 @@ int run_mesh(MeshArgs& args) {
                  {"check", stats["check"]}};
     octomesh::app::ReportSettings rs;
     rs.cell = result.cell;
+    // The input as the pipeline meshed it (read as it is, it may hold degenerate faces).
+    octomesh::ReadStats dropped;
+    octomesh::detail::clean_triangles(in.mesh, dropped);
     octomesh::app::write_report(args.report, result.mesh, vdb_input ? nullptr : &in.mesh, data, rs);
   }
   printer.clear();
@@ -325,10 +338,10 @@ int run_vdb(const VdbArgs& args) {
                                          stderr);
   const auto start = std::chrono::steady_clock::now();
   printer.report("read", 0, 1);
-  octomesh::ReadResult in = octomesh::read_mesh(args.input);
+  octomesh::ReadResult in = octomesh::read_mesh(args.input, as_read);
   const double read_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   octomesh::LevelSetResult r =
-      naming_the_input(args.input, {}, [&] { return octomesh::level_set(in.mesh, o, lo, cli_hooks(printer)); });
+      naming_the_input(args.input, [&] { return octomesh::level_set(in.mesh, o, lo, cli_hooks(printer)); });
   throw_if_interrupted();
   printer.report("write", 0, 1);
   auto clock = std::chrono::steady_clock::now();

@@ -68,12 +68,6 @@ class Run {
       poll();
     };
   }
-  /// Throws Error(cancelled) when the caller asks to stop.
-  void check_cancelled() {
-    std::lock_guard lock(mutex_);
-    poll();
-  }
-
   Json times = Json::object(), memory = Json::object();
 
  private:
