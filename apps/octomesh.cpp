@@ -510,6 +510,17 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
+  const std::map<std::string, octomesh::MeshOptions::Build> builds{{"top-down", octomesh::MeshOptions::Build::top_down},
+                                                         {"bottom-up", octomesh::MeshOptions::Build::bottom_up}};
+  mesh->add_option("--build", m.options.build,
+                   "dc on closed input: top-down (the octree from the root, only the lines its nodes need, refined "
+                   "below the cell where parts are thinner) or bottom-up (from every line of the uniform grid)")
+      ->transform(CLI::CheckedTransformer(builds))
+      ->default_str("top-down");
+  mesh->add_option("--finest", m.options.finest,
+                   "top-down: the finest cell, in cells (1/2^k): thinner parts refine down to it")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-3, 1.0));
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
   mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")

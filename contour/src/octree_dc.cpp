@@ -20,12 +20,13 @@ using detail::Quad;
 constexpr int quad_local_edge[4] = {3, 2, 0, 1};
 
 /// Emits a quad for every minimal octree edge with a sign change.
+template <class Grid>
 class OctreeContourer {
  public:
   static constexpr bool edges = true;
   static constexpr bool vertices = false;
 
-  OctreeContourer(const Octree& t, const HermiteGrid& g, std::vector<std::array<std::uint32_t, 4>>& quads)
+  OctreeContourer(const Octree& t, const Grid& g, std::vector<std::array<std::uint32_t, 4>>& quads)
       : t_(t), g_(g), quads_(quads) {}
 
   void leaf_edge(const Quad& q, int a) { process_edge(q, a); }
@@ -60,16 +61,16 @@ class OctreeContourer {
   }
 
   const Octree& t_;
-  const HermiteGrid& g_;
+  const Grid& g_;
   std::vector<std::array<std::uint32_t, 4>>& quads_;
 };
 
 /// Where a vertex goes when its triangles intersect others: the input's closest point to
 /// its mass point (the mean of its crossings, inside its leaf), if that lies in the leaf's
 /// box, else the mass point itself.
-Vec3 repair_place(const Octree& tree, const HermiteGrid& grid, const Scene& scene, std::uint32_t id, const Node& leaf) {
+Vec3 repair_place(const Octree& tree, const Frame& frame, const Scene& scene, std::uint32_t id, const Node& leaf) {
   const Vec3 mass = tree.vertex_qefs()[id].mass_point();
-  const Box box = node_box(grid.frame(), tree.origin(leaf), tree.size(leaf));
+  const Box box = node_box(frame, tree.origin(leaf), tree.size(leaf));
   Vec3 closest;
   if (scene.closest_within(mass - scene.centre(), (box.hi - box.lo).norm(), closest) &&
       box.contains(closest + scene.centre()))
@@ -77,13 +78,93 @@ Vec3 repair_place(const Octree& tree, const HermiteGrid& grid, const Scene& scen
   return mass;
 }
 
-}  // namespace
+/// Output vertices where the mesh, welded by position, is not a 2-manifold: ends of edges
+/// that do not have exactly two triangles, and vertices whose triangles form more than
+/// one fan.
+std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m) {
+  const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
+  std::vector<std::uint32_t> order(nv), weld(nv);
+  for (std::uint32_t v = 0; v < nv; ++v) order[v] = v;
+  auto pos = [&](std::uint32_t v) { return m.vertex(v); };
+  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const auto pa = pos(a), pb = pos(b);
+    return pa != pb ? pa < pb : a < b;
+  });
+  for (std::size_t i = 0; i < nv; ++i)
+    weld[order[i]] = i > 0 && pos(order[i]) == pos(order[i - 1]) ? weld[order[i - 1]] : order[i];
+  std::vector<std::uint8_t> bad(nv, 0);
+  std::vector<std::uint64_t> edges;
+  edges.reserve(3 * nt);
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      std::uint64_t a = weld[m.tri[3 * t + c]], b = weld[m.tri[3 * t + (c + 1) % 3]];
+      if (a == b) {
+        bad[a] = 1;
+        continue;
+      }
+      if (a > b) std::swap(a, b);
+      edges.push_back(a << 32 | b);
+    }
+  tbb::parallel_sort(edges.begin(), edges.end());
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    if (j - i != 2) bad[edges[i] >> 32] = bad[edges[i] & 0xFFFFFFFFu] = 1;
+    i = j;
+  }
+  // Fans: the triangles around a welded vertex, joined across their shared edges.
+  std::vector<std::uint32_t> first(nv + 1, 0), around;
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) ++first[weld[m.tri[3 * t + c]] + 1];
+  for (std::size_t v = 0; v < nv; ++v) first[v + 1] += first[v];
+  around.resize(first[nv]);
+  {
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t t = 0; t < nt; ++t)
+      for (int c = 0; c < 3; ++c) around[fill[weld[m.tri[3 * t + c]]]++] = static_cast<std::uint32_t>(t);
+  }
+  tbb::parallel_for(std::size_t(0), nv, [&](std::size_t v) {
+    if (bad[v] || first[v + 1] - first[v] < 3) return;
+    // Link edges (the two other corners of each triangle); one cycle when they chain up.
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> link;
+    for (std::uint32_t i = first[v]; i < first[v + 1]; ++i) {
+      const std::uint32_t t = around[i];
+      std::uint32_t o[2];
+      int n = 0;
+      for (int c = 0; c < 3; ++c)
+        if (weld[m.tri[3 * t + c]] != v && n < 2) o[n++] = weld[m.tri[3 * t + c]];
+      if (n == 2) link.push_back({o[0], o[1]});
+    }
+    // Walk from the first link edge; every edge reached means one fan.
+    std::vector<std::uint8_t> used(link.size(), 0);
+    std::uint32_t at = link[0].second, start = link[0].first;
+    used[0] = 1;
+    std::size_t reached = 1;
+    for (bool moved = true; moved && at != start;) {
+      moved = false;
+      for (std::size_t e = 0; e < link.size(); ++e)
+        if (!used[e] && (link[e].first == at || link[e].second == at)) {
+          at = link[e].first == at ? link[e].second : link[e].first;
+          used[e] = 1;
+          ++reached;
+          moved = true;
+          break;
+        }
+    }
+    if (reached != link.size()) bad[v] = 1;
+  });
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t v = 0; v < nv; ++v)
+    if (bad[weld[v]]) out.push_back(v);
+  return out;
+}
 
-TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats,
+template <class Grid>
+TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* stats,
                           std::vector<std::uint32_t>* tree_vertex) {
   std::vector<std::array<std::uint32_t, 4>> quads;
-  OctreeContourer visitor(tree, grid, quads);
-  detail::DualTraversal<OctreeContourer>(tree, visitor).run();
+  OctreeContourer<Grid> visitor(tree, grid, quads);
+  detail::DualTraversal<OctreeContourer<Grid>>(tree, visitor).run();
 
   const std::vector<Vec3>& pos = tree.vertex_positions();
   const std::vector<Vec3>& nrm = tree.vertex_normals();
@@ -129,13 +210,18 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
   return mesh;
 }
 
-TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const Scene& scene,
-                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
-                                  ContourStats* stats, DcRefineStats* refine) {
+template <class Grid>
+TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, const OctreeOptions& octree_options,
+                         const DcRefineOptions& options, ContourStats* stats, DcRefineStats* refine) {
   DcRefineStats rs;
   std::vector<std::uint32_t> ids;
-  TriangleMesh mesh = dual_contour(tree, grid, stats, &ids);
-  const double h = grid.frame().min_spacing();
+  TriangleMesh mesh = contour_tree(tree, grid, stats, &ids);
+  // The target cell, and its level: below it a tree built top-down refines only for
+  // what its corners cannot see, and leaves there count as the grid's cells do.
+  const int fine = std::max(0, octree_options.fine_levels);
+  const double h = grid.frame().min_spacing() * double(1u << std::min(fine, 30));
+  const int cell_level = std::max(0, tree.depth() - fine);
+  const Frame& frame = grid.frame();
   const double radius = options.max_error * h;
   const Vec3 centre = scene.centre();
   // Triangles found near the input, by their corner positions: a later round meets them
@@ -169,7 +255,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       const std::uint32_t* v = &mesh.tri[3 * t];
       if (check_pairs) hashes[t] = corners_hash(v);  // every triangle: the pairs are kept by hash
       bool coarse = false;
-      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < tree.depth();
+      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < cell_level;
       if (!coarse || !check_error) return;  // leaves of one or two cells only: within a cell or so anyway
       Vec3 p[3];
       for (int c = 0; c < 3; ++c) p[c] = Vec3(mesh.xyz[3 * v[c]], mesh.xyz[3 * v[c] + 1], mesh.xyz[3 * v[c] + 2]) - centre;
@@ -249,7 +335,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       rs.intersecting_pairs = pairs.size();
       if (round == 0) rs.first_pairs = pairs.size();
       auto movable = [&](std::uint32_t id, const Octree::Node& l) {
-        return tree.vertex_positions()[id] != repair_place(tree, grid, scene, id, l);
+        return tree.vertex_positions()[id] != repair_place(tree, frame, scene, id, l);
       };
       for (const auto& [f, g] : pairs) {
         // 1. A vertex of a leaf of one or two cells that its QEF put on the leaf's box
@@ -260,8 +346,8 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
           for (int c = 0; c < 3; ++c) {
             const std::uint32_t v = mesh.tri[3 * t + c], id = ids[v];
             const Octree::Node& l = leaf[v];
-            if (l.level + 1 < tree.depth() || !movable(id, l)) continue;
-            const Box box = node_box(grid.frame(), tree.origin(l), tree.size(l));
+            if (l.level + 1 < cell_level || !movable(id, l)) continue;
+            const Box box = node_box(frame, tree.origin(l), tree.size(l));
             const Vec3& p = tree.vertex_positions()[id];
             if ((p.array() <= box.lo.array()).any() || (p.array() >= box.hi.array()).any()) {
               to_move.push_back(id);
@@ -275,7 +361,7 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
         for (std::size_t t : {f, g})
           for (int c = 0; c < 3; ++c) {
             const Octree::Node& l = leaf[mesh.tri[3 * t + c]];
-            if (l.level < tree.depth()) {
+            if (l.level < cell_level) {
               keys.push_back(tree.key(l));
               if (round >= options.split_to_grid_from_round) deep.push_back(tree.key(l));
               coarse = true;
@@ -290,12 +376,21 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
           }
       }
     }
+    // Where the mesh welded by position is not a 2-manifold (two leaves' vertices on one
+    // place, or a leaf whose vertex joins two sheets its corners did not tell apart), the
+    // leaves there split.
+    {
+      const std::vector<std::uint32_t> bad = nonmanifold_vertices(mesh);
+      rs.nonmanifold_vertices = bad.size();
+      for (const std::uint32_t v : bad)
+        if (leaf[v].level < tree.depth()) keys.push_back(tree.key(leaf[v]));
+    }
     // The last round only checks (max_rounds rounds change the tree).
     if ((keys.empty() && to_move.empty()) || round == options.max_rounds) break;
     // Moves first: vertex ids change when leaves split (the places of kept leaves stay).
     std::sort(to_move.begin(), to_move.end());
     to_move.erase(std::unique(to_move.begin(), to_move.end()), to_move.end());
-    for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, grid, scene, id, tree.leaf_of_vertex(id)));
+    for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, frame, scene, id, tree.leaf_of_vertex(id)));
     rs.moved_vertices += to_move.size();
     std::size_t split = 0;
     if (!keys.empty()) {
@@ -305,16 +400,40 @@ TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const S
       std::vector<std::uint8_t> levels(keys.size(), 1);
       for (std::size_t i = 0; i < keys.size(); ++i)
         if (std::binary_search(deep.begin(), deep.end(), keys[i]))
-          levels[i] = static_cast<std::uint8_t>(tree.depth() - static_cast<int>(keys[i] >> 58));
+          levels[i] = static_cast<std::uint8_t>(std::max(1, cell_level - static_cast<int>(keys[i] >> 58)));
       split = tree.split_leaves(grid, octree_options, keys, levels);
     }
     if (split == 0 && to_move.empty()) break;
     rs.split_leaves += split;
     ++rs.rounds;
-    mesh = dual_contour(tree, grid, stats, &ids);
+    mesh = contour_tree(tree, grid, stats, &ids);
   }
   if (refine) *refine = rs;
   return mesh;
+}
+
+}  // namespace
+
+TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats,
+                          std::vector<std::uint32_t>* tree_vertex) {
+  return contour_tree(tree, grid, stats, tree_vertex);
+}
+
+TriangleMesh dual_contour(const Octree& tree, const LazyHermite& grid, ContourStats* stats,
+                          std::vector<std::uint32_t>* tree_vertex) {
+  return contour_tree(tree, grid, stats, tree_vertex);
+}
+
+TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
+                                  ContourStats* stats, DcRefineStats* refine) {
+  return refine_tree(tree, grid, scene, octree_options, options, stats, refine);
+}
+
+TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
+                                  ContourStats* stats, DcRefineStats* refine) {
+  return refine_tree(tree, grid, scene, octree_options, options, stats, refine);
 }
 
 }  // namespace octomesh

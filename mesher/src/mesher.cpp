@@ -385,10 +385,9 @@ struct SampledInput {
   std::optional<HermiteGrid> grid;
 };
 
-SampledInput sample_input(const TriangleMesh& input, const MeshOptions& o, Run& run, double bytes_after) {
+SampledInput sample_input(std::unique_ptr<Prepared> in, const MeshOptions& o, Run& run, double bytes_after) {
   SampledInput s;
-  run.stage("prepare");
-  s.in = std::make_unique<Prepared>(prepare(input));
+  s.in = std::move(in);
   s.frame = make_frame(s.in->mesh, o);
   run.stage("bvh");
   s.scene = std::make_unique<Scene>(s.in->mesh, s.frame.centre());
@@ -400,6 +399,116 @@ SampledInput sample_input(const TriangleMesh& input, const MeshOptions& o, Run& 
   s.grid.emplace(sample_hermite(*s.scene, s.frame, so));
   if (!s.grid->any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
   return s;
+}
+
+/// Why a run builds its octree bottom-up (from the uniform grid of lines), or null when it
+/// builds it top-down.
+const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
+  if (o.build == MeshOptions::Build::bottom_up) return "asked for (--build bottom-up)";
+  if (o.method != Method::dc) return "the method is not dc";
+  if (o.uniform) return "a uniform run";
+  if (!o.mesh_lines[0].empty()) return "mesh lines";
+  if (o.level_set_band > 0) return "a level set is made on the grid";
+  if (o.sampling.sign == SignMethod::winding) return "signs by the winding number were asked for";
+  if (in.orientation.open_edges > 0) return "open input (signs by the winding number)";
+  return nullptr;
+}
+
+/// The spacing of the target resolution, as Frame::uniform computes it.
+double target_spacing(const Bounds& b, const MeshOptions& o) {
+  if (o.frame.voxel_size > 0) return o.frame.voxel_size;
+  const int resolution = o.max_depth > 0 ? (1 << o.max_depth) - 2 * o.frame.padding : o.frame.resolution;
+  return b.longest_side() / resolution;
+}
+
+/// Adaptive DC with the octree built top-down: the grid is 2^fine times finer than the
+/// target cell, and only the lines the nodes ask for are cast.
+void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result) {
+  const Bounds bounds = bounds_of(in.mesh);
+  const double h = target_spacing(bounds, o);
+  int fine = 0;
+  while (fine < 10 && std::ldexp(1.0, -(fine + 1)) >= o.finest * (1 - 1e-9)) ++fine;
+  // The keys hold 21 bits per axis: fewer fine levels where the grid would outgrow them.
+  auto fits = [&](int f) {
+    for (int a = 0; a < 3; ++a)
+      if ((bounds.hi[a] - bounds.lo[a]) / h * std::ldexp(1.0, f) + 2.0 * (o.frame.padding << f) + 2 >= max_cells_per_axis)
+        return false;
+    return true;
+  };
+  while (fine > 0 && !fits(fine)) --fine;
+  FrameOptions fo;
+  fo.voxel_size = std::ldexp(h, -fine);
+  fo.padding = o.frame.padding << fine;
+  Frame frame = Frame::uniform(bounds, fo);
+  run.stage("bvh");
+  const Scene scene(in.mesh, frame.centre());
+  run.stage("octree");
+  const LazyHermite grid(scene, frame, o.sampling);
+  OctreeOptions oo = o.octree;
+  oo.fine_levels = fine;
+  oo.tick = run.tick();
+  Octree tree = build_octree(grid, oo);
+  Json octree_stats = {{"depth", tree.depth()},
+                       {"nodes", tree.node_count()},
+                       {"leaves_per_level", tree.leaves_per_level()},
+                       {"bytes", tree.memory_bytes()},
+                       {"angle", oo.angle},
+                       {"error", oo.error},
+                       {"min_depth", oo.min_depth},
+                       {"build", {{"method", "top-down"}, {"fine_levels", fine}, {"finest_cells", std::ldexp(1.0, -fine)}}}};
+  detail::check_memory(memory_limit(o), static_cast<double>(tree.memory_bytes() + grid.memory_bytes()),
+                       "the octree and the lines it cast");
+  run.stage("contour");
+  ContourStats cs;
+  DcRefineStats rs;
+  DcRefineOptions refine = o.refine;
+  refine.tick = run.tick();
+  if (o.fix_intersections)
+    refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+      return self_intersecting_pairs(m, &only);
+    };
+  TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
+  if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+  tree.release_decisions();
+  octree_stats["leaves_per_level"] = tree.leaves_per_level();
+  octree_stats["leaves"] = tree.leaves().size();
+  octree_stats["refinement"] = {{"max_error_cells", o.refine.max_error},
+                                {"rounds", rs.rounds},
+                                {"split_leaves", rs.split_leaves},
+                                {"checked_triangles", rs.checked_triangles},
+                                {"far_triangles", rs.far_triangles},
+                                {"intersections_checked", bool(refine.intersections)},
+                                {"intersecting_pairs", rs.intersecting_pairs},
+                                {"first_intersecting_pairs", rs.first_pairs},
+                                {"moved_vertices", rs.moved_vertices},
+                                {"nonmanifold_vertices", rs.nonmanifold_vertices}};
+  const SamplingStats ss = grid.stats();
+  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
+  Json& stats = result.stats;
+  stats["grid"] = grid_json(frame);
+  stats["grid"]["target_cells"] = {frame.cells(0) >> fine, frame.cells(1) >> fine, frame.cells(2) >> fine};
+  stats["grid"]["cell"] = h;
+  stats["sampling"] = {{"rays", sum3(ss.rays)},
+                       {"lines_cast", grid.line_count()},
+                       {"raw_hits", sum3(ss.raw_hits)},
+                       {"crossings", sum3(ss.crossings)},
+                       {"crossings_per_axis", ss.crossings},
+                       {"tangent_dropped", sum3(ss.tangent_dropped)},
+                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
+                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
+                       {"hermite_bytes", grid.memory_bytes()}};
+  stats["octree"] = octree_stats;
+  stats["output"] = {{"method", method_name(o.method)},
+                     {"adaptive", true},
+                     {"vertices", out.vertex_count()},
+                     {"triangles", out.triangle_count()},
+                     {"sign_edges", cs.sign_edges},
+                     {"cells", cs.cells},
+                     {"cells_without_data", cs.cells_without_data},
+                     {"constrained_vertices", cs.constrained},
+                     {"coincident_vertices", coincident_vertices(out)}};
+  result.mesh = std::move(out);
+  result.cell = h;
 }
 
 }  // namespace
@@ -448,6 +557,7 @@ void validate(const MeshOptions& o) {
     throw Error(ErrorKind::invalid_options, "a level set needs a uniform grid, not --mesh-lines");
   check_number(o.sampling.merge_fraction, "merge_fraction", 0, 1);
   check_number(o.lost_distance, "--lost-distance", 0, 1e300);
+  check_number(o.finest, "--finest", 1e-3, 1);
 }
 
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
@@ -455,15 +565,23 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
   MeshResult result;
   Run run(hooks);
   in_arena(options.threads, [&] {
-    const SampledInput s = sample_input(input, options, run, bytes_after_sampling(options));
+    run.stage("prepare");
+    auto prepared = std::make_unique<Prepared>(prepare(input));
+    result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
+                             {"vertices", prepared->mesh.vertex_count()},
+                             {"degenerate_dropped", prepared->cleaned.degenerate_dropped},
+                             {"duplicates_dropped", prepared->cleaned.duplicates_dropped},
+                             {"orientation", orientation_json(prepared->orientation)}};
+    const char* bottom_up = bottom_up_reason(options, *prepared);
+    if (!bottom_up) {
+      mesh_top_down(*prepared, options, run, result);
+      finish(&prepared->mesh, options, run, result);
+      return;
+    }
+    const SampledInput s = sample_input(std::move(prepared), options, run, bytes_after_sampling(options));
     detail::check_memory(memory_limit(options), static_cast<double>(s.grid->crossing_count()) * bytes_after_sampling(options),
                          std::to_string(s.grid->crossing_count()) + " crossings to mesh");
     const Prepared& in = *s.in;
-    result.stats["input"] = {{"triangles", in.mesh.triangle_count()},
-                             {"vertices", in.mesh.vertex_count()},
-                             {"degenerate_dropped", in.cleaned.degenerate_dropped},
-                             {"duplicates_dropped", in.cleaned.duplicates_dropped},
-                             {"orientation", orientation_json(in.orientation)}};
     if (options.level_set_band > 0) {
       run.stage("vdb");
       LevelSetOptions lo;
@@ -473,6 +591,7 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
       result.stats["vdb"] = level_set_json(*result.level_set, ls);
     }
     contour(*s.grid, s.scene.get(), options, run, result);
+    if (result.stats.contains("octree")) result.stats["octree"]["build"] = {{"method", "bottom-up"}, {"why", bottom_up}};
     finish(&in.mesh, options, run, result);
   });
   return result;
@@ -527,7 +646,9 @@ LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, 
   Run run(hooks);
   in_arena(options.threads, [&] {
     // The same grid as mesh() (voxels beyond it are outside), so both agree.
-    const SampledInput s = sample_input(input, options, run, detail::level_set_bytes_per_crossing(band.band));
+    run.stage("prepare");
+    const SampledInput s =
+        sample_input(std::make_unique<Prepared>(prepare(input)), options, run, detail::level_set_bytes_per_crossing(band.band));
     const Prepared& in = *s.in;
     const Frame& frame = s.frame;
     const HermiteGrid& grid = *s.grid;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <type_traits>
 #include <cmath>
 
 #include "octomesh/octree.h"
@@ -74,7 +75,8 @@ bool has_ambiguous_face(int cc) { return detail::ambiguous_faces(cc) != 0; }
 /// Ju et al. 2002: one vertex can replace the node's children without changing the
 /// topology when its corner signs give a single sheet and the signs at the middle of
 /// every edge, face and of the cell agree with at least one of that element's corners.
-bool topology_safe(const HermiteGrid& g, const std::array<std::uint32_t, 3>& o, std::uint32_t s, int cc) {
+template <class Source>
+bool topology_safe(const Source& g, const std::array<std::uint32_t, 3>& o, std::uint32_t s, int cc) {
   if (detail::mc_table()[cc].polygons.size() > 1) return false;
   if (has_ambiguous_face(cc)) return false;
   const std::uint32_t h = s / 2;
@@ -409,7 +411,8 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   return tree;
 }
 
-void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
+template <class Source>
+void Octree::finish(const Source& grid, const OctreeOptions& options) {
   const Frame& frame = grid.frame();
   const int D = depth_;
   const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
@@ -521,7 +524,7 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
         Qef qef;
         Vec3 nsum = Vec3::Zero();
         if (comps == 1) {
-          grid.accumulate_box(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, qef, nsum);
+          grid.accumulate_leaf(origin, s, qef, nsum);
         } else {
           for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge(origin, e, qef, nsum);
         }
@@ -535,10 +538,38 @@ void Octree::finish(const HermiteGrid& grid, const OctreeOptions& options) {
   }
 }
 
-std::size_t Octree::split_leaves(const HermiteGrid& grid, const OctreeOptions& options,
+struct Octree::Candidate {
+  std::uint64_t code;
+  std::uint8_t forced_until;  ///< the node splits (when it holds surface) while its level is below this
+};
+
+template <class Source>
+std::size_t Octree::split_leaves(const Source& grid, const OctreeOptions& options,
                                  const std::vector<std::uint64_t>& keys, const std::vector<std::uint8_t>& levels) {
   constexpr std::uint64_t code_bits = (std::uint64_t(1) << 58) - 1;
   std::size_t split = 0;
+  if constexpr (std::is_same_v<Source, LazyHermite>) {
+    // Top-down: the named leaves become internal and their children are decided afresh,
+    // forced to split `levels` levels down.
+    std::vector<std::vector<Candidate>> per_level(decided_.size());
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      const auto L = static_cast<std::size_t>(keys[i] >> 58);
+      const std::uint64_t code = keys[i] & code_bits;
+      if (L + 1 >= decided_.size()) continue;
+      auto& codes = decided_[L].code;
+      const auto it = std::lower_bound(codes.begin(), codes.end(), code);
+      if (it == codes.end() || *it != code || !decided_[L].leaf[it - codes.begin()]) continue;
+      decided_[L].leaf[it - codes.begin()] = 0;
+      ++split;
+      const int deep = levels.empty() ? 1 : std::max<int>(1, levels[i]);
+      for (std::uint64_t o = 0; o < 8; ++o)
+        per_level[L + 1].push_back({code << 3 | o, static_cast<std::uint8_t>(std::min<std::size_t>(L + deep, 255))});
+    }
+    for (std::size_t L = 0; L < per_level.size(); ++L)
+      if (!per_level[L].empty()) grow(grid, options, static_cast<int>(L), std::move(per_level[L]));
+    if (split) finish(grid, options);
+    return split;
+  }
   std::vector<std::uint64_t> now, next;
   for (std::size_t i = 0; i < keys.size(); ++i) {
     const auto L0 = static_cast<std::size_t>(keys[i] >> 58);
@@ -573,5 +604,115 @@ Octree::Node Octree::leaf_of_vertex(std::uint32_t vertex) const {
   }
   return {};
 }
+
+void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates) {
+  const Frame& frame = grid.frame();
+  const int D = depth_;
+  const int target = std::max(0, D - options.fine_levels);  // the level of the target cell
+  const double cell = frame.min_spacing() * double(1u << std::min(options.fine_levels, 30));
+  const double tol = options.error * frame.domain().diagonal();
+  const double max_half = 0.5 * options.angle * M_PI / 180;
+  const double max_rms = options.max_residual_cells * cell;
+  enum State : std::uint8_t { absent, leaf, split };
+  struct Scratch {
+    std::vector<SurfacePiece> pieces;
+    std::vector<std::uint32_t> triangles;
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  auto decide = [&](int L, const Candidate& c) -> State {
+    Scratch& sc = scratch.local();
+    const std::uint32_t s = 1u << (D - L);
+    const auto p = demorton(c.code);
+    const std::array<std::uint32_t, 3> o{p[0] * s, p[1] * s, p[2] * s};
+    const int cc = grid.corner_case(o, s);
+    if (cc == 0 || cc == 255) {
+      // One sign at every corner: empty unless input reaches into the box (a part its
+      // corners cannot see: a thin wall, a blade, a small part), which splits it.
+      if (!grid.holds_input(o, s, sc.triangles)) return absent;
+      return L < D ? split : leaf;
+    }
+    if (L >= D) return leaf;
+    if (L < c.forced_until || L < options.min_depth) return split;
+    if (!options.split.empty() &&
+        std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | c.code))
+      return split;
+    // An edge crossed twice or more: its ends' signs do not show the surface there.
+    for (int a = 0; a < 3; ++a) {
+      const int au = (a + 1) % 3, av = (a + 2) % 3;
+      for (int e = 0; e < 4; ++e) {
+        std::array<std::uint32_t, 3> q = o;
+        q[au] += s * (e & 1);
+        q[av] += s * ((e >> 1) & 1);
+        if (grid.segment(a, q, s).size() >= 2) return split;
+      }
+    }
+    if (!topology_safe(grid, o, s, cc)) return split;
+    if (L >= target) return leaf;
+    // Above the target cell: the input's pieces in the box must fit one vertex.
+    grid.pieces(o, s, sc.pieces, sc.triangles);
+    if (sc.pieces.empty()) return leaf;
+    Qef qef;
+    Cone cone;
+    const Box box = grid.box(o, s);
+    const double unit = (box.hi[0] - box.lo[0]) * (box.hi[1] - box.lo[1]);
+    for (const SurfacePiece& piece : sc.pieces) {
+      qef.add(piece.centroid, piece.normal, piece.area / unit);
+      cone.add(Cone{piece.normal, 0});
+    }
+    const QefSolution sol = qef.solve(box, options.qef);
+    const double rms = std::sqrt(sol.error / qef.weight());
+    const bool one_vertex = !((cone.half > max_half && rms > tol) || rms > max_rms);
+    return one_vertex ? leaf : split;
+  };
+  if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
+  std::size_t done = 0;
+  for (int L = level; L <= D && !candidates.empty(); ++L) {
+    std::vector<std::uint8_t> state(candidates.size());
+    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, candidates[n]); });
+    std::vector<Candidate> next;
+    Level& lvl = decided_[L];
+    std::vector<std::pair<std::uint64_t, std::uint8_t>> added;
+    for (std::size_t n = 0; n < candidates.size(); ++n) {
+      if (state[n] == absent) continue;
+      added.push_back({candidates[n].code, state[n] == leaf});
+      if (state[n] == split)
+        for (std::uint64_t oct = 0; oct < 8; ++oct) next.push_back({candidates[n].code << 3 | oct, candidates[n].forced_until});
+    }
+    // Into the level's sorted arrays (candidates come in code order).
+    if (!added.empty()) {
+      std::vector<std::pair<std::uint64_t, std::uint8_t>> all;
+      all.reserve(lvl.code.size() + added.size());
+      for (std::size_t n = 0; n < lvl.code.size(); ++n) all.push_back({lvl.code[n], lvl.leaf[n]});
+      const auto mid = static_cast<std::ptrdiff_t>(all.size());
+      all.insert(all.end(), added.begin(), added.end());
+      std::sort(all.begin() + mid, all.end());
+      std::inplace_merge(all.begin(), all.begin() + mid, all.end());
+      lvl.code.resize(all.size());
+      lvl.leaf.resize(all.size());
+      for (std::size_t n = 0; n < all.size(); ++n) lvl.code[n] = all[n].first, lvl.leaf[n] = all[n].second;
+    }
+    candidates = std::move(next);
+    done += 1;
+    if (options.tick) options.tick(static_cast<std::size_t>(L + 1), static_cast<std::size_t>(D + 1));
+  }
+}
+
+Octree build_octree(const LazyHermite& grid, const OctreeOptions& options) {
+  Octree tree;
+  tree.depth_ = octree_depth(grid.frame());
+  tree.decided_.resize(tree.depth_ + 1);
+  tree.grow(grid, options, 0, {{0, 0}});
+  tree.finish(grid, options);
+  return tree;
+}
+
+template void Octree::finish<HermiteGrid>(const HermiteGrid&, const OctreeOptions&);
+template void Octree::finish<LazyHermite>(const LazyHermite&, const OctreeOptions&);
+template std::size_t Octree::split_leaves<HermiteGrid>(const HermiteGrid&, const OctreeOptions&,
+                                                       const std::vector<std::uint64_t>&,
+                                                       const std::vector<std::uint8_t>&);
+template std::size_t Octree::split_leaves<LazyHermite>(const LazyHermite&, const OctreeOptions&,
+                                                       const std::vector<std::uint64_t>&,
+                                                       const std::vector<std::uint8_t>&);
 
 }  // namespace octomesh

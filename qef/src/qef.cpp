@@ -6,15 +6,23 @@
 
 namespace octomesh {
 
-void Qef::add(const Vec3& p, const Vec3& n) {
+void Qef::add(const Vec3& p, const Vec3& n, double w) {
   if (count_ == 0) origin_ = p;
   const Vec3 q = p - origin_;
   const double d = n.dot(q);
-  ata_.noalias() += n * n.transpose();
-  atb_ += d * n;
-  btb_ += d * d;
-  mass_sum_ += q;
+  if (w == 1.0) {  // the common case, and the same sums as before weights existed
+    ata_.noalias() += n * n.transpose();
+    atb_ += d * n;
+    btb_ += d * d;
+    mass_sum_ += q;
+  } else {
+    ata_.noalias() += w * (n * n.transpose());
+    atb_ += (w * d) * n;
+    btb_ += w * d * d;
+    mass_sum_ += w * q;
+  }
   ++count_;
+  weight_ += w;
 }
 
 void Qef::translate(const Vec3& new_origin) {
@@ -23,7 +31,7 @@ void Qef::translate(const Vec3& new_origin) {
   const Vec3 as = ata_ * s;
   btb_ += 2 * atb_.dot(s) + s.dot(as);
   atb_ += as;
-  mass_sum_ += count_ * s;
+  mass_sum_ += weight_ * s;
   origin_ = new_origin;
 }
 
@@ -40,9 +48,10 @@ void Qef::merge(const Qef& other) {
   btb_ += o.btb_;
   mass_sum_ += o.mass_sum_;
   count_ += o.count_;
+  weight_ += o.weight_;
 }
 
-Vec3 Qef::mass_point() const { return count_ ? Vec3(origin_ + mass_sum_ / count_) : origin_; }
+Vec3 Qef::mass_point() const { return count_ ? Vec3(origin_ + mass_sum_ / weight_) : origin_; }
 
 double Qef::error(const Vec3& x) const {
   const Vec3 y = x - origin_;
@@ -83,7 +92,7 @@ QefSolution Qef::solve_unconstrained(const QefOptions& options) const {
 
 QefSolution Qef::solve_unconstrained(const QefOptions& options, double& lmax) const {
   QefSolution s;
-  const Vec3 c = mass_sum_ / std::max(count_, 1);  // relative to origin_
+  const Vec3 c = mass_sum_ / (count_ ? weight_ : 1.0);  // relative to origin_
   lmax = 0;
   if (count_ == 0) {
     s.point = origin_;
@@ -117,7 +126,7 @@ QefSolution Qef::solve(const Box& box, const QefOptions& options) const {
   // 26 and keep the lowest feasible one (ties: nearest to the mass point).
   const double cut = options.eigen_threshold * lmax;
   const Vec3 lo = box.lo - origin_, hi = box.hi - origin_;
-  const Vec3 c = (mass_sum_ / count_).cwiseMax(lo).cwiseMin(hi);
+  const Vec3 c = (mass_sum_ / weight_).cwiseMax(lo).cwiseMin(hi);
   double best_err = std::numeric_limits<double>::infinity();
   double best_dist = std::numeric_limits<double>::infinity();
   Vec3 best_y = c;

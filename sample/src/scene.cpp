@@ -91,6 +91,12 @@ bool any_triangle(RTCPointQueryFunctionArguments* args) {
   return true;
 }
 
+/// Every candidate triangle (the BVH's float bounds within reach of the query sphere).
+bool collect_triangle(RTCPointQueryFunctionArguments* args) {
+  static_cast<std::vector<std::uint32_t>*>(args->userPtr)->push_back(args->primID);
+  return false;
+}
+
 /// Embree's point query around p (local coordinates) within radius, calling back per
 /// triangle in reach with query_data as its user pointer.
 void point_query(RTCScene scene, const Vec3& p, double radius, RTCPointQueryFunction callback, void* query_data) {
@@ -255,6 +261,10 @@ bool Scene::any_within(const Vec3& p, double radius, std::uint32_t* triangle) co
   point_query(impl_->scene, p, radius, any_triangle, &q);
   if (q.found && triangle) *triangle = q.triangle;
   return q.found;
+}
+
+void Scene::triangles_near(const Vec3& p, double radius, std::vector<std::uint32_t>& out) const {
+  point_query(impl_->scene, p, radius * (1 + 1e-5) + 1e-7 * radius, collect_triangle, &out);
 }
 
 }  // namespace octomesh

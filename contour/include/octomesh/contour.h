@@ -46,6 +46,9 @@ TriangleMesh dual_contour(const HermiteGrid& grid, const ContourOptions& options
 /// `tree_vertex`, when given, receives the tree's vertex index of each output vertex.
 TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourStats* stats = nullptr,
                           std::vector<std::uint32_t>* tree_vertex = nullptr);
+/// The same on a tree built top-down, with its signs and crossings.
+TriangleMesh dual_contour(const Octree& tree, const LazyHermite& grid, ContourStats* stats = nullptr,
+                          std::vector<std::uint32_t>* tree_vertex = nullptr);
 
 struct DcRefineOptions {
   /// In finest cells: a coarse leaf splits while a triangle at its vertex lies farther
@@ -80,6 +83,7 @@ struct DcRefineStats {
   std::size_t intersecting_pairs = 0; ///< at the last check (with `intersections`)
   std::size_t first_pairs = 0;        ///< ... at the first check
   std::size_t moved_vertices = 0;     ///< vertices moved inside their leaves, over all rounds
+  std::size_t nonmanifold_vertices = 0;  ///< at the last check: vertices where the welded mesh is not a 2-manifold
 };
 /// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
 /// round, splits the coarse leaves at the vertices of every triangle that strays farther
@@ -87,6 +91,13 @@ struct DcRefineStats {
 /// between vertices can cut across a curved boundary: up to 4.6 cells on fandisk at
 /// N = 256) and contours again. The tree must come from build_octree with the same options.
 TriangleMesh refined_dual_contour(Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options = {},
+                                  ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
+/// The same on a tree built top-down (build_octree on a LazyHermite); the cell that
+/// max_error and the rules count in is the target cell (OctreeOptions::fine_levels).
+/// Each round also splits the leaves where the mesh welded by position is not a
+/// 2-manifold (as the bottom-up tree's rounds do).
+TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const Scene& scene,
                                   const OctreeOptions& octree_options, const DcRefineOptions& options = {},
                                   ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 

@@ -50,6 +50,14 @@ struct MeshOptions {
   int max_depth = 0;
   /// No adaptivity: DC on the uniform grid, DMC with every leaf at the grid level.
   bool uniform = false;
+  /// How adaptive DC builds its octree on a closed mesh: top-down from the root, casting
+  /// only the lines its nodes need and refining below the cell where the surface is thinner
+  /// (the default); or bottom-up from every line of the uniform grid (the build before it).
+  /// DMC, uniform runs, mesh lines, level sets and open input use the bottom-up build.
+  enum class Build { top_down, bottom_up } build = Build::top_down;
+  /// Top-down: the finest cell, in cells (rounded down to 1/2^k): parts thinner than a
+  /// cell refine down to it; what is thinner still is reported lost.
+  double finest = 1.0 / 16;
   SamplingOptions sampling;
   OctreeOptions octree;
   DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)
@@ -88,7 +96,7 @@ struct MeshResult {
   /// The `--stats` JSON: input, grid, sampling, octree, output, seconds, memory (and
   /// check, vdb, dmc where they ran). The caller adds file names.
   Json stats;
-  double cell = 0;                    ///< the finest grid spacing
+  double cell = 0;                    ///< the cell of the target resolution (the grid spacing of bottom-up runs)
   std::optional<LevelSet> level_set;  ///< with MeshOptions::level_set_band > 0
 };
 

@@ -30,6 +30,12 @@ struct OctreeOptions {
   /// (parallel but offset faces, such as a step, agree in normal but not in plane).
   double max_residual_cells = 0.25;
   QefOptions qef;
+  /// Top-down build (LazyHermite): levels below the cell of the target resolution. The
+  /// grid's cells are 2^fine_levels times finer than that cell; below it a node splits
+  /// only where its corners cannot see the surface in it (an edge crossed twice or more,
+  /// or input in the box and no sign change on its edges) or its topology is not safe for
+  /// one vertex. max_residual_cells counts cells of the target resolution.
+  int fine_levels = 0;
   /// Keys (Octree::key) of nodes that must not be leaves, sorted: refinement asked for by
   /// a contouring method (Dual Marching Cubes splits leaves whose dual edges disagree
   /// with the surface).
@@ -92,7 +98,10 @@ class Octree {
   /// held for each child, so the tree stays safe for Dual Contouring. With `levels`
   /// (one per key), a key's leaf splits that many levels down (its children split too,
   /// and theirs, ...; at most to the grid level).
-  std::size_t split_leaves(const HermiteGrid& grid, const OctreeOptions& options, const std::vector<std::uint64_t>& keys,
+  /// A tree built top-down decides the children afresh (they may split further or be
+  /// empty), from the same Hermite data it was built from.
+  template <class Source>
+  std::size_t split_leaves(const Source& grid, const OctreeOptions& options, const std::vector<std::uint64_t>& keys,
                            const std::vector<std::uint8_t>& levels = {});
   /// Puts a vertex elsewhere (a contouring repair); the place stays while its leaf does.
   void move_vertex(std::uint32_t vertex, const Vec3& position) { positions_[vertex] = position; }
@@ -101,8 +110,14 @@ class Octree {
 
  private:
   friend Octree build_octree(const HermiteGrid&, const OctreeOptions&);
+  friend Octree build_octree(const LazyHermite&, const OctreeOptions&);
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
-  void finish(const HermiteGrid& grid, const OctreeOptions& options);
+  template <class Source>
+  void finish(const Source& grid, const OctreeOptions& options);
+  struct Candidate;
+  /// Top-down: decides the candidates of `level` and, level by level, the children of
+  /// those that split, adding every non-empty node to decided_.
+  void grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates);
   struct Level {
     UninitializedVector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;
@@ -126,6 +141,17 @@ class Octree {
 /// and the signs at its edge midpoints, face centres and centre each agree with a
 /// corner of that edge, face or cell). Parallel over nodes; deterministic.
 Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options = {});
+
+/// Builds the octree top-down from the root, casting only the grid lines its decisions
+/// need (LazyHermite). A node with no input in its box and one sign at its corners is
+/// empty; otherwise it splits while: it is above min_depth; its corners cannot see the
+/// surface in it (one sign at every corner, or an edge crossed twice or more); its
+/// topology is not safe for one vertex (Ju et al. 2002, as build_octree tests it); or,
+/// above the target cell (fine_levels up from the grid level), its input pieces' normals
+/// diverge beyond the angle with a residual over the error, or the residual exceeds
+/// max_residual_cells. Grid-level nodes are leaves. Parallel over the nodes of a level;
+/// deterministic. Leaves' vertices fit the planes of the input pieces in their box.
+Octree build_octree(const LazyHermite& grid, const OctreeOptions& options = {});
 
 /// The box of the node with lowest grid vertex o and side s cells; beyond the grid's
 /// last plane it extends the last spacing.

@@ -35,12 +35,17 @@ struct QefSolution {
 
 class Qef {
  public:
-  /// Adds the plane through p with unit normal n.
-  void add(const Vec3& p, const Vec3& n);
+  /// Adds the plane through p with unit normal n (weight 1).
+  void add(const Vec3& p, const Vec3& n) { add(p, n, 1.0); }
+  /// Adds the plane with weight w > 0 (the area of the surface it stands for): its
+  /// squared distances count w times, and p counts w times in the mass point.
+  void add(const Vec3& p, const Vec3& n, double w);
   /// Adds every plane of another QEF.
   void merge(const Qef& other);
 
   int count() const { return count_; }
+  /// Sum of the planes' weights (count() when every plane has weight 1).
+  double weight() const { return weight_; }
   bool empty() const { return count_ == 0; }
   Vec3 mass_point() const;
   /// E(x), the sum of squared distances of x to the planes.
@@ -63,6 +68,7 @@ class Qef {
   double btb_ = 0;
   Vec3 mass_sum_ = Vec3::Zero();  // relative to origin_
   int count_ = 0;
+  double weight_ = 0;
 };
 
 }  // namespace octomesh

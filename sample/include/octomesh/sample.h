@@ -120,6 +120,9 @@ class Scene {
   double distance_facing(const Vec3& local_point, double radius, const Vec3& normal) const;
   /// Whether a triangle facing the way of `normal` lies within `radius`.
   bool any_facing_within(const Vec3& local_point, double radius, const Vec3& normal) const;
+  /// Appends every triangle that may lie within `radius` of the point (local
+  /// coordinates): a superset, from the BVH's bounds; the caller tests them exactly.
+  void triangles_near(const Vec3& local_point, double radius, std::vector<std::uint32_t>& out) const;
   const TriangleMesh& mesh() const { return mesh_; }
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.
@@ -250,6 +253,10 @@ class HermiteGrid {
     ++q[a];
     accumulate_box(p, q, qef, normal_sum);  // a box of zero width on two axes: the edge
   }
+  /// A leaf's planes (the octree's vertices): every crossing in its closed box.
+  void accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef, Vec3& normal_sum) const {
+    accumulate_box(o, {o[0] + s, o[1] + s, o[2] + s}, qef, normal_sum);
+  }
   /// Calls f(point, normal) for every crossing on a grid edge in the closed box lo..hi.
   template <class F>
   void for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, F&& f) const;
@@ -364,6 +371,85 @@ void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, cons
       }
   }
 }
+
+/// A piece of an input triangle inside a box: its centroid, unit normal and area.
+struct SurfacePiece {
+  Vec3 centroid;
+  Vec3 normal;
+  double area;
+  std::uint32_t triangle;
+};
+
+/// Hermite data cast where it is asked for, for an octree built top-down: a grid line
+/// is cast (in full, as sample_hermite casts it, so every query of it agrees) the first
+/// time a query needs it and kept; the inside/outside state of a grid vertex follows
+/// from the crossings of its x-line before it (closed input), or, where that line does
+/// not pair up, from the y and z lines through it. The same queries as HermiteGrid
+/// where the octree and Dual Contouring ask them, plus the input's pieces in a node's box
+/// (the exact planes a leaf's vertex fits). Safe to query from many threads; the answers
+/// do not depend on their order, so results are the same for any thread count.
+class LazyHermite {
+ public:
+  LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+  ~LazyHermite();
+  LazyHermite(const LazyHermite&) = delete;
+  LazyHermite& operator=(const LazyHermite&) = delete;
+
+  const Frame& frame() const { return frame_; }
+  const Scene& scene() const { return scene_; }
+  /// Crossings of the line along `axis` through plane u of axis (axis+1)%3 and plane v of
+  /// axis (axis+2)%3, sorted by t (cast on first use).
+  std::span<const Crossing> line(int axis, std::uint32_t u, std::uint32_t v) const;
+  bool line_consistent(int axis, std::uint32_t u, std::uint32_t v) const;
+  /// Crossings on the segment of the line along `axis` from grid vertex p over s cells
+  /// (x_p + d < t <= x_{p+s} + d, d the perturbation); empty beyond the grid.
+  std::span<const Crossing> segment(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s) const;
+  std::span<const Crossing> edge(int axis, std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return segment(axis, {i, j, k}, 1);
+  }
+  Vec3 point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const;
+  bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+    return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
+  }
+  int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
+    int cc = 0;
+    for (int c = 0; c < 8; ++c)
+      cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
+    return cc;
+  }
+  /// As HermiteGrid::dc_cell_case: the case of grid cell o for Dual Contouring.
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const;
+  /// The crossings of one cube edge of the grid cell at o.
+  void accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef, Vec3& normal_sum) const;
+  /// A leaf's planes: every piece of the input in the node's box (origin o, s cells), each
+  /// plane weighted by its piece's area; where no piece is found (a sign change the
+  /// input does not reach), the crossings on the node's 12 edges.
+  void accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef, Vec3& normal_sum) const;
+  /// The pieces of input triangles in the node's box (perturbed as the grid vertices are),
+  /// in triangle order; `scratch` is working memory.
+  void pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
+              std::vector<std::uint32_t>& scratch) const;
+  /// Whether some input triangle meets the node's box.
+  bool holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<std::uint32_t>& scratch) const;
+  /// The node's box (perturbed), in absolute coordinates.
+  Box box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+
+  /// Lines cast, their hits and crossings (per axis), lines that do not pair up.
+  SamplingStats stats() const;
+  std::size_t line_count() const;
+  std::size_t memory_bytes() const;
+
+ private:
+  struct Line;
+  const Line& get(int axis, std::uint32_t u, std::uint32_t v) const;
+  bool line_state(const Line& line, double x) const;
+  struct Impl;
+  const Scene& scene_;
+  Frame frame_;
+  double merge_ = 0;
+  std::unique_ptr<Impl> impl_;
+};
 
 /// The number of crossings sampling will find, predicted before casting a ray: a line
 /// along axis a meets a triangle once per 1/h^2 of its area projected along a, so the

@@ -1,0 +1,301 @@
+// Hermite data on demand (LazyHermite): grid lines cast the first time a query needs them.
+#include <tbb/concurrent_unordered_map.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "octomesh/sample.h"
+
+namespace octomesh {
+
+struct LazyHermite::Line {
+  std::vector<Crossing> crossings;
+  bool consistent = true;
+};
+
+struct LazyHermite::Impl {
+  tbb::concurrent_unordered_map<std::uint64_t, Line> lines;
+  std::array<std::atomic<std::size_t>, 3> cast{}, raw{}, crossings{}, tangent{}, inconsistent{};
+};
+
+namespace {
+
+std::uint64_t line_key(int axis, std::uint32_t u, std::uint32_t v) {
+  return (std::uint64_t(axis) << 60) | (std::uint64_t(v) << 30) | u;
+}
+
+/// Plane i of an axis; beyond the last plane the last spacing goes on.
+double plane_at(const Frame& f, int a, std::uint32_t i) {
+  const std::uint32_t n = f.cells(a);
+  if (i <= n) return f.plane(a, i);
+  return f.plane(a, n) + (f.plane(a, n) - f.plane(a, n - 1)) * (i - n);
+}
+
+/// Sutherland-Hodgman: the part of the convex polygon p[0..n) with x[axis] >= c (keep
+/// = +1) or <= c (keep = -1); returns the new count (at most n + 1).
+int clip(const Vec3* p, int n, int axis, double c, int keep, Vec3* out) {
+  int m = 0;
+  for (int i = 0; i < n; ++i) {
+    const Vec3& a = p[i];
+    const Vec3& b = p[(i + 1) % n];
+    const double da = keep * (a[axis] - c), db = keep * (b[axis] - c);
+    if (da >= 0) out[m++] = a;
+    if ((da < 0 && db > 0) || (da > 0 && db < 0)) {
+      const double t = da / (da - db);
+      Vec3 x = a + t * (b - a);
+      x[axis] = c;
+      out[m++] = x;
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+LazyHermite::LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options)
+    : scene_(scene), frame_(frame), merge_(options.merge_fraction * frame.perturbation()),
+      impl_(std::make_unique<Impl>()) {}
+
+LazyHermite::~LazyHermite() = default;
+
+const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32_t v) const {
+  const std::uint64_t key = line_key(axis, u, v);
+  auto it = impl_->lines.find(key);
+  if (it != impl_->lines.end()) return it->second;
+  // Cast it as sample_hermite does: the whole line, from the first plane to the last.
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  const double d = frame_.perturbation();
+  const double start = frame_.plane(axis, 0);
+  const double length = frame_.plane(axis, frame_.cells(axis)) - start;
+  Vec3 o;
+  o[axis] = start;
+  o[au] = frame_.plane(au, u) + d;
+  o[av] = frame_.plane(av, v) + d;
+  const Vec3 local = o - frame_.centre();
+  std::vector<RawHit> raw;
+  scene_.line_hits(axis, local, length, raw);
+  std::vector<detail::RayHit> scratch;
+  std::vector<detail::RayCrossing> merged;
+  Vec3 dir = Vec3::Zero();
+  dir[axis] = 1;
+  std::size_t tangent = 0;
+  detail::merge_hits(scene_, local, dir, raw, merge_, scratch, merged, &tangent);
+  Line line;
+  line.crossings.reserve(merged.size());
+  int sum = 0;
+  for (const detail::RayCrossing& c : merged) {
+    line.crossings.push_back({start + c.t,
+                              {static_cast<float>(c.normal[0]), static_cast<float>(c.normal[1]),
+                               static_cast<float>(c.normal[2])},
+                              static_cast<std::int8_t>(c.sign)});
+    sum += c.sign;
+  }
+  line.consistent = sum == 0;
+  const std::size_t n = line.crossings.size();
+  auto [at, inserted] = impl_->lines.emplace(key, std::move(line));
+  if (inserted) {  // counted once per line, whichever thread cast it first
+    impl_->cast[axis] += 1;
+    impl_->raw[axis] += raw.size();
+    impl_->crossings[axis] += n;
+    impl_->tangent[axis] += tangent;
+    impl_->inconsistent[axis] += !at->second.consistent;
+  }
+  return at->second;
+}
+
+std::span<const Crossing> LazyHermite::line(int axis, std::uint32_t u, std::uint32_t v) const {
+  const Line& l = get(axis, u, v);
+  return {l.crossings.data(), l.crossings.size()};
+}
+
+bool LazyHermite::line_consistent(int axis, std::uint32_t u, std::uint32_t v) const {
+  return get(axis, u, v).consistent;
+}
+
+std::span<const Crossing> LazyHermite::segment(int axis, const std::array<std::uint32_t, 3>& p,
+                                               std::uint32_t s) const {
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  if (p[au] >= frame_.plane_count(au) || p[av] >= frame_.plane_count(av) || p[axis] >= frame_.cells(axis)) return {};
+  const std::span<const Crossing> all = line(axis, p[au], p[av]);
+  const double d = frame_.perturbation();
+  const double lo = frame_.plane(axis, p[axis]) + d;
+  const double hi = frame_.plane(axis, std::min(p[axis] + s, frame_.cells(axis))) + d;
+  auto first = std::upper_bound(all.begin(), all.end(), lo, [](double x, const Crossing& c) { return x < c.t; });
+  auto last = std::upper_bound(first, all.end(), hi, [](double x, const Crossing& c) { return x < c.t; });
+  return {first, last};
+}
+
+Vec3 LazyHermite::point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const {
+  Vec3 p;
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  p[axis] = c.t;
+  p[au] = frame_.plane(au, u) + frame_.perturbation();
+  p[av] = frame_.plane(av, v) + frame_.perturbation();
+  return p;
+}
+
+bool LazyHermite::line_state(const Line& line, double x) const {
+  int w = 0;
+  for (const Crossing& c : line.crossings) {
+    if (c.t > x + frame_.perturbation()) break;
+    w += c.sign;
+  }
+  return w >= 1;
+}
+
+bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+  const Line& x = get(0, j, k);
+  if (x.consistent) return line_state(x, frame_.plane(0, i));
+  // The x-line grazed an edge or a vertex: the y and z lines through the vertex vote
+  // (those that pair up), the x-line's own state breaking a tie.
+  const Line& y = get(1, k, i);
+  const Line& z = get(2, i, j);
+  int in = 0, votes = 0;
+  if (y.consistent) in += line_state(y, frame_.plane(1, j)), ++votes;
+  if (z.consistent) in += line_state(z, frame_.plane(2, k)), ++votes;
+  if (votes == 0 || 2 * in == votes) return line_state(x, frame_.plane(0, i));
+  return 2 * in > votes;
+}
+
+const detail::McCase& LazyHermite::dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const {
+  // The rule of HermiteGrid::dc_cell_case, on these signs.
+  const int ambiguous = detail::ambiguous_faces(cc);
+  int join = 0;
+  for (int f = 0; f < 6; ++f) {
+    if (!((ambiguous >> f) & 1) || !detail::one_polygon_through_face(cc, f)) continue;
+    const int axis = f / 2, side = f % 2;
+    if (side == 0 && o[axis] == 0) continue;
+    std::array<std::uint32_t, 3> n = o;
+    n[axis] = side ? n[axis] + 1 : n[axis] - 1;
+    if (detail::one_polygon_through_face(corner_case(n), f ^ 1)) join |= 1 << f;
+  }
+  return join ? detail::mc_case(cc, join) : detail::mc_table()[cc];
+}
+
+void LazyHermite::accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef,
+                                       Vec3& normal_sum) const {
+  const int a = edge / 4, au = (a + 1) % 3, av = (a + 2) % 3;
+  std::array<std::uint32_t, 3> p = o;
+  p[au] += edge & 1;
+  p[av] += (edge >> 1) & 1;
+  for (const Crossing& c : segment(a, p, 1)) {
+    const Vec3 n(c.n[0], c.n[1], c.n[2]);
+    qef.add(point(a, p[au], p[av], c), n);
+    normal_sum += n;
+  }
+}
+
+Box LazyHermite::box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  const double d = frame_.perturbation();
+  Box b;
+  for (int a = 0; a < 3; ++a) {
+    b.lo[a] = plane_at(frame_, a, o[a]) + d;
+    b.hi[a] = plane_at(frame_, a, o[a] + s) + d;
+  }
+  return b;
+}
+
+void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
+                         std::vector<std::uint32_t>& scratch) const {
+  out.clear();
+  const Box b = box(o, s);
+  const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
+  scratch.clear();
+  scene_.triangles_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), scratch);
+  std::sort(scratch.begin(), scratch.end());
+  scratch.erase(std::unique(scratch.begin(), scratch.end()), scratch.end());
+  for (const std::uint32_t t : scratch) {
+    Vec3 buf[2][10];
+    int n = 3;
+    for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
+    // Quick rejection by the triangle's bounds.
+    bool outside = false;
+    for (int a = 0; a < 3 && !outside; ++a) {
+      const double mn = std::min({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
+      const double mx = std::max({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
+      outside = mx < lo[a] || mn > hi[a];
+    }
+    if (outside) continue;
+    int cur = 0;
+    for (int a = 0; a < 3 && n > 0; ++a) {
+      n = clip(buf[cur], n, a, lo[a], 1, buf[1 - cur]);
+      cur = 1 - cur;
+      n = clip(buf[cur], n, a, hi[a], -1, buf[1 - cur]);
+      cur = 1 - cur;
+    }
+    if (n < 3) continue;
+    // Area and centroid of the convex polygon, as a fan.
+    Vec3 area_vec = Vec3::Zero(), csum = Vec3::Zero();
+    double area = 0;
+    for (int i = 1; i + 1 < n; ++i) {
+      const Vec3 cr = (buf[cur][i] - buf[cur][0]).cross(buf[cur][i + 1] - buf[cur][0]);
+      const double ai = 0.5 * cr.norm();
+      area_vec += cr;
+      area += ai;
+      csum += ai * (buf[cur][0] + buf[cur][i] + buf[cur][i + 1]) / 3.0;
+    }
+    if (!(area > 0)) continue;
+    out.push_back({csum / area + frame_.centre(), scene_.normal(t), area, t});
+  }
+}
+
+bool LazyHermite::holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                              std::vector<std::uint32_t>& scratch) const {
+  std::vector<SurfacePiece> found;
+  pieces(o, s, found, scratch);
+  return !found.empty();
+}
+
+void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef,
+                                  Vec3& normal_sum) const {
+  std::vector<SurfacePiece> found;
+  std::vector<std::uint32_t> scratch;
+  pieces(o, s, found, scratch);
+  if (!found.empty()) {
+    // Weights relative to the box's face, so that they stay near 1 at every level.
+    const Box b = box(o, s);
+    const double unit = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]);
+    for (const SurfacePiece& p : found) {
+      qef.add(p.centroid, p.normal, p.area / unit);
+      normal_sum += p.area / unit * p.normal;
+    }
+    return;
+  }
+  for (int a = 0; a < 3; ++a) {
+    const int au = (a + 1) % 3, av = (a + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      std::array<std::uint32_t, 3> p = o;
+      p[au] += s * (e & 1);
+      p[av] += s * ((e >> 1) & 1);
+      for (const Crossing& c : segment(a, p, s)) {
+        const Vec3 n(c.n[0], c.n[1], c.n[2]);
+        qef.add(point(a, p[au], p[av], c), n);
+        normal_sum += n;
+      }
+    }
+  }
+}
+
+SamplingStats LazyHermite::stats() const {
+  SamplingStats s;
+  for (int a = 0; a < 3; ++a) {
+    s.rays[a] = impl_->cast[a];
+    s.raw_hits[a] = impl_->raw[a];
+    s.crossings[a] = impl_->crossings[a];
+    s.tangent_dropped[a] = impl_->tangent[a];
+    s.inconsistent_lines[a] = impl_->inconsistent[a];
+  }
+  return s;
+}
+
+std::size_t LazyHermite::line_count() const { return impl_->lines.size(); }
+
+std::size_t LazyHermite::memory_bytes() const {
+  std::size_t crossings = 0;
+  for (int a = 0; a < 3; ++a) crossings += impl_->crossings[a];
+  // A node of the map per line (key, vector, flag, links) and the crossings.
+  return impl_->lines.size() * (sizeof(std::uint64_t) + sizeof(Line) + 4 * sizeof(void*)) + crossings * sizeof(Crossing);
+}
+
+}  // namespace octomesh
