@@ -455,7 +455,15 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                        {"angle", oo.angle},
                        {"error", oo.error},
                        {"min_depth", oo.min_depth},
-                       {"build", {{"method", "top-down"}, {"fine_levels", fine}, {"finest_cells", std::ldexp(1.0, -fine)}}}};
+                       {"build",
+                        {{"method", "top-down"},
+                         {"fine_levels", fine},
+                         {"finest_cells", std::ldexp(1.0, -fine)},
+                         {"fine_budget", oo.fine_budget},
+                         {"target_nodes", tree.build_stats().target_nodes},
+                         {"fine_nodes", tree.build_stats().fine_nodes},
+                         {"fine_budget_stopped_level", tree.build_stats().stopped_level},
+                         {"fine_budget_stopped_nodes", tree.build_stats().stopped_nodes}}}};
   detail::check_memory(memory_limit(o), static_cast<double>(tree.memory_bytes() + grid.memory_bytes()),
                        "the octree and the lines it cast");
   run.stage("contour");

@@ -566,7 +566,7 @@ std::size_t Octree::split_leaves(const Source& grid, const OctreeOptions& option
         per_level[L + 1].push_back({code << 3 | o, static_cast<std::uint8_t>(std::min<std::size_t>(L + deep, 255))});
     }
     for (std::size_t L = 0; L < per_level.size(); ++L)
-      if (!per_level[L].empty()) grow(grid, options, static_cast<int>(L), std::move(per_level[L]));
+      if (!per_level[L].empty()) grow(grid, options, static_cast<int>(L), std::move(per_level[L]), false);
     if (split) finish(grid, options);
     return split;
   }
@@ -605,7 +605,8 @@ Octree::Node Octree::leaf_of_vertex(std::uint32_t vertex) const {
   return {};
 }
 
-void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates) {
+void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates,
+                  bool budget) {
   const Frame& frame = grid.frame();
   const int D = depth_;
   const int target = std::max(0, D - options.fine_levels);  // the level of the target cell
@@ -613,7 +614,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   const double tol = options.error * frame.domain().diagonal();
   const double max_half = 0.5 * options.angle * M_PI / 180;
   const double max_rms = options.max_residual_cells * cell;
-  enum State : std::uint8_t { absent, leaf, split };
+  // hidden: splits only for surface its corners cannot see (budgeted below the target).
+  enum State : std::uint8_t { absent, leaf, split, hidden };
   struct Scratch {
     std::vector<SurfacePiece> pieces;
     std::vector<std::uint32_t> triangles;
@@ -629,7 +631,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       // One sign at every corner: empty unless input reaches into the box (a part its
       // corners cannot see: a thin wall, a blade, a small part), which splits it.
       if (!grid.holds_input(o, s, sc.triangles)) return absent;
-      return L < D ? split : leaf;
+      return L < D ? hidden : leaf;
     }
     if (L >= D) return leaf;
     if (L < c.forced_until || L < options.min_depth) return split;
@@ -643,7 +645,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         std::array<std::uint32_t, 3> q = o;
         q[au] += s * (e & 1);
         q[av] += s * ((e >> 1) & 1);
-        if (grid.segment(a, q, s).size() >= 2) return split;
+        if (grid.segment(a, q, s).size() >= 2) return topology_safe(grid, o, s, cc) ? hidden : split;
       }
     }
     if (!topology_safe(grid, o, s, cc)) return split;
@@ -669,6 +671,40 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   for (int L = level; L <= D && !candidates.empty(); ++L) {
     std::vector<std::uint8_t> state(candidates.size());
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, candidates[n]); });
+    if (L >= target) {
+      std::size_t kept = 0, hidden_splits = 0;
+      for (const std::uint8_t st : state) kept += st != absent, hidden_splits += st == hidden;
+      if (L == target) build_stats_.target_nodes += kept; else build_stats_.fine_nodes += kept;
+      const double limit = options.fine_budget * static_cast<double>(build_stats_.target_nodes);
+      if (budget && hidden_splits > 0 && build_stats_.stopped_level < 0 &&
+          static_cast<double>(build_stats_.fine_nodes + 8 * hidden_splits) > limit) {
+        // Over the budget: this level is not split for what its corners cannot see; a
+        // node with a sign change keeps one vertex, one without is dropped (lost, and
+        // reported as such by the coverage check).
+        build_stats_.stopped_level = L;
+        for (std::size_t n = 0; n < state.size(); ++n)
+          if (state[n] == hidden) {
+            const std::uint32_t s = 1u << (D - L);
+            const auto p = demorton(candidates[n].code);
+            const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
+            state[n] = cc == 0 || cc == 255 ? absent : leaf;
+            ++build_stats_.stopped_nodes;
+          }
+      }
+      if (build_stats_.stopped_level >= 0 && L > build_stats_.stopped_level) {
+        // Below a stopped level only what is needed for one vertex per leaf splits.
+        for (std::size_t n = 0; n < state.size(); ++n)
+          if (state[n] == hidden) {
+            const std::uint32_t s = 1u << (D - L);
+            const auto p = demorton(candidates[n].code);
+            const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
+            state[n] = cc == 0 || cc == 255 ? absent : leaf;
+            ++build_stats_.stopped_nodes;
+          }
+      }
+    }
+    for (std::uint8_t& st : state)
+      if (st == hidden) st = split;
     std::vector<Candidate> next;
     Level& lvl = decided_[L];
     std::vector<std::pair<std::uint64_t, std::uint8_t>> added;
@@ -701,7 +737,7 @@ Octree build_octree(const LazyHermite& grid, const OctreeOptions& options) {
   Octree tree;
   tree.depth_ = octree_depth(grid.frame());
   tree.decided_.resize(tree.depth_ + 1);
-  tree.grow(grid, options, 0, {{0, 0}});
+  tree.grow(grid, options, 0, {{0, 0}}, true);
   tree.finish(grid, options);
   return tree;
 }

@@ -14,8 +14,21 @@ struct LazyHermite::Line {
   bool consistent = true;
 };
 
+/// A mixing hash: keys differ mostly in their high bits (the second plane index), which
+/// an identity hash would put in the same bucket.
+struct MixHash {
+  std::size_t operator()(std::uint64_t x) const {
+    x ^= x >> 33;
+    x *= 0xff51afd7ed558ccdull;
+    x ^= x >> 33;
+    x *= 0xc4ceb9fe1a85ec53ull;
+    x ^= x >> 33;
+    return static_cast<std::size_t>(x);
+  }
+};
+
 struct LazyHermite::Impl {
-  tbb::concurrent_unordered_map<std::uint64_t, Line> lines;
+  tbb::concurrent_unordered_map<std::uint64_t, Line, MixHash> lines;
   std::array<std::atomic<std::size_t>, 3> cast{}, raw{}, crossings{}, tangent{}, inconsistent{};
 };
 

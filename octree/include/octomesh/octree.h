@@ -36,6 +36,11 @@ struct OctreeOptions {
   /// or input in the box and no sign change on its edges) or its topology is not safe for
   /// one vertex. max_residual_cells counts cells of the target resolution.
   int fine_levels = 0;
+  /// Top-down: refining below the target cell for what the corners cannot see may add at
+  /// most this many nodes per node at the target cell's level; a level that would exceed
+  /// it is not split for that reason (whole walls thinner than a cell want a finer
+  /// resolution or DMC; what is left out is reported as lost, see the coverage check).
+  double fine_budget = 32;
   /// Keys (Octree::key) of nodes that must not be leaves, sorted: refinement asked for by
   /// a contouring method (Dual Marching Cubes splits leaves whose dual edges disagree
   /// with the surface).
@@ -105,6 +110,14 @@ class Octree {
                            const std::vector<std::uint8_t>& levels = {});
   /// Puts a vertex elsewhere (a contouring repair); the place stays while its leaf does.
   void move_vertex(std::uint32_t vertex, const Vec3& position) { positions_[vertex] = position; }
+  /// Top-down build: nodes below the target cell, and where the fine budget stopped it.
+  struct BuildStats {
+    std::size_t target_nodes = 0;   ///< nodes at the target cell's level
+    std::size_t fine_nodes = 0;     ///< nodes below it
+    int stopped_level = -1;         ///< the level the budget stopped, or -1
+    std::size_t stopped_nodes = 0;  ///< nodes there left unsplit (leaves, or dropped without a sign change)
+  };
+  const BuildStats& build_stats() const { return build_stats_; }
   /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
   void release_decisions() { std::vector<Level>().swap(decided_); }
 
@@ -117,7 +130,8 @@ class Octree {
   struct Candidate;
   /// Top-down: decides the candidates of `level` and, level by level, the children of
   /// those that split, adding every non-empty node to decided_.
-  void grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates);
+  void grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates,
+            bool budget);
   struct Level {
     UninitializedVector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;
@@ -129,6 +143,7 @@ class Octree {
   int depth_ = 0;
   std::vector<Level> levels_;
   std::vector<Level> decided_;  // every node of the build, code and leaf flag
+  BuildStats build_stats_;
   std::vector<Vec3> positions_, normals_;
   std::vector<double> errors_;
   std::vector<Qef> qefs_;
