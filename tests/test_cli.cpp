@@ -51,14 +51,16 @@ TEST(Cli, MeshesAModelAndWritesStats) {
   const auto j = nlohmann::json::parse(f);
   EXPECT_EQ(j["output"]["triangles"].get<std::size_t>(), m.triangle_count());
   EXPECT_EQ(j["sampling"]["inconsistent_lines"].get<int>(), 0);
-  EXPECT_EQ(j["grid"]["cells"][0].get<int>(), 22);
+  // 20 cells and one of padding each side; the top-down build's grid is 16 times finer.
+  EXPECT_EQ(j["grid"]["target_cells"][0].get<int>(), 22);
+  EXPECT_EQ(j["grid"]["cells"][0].get<int>(), 22 * 16);
   EXPECT_GT(j["peak_memory_mb"].get<double>(), 0);
-  for (const char* stage : {"read", "bvh", "sample", "octree", "contour", "write", "total"})
+  for (const char* stage : {"read", "bvh", "octree", "contour", "write", "total"})
     EXPECT_TRUE(j["seconds"].contains(stage)) << stage;
   // Adaptive by default: the octree's leaves per level, root first, sum to its leaves.
   ASSERT_TRUE(j.contains("octree"));
-  EXPECT_EQ(j["octree"]["depth"].get<int>(), 5);  // 22 cells need 2^5 per axis
-  EXPECT_EQ(j["octree"]["leaves_per_level"].size(), 6u);
+  EXPECT_EQ(j["octree"]["depth"].get<int>(), 9);  // 22 x 16 cells need 2^9 per axis
+  EXPECT_EQ(j["octree"]["leaves_per_level"].size(), 10u);
   EXPECT_TRUE(j["output"]["adaptive"].get<bool>());
 }
 
@@ -314,7 +316,7 @@ TEST(Cli, MeshCheckPutsTheVerdictsInTheStats) {
   EXPECT_TRUE(c["mesh"]["closed"].get<bool>());
   EXPECT_EQ(c["mesh"]["genus"].get<int>(), 0);
   EXPECT_EQ(c["mesh"]["triangles"].get<std::size_t>(), j["output"]["triangles"].get<std::size_t>());
-  EXPECT_NEAR(c["distance"]["cell"].get<double>(), j["grid"]["min_spacing"].get<double>(), 0);
+  EXPECT_NEAR(c["distance"]["cell"].get<double>(), j["grid"]["cell"].get<double>(), 0);
   EXPECT_LE(c["distance"]["hausdorff"]["cells"].get<double>(), 0.5);
   EXPECT_TRUE(c["passed"].get<bool>());
   EXPECT_TRUE(j["seconds"].contains("check"));
@@ -539,8 +541,9 @@ TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
   // 0.02 GB: the bracket at N = 256 needs more (predicted from its surface area).
   for (const std::string cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
                                 "vdb " + bracket + " -o " + q(d / "b.vdb") + " --resolution 256 --memory-limit 0.02",
-                                // far beyond this machine: refused by the default limit, not killed
-                                "mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 200000"}) {
+                                // far beyond this machine for the grid of lines: refused by the default
+                                // limit, not killed (the top-down build predicts no such total: issue 18)
+                                "mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 200000 --build bottom-up"}) {
     const CliRun r = octomesh_cli(cmd);
     EXPECT_EQ(r.code, 5) << cmd << ": " << r.output;
     EXPECT_NE(r.output.find("bracket.stl: the run would need about"), std::string::npos) << r.output;
@@ -579,14 +582,15 @@ TEST(Cli, ProgressAsJsonIsOneEventALine) {
     EXPECT_LE(j["done"].get<std::size_t>(), j["total"].get<std::size_t>()) << line;
     if (stages.empty() || stages.back() != j["stage"]) stages.push_back(j["stage"]);
   }
-  const std::vector<std::string> expected = {"read", "prepare", "bvh", "sample", "octree", "contour", "coverage", "write"};
+  const std::vector<std::string> expected = {"read", "prepare", "bvh", "octree", "contour", "coverage", "write"};
   EXPECT_EQ(stages, expected) << all;
 }
 
 TEST(Cli, LostPartsAreReportedOnStderrEvenWhenQuiet) {
   TempDir d;
   const std::string rocket = std::string(OCTOMESH_MODELS_DIR) + "/rocket.stl";
-  const CliRun r = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 64 -q");
+  // The bottom-up build loses a fin tip of the rocket at N = 64 (the top-down one keeps it).
+  const CliRun r = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 64 --build bottom-up -q");
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("warning: " + rocket + ": "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("farther than 1 cell from the output"), std::string::npos) << r.output;

@@ -10,6 +10,7 @@
 #include "mesh_checks.h"
 #include "octomesh/check.h"
 #include "octomesh/mesher.h"
+#include "octomesh/solid.h"
 #include "octomesh/verify.h"
 #include "shapes.h"
 
@@ -17,25 +18,50 @@ namespace octomesh {
 namespace {
 
 TEST(Mesher, MatchesTheStagesWiredByHand) {
-  // The default run is adaptive DC, refined to half a cell, self-intersections removed.
+  // The default run is adaptive DC, refined to half a cell, self-intersections removed,
+  // on an octree built top-down over a grid 16 times finer than the cell.
   const TriangleMesh bracket = test::model("bracket.stl");
   MeshOptions o;
   o.frame.resolution = 64;
   const MeshResult r = mesh(bracket, o);
-
-  test::Sampled s = test::sample(bracket, FrameOptions{64, 0, 1});
-  Octree tree = build_octree(s.grid, {});
   DcRefineOptions refine;
   refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
     return self_intersecting_pairs(m, &only);
   };
+  {
+    const Bounds b = bounds_of(bracket);
+    const double h = b.longest_side() / 64;
+    FrameOptions fine;
+    fine.voxel_size = h / 16;
+    fine.padding = 16;
+    const Frame frame = Frame::uniform(b, fine);
+    TriangleMesh oriented = bracket;
+    orient_shells(oriented);
+    const Scene scene(oriented, frame.centre());
+    const LazyHermite lazy(scene, frame);
+    OctreeOptions oo;
+    oo.fine_levels = 4;
+    Octree tree = build_octree(lazy, oo);
+    const TriangleMesh by_hand = refined_dual_contour(tree, lazy, scene, oo, refine);
+    EXPECT_EQ(r.mesh.xyz, by_hand.xyz);
+    EXPECT_EQ(r.mesh.tri, by_hand.tri);
+    EXPECT_EQ(r.cell, h);
+    EXPECT_EQ(r.stats["output"]["triangles"].get<std::size_t>(), by_hand.triangle_count());
+    EXPECT_EQ(r.stats["grid"]["cells"][0].get<std::uint32_t>(), frame.cells(0));
+    EXPECT_EQ(r.stats["octree"]["build"]["method"].get<std::string>(), "top-down");
+    EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
+  }
+  // The bottom-up build from the uniform grid of lines.
+  o.build = MeshOptions::Build::bottom_up;
+  const MeshResult u = mesh(bracket, o);
+  test::Sampled s = test::sample(bracket, FrameOptions{64, 0, 1});
+  Octree tree = build_octree(s.grid, {});
   const TriangleMesh by_hand = refined_dual_contour(tree, s.grid, *s.scene, {}, refine);
-  EXPECT_EQ(r.mesh.xyz, by_hand.xyz);
-  EXPECT_EQ(r.mesh.tri, by_hand.tri);
-  EXPECT_EQ(r.cell, s.frame.min_spacing());
-  EXPECT_EQ(r.stats["output"]["triangles"].get<std::size_t>(), by_hand.triangle_count());
-  EXPECT_EQ(r.stats["grid"]["cells"][0].get<std::uint32_t>(), s.frame.cells(0));
-  EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
+  EXPECT_EQ(u.mesh.xyz, by_hand.xyz);
+  EXPECT_EQ(u.mesh.tri, by_hand.tri);
+  EXPECT_EQ(u.cell, s.frame.min_spacing());
+  EXPECT_EQ(u.stats["grid"]["cells"][0].get<std::uint32_t>(), s.frame.cells(0));
+  EXPECT_TRUE(test::topology(u.mesh).closed_manifold());
 }
 
 TEST(Mesher, ReportsEveryStageInOrderFromZeroToTotal) {
@@ -66,21 +92,32 @@ TEST(Mesher, ReportsEveryStageInOrderFromZeroToTotal) {
     ++polls[stages.empty() ? std::string() : stages.back()];
     return false;
   };
-  MeshOptions o;
-  o.frame.resolution = 48;
-  o.check = true;
-  const MeshResult r = mesh(test::model("rocket.stl"), o, hooks);
-  const std::vector<std::string> expected = {"prepare", "bvh", "sample", "octree", "contour", "coverage", "check"};
-  EXPECT_EQ(stages, expected);
-  EXPECT_TRUE(monotone);
-  EXPECT_EQ(most, 1);
-  for (const auto& [name, dt] : last) EXPECT_EQ(dt.first, dt.second) << name << " did not end at its total";
-  for (const std::string& s : expected) EXPECT_TRUE(r.stats["seconds"].contains(s)) << s;
-  // Beyond the one poll at each stage's start: once per block of lines, per subtree, per round.
-  EXPECT_GT(polls["sample"], 3);
-  EXPECT_GT(polls["octree"], 3);
-  EXPECT_GT(polls["contour"], 1);
-  EXPECT_TRUE(r.stats["check"]["mesh"]["manifold"].get<bool>());
+  // The top-down build casts lines as its nodes ask: no sampling stage of its own.
+  for (const auto build : {MeshOptions::Build::top_down, MeshOptions::Build::bottom_up}) {
+    const bool top_down = build == MeshOptions::Build::top_down;
+    stages.clear();
+    last.clear();
+    polls.clear();
+    MeshOptions o;
+    o.frame.resolution = 48;
+    o.check = true;
+    o.build = build;
+    const MeshResult r = mesh(test::model("rocket.stl"), o, hooks);
+    const std::vector<std::string> expected =
+        top_down ? std::vector<std::string>{"prepare", "bvh", "octree", "contour", "coverage", "check"}
+                 : std::vector<std::string>{"prepare", "bvh", "sample", "octree", "contour", "coverage", "check"};
+    EXPECT_EQ(stages, expected);
+    EXPECT_TRUE(monotone);
+    EXPECT_EQ(most, 1);
+    for (const auto& [name, dt] : last) EXPECT_EQ(dt.first, dt.second) << name << " did not end at its total";
+    for (const std::string& s : expected) EXPECT_TRUE(r.stats["seconds"].contains(s)) << s;
+    // Beyond the one poll at each stage's start: once per block of lines, per subtree or
+    // level, per round.
+    if (!top_down) EXPECT_GT(polls["sample"], 3);
+    EXPECT_GT(polls["octree"], 3);
+    EXPECT_GT(polls["contour"], 1);
+    EXPECT_TRUE(r.stats["check"]["mesh"]["manifold"].get<bool>());
+  }
 }
 
 TEST(Mesher, CancelStopsTheRunWithTheCancelledKind) {
@@ -95,6 +132,7 @@ TEST(Mesher, CancelStopsTheRunWithTheCancelledKind) {
     hooks.cancelled = [&] { return cancel.load(); };
     MeshOptions o;
     o.frame.resolution = 96;
+    if (std::string(at) == "sample") o.build = MeshOptions::Build::bottom_up;  // the stage of that build
     try {
       mesh(test::model("bracket.stl"), o, hooks);
       ADD_FAILURE() << "not cancelled at " << at;
@@ -210,25 +248,48 @@ TriangleMesh hollow_box(double w) {
 }
 
 TEST(Mesher, PartsTheOutputLostAreReported) {
-  // Walls thinner than a cell: DC fuses their two sides (the cavity is gone, Euler 2
-  // instead of 4), so the cavity's faces lie far from any output sheet facing their way.
   const double h = 1.0 / 64;
   MeshOptions o;
   o.frame.resolution = 64;
-  for (const double f : {0.25, 0.1, 0.05}) {
+  // Walls thinner than a cell. The top-down build refines below the cell to keep them,
+  // within its budget (OctreeOptions::fine_budget nodes per node at the cell's level): a
+  // wall a quarter cell thick is kept whole, cavity and all.
+  {
+    const MeshResult r = mesh(hollow_box(0.25 * h), o);
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+    const test::Topology t = test::topology(r.mesh);
+    EXPECT_TRUE(t.closed_manifold());
+    EXPECT_EQ(t.euler(), 4);
+    EXPECT_EQ(r.stats["octree"]["build"]["fine_budget_stopped_level"].get<int>(), -1);
+  }
+  // Walls of 1/10 and 1/20 of a cell over the whole box need more than the budget: DC
+  // fuses their two sides (the cavity is gone, Euler 2 instead of 4), so the cavity's faces
+  // lie far from any output sheet facing their way, and that is reported.
+  for (const double f : {0.1, 0.05}) {
     const MeshResult r = mesh(hollow_box(f * h), o);
     const Json& c = r.stats["coverage"];
     EXPECT_GE(c["lost_places"].get<std::size_t>(), 1u) << f;
     EXPECT_GT(c["max_distance_cells"].get<double>(), 8.0) << f;
-    EXPECT_EQ(test::topology(r.mesh).euler(), 2) << f;  // what DC does today (issue 18)
+    EXPECT_EQ(test::topology(r.mesh).euler(), 2) << f;
+    EXPECT_GE(r.stats["octree"]["build"]["fine_budget_stopped_level"].get<int>(), 0) << f;
   }
   // A wall of four cells is kept: nothing lost.
   const MeshResult thick = mesh(hollow_box(4 * h), o);
   EXPECT_EQ(thick.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
   EXPECT_EQ(test::topology(thick.mesh).euler(), 4);
-  // The rocket at N = 64 loses a fin tip: reported, as far as CGAL's distances say.
+  // The rocket at N = 64: the top-down build keeps its fin tips (thinner than a cell);
+  // the bottom-up build loses one, reported as far as CGAL's distances say.
   const TriangleMesh rocket = test::model("rocket.stl");
-  const MeshResult r = mesh(rocket, o);
+  {
+    const MeshResult r = mesh(rocket, o);
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    EXPECT_LT(measure_distance(r.mesh, rocket, d).hausdorff, r.cell);
+  }
+  MeshOptions bottom_up = o;
+  bottom_up.build = MeshOptions::Build::bottom_up;
+  const MeshResult r = mesh(rocket, bottom_up);
   const Json& c = r.stats["coverage"];
   EXPECT_GE(c["lost_places"].get<std::size_t>(), 1u);
   DistanceOptions d;

@@ -286,6 +286,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
   Json& stats = result.stats;
   stats["grid"] = grid_json(frame);
+  stats["grid"]["cell"] = frame.min_spacing();
   stats["sampling"] = {{"rays", sum3(ss.rays)},
                        {"raw_hits", sum3(ss.raw_hits)},
                        {"crossings", sum3(ss.crossings)},

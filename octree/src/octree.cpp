@@ -729,7 +729,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     }
     candidates = std::move(next);
     done += 1;
-    if (options.tick) options.tick(static_cast<std::size_t>(L + 1), static_cast<std::size_t>(D + 1));
+    // Progress of the build only (split_leaves runs within the contouring's rounds).
+    if (budget && options.tick) options.tick(static_cast<std::size_t>(L + 1), static_cast<std::size_t>(D + 1));
   }
 }
 
