@@ -510,13 +510,15 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
-  const std::map<std::string, octomesh::MeshOptions::Build> builds{{"top-down", octomesh::MeshOptions::Build::top_down},
-                                                         {"bottom-up", octomesh::MeshOptions::Build::bottom_up}};
+  const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
+                                                                    {"top-down", octomesh::MeshOptions::Build::top_down},
+                                                                    {"bottom-up", octomesh::MeshOptions::Build::bottom_up}};
   mesh->add_option("--build", m.options.build,
-                   "dc on closed input: top-down (the octree from the root, only the lines its nodes need, refined "
-                   "below the cell where parts are thinner) or bottom-up (from every line of the uniform grid)")
+                   "dc: top-down (the octree from the root, only the lines its nodes need, refined below the cell "
+                   "where parts are thinner), bottom-up (from every line of the uniform grid) or auto (top-down on "
+                   "closed input, bottom-up on open input)")
       ->transform(CLI::CheckedTransformer(builds))
-      ->default_str("top-down");
+      ->default_str("auto");
   mesh->add_option("--finest", m.options.finest,
                    "top-down: the finest cell, in cells (1/2^k): thinner parts refine down to it")
       ->capture_default_str()

@@ -400,7 +400,11 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       std::vector<std::uint8_t> levels(keys.size(), 1);
       for (std::size_t i = 0; i < keys.size(); ++i)
         if (std::binary_search(deep.begin(), deep.end(), keys[i]))
-          levels[i] = static_cast<std::uint8_t>(std::max(1, cell_level - static_cast<int>(keys[i] >> 58)));
+          // A top-down tree's children are decided afresh (most are leaves at once), and a
+          // big leaf forced down to the cell makes a node per cell of its surface (fandisk
+          // at N = 8192: 436 s of repair): at most three levels there.
+          levels[i] = static_cast<std::uint8_t>(
+              std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, fine > 0 ? 3 : 64));
       split = tree.split_leaves(grid, octree_options, keys, levels);
     }
     if (split == 0 && to_move.empty()) break;

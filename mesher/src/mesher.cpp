@@ -410,8 +410,8 @@ const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
   if (o.uniform) return "a uniform run";
   if (!o.mesh_lines[0].empty()) return "mesh lines";
   if (o.level_set_band > 0) return "a level set is made on the grid";
-  if (o.sampling.sign == SignMethod::winding) return "signs by the winding number were asked for";
-  if (in.orientation.open_edges > 0) return "open input (signs by the winding number)";
+  if (o.build == MeshOptions::Build::automatic && in.orientation.open_edges > 0)
+    return "open input (--build top-down forces the top-down build, not yet reliable there)";
   return nullptr;
 }
 
@@ -443,8 +443,16 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   Frame frame = Frame::uniform(bounds, fo);
   run.stage("bvh");
   const Scene scene(in.mesh, frame.centre());
+  // Open input (or asked for): signs from the winding number, as the bottom-up sampling.
+  std::shared_ptr<const WindingNumber> winding;
+  const bool open = in.orientation.open_edges > 0;
+  if (o.sampling.sign == SignMethod::winding || (o.sampling.sign == SignMethod::automatic && open)) {
+    detail::check_memory(memory_limit(o), WindingNumber::bytes_per_triangle * static_cast<double>(in.mesh.triangle_count()),
+                         "the winding number's tree");
+    winding = std::make_shared<WindingNumber>(in.mesh, frame.centre());
+  }
   run.stage("octree");
-  const LazyHermite grid(scene, frame, o.sampling);
+  const LazyHermite grid(scene, frame, o.sampling, winding);
   OctreeOptions oo = o.octree;
   oo.fine_levels = fine;
   oo.tick = run.tick();
@@ -505,6 +513,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                        {"tangent_dropped", sum3(ss.tangent_dropped)},
                        {"inconsistent_lines", sum3(ss.inconsistent_lines)},
                        {"inconsistent_lines_per_axis", ss.inconsistent_lines},
+                       {"vertex_signs", {{"by_winding_number", ss.vertices_by_winding}}},
                        {"hermite_bytes", grid.memory_bytes()}};
   stats["octree"] = octree_stats;
   stats["output"] = {{"method", method_name(o.method)},

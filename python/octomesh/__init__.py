@@ -34,7 +34,8 @@ __all__ = ["mesh", "check", "read", "write", "level_set", "Result", "Error", "In
 def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, max_depth=None, method="dc",
          uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
-         memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, progress=None):
+         memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
+         finest=None, progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -42,7 +43,9 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     contouring, sharp), "dmc" (dual marching cubes, keeps thin walls) or "mc". check: also
     check the output against the input (stats["check"]). stats["coverage"] counts the places
     where the input lies farther than lost_distance cells (default 1) from the output (parts
-    thinner than a cell). progress: a callable(stage, done,
+    thinner than a cell). build: "top-down" (the octree from the root, refined below the cell
+    down to `finest` cells where parts are thinner), "bottom-up" (from every line of the
+    uniform grid) or "auto" (top-down on closed input, bottom-up on open input). progress: a callable(stage, done,
     total) called from this thread; returning False cancels (octomesh.Cancelled). The other
     options are the command line's (``octomesh mesh --help``); memory_limit is in GB.
     """
@@ -51,7 +54,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    max_error=max_error, fix_intersections=fix_intersections, near=near, snap=snap,
                    max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
-                   lost_distance=lost_distance)
+                   lost_distance=lost_distance, build=build, finest=finest)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None
     return _octomesh._mesh(vertices, faces, options, progress)

@@ -191,6 +191,13 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("voxel_size", o.frame.voxel_size);
   get("max_depth", o.max_depth);
   get("uniform", o.uniform);
+  std::string build = "auto";
+  get("build", build);
+  if (build == "auto") o.build = octomesh::MeshOptions::Build::automatic;
+  else if (build == "top-down") o.build = octomesh::MeshOptions::Build::top_down;
+  else if (build == "bottom-up") o.build = octomesh::MeshOptions::Build::bottom_up;
+  else throw py::value_error("build: 'auto', 'top-down' or 'bottom-up' (got '" + build + "')");
+  get("finest", o.finest);
   get("min_depth", o.octree.min_depth);
   get("angle", o.octree.angle);
   get("error", o.octree.error);

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "octomesh/sample.h"
+#include "octomesh/solid.h"
 
 namespace octomesh {
 
@@ -29,6 +30,8 @@ struct MixHash {
 
 struct LazyHermite::Impl {
   tbb::concurrent_unordered_map<std::uint64_t, Line, MixHash> lines;
+  tbb::concurrent_unordered_map<std::uint64_t, std::uint8_t, MixHash> states;  // winding number's, per vertex
+  std::atomic<std::size_t> by_winding{0};
   std::array<std::atomic<std::size_t>, 3> cast{}, raw{}, crossings{}, tangent{}, inconsistent{};
 };
 
@@ -66,9 +69,10 @@ int clip(const Vec3* p, int n, int axis, double c, int keep, Vec3* out) {
 
 }  // namespace
 
-LazyHermite::LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options)
+LazyHermite::LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options,
+                         std::shared_ptr<const WindingNumber> winding)
     : scene_(scene), frame_(frame), merge_(options.merge_fraction * frame.perturbation()),
-      impl_(std::make_unique<Impl>()) {}
+      winding_(std::move(winding)), impl_(std::make_unique<Impl>()) {}
 
 LazyHermite::~LazyHermite() = default;
 
@@ -157,8 +161,46 @@ bool LazyHermite::line_state(const Line& line, double x) const {
   return w >= 1;
 }
 
+bool LazyHermite::winding_inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
+  const std::uint64_t key = (std::uint64_t(k) << 42) | (std::uint64_t(j) << 21) | i;
+  auto it = impl_->states.find(key);
+  if (it != impl_->states.end()) return it->second != 0;
+  const Vec3 p = frame_.vertex(i, j, k) + Vec3::Constant(frame_.perturbation()) - frame_.centre();
+  const std::uint8_t in = (*winding_)(p) >= 0.5;
+  if (impl_->states.emplace(key, in).second) ++impl_->by_winding;
+  return in != 0;
+}
+
+bool LazyHermite::closure_crossing(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s, Vec3& point,
+                                   Vec3& normal) const {
+  if (!winding_) return false;
+  std::array<std::uint32_t, 3> q = p;
+  q[axis] += s;
+  if (q[axis] > frame_.cells(axis)) return false;
+  const bool a_in = inside_or_outer(p[0], p[1], p[2]);
+  if (a_in == inside_or_outer(q[0], q[1], q[2])) return false;
+  const Vec3 shift = Vec3::Constant(frame_.perturbation()) - frame_.centre();
+  const Vec3 a = frame_.vertex(p[0], p[1], p[2]) + shift, b = frame_.vertex(q[0], q[1], q[2]) + shift;
+  const double t = winding_->half_crossing(a, b, a_in);
+  const Vec3 x = a + t * (b - a);
+  const double step = 0.05 * frame_.min_spacing() * s;
+  Vec3 g;
+  for (int c = 0; c < 3; ++c) {
+    Vec3 dp = Vec3::Zero();
+    dp[c] = step;
+    g[c] = (*winding_)(x + dp) - (*winding_)(x - dp);
+  }
+  normal = -g;
+  if (!(normal.norm() > 0)) normal = Vec3::Zero(), normal[axis] = a_in ? 1 : -1;
+  normal.normalize();
+  point = x + frame_.centre();
+  return true;
+}
+
 bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
   const Line& x = get(0, j, k);
+  // Open input: the winding number, on every line with crossings (as sample_hermite).
+  if (winding_) return !x.crossings.empty() && winding_inside(i, j, k);
   if (x.consistent) return line_state(x, frame_.plane(0, i));
   // The x-line grazed an edge or a vertex: the y and z lines through the vertex vote
   // (those that pair up), the x-line's own state breaking a tie.
@@ -192,9 +234,15 @@ void LazyHermite::accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, in
   std::array<std::uint32_t, 3> p = o;
   p[au] += edge & 1;
   p[av] += (edge >> 1) & 1;
-  for (const Crossing& c : segment(a, p, 1)) {
+  const std::span<const Crossing> on = segment(a, p, 1);
+  for (const Crossing& c : on) {
     const Vec3 n(c.n[0], c.n[1], c.n[2]);
     qef.add(point(a, p[au], p[av], c), n);
+    normal_sum += n;
+  }
+  Vec3 x, n;
+  if (on.empty() && closure_crossing(a, p, 1, x, n)) {
+    qef.add(x, n);
     normal_sum += n;
   }
 }
@@ -281,9 +329,15 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
       std::array<std::uint32_t, 3> p = o;
       p[au] += s * (e & 1);
       p[av] += s * ((e >> 1) & 1);
-      for (const Crossing& c : segment(a, p, s)) {
+      const std::span<const Crossing> on = segment(a, p, s);
+      for (const Crossing& c : on) {
         const Vec3 n(c.n[0], c.n[1], c.n[2]);
         qef.add(point(a, p[au], p[av], c), n);
+        normal_sum += n;
+      }
+      Vec3 x, n;
+      if (on.empty() && closure_crossing(a, p, s, x, n)) {
+        qef.add(x, n);
         normal_sum += n;
       }
     }
@@ -299,6 +353,8 @@ SamplingStats LazyHermite::stats() const {
     s.tangent_dropped[a] = impl_->tangent[a];
     s.inconsistent_lines[a] = impl_->inconsistent[a];
   }
+  s.vertices_by_winding = impl_->by_winding;
+  s.winding_evaluations = impl_->by_winding;
   return s;
 }
 
@@ -308,7 +364,8 @@ std::size_t LazyHermite::memory_bytes() const {
   std::size_t crossings = 0;
   for (int a = 0; a < 3; ++a) crossings += impl_->crossings[a];
   // A node of the map per line (key, vector, flag, links) and the crossings.
-  return impl_->lines.size() * (sizeof(std::uint64_t) + sizeof(Line) + 4 * sizeof(void*)) + crossings * sizeof(Crossing);
+  return impl_->lines.size() * (sizeof(std::uint64_t) + sizeof(Line) + 4 * sizeof(void*)) + crossings * sizeof(Crossing) +
+         impl_->states.size() * (2 * sizeof(std::uint64_t) + 4 * sizeof(void*));
 }
 
 }  // namespace octomesh

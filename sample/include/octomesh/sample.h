@@ -390,7 +390,12 @@ struct SurfacePiece {
 /// do not depend on their order, so results are the same for any thread count.
 class LazyHermite {
  public:
-  LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {});
+  /// With `winding` (open input), a vertex on a line with crossings takes its state from
+  /// the winding number (inside where it is at least 1/2; cached per vertex), as the
+  /// bottom-up sampling does on open input, and a sign change that no input crossing
+  /// explains gets a closure crossing where the winding number is 1/2 on the edge.
+  LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options = {},
+              std::shared_ptr<const WindingNumber> winding = nullptr);
   ~LazyHermite();
   LazyHermite(const LazyHermite&) = delete;
   LazyHermite& operator=(const LazyHermite&) = delete;
@@ -435,7 +440,15 @@ class LazyHermite {
   /// The node's box (perturbed), in absolute coordinates.
   Box box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
 
-  /// Lines cast, their hits and crossings (per axis), lines that do not pair up.
+  /// The closure crossing of the edge from grid vertex p along `axis` over s cells (its
+  /// ends differ in state, no input crossing on it): where the winding number is 1/2, the
+  /// normal down its gradient. False without a winding number or where its ends agree.
+  bool closure_crossing(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s, Vec3& point,
+                        Vec3& normal) const;
+  const WindingNumber* winding() const { return winding_.get(); }
+
+  /// Lines cast, their hits and crossings (per axis), lines that do not pair up; vertices
+  /// decided by the winding number.
   SamplingStats stats() const;
   std::size_t line_count() const;
   std::size_t memory_bytes() const;
@@ -445,9 +458,11 @@ class LazyHermite {
   const Line& get(int axis, std::uint32_t u, std::uint32_t v) const;
   bool line_state(const Line& line, double x) const;
   struct Impl;
+  bool winding_inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
   const Scene& scene_;
   Frame frame_;
   double merge_ = 0;
+  std::shared_ptr<const WindingNumber> winding_;
   std::unique_ptr<Impl> impl_;
 };
 
