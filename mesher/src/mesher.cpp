@@ -163,6 +163,31 @@ std::size_t coincident_vertices(const TriangleMesh& m) {
   return n;
 }
 
+/// DC's refinement as the options ask, with the run's progress and the exact
+/// self-intersection test (verify/) when intersections are to be fixed.
+DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
+  DcRefineOptions refine = o.refine;
+  refine.tick = run.tick();
+  if (o.fix_intersections)
+    refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+      return self_intersecting_pairs(m, &only);
+    };
+  return refine;
+}
+
+/// The stats' "output": what the contouring made.
+Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, const ContourStats& cs) {
+  return {{"method", method_name(o.method)},
+          {"adaptive", adaptive},
+          {"vertices", out.vertex_count()},
+          {"triangles", out.triangle_count()},
+          {"sign_edges", cs.sign_edges},
+          {"cells", cs.cells},
+          {"cells_without_data", cs.cells_without_data},
+          {"constrained_vertices", cs.constrained},
+          {"coincident_vertices", coincident_vertices(out)}};
+}
+
 /// A copy of the input fit to mesh: indices and coordinates checked, degenerate and
 /// duplicate triangles dropped, shells oriented.
 struct Prepared {
@@ -262,12 +287,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     } else {
       // A level set as input has no triangles to measure the error against.
       DcRefineStats rs;
-      DcRefineOptions refine = o.refine;
-      refine.tick = run.tick();
-      if (o.fix_intersections)
-        refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-          return self_intersecting_pairs(m, &only);
-        };
+      const DcRefineOptions refine = refine_options(o, run);
       out = scene ? refined_dual_contour(tree, grid, *scene, oo, refine, &cs, &rs) : dual_contour(tree, grid, &cs);
       tree.release_decisions();
       octree_stats["leaves_per_level"] = tree.leaves_per_level();
@@ -298,15 +318,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
                        {"vertex_signs", signs_json(ss)},
                        {"hermite_bytes", grid.memory_bytes()}};
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
-  stats["output"] = {{"method", method_name(o.method)},
-                     {"adaptive", o.method != Method::mc && !o.uniform},
-                     {"vertices", out.vertex_count()},
-                     {"triangles", out.triangle_count()},
-                     {"sign_edges", cs.sign_edges},
-                     {"cells", cs.cells},
-                     {"cells_without_data", cs.cells_without_data},
-                     {"constrained_vertices", cs.constrained},
-                     {"coincident_vertices", coincident_vertices(out)}};
+  stats["output"] = output_json(o, o.method != Method::mc && !o.uniform, out, cs);
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   result.mesh = std::move(out);
   result.cell = frame.min_spacing();
@@ -478,12 +490,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   run.stage("contour");
   ContourStats cs;
   DcRefineStats rs;
-  DcRefineOptions refine = o.refine;
-  refine.tick = run.tick();
-  if (o.fix_intersections)
-    refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-      return self_intersecting_pairs(m, &only);
-    };
+  const DcRefineOptions refine = refine_options(o, run);
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
   tree.release_decisions();
@@ -516,15 +523,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                        {"vertex_signs", {{"by_winding_number", ss.vertices_by_winding}}},
                        {"hermite_bytes", grid.memory_bytes()}};
   stats["octree"] = octree_stats;
-  stats["output"] = {{"method", method_name(o.method)},
-                     {"adaptive", true},
-                     {"vertices", out.vertex_count()},
-                     {"triangles", out.triangle_count()},
-                     {"sign_edges", cs.sign_edges},
-                     {"cells", cs.cells},
-                     {"cells_without_data", cs.cells_without_data},
-                     {"constrained_vertices", cs.constrained},
-                     {"coincident_vertices", coincident_vertices(out)}};
+  stats["output"] = output_json(o, true, out, cs);
   result.mesh = std::move(out);
   result.cell = h;
 }

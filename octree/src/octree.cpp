@@ -677,25 +677,16 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       if (L == target) build_stats_.target_nodes += kept; else build_stats_.fine_nodes += kept;
       const double limit = options.fine_budget * static_cast<double>(build_stats_.target_nodes);
       if (budget && hidden_splits > 0 && build_stats_.stopped_level < 0 &&
-          static_cast<double>(build_stats_.fine_nodes + 8 * hidden_splits) > limit) {
-        // Over the budget: this level is not split for what its corners cannot see; a
-        // node with a sign change keeps one vertex, one without is dropped (lost, and
-        // reported as such by the coverage check).
+          static_cast<double>(build_stats_.fine_nodes + 8 * hidden_splits) > limit)
         build_stats_.stopped_level = L;
+      if (build_stats_.stopped_level >= 0 && L >= build_stats_.stopped_level) {
+        // Over the budget (at this level or above): not split for what the corners cannot
+        // see; a node with a sign change keeps one vertex, one without is dropped (lost,
+        // and reported as such by the coverage check). Below, only what one vertex per
+        // leaf needs splits.
+        const std::uint32_t s = 1u << (D - L);
         for (std::size_t n = 0; n < state.size(); ++n)
           if (state[n] == hidden) {
-            const std::uint32_t s = 1u << (D - L);
-            const auto p = demorton(candidates[n].code);
-            const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
-            state[n] = cc == 0 || cc == 255 ? absent : leaf;
-            ++build_stats_.stopped_nodes;
-          }
-      }
-      if (build_stats_.stopped_level >= 0 && L > build_stats_.stopped_level) {
-        // Below a stopped level only what is needed for one vertex per leaf splits.
-        for (std::size_t n = 0; n < state.size(); ++n)
-          if (state[n] == hidden) {
-            const std::uint32_t s = 1u << (D - L);
             const auto p = demorton(candidates[n].code);
             const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
             state[n] = cc == 0 || cc == 255 ? absent : leaf;

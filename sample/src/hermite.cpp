@@ -314,18 +314,11 @@ std::span<const Crossing> HermiteGrid::edge(int axis, std::uint32_t i, std::uint
   const double d = frame_.perturbation();
   const double lo = frame_.plane(axis, idx[axis]) + d, hi = frame_.plane(axis, idx[axis] + 1) + d;
   // A crossing belongs to the edge whose perturbed end vertices enclose it: (lo, hi].
-  auto first = std::upper_bound(all.begin(), all.end(), lo, [](double x, const Crossing& c) { return x < c.t; });
-  auto last = std::upper_bound(first, all.end(), hi, [](double x, const Crossing& c) { return x < c.t; });
-  return {first, last};
+  return detail::crossings_between(all, lo, hi);
 }
 
 Vec3 HermiteGrid::point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const {
-  Vec3 p;
-  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-  p[axis] = c.t;
-  p[au] = frame_.plane(au, u) + frame_.perturbation();
-  p[av] = frame_.plane(av, v) + frame_.perturbation();
-  return p;
+  return detail::line_point(frame_, axis, u, v, c.t);
 }
 
 void HermiteGrid::accumulate_cell(std::uint32_t i, std::uint32_t j, std::uint32_t k, Qef& qef,
@@ -758,17 +751,7 @@ std::vector<std::vector<std::uint64_t>> HermiteGrid::surface_cells(std::size_t b
 }
 
 const detail::McCase& HermiteGrid::dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const {
-  const int ambiguous = detail::ambiguous_faces(cc);
-  int join = 0;
-  for (int f = 0; f < 6; ++f) {
-    if (!((ambiguous >> f) & 1) || !detail::one_polygon_through_face(cc, f)) continue;
-    const int axis = f / 2, side = f % 2;
-    if (side == 0 && o[axis] == 0) continue;  // nothing beyond the first plane (all outside)
-    std::array<std::uint32_t, 3> n = o;
-    n[axis] = side ? n[axis] + 1 : n[axis] - 1;
-    if (detail::one_polygon_through_face(corner_case(n), f ^ 1)) join |= 1 << f;
-  }
-  return join ? detail::mc_case(cc, join) : detail::mc_table()[cc];
+  return detail::dc_cell_case_of(*this, o, cc);
 }
 
 std::size_t HermiteGrid::crossing_count() const {

@@ -138,18 +138,11 @@ std::span<const Crossing> LazyHermite::segment(int axis, const std::array<std::u
   const double d = frame_.perturbation();
   const double lo = frame_.plane(axis, p[axis]) + d;
   const double hi = frame_.plane(axis, std::min(p[axis] + s, frame_.cells(axis))) + d;
-  auto first = std::upper_bound(all.begin(), all.end(), lo, [](double x, const Crossing& c) { return x < c.t; });
-  auto last = std::upper_bound(first, all.end(), hi, [](double x, const Crossing& c) { return x < c.t; });
-  return {first, last};
+  return detail::crossings_between(all, lo, hi);
 }
 
 Vec3 LazyHermite::point(int axis, std::uint32_t u, std::uint32_t v, const Crossing& c) const {
-  Vec3 p;
-  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-  p[axis] = c.t;
-  p[au] = frame_.plane(au, u) + frame_.perturbation();
-  p[av] = frame_.plane(av, v) + frame_.perturbation();
-  return p;
+  return detail::line_point(frame_, axis, u, v, c.t);
 }
 
 bool LazyHermite::line_state(const Line& line, double x) const {
@@ -211,21 +204,6 @@ bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) cons
   if (z.consistent) in += line_state(z, frame_.plane(2, k)), ++votes;
   if (votes == 0 || 2 * in == votes) return line_state(x, frame_.plane(0, i));
   return 2 * in > votes;
-}
-
-const detail::McCase& LazyHermite::dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const {
-  // The rule of HermiteGrid::dc_cell_case, on these signs.
-  const int ambiguous = detail::ambiguous_faces(cc);
-  int join = 0;
-  for (int f = 0; f < 6; ++f) {
-    if (!((ambiguous >> f) & 1) || !detail::one_polygon_through_face(cc, f)) continue;
-    const int axis = f / 2, side = f % 2;
-    if (side == 0 && o[axis] == 0) continue;
-    std::array<std::uint32_t, 3> n = o;
-    n[axis] = side ? n[axis] + 1 : n[axis] - 1;
-    if (detail::one_polygon_through_face(corner_case(n), f ^ 1)) join |= 1 << f;
-  }
-  return join ? detail::mc_case(cc, join) : detail::mc_table()[cc];
 }
 
 void LazyHermite::accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef,

@@ -10,6 +10,7 @@
 //                the inside/outside rule of solid.h.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -224,6 +225,36 @@ struct SamplingStats {
 
 class WindingNumber;
 
+namespace detail {
+/// The corners' states of the cube with lowest vertex o and side s as an MC case (bit c
+/// set when corner c is inside), from any source with inside_or_outer.
+template <class Grid>
+int corner_case_of(const Grid& g, const std::array<std::uint32_t, 3>& o, std::uint32_t s) {
+  int cc = 0;
+  for (int c = 0; c < 8; ++c)
+    cc |= g.inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
+  return cc;
+}
+/// The crossings of a line (sorted by t) with lo < t <= hi.
+inline std::span<const Crossing> crossings_between(std::span<const Crossing> all, double lo, double hi) {
+  auto first = std::upper_bound(all.begin(), all.end(), lo, [](double x, const Crossing& c) { return x < c.t; });
+  auto last = std::upper_bound(first, all.end(), hi, [](double x, const Crossing& c) { return x < c.t; });
+  return {first, last};
+}
+/// The 3D point of a crossing at t on the (perturbed) line along `axis` through planes u, v.
+inline Vec3 line_point(const Frame& f, int axis, std::uint32_t u, std::uint32_t v, double t) {
+  Vec3 p;
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  p[axis] = t;
+  p[au] = f.plane(au, u) + f.perturbation();
+  p[av] = f.plane(av, v) + f.perturbation();
+  return p;
+}
+/// HermiteGrid::dc_cell_case's rule for any source with corner_case.
+template <class Grid>
+const McCase& dc_cell_case_of(const Grid& g, const std::array<std::uint32_t, 3>& o, int cc);
+}  // namespace detail
+
 class HermiteGrid {
  public:
   const Frame& frame() const { return frame_; }
@@ -267,10 +298,7 @@ class HermiteGrid {
   /// Corner signs of the cube with lowest vertex o and side s (in cells) as an MC case:
   /// bit c is set when corner c (x = bit 0, y = bit 1, z = bit 2) is inside.
   int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
-    int cc = 0;
-    for (int c = 0; c < 8; ++c)
-      cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
-    return cc;
+    return detail::corner_case_of(*this, o, s);
   }
   /// The Marching Cubes case of grid cell o as Dual Contouring uses it (a vertex per
   /// polygon): the standard table's, except on an ambiguous face through which the cells
@@ -418,13 +446,12 @@ class LazyHermite {
     return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
   }
   int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
-    int cc = 0;
-    for (int c = 0; c < 8; ++c)
-      cc |= inside_or_outer(o[0] + s * (c & 1), o[1] + s * ((c >> 1) & 1), o[2] + s * ((c >> 2) & 1)) << c;
-    return cc;
+    return detail::corner_case_of(*this, o, s);
   }
   /// As HermiteGrid::dc_cell_case: the case of grid cell o for Dual Contouring.
-  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const;
+  const detail::McCase& dc_cell_case(const std::array<std::uint32_t, 3>& o, int cc) const {
+    return detail::dc_cell_case_of(*this, o, cc);
+  }
   /// The crossings of one cube edge of the grid cell at o.
   void accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef, Vec3& normal_sum) const;
   /// A leaf's planes: every piece of the input in the node's box (origin o, s cells), each
@@ -540,5 +567,22 @@ bool one_polygon_through_face(int signs, int face);
 
 /// The point of triangle (a, b, c) nearest to p.
 Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+
+namespace detail {
+template <class Grid>
+const McCase& dc_cell_case_of(const Grid& g, const std::array<std::uint32_t, 3>& o, int cc) {
+  const int ambiguous = ambiguous_faces(cc);
+  int join = 0;
+  for (int f = 0; f < 6; ++f) {
+    if (!((ambiguous >> f) & 1) || !one_polygon_through_face(cc, f)) continue;
+    const int axis = f / 2, side = f % 2;
+    if (side == 0 && o[axis] == 0) continue;  // nothing beyond the first plane (all outside)
+    std::array<std::uint32_t, 3> n = o;
+    n[axis] = side ? n[axis] + 1 : n[axis] - 1;
+    if (one_polygon_through_face(g.corner_case(n), f ^ 1)) join |= 1 << f;
+  }
+  return join ? mc_case(cc, join) : mc_table()[cc];
+}
+}  // namespace detail
 
 }  // namespace octomesh
