@@ -130,6 +130,19 @@ Json signs_json(const SamplingStats& ss) {
           {"closure_missed", ss.closure_missed}};
 }
 
+/// The stats' "sampling": rays, hits and crossings, lines that do not pair up.
+Json sampling_json(const SamplingStats& ss, std::size_t bytes) {
+  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
+  return {{"rays", sum3(ss.rays)},
+          {"raw_hits", sum3(ss.raw_hits)},
+          {"crossings", sum3(ss.crossings)},
+          {"crossings_per_axis", ss.crossings},
+          {"tangent_dropped", sum3(ss.tangent_dropped)},
+          {"inconsistent_lines", sum3(ss.inconsistent_lines)},
+          {"inconsistent_lines_per_axis", ss.inconsistent_lines},
+          {"hermite_bytes", bytes}};
+}
+
 Json level_set_json(const LevelSet& ls, const LevelSetStats& s) {
   return {{"voxel_size", ls.voxel_size()},
           {"background", ls.background()},
@@ -303,20 +316,12 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     }
   }
   const SamplingStats& ss = grid.stats();
-  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
   Json& stats = result.stats;
   stats["grid"] = grid_json(frame);
   stats["grid"]["cell"] = frame.min_spacing();
-  stats["sampling"] = {{"rays", sum3(ss.rays)},
-                       {"raw_hits", sum3(ss.raw_hits)},
-                       {"crossings", sum3(ss.crossings)},
-                       {"crossings_per_axis", ss.crossings},
-                       {"tangent_dropped", sum3(ss.tangent_dropped)},
-                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
-                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
-                       {"repaired_vertices", ss.repaired_vertices},
-                       {"vertex_signs", signs_json(ss)},
-                       {"hermite_bytes", grid.memory_bytes()}};
+  stats["sampling"] = sampling_json(ss, grid.memory_bytes());
+  stats["sampling"]["repaired_vertices"] = ss.repaired_vertices;
+  stats["sampling"]["vertex_signs"] = signs_json(ss);
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
   stats["output"] = output_json(o, o.method != Method::mc && !o.uniform, out, cs);
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
@@ -507,21 +512,13 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                                 {"moved_vertices", rs.moved_vertices},
                                 {"nonmanifold_vertices", rs.nonmanifold_vertices}};
   const SamplingStats ss = grid.stats();
-  auto sum3 = [](const std::array<std::size_t, 3>& a) { return a[0] + a[1] + a[2]; };
   Json& stats = result.stats;
   stats["grid"] = grid_json(frame);
   stats["grid"]["target_cells"] = {frame.cells(0) >> fine, frame.cells(1) >> fine, frame.cells(2) >> fine};
   stats["grid"]["cell"] = h;
-  stats["sampling"] = {{"rays", sum3(ss.rays)},
-                       {"lines_cast", grid.line_count()},
-                       {"raw_hits", sum3(ss.raw_hits)},
-                       {"crossings", sum3(ss.crossings)},
-                       {"crossings_per_axis", ss.crossings},
-                       {"tangent_dropped", sum3(ss.tangent_dropped)},
-                       {"inconsistent_lines", sum3(ss.inconsistent_lines)},
-                       {"inconsistent_lines_per_axis", ss.inconsistent_lines},
-                       {"vertex_signs", {{"by_winding_number", ss.vertices_by_winding}}},
-                       {"hermite_bytes", grid.memory_bytes()}};
+  stats["sampling"] = sampling_json(ss, grid.memory_bytes());
+  stats["sampling"]["lines_cast"] = grid.line_count();
+  stats["sampling"]["vertex_signs"] = {{"by_winding_number", ss.vertices_by_winding}};
   stats["octree"] = octree_stats;
   stats["output"] = output_json(o, true, out, cs);
   result.mesh = std::move(out);
