@@ -369,11 +369,20 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           }
         if (coarse) continue;
         // 3. Grid cells only: all six vertices move (repair_place).
+        bool any_moved = false;
         for (std::size_t t : {f, g})
           for (int c = 0; c < 3; ++c) {
             const std::uint32_t v = mesh.tri[3 * t + c], id = ids[v];
-            if (movable(id, leaf[v])) to_move.push_back(id);
+            if (movable(id, leaf[v])) to_move.push_back(id), any_moved = true;
           }
+        // 4. None can move: on a top-down tree, leaves below the cell (above the grid's
+        //    finest level) split.
+        if (!any_moved)
+          for (std::size_t t : {f, g})
+            for (int c = 0; c < 3; ++c) {
+              const Octree::Node& l = leaf[mesh.tri[3 * t + c]];
+              if (l.level < tree.depth()) keys.push_back(tree.key(l));
+            }
       }
     }
     // Where the mesh welded by position is not a 2-manifold (two leaves' vertices on one
