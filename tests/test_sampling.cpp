@@ -241,3 +241,68 @@ TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
     std::printf("%s: %zu surface cells, %zu around a sign change without a crossing\n", name.c_str(), cells, flagged);
   }
 }
+
+TEST(LazySampling, AgreesWithTheFullSamplingOnEveryLineAndVertex) {
+  // The top-down build's lines are cast when asked for, in any order and from any thread:
+  // each must be the line the full sampling casts, and each vertex's state the same.
+  for (const char* name : {"bracket.stl", "rocket.stl", "nested_spheres.stl"}) {
+    const auto s = test::sample(test::model(name), FrameOptions{24, 0, 1});
+    const Frame& f = s.frame;
+    const LazyHermite lazy(*s.scene, f);
+    std::size_t lines = 0, crossings = 0, vertices = 0;
+    for (int axis = 0; axis < 3; ++axis) {
+      const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+      // Backwards, so the order of the queries differs from the sampling's.
+      for (std::uint32_t v = f.plane_count(av); v-- > 0;)
+        for (std::uint32_t u = f.plane_count(au); u-- > 0;) {
+          const auto a = s.grid.line(axis, u, v), b = lazy.line(axis, u, v);
+          ASSERT_EQ(a.size(), b.size()) << name << " axis " << axis << " line " << u << " " << v;
+          for (std::size_t c = 0; c < a.size(); ++c) {
+            EXPECT_EQ(a[c].t, b[c].t);
+            EXPECT_EQ(a[c].sign, b[c].sign);
+            for (int k = 0; k < 3; ++k) EXPECT_EQ(a[c].n[k], b[c].n[k]);
+          }
+          EXPECT_EQ(s.grid.line_consistent(axis, u, v), lazy.line_consistent(axis, u, v));
+          ++lines;
+          crossings += a.size();
+        }
+    }
+    for (std::uint32_t k = 0; k < f.plane_count(2); ++k)
+      for (std::uint32_t j = 0; j < f.plane_count(1); ++j)
+        for (std::uint32_t i = 0; i < f.plane_count(0); ++i) {
+          ASSERT_EQ(s.grid.inside(i, j, k), lazy.inside(i, j, k)) << name << " vertex " << i << " " << j << " " << k;
+          vertices += s.grid.inside(i, j, k);
+        }
+    EXPECT_EQ(lazy.line_count(), lines);
+    EXPECT_EQ(lazy.stats().crossings[0] + lazy.stats().crossings[1] + lazy.stats().crossings[2], crossings);
+    EXPECT_GT(crossings, 0u) << name;
+    EXPECT_GT(vertices, 0u) << name;
+  }
+}
+
+TEST(LazySampling, PiecesInABoxHaveTheAreaOfTheSurfaceInIt) {
+  // A unit cube's six faces clipped to boxes of the grid: the pieces in a box straddling
+  // one face have that face's area in the box, exactly (up to rounding).
+  const auto s = test::sample(make_box(Vec3(0.1, 0.1, 0.1), Vec3(0.9, 0.9, 0.9)), FrameOptions{16, 0, 1});
+  const LazyHermite lazy(*s.scene, s.frame);
+  std::vector<SurfacePiece> pieces;
+  std::vector<std::uint32_t> scratch;
+  // The whole domain holds all six faces: area 6 * 0.8^2.
+  lazy.pieces({0, 0, 0}, 32, pieces, scratch);
+  double total = 0;
+  for (const SurfacePiece& p : pieces) total += p.area;
+  EXPECT_NEAR(total, 6 * 0.64, 1e-9);
+  // A box of 2 cells around the face x = 0.1 (cells of 0.05, padding one: plane 0 is
+  // x = 0.05, plane 1 the face), away from the edges: only that face, 0.1 x 0.1 of it,
+  // facing -x.
+  lazy.pieces({0, 6, 6}, 2, pieces, scratch);
+  total = 0;
+  for (const SurfacePiece& p : pieces) {
+    total += p.area;
+    EXPECT_NEAR(p.normal[0], -1, 1e-12);
+  }
+  EXPECT_NEAR(total, 0.01, 1e-9);
+  EXPECT_EQ(pieces.size(), 2u);  // the face's two triangles
+  EXPECT_TRUE(lazy.holds_input({0, 6, 6}, 2, scratch));
+  EXPECT_FALSE(lazy.holds_input({6, 6, 6}, 2, scratch));  // inside the cube, no face
+}
