@@ -654,20 +654,17 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     grid.pieces(o, s, sc.pieces, sc.triangles);
     if (sc.pieces.empty()) return leaf;
     Qef qef;
-    Cone cone;
+    Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);
-    const double unit = (box.hi[0] - box.lo[0]) * (box.hi[1] - box.lo[1]);
-    for (const SurfacePiece& piece : sc.pieces) {
-      qef.add(piece.centroid, piece.normal, piece.area / unit);
-      cone.add(Cone{piece.normal, 0});
-    }
+    LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
+    Cone cone;
+    for (const SurfacePiece& piece : sc.pieces) cone.add(Cone{piece.normal, 0});
     const QefSolution sol = qef.solve(box, options.qef);
     const double rms = std::sqrt(sol.error / qef.weight());
     const bool one_vertex = !((cone.half > max_half && rms > tol) || rms > max_rms);
     return one_vertex ? leaf : split;
   };
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
-  std::size_t done = 0;
   for (int L = level; L <= D && !candidates.empty(); ++L) {
     std::vector<std::uint8_t> state(candidates.size());
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, candidates[n]); });
@@ -719,7 +716,6 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       for (std::size_t n = 0; n < all.size(); ++n) lvl.code[n] = all[n].first, lvl.leaf[n] = all[n].second;
     }
     candidates = std::move(next);
-    done += 1;
     // Progress of the build only (split_leaves runs within the contouring's rounds).
     if (budget && options.tick) options.tick(static_cast<std::size_t>(L + 1), static_cast<std::size_t>(D + 1));
   }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 
 #include "octomesh/sample.h"
 #include "octomesh/solid.h"
@@ -237,6 +238,11 @@ Box LazyHermite::box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) con
 
 void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
                          std::vector<std::uint32_t>& scratch) const {
+  pieces_up_to(o, s, out, scratch, SIZE_MAX);
+}
+
+void LazyHermite::pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
+                               std::vector<std::uint32_t>& scratch, std::size_t most) const {
   out.clear();
   const Box b = box(o, s);
   const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
@@ -245,6 +251,7 @@ void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
   std::sort(scratch.begin(), scratch.end());
   scratch.erase(std::unique(scratch.begin(), scratch.end()), scratch.end());
   for (const std::uint32_t t : scratch) {
+    if (out.size() >= most) break;
     Vec3 buf[2][10];
     int n = 3;
     for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
@@ -282,8 +289,16 @@ void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
 bool LazyHermite::holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
                               std::vector<std::uint32_t>& scratch) const {
   std::vector<SurfacePiece> found;
-  pieces(o, s, found, scratch);
+  pieces_up_to(o, s, found, scratch, 1);
   return !found.empty();
+}
+
+void LazyHermite::add_pieces(const std::vector<SurfacePiece>& pieces, const Box& box, Qef& qef, Vec3& normal_sum) {
+  const double unit = (box.hi[0] - box.lo[0]) * (box.hi[1] - box.lo[1]);
+  for (const SurfacePiece& p : pieces) {
+    qef.add(p.centroid, p.normal, p.area / unit);
+    normal_sum += p.area / unit * p.normal;
+  }
 }
 
 void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef,
@@ -292,13 +307,7 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
   std::vector<std::uint32_t> scratch;
   pieces(o, s, found, scratch);
   if (!found.empty()) {
-    // Weights relative to the box's face, so that they stay near 1 at every level.
-    const Box b = box(o, s);
-    const double unit = (b.hi[0] - b.lo[0]) * (b.hi[1] - b.lo[1]);
-    for (const SurfacePiece& p : found) {
-      qef.add(p.centroid, p.normal, p.area / unit);
-      normal_sum += p.area / unit * p.normal;
-    }
+    add_pieces(found, box(o, s), qef, normal_sum);
     return;
   }
   for (int a = 0; a < 3; ++a) {

@@ -462,7 +462,10 @@ class LazyHermite {
   /// in triangle order; `scratch` is working memory.
   void pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
               std::vector<std::uint32_t>& scratch) const;
-  /// Whether some input triangle meets the node's box.
+  /// Adds the pieces' planes to a leaf's QEF, each weighted by its area relative to a face
+  /// of `box` (so weights stay near 1 at every level), and their normals so weighted.
+  static void add_pieces(const std::vector<SurfacePiece>& pieces, const Box& box, Qef& qef, Vec3& normal_sum);
+  /// Whether some input triangle meets the node's box (stops at the first piece).
   bool holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<std::uint32_t>& scratch) const;
   /// The node's box (perturbed), in absolute coordinates.
   Box box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
@@ -482,6 +485,9 @@ class LazyHermite {
 
  private:
   struct Line;
+  /// pieces(), stopping once `most` are found.
+  void pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
+                    std::vector<std::uint32_t>& scratch, std::size_t most) const;
   const Line& get(int axis, std::uint32_t u, std::uint32_t v) const;
   bool line_state(const Line& line, double x) const;
   struct Impl;
