@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -523,6 +524,27 @@ int main(int argc, char** argv) {
                    "top-down: the finest cell, in cells (1/2^k): thinner parts refine down to it")
       ->capture_default_str()
       ->check(CLI::Range(1e-3, 1.0));
+  mesh->add_option_function<std::string>(
+          "--tolerance",
+          [&m](const std::string& text) {
+            // T in cells, or T followed by "abs" in the model's units.
+            const bool absolute = text.size() > 3 && text.compare(text.size() - 3, 3, "abs") == 0;
+            const std::string number = absolute ? text.substr(0, text.size() - 3) : text;
+            std::size_t used = 0;
+            double t = 0;
+            try {
+              t = std::stod(number, &used);
+            } catch (const std::exception&) {
+              used = 0;
+            }
+            if (used != number.size() || !std::isfinite(t) || t <= 0)
+              throw CLI::ValidationError("--tolerance", "a positive number of cells, or a length followed by 'abs' (got '" +
+                                                            text + "')");
+            (absolute ? m.options.tolerance_absolute : m.options.tolerance) = t;
+          },
+          "top-down: the Hausdorff distance the output may have, in cells (default 0.5), or in the model's units "
+          "with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's planes pass within half of it")
+      ->type_name("T");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
   mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")

@@ -430,3 +430,36 @@ TEST(Distance, RoundedCubeAgainstSharpOneHasKnownFeatureError) {
   EXPECT_NEAR(d.mesh_to_ref, r * (1 - 1 / std::sqrt(3.0)), 1e-4);
   EXPECT_NEAR(d.ref_to_mesh, r * (std::sqrt(3.0) - 1), 1e-4);
 }
+
+namespace octomesh {
+namespace {
+
+TEST(Check, FlaggedTrianglesMeetTrianglesOfAnySize) {
+  // Tiny flagged triangles (1e-6) and huge unflagged ones (1e3), as an adaptive mesh at a
+  // deep level has them side by side: the pair that crosses is found, the one apart is not.
+  const TriangleMesh m = triangles({{0, 0, 0}, {1e-6, 0, 0}, {0, 1e-6, 0},                  // tiny, flagged
+                                    {2e-7, 2e-7, -1e3}, {2e-7, 2e-7, 1e3}, {1e3, -1e3, 0.1},  // huge, through it
+                                    {5, 5, 5}, {5 + 1e-6, 5, 5}, {5, 5 + 1e-6, 5},              // tiny, flagged, apart
+                                    {3e3, -1e3, 7}, {5e3, -1e3, 7}, {4e3, 1e3, 7}});            // huge, apart
+  const std::vector<std::uint8_t> only{1, 0, 1, 0};
+  const auto pairs = self_intersecting_pairs(m, &only);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_EQ(pairs[0], (std::pair<std::size_t, std::size_t>{0, 1}));
+  EXPECT_EQ(self_intersecting_pairs(m), pairs);
+}
+
+TEST(Distance, ASpacingTooFineForTheAreaIsCoarsenedBeforeSampling) {
+  // A 1000-wide box at a spacing of 1e-4 would be 6e14 samples: the spacing grows to what
+  // max_samples allow before any is made, and is reported.
+  const TriangleMesh big = test::make_box({0, 0, 0}, {1000, 1000, 1000});
+  DistanceOptions o;
+  o.sample_spacing = 1e-4;
+  o.max_samples = 100000;
+  const DistanceReport d = measure_distance(big, big, o);
+  EXPECT_GE(d.spacing, std::sqrt(6e6 / 1e5));
+  EXPECT_LE(d.samples, 4 * o.max_samples);
+  EXPECT_LT(d.hausdorff, 1e-9);
+}
+
+}  // namespace
+}  // namespace octomesh

@@ -334,3 +334,101 @@ TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
 
 }  // namespace
 }  // namespace octomesh
+
+namespace octomesh {
+namespace {
+
+/// A slab [0, 1]^2 x [0, t] with a blind square hole of width w and depth d in the middle
+/// of its top face; closed, outward-facing, no T-junctions (the top face is an annulus of
+/// four trapezoids).
+TriangleMesh slab_with_hole(double t, double w, double d) {
+  TriangleMesh m;
+  auto add = [&](double x, double y, double z) {
+    m.xyz.insert(m.xyz.end(), {x, y, z});
+    return static_cast<std::uint32_t>(m.vertex_count() - 1);
+  };
+  auto quad = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t e) {
+    m.tri.insert(m.tri.end(), {a, b, c, a, c, e});
+  };
+  const double lo = 0.5 - w / 2, hi = 0.5 + w / 2, b = t - d;
+  const std::uint32_t o[4] = {add(0, 0, t), add(1, 0, t), add(1, 1, t), add(0, 1, t)};
+  const std::uint32_t u[4] = {add(0, 0, 0), add(1, 0, 0), add(1, 1, 0), add(0, 1, 0)};
+  const std::uint32_t h[4] = {add(lo, lo, t), add(hi, lo, t), add(hi, hi, t), add(lo, hi, t)};
+  const std::uint32_t f[4] = {add(lo, lo, b), add(hi, lo, b), add(hi, hi, b), add(lo, hi, b)};
+  for (int k = 0; k < 4; ++k) {
+    const int n = (k + 1) % 4;
+    quad(o[k], o[n], h[n], h[k]);  // top annulus
+    quad(h[k], h[n], f[n], f[k]);  // hole wall, facing the hole
+    quad(u[k], u[n], o[n], o[k]);  // the slab's side
+  }
+  quad(f[0], f[1], f[2], f[3]);  // the hole's bottom
+  quad(u[3], u[2], u[1], u[0]);  // the slab's bottom
+  return m;
+}
+
+TEST(Mesher, TopDownLeavesFollowTheTolerance) {
+  // A blind hole 4 cells wide and 3 deep in a large flat face, turned against the axes: its
+  // area is a small part of the face, so a residual averaged over the face does not see it;
+  // the pieces' planes do. At the default tolerance (half a cell) it is kept within it; at
+  // a tolerance of 8 cells (in the model's units) the leaves may ignore it, and do, with
+  // fewer triangles.
+  const double h = 1.0 / 64;
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()).toRotationMatrix();
+  const TriangleMesh input = test::rotated(slab_with_hole(0.25, 4 * h, 3 * h), R, Vec3(0.5, 0.5, 0.125));
+  ASSERT_TRUE(test::topology(input).closed_manifold());
+  MeshOptions o;
+  o.frame.resolution = 64;
+  o.check = true;
+  const MeshResult fine = mesh(input, o);
+  EXPECT_DOUBLE_EQ(fine.stats["octree"]["tolerance_cells"].get<double>(), 0.5);
+  const test::Topology t = test::topology(fine.mesh);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  DistanceOptions d;
+  d.sample_spacing = fine.cell / 8;
+  const DistanceReport near = measure_distance(fine.mesh, input, d);
+  EXPECT_LT(near.hausdorff, 0.5 * fine.cell);
+  EXPECT_EQ(fine.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+  EXPECT_EQ(fine.stats["check"]["mesh"]["self_intersecting_pairs"].get<std::size_t>(), 0u);
+
+  o.tolerance_absolute = 8 * fine.cell;
+  const MeshResult coarse = mesh(input, o);
+  EXPECT_DOUBLE_EQ(coarse.stats["octree"]["tolerance_cells"].get<double>(), 8);
+  EXPECT_LT(coarse.mesh.triangle_count(), fine.mesh.triangle_count());
+  EXPECT_TRUE(test::topology(coarse.mesh).closed_manifold());
+  const DistanceReport far = measure_distance(coarse.mesh, input, d);
+  EXPECT_GT(far.ref_to_mesh, 2 * fine.cell);  // the hole's bottom, 3 cells down
+  EXPECT_LT(far.hausdorff, 8 * fine.cell);
+}
+
+TEST(Mesher, DeepTopDownRunsCostWhatTheirOutputCosts) {
+  // A cube turned against the axes at 2^17 cells per side (one cell = 1/131072 of it): a
+  // few thousand triangles; the coverage check's samples follow the output (its spacing
+  // grows past 2^20 samples), and a resolution past the octree's 19 levels is refused.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()).toRotationMatrix();
+  const TriangleMesh cube = test::rotated(test::make_box({0, 0, 0}, {1, 1, 1}), R, Vec3(0.5, 0.5, 0.5));
+  MeshOptions o;
+  o.frame.resolution = 131072;
+  o.finest = 1;
+  const MeshResult r = mesh(cube, o);
+  EXPECT_TRUE(test::topology(r.mesh).closed_manifold());
+  EXPECT_LT(r.mesh.triangle_count(), 20000u);
+  const Json& c = r.stats["coverage"];
+  EXPECT_EQ(c["lost_places"].get<std::size_t>(), 0u);
+  EXPECT_GT(c["spacing_cells"].get<double>(), 2.0);
+  EXPECT_LT(c["samples"].get<double>(), 4.0 * (1 << 20));
+  DistanceOptions d;
+  d.max_samples = 1'000'000;
+  EXPECT_LT(measure_distance(r.mesh, cube, d).hausdorff, 1e-3);
+  o.frame.resolution = 600000;
+  try {
+    mesh(cube, o);
+    ADD_FAILURE() << "a resolution past 2^19 cells was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::invalid_options);
+    EXPECT_NE(std::string(e.what()).find("2^19"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace octomesh

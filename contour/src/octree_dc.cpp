@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 #include "octomesh/contour.h"
 #include "dual_traversal.h"
@@ -413,7 +414,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           // big leaf forced down to the cell makes a node per cell of its surface (fandisk
           // at N = 8192: 436 s of repair): at most three levels there.
           levels[i] = static_cast<std::uint8_t>(
-              std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, fine > 0 ? 3 : 64));
+              std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, std::is_same_v<Grid, LazyHermite> ? 3 : 64));
       split = tree.split_leaves(grid, octree_options, keys, levels);
     }
     if (split == 0 && to_move.empty()) break;

@@ -47,6 +47,15 @@ struct Parent {
 
 }  // namespace
 
+double surface_area(const TriangleMesh& m) {
+  double area = 0;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    const Vec3 a = vertex(m, m.tri[3 * t]);
+    area += 0.5 * (vertex(m, m.tri[3 * t + 1]) - a).cross(vertex(m, m.tri[3 * t + 2]) - a).norm();
+  }
+  return area;
+}
+
 Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, const Vec3& centre, double bound,
                         double spacing, const Tick& tick) {
   Coverage cov;

@@ -29,6 +29,9 @@ struct Coverage {
   double cap = 0;  ///< distances are measured up to this (a lost place at the cap may be farther)
 };
 
+/// The sum of the triangles' areas.
+double surface_area(const TriangleMesh& mesh);
+
 /// Samples the input (every vertex, and points `spacing` apart on every triangle) and
 /// measures each sample's distance to the nearest output triangle facing its way (normals
 /// with a non-negative dot product; Embree point queries on the output in double), so a

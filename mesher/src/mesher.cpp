@@ -333,12 +333,19 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
 void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result) {
   if (reference && o.lost_distance > 0) {
     // Samples two cells apart (every input vertex among them), so a lost part two cells
-    // long in some direction, or with a vertex of the input, is seen; at that spacing the
-    // check costs 5-11% of a run (fandisk N = 1024: 0.09 s of 1.74; N = 256: 0.02 of 0.21).
+    // long in some direction, or with a vertex of the input, is seen. Their number grows
+    // with the input's area over the cell squared, the output's with its features: past
+    // max(2^20, 16 per output triangle) samples the spacing grows to keep that count, so
+    // the check follows the output (every input vertex is still a sample, so a small part
+    // is seen at any spacing; a hole in the middle of a large triangle only if it is a
+    // spacing wide). The spacing is in the stats.
     run.stage("coverage");
     const double h = result.cell;
+    const double area = detail::surface_area(*reference);
+    const double budget = std::max(double(1 << 20), 16.0 * static_cast<double>(result.mesh.triangle_count()));
+    const double spacing = std::max(2 * h, std::sqrt(area / budget));
     const detail::Coverage c = detail::input_coverage(*reference, result.mesh, bounds_centre(*reference),
-                                                      o.lost_distance * h, 2 * h, run.tick());
+                                                      o.lost_distance * h, spacing, run.tick());
     Json places = Json::array();
     for (std::size_t i = 0; i < c.places.size() && i < 10; ++i) {
       const detail::LostPlace& p = c.places[i];
@@ -350,6 +357,7 @@ void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshR
                         {"max", {p.box.hi[0], p.box.hi[1], p.box.hi[2]}}});
     }
     result.stats["coverage"] = {{"lost_distance_cells", o.lost_distance},
+                                {"spacing_cells", spacing / h},
                                 {"samples", c.points},
                                 {"lost_samples", c.lost_points},
                                 {"lost_places", c.places.size()},
@@ -446,14 +454,19 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   const double h = target_spacing(bounds, o);
   int fine = 0;
   while (fine < 10 && std::ldexp(1.0, -(fine + 1)) >= o.finest * (1 - 1e-9)) ++fine;
-  // The keys hold 21 bits per axis: fewer fine levels where the grid would outgrow them.
+  // The octree's keys hold 19 levels (Octree::key): fewer fine levels where the grid would
+  // outgrow 2^19 cells per axis, and a resolution beyond it is refused.
   auto fits = [&](int f) {
     for (int a = 0; a < 3; ++a)
-      if ((bounds.hi[a] - bounds.lo[a]) / h * std::ldexp(1.0, f) + 2.0 * (o.frame.padding << f) + 2 >= max_cells_per_axis)
+      if ((bounds.hi[a] - bounds.lo[a]) / h * std::ldexp(1.0, f) + 2.0 * (o.frame.padding << f) + 1 > double(1 << 19))
         return false;
     return true;
   };
   while (fine > 0 && !fits(fine)) --fine;
+  if (!fits(0))
+    throw Error(ErrorKind::invalid_options,
+                "the resolution needs more than 2^19 cells (the octree's depth of 19) along an axis; the most is " +
+                    std::to_string((1 << 19) - 2 * o.frame.padding - 1));
   FrameOptions fo;
   fo.voxel_size = std::ldexp(h, -fine);
   fo.padding = o.frame.padding << fine;
@@ -473,14 +486,16 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   OctreeOptions oo = o.octree;
   oo.fine_levels = fine;
   oo.tick = run.tick();
+  const double tolerance = o.tolerance_absolute > 0 ? o.tolerance_absolute : o.tolerance * h;
+  oo.tolerance = tolerance / 2;
   Octree tree = build_octree(grid, oo);
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
                        {"leaves_per_level", tree.leaves_per_level()},
                        {"bytes", tree.memory_bytes()},
-                       {"angle", oo.angle},
-                       {"error", oo.error},
                        {"min_depth", oo.min_depth},
+                       {"tolerance", tolerance},
+                       {"tolerance_cells", tolerance / h},
                        {"build",
                         {{"method", "top-down"},
                          {"fine_levels", fine},
@@ -495,13 +510,14 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   run.stage("contour");
   ContourStats cs;
   DcRefineStats rs;
-  const DcRefineOptions refine = refine_options(o, run);
+  DcRefineOptions refine = refine_options(o, run);
+  if (refine.max_error > 0) refine.max_error = tolerance / h;
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();
-  octree_stats["refinement"] = {{"max_error_cells", o.refine.max_error},
+  octree_stats["refinement"] = {{"max_error_cells", refine.max_error},
                                 {"rounds", rs.rounds},
                                 {"split_leaves", rs.split_leaves},
                                 {"checked_triangles", rs.checked_triangles},
@@ -572,6 +588,8 @@ void validate(const MeshOptions& o) {
   check_number(o.sampling.merge_fraction, "merge_fraction", 0, 1);
   check_number(o.lost_distance, "--lost-distance", 0, 1e300);
   check_number(o.finest, "--finest", 1e-3, 1);
+  check_number(o.tolerance, "--tolerance", 1e-6, 1e6);
+  check_number(o.tolerance_absolute, "--tolerance", 0, 1e300);
 }
 
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {

@@ -611,9 +611,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   const int D = depth_;
   const int target = std::max(0, D - options.fine_levels);  // the level of the target cell
   const double cell = frame.min_spacing() * double(1u << std::min(options.fine_levels, 30));
-  const double tol = options.error * frame.domain().diagonal();
-  const double max_half = 0.5 * options.angle * M_PI / 180;
-  const double max_rms = options.max_residual_cells * cell;
+  const double tol = options.tolerance > 0 ? options.tolerance : options.max_residual_cells * cell;
   // hidden: splits only for surface its corners cannot see (budgeted below the target).
   enum State : std::uint8_t { absent, leaf, split, hidden };
   struct Scratch {
@@ -657,12 +655,10 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);
     LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
-    Cone cone;
-    for (const SurfacePiece& piece : sc.pieces) cone.add(Cone{piece.normal, 0});
-    const QefSolution sol = qef.solve(box, options.qef);
-    const double rms = std::sqrt(sol.error / qef.weight());
-    const bool one_vertex = !((cone.half > max_half && rms > tol) || rms > max_rms);
-    return one_vertex ? leaf : split;
+    const Vec3 v = qef.solve(box, options.qef).point;
+    for (const SurfacePiece& piece : sc.pieces)
+      if (std::abs(piece.normal.dot(v - piece.centroid)) > tol) return split;
+    return leaf;
   };
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
   for (int L = level; L <= D && !candidates.empty(); ++L) {

@@ -198,6 +198,8 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   else if (build == "bottom-up") o.build = octomesh::MeshOptions::Build::bottom_up;
   else throw py::value_error("build: 'auto', 'top-down' or 'bottom-up' (got '" + build + "')");
   get("finest", o.finest);
+  get("tolerance", o.tolerance);
+  get("tolerance_absolute", o.tolerance_absolute);
   get("min_depth", o.octree.min_depth);
   get("angle", o.octree.angle);
   get("error", o.octree.error);

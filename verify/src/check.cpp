@@ -227,15 +227,28 @@ std::vector<Box> boxes_near(const std::vector<Box>& near, const TriangleMesh& m,
           if (f((z << 42) | (y << 21) | x)) return true;
     return false;
   };
+  // A box over many buckets (sizes on an adaptive mesh span orders of magnitude) is not
+  // walked bucket by bucket: a large box of `near` turns the filter off, a large box of
+  // the rest is kept as it is (box_intersection_d then tests it like any other).
+  constexpr double many = 512;
+  auto buckets = [&](const Box& b) {
+    double n = 1;
+    for (int k = 0; k < 3; ++k) n *= double(bucket(b.max_coord(k), k) - bucket(b.min_coord(k), k) + 1);
+    return n;
+  };
+  bool filter = true;
+  for (const Box& b : near) filter = filter && buckets(b) <= many;
   std::unordered_set<std::uint64_t> marked;
-  for (const Box& b : near) for_buckets(b, [&](std::uint64_t key) { return marked.insert(key), false; });
+  if (filter)
+    for (const Box& b : near) for_buckets(b, [&](std::uint64_t key) { return marked.insert(key), false; });
   tbb::enumerable_thread_specific<std::vector<Box>> parts;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m.triangle_count()), [&](const tbb::blocked_range<std::size_t>& r) {
     auto& part = parts.local();
     for (std::size_t f = r.begin(); f < r.end(); ++f) {
       if (!take(f)) continue;
       const Box b = triangle_box(m, f);
-      if (for_buckets(b, [&](std::uint64_t key) { return marked.count(key) > 0; })) part.push_back(b);
+      if (!filter || buckets(b) > many || for_buckets(b, [&](std::uint64_t key) { return marked.count(key) > 0; }))
+        part.push_back(b);
     }
   });
   for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());

@@ -89,6 +89,12 @@ std::vector<std::size_t> histogram(const std::vector<double>& d, int bins, doubl
 /// (grid sampling of long thin triangles gives far more samples than area / spacing^2).
 std::vector<Point> bounded_samples(const TriangleMesh& m, const std::vector<Point>& p, double& spacing,
                                    std::size_t max_samples) {
+  // A grid over the area first gives about area / spacing^2 samples: start no finer than
+  // max_samples allow (a fine spacing on a large part would not fit in memory).
+  double area = 0;
+  for (std::size_t f = 0; f < m.triangle_count(); ++f)
+    area += std::sqrt(CGAL::squared_area(p[m.tri[3 * f]], p[m.tri[3 * f + 1]], p[m.tri[3 * f + 2]]));
+  if (max_samples > 0) spacing = std::max(spacing, std::sqrt(area / static_cast<double>(max_samples)));
   std::vector<Point> s = samples_of(m, p, spacing);
   for (int round = 0; round < 8 && s.size() > max_samples; ++round) {
     spacing *= 1.05 * std::sqrt(static_cast<double>(s.size()) / static_cast<double>(max_samples));

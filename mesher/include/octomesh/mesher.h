@@ -60,6 +60,13 @@ struct MeshOptions {
   /// Top-down: the finest cell, in cells (rounded down to 1/2^k): parts thinner than a
   /// cell refine down to it; what is thinner still is reported lost.
   double finest = 1.0 / 16;
+  /// Top-down: the Hausdorff distance the output may have, in cells (tolerance_absolute > 0:
+  /// in the model's units instead). A node is a leaf once every input piece's plane passes
+  /// within half of it of the leaf's vertex, and the contouring's rounds split leaves whose
+  /// triangles stray farther than it (refine.max_error = 0 turns those off). The
+  /// bottom-up build keeps its own rule (octree.angle, octree.error, refine.max_error).
+  double tolerance = 0.5;
+  double tolerance_absolute = 0;
   SamplingOptions sampling;
   OctreeOptions octree;
   DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)

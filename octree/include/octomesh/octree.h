@@ -36,6 +36,14 @@ struct OctreeOptions {
   /// or input in the box and no sign change on its edges) or its topology is not safe for
   /// one vertex. max_residual_cells counts cells of the target resolution.
   int fine_levels = 0;
+  /// Top-down, above the target cell: a node is a leaf when the plane of every input piece
+  /// in its box passes within this distance (model units) of the leaf's vertex, its QEF
+  /// minimiser. On a curved surface that is the sagitta of the pieces' tangent planes, on a
+  /// small hole or step the feature's depth, on a crease or corner zero: the leaf's
+  /// triangles stay near the input where one vertex can follow it, and a feature of any
+  /// size splits the nodes around it. 0: max_residual_cells target cells. (angle, error
+  /// and max_residual_cells are the bottom-up build's rule.)
+  double tolerance = 0;
   /// Top-down: refining below the target cell for what the corners cannot see may add at
   /// most this many nodes per node at the target cell's level; a level that would exceed
   /// it is not split for that reason (whole walls thinner than a cell want a finer
