@@ -483,7 +483,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_option("--max-error", m.options.refine.max_error,
-                   "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off)")
+                   "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off; "
+                   "top-down: the bound is --tolerance, 0 still turns it off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   mesh->add_option("--fix-intersections", m.options.fix_intersections,

@@ -155,6 +155,26 @@ def test_check_reports_topology_and_distances(bracket):
     assert two["welded_vertices"] == 2 and two["nonmanifold_edges"] == 1 and not two["manifold"]
 
 
+def test_tolerance_in_cells_or_absolute_matches_the_command_line(bracket, tmp_path):
+    out = tmp_path / "t.ply"
+    r = run_cli("mesh", os.path.join(MODELS, "bracket.stl"), "-o", out, "--resolution", 64, "--tolerance", 2, "-q")
+    assert r.returncode == 0, r.stderr
+    v_cli, f_cli = octomesh.read(str(out))
+    coarse = octomesh.mesh(*bracket, resolution=64, tolerance=2)
+    assert np.array_equal(coarse.faces, f_cli) and np.array_equal(coarse.vertices, v_cli)
+    assert coarse.stats["octree"]["tolerance_cells"] == 2
+    cell = coarse.stats["grid"]["cell"]
+    same = octomesh.mesh(*bracket, resolution=64, tolerance_absolute=2 * cell)
+    assert same.stats["octree"]["tolerance_cells"] == pytest.approx(2)
+    fine = octomesh.mesh(*bracket, resolution=64)
+    assert len(fine.faces) > len(coarse.faces)
+    report = octomesh.check(coarse.vertices, coarse.faces, ref=bracket, cell=cell)
+    assert report["mesh"]["closed"] and report["mesh"]["manifold"]
+    assert report["distance"]["hausdorff"]["cells"] <= 2.0
+    bad = run_cli("mesh", os.path.join(MODELS, "bracket.stl"), "-o", tmp_path / "x.ply", "--tolerance", "2xyz")
+    assert bad.returncode != 0 and "--tolerance" in bad.stderr and not (tmp_path / "x.ply").exists()
+
+
 def test_read_write_round_trip_with_meshio(bracket, tmp_path):
     meshio = pytest.importorskip("meshio")
     result = octomesh.mesh(*bracket, resolution=48)
