@@ -542,13 +542,20 @@ TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
   for (const std::string cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
                                 "vdb " + bracket + " -o " + q(d / "b.vdb") + " --resolution 256 --memory-limit 0.02",
                                 // far beyond this machine for the grid of lines: refused by the default
-                                // limit, not killed (the top-down build predicts no such total: issue 18)
+                                // limit, not killed
                                 "mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 200000 --build bottom-up"}) {
     const CliRun r = octomesh_cli(cmd);
     EXPECT_EQ(r.code, 5) << cmd << ": " << r.output;
     EXPECT_NE(r.output.find("bracket.stl: the run would need about"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("memory limit"), std::string::npos) << r.output;
   }
+  // The top-down build checks each level before deciding it: the faceted sphere at
+  // N = 100000 (2.4M triangles and 1.6 GB when run in full) stops in the octree stage.
+  const std::string sphere = std::string(OCTOMESH_MODELS_DIR) + "/sphere.stl";
+  const CliRun r = octomesh_cli("mesh " + sphere + " -o " + q(d / "s.obj") + " --resolution 100000 --memory-limit 0.1");
+  EXPECT_EQ(r.code, 5) << r.output;
+  EXPECT_NE(r.output.find("sphere.stl: the run would need about"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("the octree's next level"), std::string::npos) << r.output;
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d.path()), {}), 0);
   EXPECT_EQ(octomesh_cli("mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 64 --memory-limit 2 -q").code, 0);
 }

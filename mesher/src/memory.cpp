@@ -31,7 +31,7 @@ void check_memory(std::size_t limit, double need, const std::string& what) {
   if (limit == 0 || total <= static_cast<double>(limit)) return;
   char buf[512];
   std::snprintf(buf, sizeof buf,
-                "the run would need about %.2f GB (%s), more than the memory limit of %.2f GB; lower the "
+                "the run would need about %.3g GB (%s), more than the memory limit of %.3g GB; lower the "
                 "resolution or raise --memory-limit",
                 total / 1e9, what.c_str(), static_cast<double>(limit) / 1e9);
   throw Error(ErrorKind::resource_limit, buf);

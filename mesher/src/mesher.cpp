@@ -488,6 +488,8 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   oo.tick = run.tick();
   const double tolerance = o.tolerance_absolute > 0 ? o.tolerance_absolute : o.tolerance * h;
   oo.tolerance = tolerance / 2;
+  const std::size_t limit = memory_limit(o);
+  oo.memory_check = [limit](double bytes) { detail::check_memory(limit, bytes, "the octree's next level and its lines"); };
   Octree tree = build_octree(grid, oo);
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},

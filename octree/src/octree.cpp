@@ -662,6 +662,16 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   };
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
   for (int L = level; L <= D && !candidates.empty(); ++L) {
+    if (options.memory_check) {
+      // Before the level: each candidate a leaf (its codes, its vertex, QEF and the arrays
+      // finish() gives it, then the output's share), the lines in proportion to the nodes.
+      std::size_t nodes = 0;
+      for (const Level& l : decided_) nodes += l.code.size();
+      constexpr double per_leaf = sizeof(Qef) + 2 * sizeof(Vec3) + sizeof(double) + 32 + 120;
+      const double more = static_cast<double>(candidates.size());
+      options.memory_check(more * per_leaf +
+                           static_cast<double>(grid.memory_bytes()) * more / static_cast<double>(std::max<std::size_t>(nodes, 1)));
+    }
     std::vector<std::uint8_t> state(candidates.size());
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, candidates[n]); });
     if (L >= target) {

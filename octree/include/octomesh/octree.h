@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <stdexcept>
@@ -55,6 +56,10 @@ struct OctreeOptions {
   std::vector<std::uint64_t> split;
   /// Progress over the subtrees the build decides in parallel, and where a cancel stops it.
   Tick tick;
+  /// Top-down: called before each level is decided with the bytes the tree and its lines
+  /// would add if every candidate became a leaf (and the lines grew in proportion); it may
+  /// throw to stop the build before the memory is taken (the pipeline's memory limit).
+  std::function<void(double bytes)> memory_check;
 };
 
 /// A linear octree over the grid frame in integer index space: level 0 is the root,
