@@ -33,7 +33,7 @@ std::array<std::int64_t, 6> index_box(const Octree& t, const Octree::Node& n) {
 
 Octree dmc_tree(const test::Sampled& s, int min_depth = 0) {
   OctreeOptions o;
-  o.contouring = OctreeOptions::Contouring::dmc;
+  o.leaf_vertices = OctreeOptions::LeafVertices::per_leaf;
   o.min_depth = min_depth;
   return build_octree(s.grid, o);
 }

@@ -463,7 +463,7 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
 
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc, DmcStats* stats) {
-  options.contouring = OctreeOptions::Contouring::dmc;
+  options.leaf_vertices = OctreeOptions::LeafVertices::per_leaf;
   if (dmc.max_leaf_cells > 0) {
     int levels = 0;
     while ((2 << levels) <= dmc.max_leaf_cells) ++levels;  // floor(log2)

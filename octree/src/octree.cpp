@@ -227,7 +227,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
   const double tol = options.error * frame.domain().diagonal();
   const double max_half = 0.5 * options.angle * M_PI / 180;
   const double max_rms = options.max_residual_cells * frame.min_spacing();
-  const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
+  const bool per_leaf = options.leaf_vertices == OctreeOptions::LeafVertices::per_leaf;
 
   // Grid-level cells: the four around every edge with a sign change or a crossing. A cell
   // is mergeable unless its corners describe several sheets (or a face two sheets touch)
@@ -246,7 +246,7 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
         const auto i = static_cast<std::uint32_t>((c >> 1) & 0x3FFFFF), j = static_cast<std::uint32_t>(c >> 23);
         const int cc = grid.corner_case({i, j, static_cast<std::uint32_t>(k)});
         const bool mergeable =
-            (dmc || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc))) && !(c & 1);
+            (per_leaf || (detail::mc_table()[cc].polygons.size() <= 1 && !has_ambiguous_face(cc))) && !(c & 1);
         keys[offset[k] + n] = morton(i, j, static_cast<std::uint32_t>(k)) << 1 | std::uint64_t(mergeable);
       }
     });
@@ -346,19 +346,19 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     const auto o = demorton(code);
     const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
     const bool safe = topology_safe(grid, origin, s, grid.corner_case(origin, s));
-    if (!dmc && !safe) return sum;
+    if (!per_leaf && !safe) return sum;
     Summary closed = sum;
     for_each_rim_crossing(origin, s, [&](const Vec3& x, const Vec3& nn) { closed.add(x, nn); });
     const Box box = node_box(frame, origin, s);
     const QefSolution sol = closed.qef.solve(box, options.qef);
     const double rms = closed.qef.empty() ? 0 : std::sqrt(sol.error / closed.qef.count());
-    // For DMC the vertex stands for the whole leaf: a sheet that only clips the node (its
+    // With a vertex per leaf it stands for the whole leaf: a sheet that only clips the node (its
     // fit leaves the box) would give the leaf's air the surface's state and bridge its
     // neighbours through it.
     const bool one_sheet = safe && !((closed.cone.half > max_half && rms > tol) || rms > max_rms) &&
-                           !(dmc && sol.on_boundary);
+                           !(per_leaf && sol.on_boundary);
     if (!one_sheet) {
-      if (!dmc) return sum;
+      if (!per_leaf) return sum;
       seen.clear();
       grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s},
                              [&](const Vec3& x, const Vec3& nn) { seen.push_back({x, nn}); });
@@ -415,7 +415,7 @@ template <class Source>
 void Octree::finish(const Source& grid, const OctreeOptions& options) {
   const Frame& frame = grid.frame();
   const int D = depth_;
-  const bool dmc = options.contouring == OctreeOptions::Contouring::dmc;
+  const bool per_leaf = options.leaf_vertices == OctreeOptions::LeafVertices::per_leaf;
   // The previous tree's vertices (split_leaves): its leaves that stay keep them.
   std::vector<Level> old_levels = std::move(levels_);
   std::vector<Vec3> old_positions = std::move(positions_), old_normals = std::move(normals_);
@@ -478,7 +478,7 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
       const auto o = demorton(lvl.code[n]);
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       lvl.corner_case[n] = static_cast<std::uint8_t>(grid.corner_case(origin, s));
-      const bool per_polygon = L == D && !dmc;  // DC's grid cells: a vertex per polygon
+      const bool per_polygon = L == D && !per_leaf;  // grid cells: a vertex per polygon
       const std::size_t polygons = per_polygon ? grid.dc_cell_case(origin, lvl.corner_case[n]).polygons.size() : 1;
       lvl.first_vertex[n + 1] = static_cast<std::uint32_t>(std::max<std::size_t>(1, polygons));
     });
@@ -518,8 +518,8 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
       const std::array<std::uint32_t, 3> origin{o[0] * s, o[1] * s, o[2] * s};
       const Box box = node_box(frame, origin, s);
       const detail::McCase& mc =
-          L == D && !dmc ? grid.dc_cell_case(origin, lvl.corner_case[n]) : table[lvl.corner_case[n]];
-      const std::size_t comps = mc.polygons.size() > 1 && !dmc ? mc.polygons.size() : 1;
+          L == D && !per_leaf ? grid.dc_cell_case(origin, lvl.corner_case[n]) : table[lvl.corner_case[n]];
+      const std::size_t comps = mc.polygons.size() > 1 && !per_leaf ? mc.polygons.size() : 1;
       for (std::size_t comp = 0; comp < comps; ++comp) {
         Qef qef;
         Vec3 nsum = Vec3::Zero();
@@ -667,9 +667,9 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       // finish() gives it, then the output's share), the lines in proportion to the nodes.
       std::size_t nodes = 0;
       for (const Level& l : decided_) nodes += l.code.size();
-      constexpr double per_leaf = sizeof(Qef) + 2 * sizeof(Vec3) + sizeof(double) + 32 + 120;
+      constexpr double leaf_bytes = sizeof(Qef) + 2 * sizeof(Vec3) + sizeof(double) + 32 + 120;
       const double more = static_cast<double>(candidates.size());
-      options.memory_check(more * per_leaf +
+      options.memory_check(more * leaf_bytes +
                            static_cast<double>(grid.memory_bytes()) * more / static_cast<double>(std::max<std::size_t>(nodes, 1)));
     }
     std::vector<std::uint8_t> state(candidates.size());

@@ -172,7 +172,7 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
 /// Dual Marching Cubes (Schaefer & Warren 2004) on an octree built with
-/// OctreeOptions::Contouring::dmc. Dual vertices are the leaves' QEF points (node centres
+/// OctreeOptions::LeafVertices::per_leaf. Dual vertices are the leaves' QEF points (node centres
 /// for empty nodes), inside or outside by a segment ray to a grid vertex of their leaf
 /// (or on the input within the snap distance: inside); Marching Cubes with our table on
 /// every dual cell, the crossing on each dual edge found by a segment ray between its two

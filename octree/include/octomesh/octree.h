@@ -18,12 +18,15 @@
 namespace octomesh {
 
 struct OctreeOptions {
-  /// What the leaves are for. Dual Contouring: a coarse leaf must pass Ju's topology tests
-  /// on the grid's corner signs, and a grid cell gets one vertex per surface component.
-  /// Dual Marching Cubes: one vertex per leaf, and a leaf may also hold two opposite,
-  /// each nearly planar sheets (a wall thinner than the leaf), whose QEF point lies between
-  /// them; the topology comes from the dual vertices' inside/outside states instead.
-  enum class Contouring { dc, dmc } contouring = Contouring::dc;
+  /// What a leaf's vertices stand for (the tree does not know who contours it).
+  /// per_sheet: a vertex per sheet of surface in the leaf, so a coarse leaf must pass Ju's
+  /// topology tests on the grid's corner signs and hold one sheet, and a grid cell gets
+  /// one vertex per surface component (what Dual Contouring needs). per_leaf: one vertex
+  /// for the whole leaf, whose QEF point must lie inside the leaf's box, and a leaf may
+  /// also hold two opposite, each nearly planar sheets (a wall thinner than the leaf) with
+  /// the point between them; the topology then comes from the vertices' inside/outside
+  /// states (what Dual Marching Cubes needs).
+  enum class LeafVertices { per_sheet, per_leaf } leaf_vertices = LeafVertices::per_sheet;
   int min_depth = 0;     ///< nodes above this level are always split
   double angle = 10;     ///< degrees: a node splits while its crossing normals diverge more than this ...
   double error = 1e-4;   ///< ... and its RMS QEF residual exceeds this fraction of the domain diagonal,
