@@ -255,8 +255,12 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
       const std::uint32_t* v = &mesh.tri[3 * t];
       if (check_pairs) hashes[t] = corners_hash(v);  // every triangle: the pairs are kept by hash
+      // A top-down tree's leaves at the cell can split below it: its triangles there are
+      // checked too.
+      constexpr bool top_down = std::is_same_v<Grid, LazyHermite>;
       bool coarse = false;
-      for (int c = 0; c < 3; ++c) coarse = coarse || leaf[v[c]].level + 1 < cell_level;
+      for (int c = 0; c < 3; ++c)
+        coarse = coarse || (top_down ? leaf[v[c]].level < tree.depth() : leaf[v[c]].level + 1 < cell_level);
       if (!coarse || !check_error) return;  // leaves of one or two cells only: within a cell or so anyway
       Vec3 p[3];
       for (int c = 0; c < 3; ++c) p[c] = Vec3(mesh.xyz[3 * v[c]], mesh.xyz[3 * v[c] + 1], mesh.xyz[3 * v[c] + 2]) - centre;
@@ -265,8 +269,10 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       // QEF points, on the surface by construction). Triangles under min_side cells are
       // not checked: every one found beyond half a cell on the CGAL models (fandisk,
       // anchor, pinion, couplingdown at N = 512) had a side of 8 cells or more.
-      if (longest < options.min_side * h) return;
-      const int n = std::min(static_cast<int>(std::ceil(longest / (2 * h))), options.max_samples_per_side);
+      // A top-down tree's small triangles too, on a grid of thirds (centroid and six
+      // points on its sides): leaves at the cell can split below it.
+      if (!top_down && longest < options.min_side * h) return;
+      const int n = std::clamp(static_cast<int>(std::ceil(longest / (2 * h))), top_down ? 3 : 1, options.max_samples_per_side);
       if (!check_pairs) hashes[t] = corners_hash(v);
       if (std::binary_search(near.begin(), near.end(), hashes[t])) return;
       checked[t] = 1;
