@@ -229,8 +229,13 @@ int run_mesh(MeshArgs& args) {
                      {"finest cell", result.cell}, {"input triangles", stats["input"]["triangles"]},
                      {"threads", o.threads > 0 ? std::to_string(o.threads) : std::string("all cores")}};
     if (stats["output"]["adaptive"].get<bool>()) {
-      settings["angle"] = o.octree.angle;
-      settings["error"] = o.octree.error;
+      const Json& octree = stats["octree"];
+      if (octree.contains("tolerance_cells")) {  // the top-down build's rule
+        settings["tolerance (cells)"] = octree["tolerance_cells"];
+      } else {
+        settings["angle"] = o.octree.angle;
+        settings["error"] = o.octree.error;
+      }
       settings["min depth"] = o.octree.min_depth;
     }
     if (o.method == octomesh::Method::dmc) {
