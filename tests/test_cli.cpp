@@ -539,7 +539,7 @@ TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
   TempDir d;
   const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
   // 0.02 GB: the bracket at N = 256 needs more (predicted from its surface area).
-  for (const std::string cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
+  for (const std::string& cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
                                 "vdb " + bracket + " -o " + q(d / "b.vdb") + " --resolution 256 --memory-limit 0.02",
                                 // far beyond this machine for the grid of lines: refused by the default
                                 // limit, not killed

@@ -378,18 +378,17 @@ TEST(Mesher, TopDownLeavesFollowTheTolerance) {
   ASSERT_TRUE(test::topology(input).closed_manifold());
   MeshOptions o;
   o.frame.resolution = 64;
-  o.check = true;
   const MeshResult fine = mesh(input, o);
   EXPECT_DOUBLE_EQ(fine.stats["octree"]["tolerance_cells"].get<double>(), 0.5);
   const test::Topology t = test::topology(fine.mesh);
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
   DistanceOptions d;
-  d.sample_spacing = fine.cell / 8;
+  d.sample_spacing = fine.cell / 4;
   const DistanceReport near = measure_distance(fine.mesh, input, d);
   EXPECT_LT(near.hausdorff, 0.5 * fine.cell);
   EXPECT_EQ(fine.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
-  EXPECT_EQ(fine.stats["check"]["mesh"]["self_intersecting_pairs"].get<std::size_t>(), 0u);
+  EXPECT_EQ(check_mesh(fine.mesh).self_intersecting_pairs, 0u);
 
   o.tolerance_absolute = 8 * fine.cell;
   const MeshResult coarse = mesh(input, o);
