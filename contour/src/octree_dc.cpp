@@ -222,6 +222,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   const int fine = std::max(0, octree_options.fine_levels);
   const double h = grid.frame().min_spacing() * double(1u << std::min(fine, 30));
   const int cell_level = std::max(0, tree.depth() - fine);
+  constexpr bool top_down = std::is_same_v<Grid, LazyHermite>;
   const Frame& frame = grid.frame();
   const double radius = options.max_error * h;
   const Vec3 centre = scene.centre();
@@ -257,7 +258,6 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       if (check_pairs) hashes[t] = corners_hash(v);  // every triangle: the pairs are kept by hash
       // A top-down tree's leaves at the cell can split below it: its triangles there are
       // checked too.
-      constexpr bool top_down = std::is_same_v<Grid, LazyHermite>;
       bool coarse = false;
       for (int c = 0; c < 3; ++c)
         coarse = coarse || (top_down ? leaf[v[c]].level < tree.depth() : leaf[v[c]].level + 1 < cell_level);
@@ -420,7 +420,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           // big leaf forced down to the cell makes a node per cell of its surface (fandisk
           // at N = 8192: 436 s of repair): at most three levels there.
           levels[i] = static_cast<std::uint8_t>(
-              std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, std::is_same_v<Grid, LazyHermite> ? 3 : 64));
+              std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, top_down ? 3 : 64));
       split = tree.split_leaves(grid, octree_options, keys, levels);
     }
     if (split == 0 && to_move.empty()) break;
