@@ -29,6 +29,7 @@ gtest_discover_tests(octomesh_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "${O
 if(TARGET octomesh_verify)
   add_executable(octomesh_model_tests test_cgal_models.cpp)
   target_link_libraries(octomesh_model_tests PRIVATE octomesh::io octomesh::octree octomesh::contour octomesh::verify
+                        octomesh::mesher
                         TBB::tbb GTest::gtest_main)
   target_compile_definitions(octomesh_model_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                              OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -5,6 +5,7 @@
 
 #include "mesh_checks.h"
 #include "octomesh/check.h"
+#include "octomesh/mesher.h"
 #include "octomesh/verify.h"
 #include "shapes.h"
 
@@ -253,3 +254,33 @@ TEST(OpenModels, ComeOutClosedAndCoverTheirInput) {
     }
   }
 }
+
+namespace {
+
+/// The default run (top-down octree, repair rounds) at a deep resolution, judged as a
+/// user's tools judge it: welded by position, intersections by exact predicates.
+void expect_deep_run_clean(const char* name, int resolution) {
+  const auto path = cgal_mesh(name);
+  REQUIRE_CGAL_MESH(path);
+  MeshOptions o;
+  o.frame.resolution = resolution;
+  const MeshResult r = mesh(read_mesh(path).mesh, o);
+  const MeshCheck c = check_mesh(r.mesh);
+  std::printf("%s N=%d: %zu triangles, %d repair rounds\n", name, resolution, c.triangles,
+              r.stats["octree"]["refinement"]["rounds"].get<int>());
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, " << c.nonmanifold_vertices << " pinched";
+  EXPECT_EQ(c.welded_vertices, 0u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(r.stats["octree"]["refinement"]["intersecting_pairs"].get<std::size_t>(), 0u);
+}
+
+}  // namespace
+
+// Leaves below the cell whose vertices clamp to one place on a shared face (fandisk from
+// N = 8192: 9 pairs and a coincident vertex after 8 rounds) and finest leaves whose
+// vertices cannot move (the pinion at 2048: 3 pairs) are now repaired: such a vertex first
+// moves to the input, and a finest leaf's vertex that still cannot goes to its box's centre.
+TEST(DeepTopDown, FandiskAt8192IsClosedManifoldAndFreeOfIntersections) { expect_deep_run_clean("fandisk.off", 8192); }
+
+TEST(DeepTopDown, PinionAt2048IsClosedManifoldAndFreeOfIntersections) { expect_deep_run_clean("pinion.off", 2048); }

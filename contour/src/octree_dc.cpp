@@ -314,6 +314,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     rs.far_triangles = far_count;
     std::vector<std::uint32_t> to_move;  // tree vertex ids
     std::vector<std::uint64_t> deep;  // keys of leaves to split down to the grid level
+    std::vector<std::uint32_t> to_centre;  // tree vertex ids of finest leaves
     if (check_pairs) {
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
@@ -383,12 +384,22 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
             if (movable(id, leaf[v])) to_move.push_back(id), any_moved = true;
           }
         // 4. None can move: on a top-down tree, leaves below the cell (above the grid's
-        //    finest level) split.
+        //    finest level) split; vertices of leaves at the finest level, where nothing
+        //    can split, go to their box's centre (a finest cell of a top-down tree is a
+        //    sixteenth of the cell by default: the centre is within 0.06 cells of it).
+        //    Vertices at the centres of grid cells make the faces of the dual grid, which
+        //    do not cross.
         if (!any_moved)
           for (std::size_t t : {f, g})
             for (int c = 0; c < 3; ++c) {
-              const Octree::Node& l = leaf[mesh.tri[3 * t + c]];
-              if (l.level < tree.depth()) keys.push_back(tree.key(l));
+              const std::uint32_t v = mesh.tri[3 * t + c];
+              const Octree::Node& l = leaf[v];
+              if (l.level < tree.depth())
+                keys.push_back(tree.key(l));
+              else if (top_down && fine > 0) {
+                const Box box = node_box(frame, tree.origin(l), tree.size(l));
+                if (tree.vertex_positions()[ids[v]] != 0.5 * (box.lo + box.hi)) to_centre.push_back(ids[v]);
+              }
             }
       }
     }
@@ -399,15 +410,33 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       const std::vector<std::uint32_t> bad = nonmanifold_vertices(mesh);
       rs.nonmanifold_vertices = bad.size();
       for (const std::uint32_t v : bad)
-        if (leaf[v].level < tree.depth()) keys.push_back(tree.key(leaf[v]));
+        if (top_down && leaf[v].level >= cell_level &&
+            tree.vertex_positions()[ids[v]] != repair_place(tree, frame, scene, ids[v], leaf[v])) {
+          // Below the cell (a top-down tree's) the vertex moves first: the children of
+          // such a leaf would mostly clamp their vertices to the same place again.
+          to_move.push_back(ids[v]);
+        } else if (leaf[v].level < tree.depth()) {
+          keys.push_back(tree.key(leaf[v]));
+        } else if (top_down && fine > 0) {  // two finest leaves' centres never coincide
+          const Box box = node_box(frame, tree.origin(leaf[v]), tree.size(leaf[v]));
+          if (tree.vertex_positions()[ids[v]] != 0.5 * (box.lo + box.hi)) to_centre.push_back(ids[v]);
+        }
     }
     // The last round only checks (max_rounds rounds change the tree).
-    if ((keys.empty() && to_move.empty()) || round == options.max_rounds) break;
+    if ((keys.empty() && to_move.empty() && to_centre.empty()) || round == options.max_rounds) break;
     // Moves first: vertex ids change when leaves split (the places of kept leaves stay).
     std::sort(to_move.begin(), to_move.end());
     to_move.erase(std::unique(to_move.begin(), to_move.end()), to_move.end());
     for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, frame, scene, id, tree.leaf_of_vertex(id)));
     rs.moved_vertices += to_move.size();
+    std::sort(to_centre.begin(), to_centre.end());
+    to_centre.erase(std::unique(to_centre.begin(), to_centre.end()), to_centre.end());
+    for (const std::uint32_t id : to_centre) {
+      const Octree::Node l = tree.leaf_of_vertex(id);
+      const Box box = node_box(frame, tree.origin(l), tree.size(l));
+      tree.move_vertex(id, 0.5 * (box.lo + box.hi));
+    }
+    rs.moved_vertices += to_centre.size();
     std::size_t split = 0;
     if (!keys.empty()) {
       std::sort(keys.begin(), keys.end());
@@ -423,7 +452,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
               std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, top_down ? 3 : 64));
       split = tree.split_leaves(grid, octree_options, keys, levels);
     }
-    if (split == 0 && to_move.empty()) break;
+    if (split == 0 && to_move.empty() && to_centre.empty()) break;
     rs.split_leaves += split;
     ++rs.rounds;
     mesh = contour_tree(tree, grid, stats, &ids);
