@@ -7,4 +7,4 @@ target_include_directories(octomesh_mesh INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/i
 add_library(octomesh_io src/read.cpp src/read_text.cpp src/write.cpp)
 add_library(octomesh::io ALIAS octomesh_io)
 target_include_directories(octomesh_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(octomesh_io PUBLIC octomesh::mesh)
+target_link_libraries(octomesh_io PUBLIC octomesh::mesh PRIVATE TBB::tbb)

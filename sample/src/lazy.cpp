@@ -247,7 +247,7 @@ void LazyHermite::pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint3
   const Box b = box(o, s);
   const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
   scratch.clear();
-  scene_.triangles_near(0.5 * (lo + hi), 0.5 * (hi - lo).norm(), scratch);
+  scene_.triangles_in_box(lo, hi, scratch);
   std::sort(scratch.begin(), scratch.end());
   scratch.erase(std::unique(scratch.begin(), scratch.end()), scratch.end());
   for (const std::uint32_t t : scratch) {
@@ -255,16 +255,18 @@ void LazyHermite::pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint3
     Vec3 buf[2][10];
     int n = 3;
     for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
-    // Quick rejection by the triangle's bounds.
-    bool outside = false;
+    // Quick rejection by the triangle's bounds, and no clipping for a triangle inside the
+    // box (most of them on a dense input).
+    bool outside = false, inside = true;
     for (int a = 0; a < 3 && !outside; ++a) {
       const double mn = std::min({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
       const double mx = std::max({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
       outside = mx < lo[a] || mn > hi[a];
+      inside = inside && mn >= lo[a] && mx <= hi[a];
     }
     if (outside) continue;
     int cur = 0;
-    for (int a = 0; a < 3 && n > 0; ++a) {
+    for (int a = 0; a < 3 && n > 0 && !inside; ++a) {
       n = clip(buf[cur], n, a, lo[a], 1, buf[1 - cur]);
       cur = 1 - cur;
       n = clip(buf[cur], n, a, hi[a], -1, buf[1 - cur]);

@@ -174,11 +174,6 @@ Scene::~Scene() = default;
 
 Vec3 Scene::normal(std::uint32_t tri) const { return impl_->normals[tri]; }
 
-Vec3 Scene::local_vertex(std::uint32_t tri, int corner) const {
-  const std::uint32_t k = mesh_.tri[3 * tri + corner];
-  return Vec3(mesh_.xyz[3 * k], mesh_.xyz[3 * k + 1], mesh_.xyz[3 * k + 2]) - centre_;
-}
-
 namespace {
 
 RTCRayHit ray_of(const Vec3& origin, const Vec3& dir, double t0, double t1) {
@@ -265,6 +260,32 @@ bool Scene::any_within(const Vec3& p, double radius, std::uint32_t* triangle) co
 
 void Scene::triangles_near(const Vec3& p, double radius, std::vector<std::uint32_t>& out) const {
   point_query(impl_->scene, p, radius * (1 + 1e-5) + 1e-7 * radius, collect_triangle, &out);
+}
+
+namespace {
+
+struct BoxQuery {
+  const Scene* scene;
+  Vec3 lo, hi;
+  std::vector<std::uint32_t>* out;
+};
+
+bool collect_in_box(RTCPointQueryFunctionArguments* args) {
+  const auto* q = static_cast<const BoxQuery*>(args->userPtr);
+  const std::uint32_t t = args->primID;
+  const Vec3 a = q->scene->local_vertex(t, 0), b = q->scene->local_vertex(t, 1), c = q->scene->local_vertex(t, 2);
+  for (int k = 0; k < 3; ++k)
+    if (std::max({a[k], b[k], c[k]}) < q->lo[k] || std::min({a[k], b[k], c[k]}) > q->hi[k]) return false;
+  q->out->push_back(t);
+  return false;
+}
+
+}  // namespace
+
+void Scene::triangles_in_box(const Vec3& lo, const Vec3& hi, std::vector<std::uint32_t>& out) const {
+  BoxQuery q{this, lo, hi, &out};
+  const double radius = 0.5 * (hi - lo).norm();
+  point_query(impl_->scene, 0.5 * (lo + hi), radius * (1 + 1e-5) + 1e-7 * radius, collect_in_box, &q);
 }
 
 }  // namespace octomesh

@@ -1,6 +1,10 @@
 // Orientation of the input before sampling: each shell consistent with the majority of
 // its faces, and the whole mesh facing outward.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <array>
 #include <numeric>
 
 #include "octomesh/solid.h"
@@ -33,46 +37,70 @@ OrientStats orient_shells(TriangleMesh& mesh) {
   OrientStats stats;
   const std::size_t nt = mesh.triangle_count();
   if (nt == 0) return stats;
-  // Half-edges sorted by their undirected edge: the faces around each edge.
+  // Half-edges grouped by their undirected edge: the faces around each edge. A counting
+  // sort by the lower vertex, then each vertex's few half-edges by (upper vertex, face):
+  // linear in the input, and parallel (1.3M triangles: 0.9 s with std::sort before).
   struct HalfEdge {
-    std::uint32_t lo, hi, face;
+    std::uint32_t hi, face;
     bool forward;  // the face runs lo -> hi
   };
-  std::vector<HalfEdge> he;
-  he.reserve(3 * nt);
-  for (std::uint32_t t = 0; t < nt; ++t)
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
-      he.push_back({std::min(a, b), std::max(a, b), t, a < b});
-    }
-  std::sort(he.begin(), he.end(), [](const HalfEdge& x, const HalfEdge& y) {
-    return x.lo != y.lo ? x.lo < y.lo : (x.hi != y.hi ? x.hi < y.hi : x.face < y.face);
+  const std::size_t nv = mesh.vertex_count();
+  std::vector<std::uint32_t> start(nv + 1, 0);
+  for (std::size_t i = 0; i < 3 * nt; ++i) {
+    const std::uint32_t a = mesh.tri[i], b = mesh.tri[i - i % 3 + (i + 1) % 3];
+    ++start[std::min(a, b) + 1];
+  }
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  std::vector<HalfEdge> he(3 * nt);
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::uint32_t t = 0; t < nt; ++t)
+      for (int c = 0; c < 3; ++c) {
+        const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
+        he[fill[std::min(a, b)]++] = {std::max(a, b), t, a < b};
+      }
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t v = r.begin(); v != r.end(); ++v)
+      std::sort(he.begin() + start[v], he.begin() + start[v + 1], [](const HalfEdge& x, const HalfEdge& y) {
+        return x.hi != y.hi ? x.hi < y.hi : x.face < y.face;
+      });
   });
   // Faces joined across manifold edges (exactly two faces): the neighbour, and whether
   // the two run the edge the same way (then one of them is flipped relative to the other).
+  // At most three per face, in order of the neighbour.
   struct Link {
     std::uint32_t other;
     bool same_direction;
   };
+  std::vector<std::array<Link, 3>> around(nt);
+  std::vector<std::uint8_t> count(nt, 0);
+  for (std::size_t v = 0; v < nv; ++v)
+    for (std::size_t a = start[v]; a < start[v + 1];) {
+      std::size_t b = a + 1;
+      while (b < start[v + 1] && he[b].hi == he[a].hi) ++b;
+      stats.open_edges += (b - a) % 2;
+      const std::uint32_t f = he[a].face, g = b - a == 2 ? he[a + 1].face : f;
+      // A face has three edges, so a face's count cannot pass 3 unless an edge repeats
+      // within it (a, b, a: dropped as degenerate by the readers).
+      if (b - a == 2 && f != g && count[f] < 3 && count[g] < 3) {
+        const bool same = he[a].forward == he[a + 1].forward;
+        around[f][count[f]++] = {g, same};
+        around[g][count[g]++] = {f, same};
+      }
+      a = b;
+    }
+  std::vector<HalfEdge>().swap(he);
   std::vector<std::uint32_t> first(nt + 1, 0);
   std::vector<std::pair<std::uint32_t, Link>> links;
-  for (std::size_t a = 0; a < he.size();) {
-    std::size_t b = a + 1;
-    while (b < he.size() && he[b].lo == he[a].lo && he[b].hi == he[a].hi) ++b;
-    stats.open_edges += (b - a) % 2;
-    if (b - a == 2 && he[a].face != he[a + 1].face) {
-      const bool same = he[a].forward == he[a + 1].forward;
-      links.push_back({he[a].face, {he[a + 1].face, same}});
-      links.push_back({he[a + 1].face, {he[a].face, same}});
-    }
-    a = b;
+  links.reserve(3 * nt);
+  for (std::uint32_t t = 0; t < nt; ++t) {
+    std::sort(around[t].begin(), around[t].begin() + count[t],
+              [](const Link& x, const Link& y) { return x.other < y.other; });
+    for (int k = 0; k < count[t]; ++k) links.push_back({t, around[t][k]});
+    first[t + 1] = first[t] + count[t];
   }
-  std::vector<HalfEdge>().swap(he);
-  std::sort(links.begin(), links.end(), [](const auto& x, const auto& y) {
-    return x.first != y.first ? x.first < y.first : x.second.other < y.second.other;
-  });
-  for (const auto& l : links) ++first[l.first + 1];
-  std::partial_sum(first.begin(), first.end(), first.begin());
+  std::vector<std::array<Link, 3>>().swap(around);
 
   // Breadth-first over each shell from its lowest face: relative flip bits.
   constexpr std::uint8_t unseen = 2;

@@ -124,12 +124,17 @@ class Scene {
   /// Appends every triangle that may lie within `radius` of the point (local
   /// coordinates): a superset, from the BVH's bounds; the caller tests them exactly.
   void triangles_near(const Vec3& local_point, double radius, std::vector<std::uint32_t>& out) const;
+  /// Appends the triangles whose bounds meet the box [lo, hi] (local coordinates).
+  void triangles_in_box(const Vec3& lo, const Vec3& hi, std::vector<std::uint32_t>& out) const;
   const TriangleMesh& mesh() const { return mesh_; }
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.
   Vec3 normal(std::uint32_t tri) const;
   /// Vertex of a triangle in local coordinates (double).
-  Vec3 local_vertex(std::uint32_t tri, int corner) const;
+  Vec3 local_vertex(std::uint32_t tri, int corner) const {
+    const std::uint32_t k = mesh_.tri[3 * tri + corner];
+    return Vec3(mesh_.xyz[3 * k], mesh_.xyz[3 * k + 1], mesh_.xyz[3 * k + 2]) - centre_;
+  }
 
  private:
   struct Impl;
