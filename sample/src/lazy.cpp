@@ -2,6 +2,7 @@
 #include <tbb/concurrent_unordered_map.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -29,8 +30,12 @@ struct MixHash {
   }
 };
 
+/// A number per LazyHermite, never reused: the key of its entries in the threads' caches.
+std::atomic<std::uint64_t> next_lazy_id{1};
+
 struct LazyHermite::Impl {
-  tbb::concurrent_unordered_map<std::uint64_t, Line, MixHash> lines;
+  const std::uint64_t id = next_lazy_id++;
+  tbb::concurrent_unordered_map<std::uint64_t, Line, MixHash> lines;  // never erased: lines stay in place
   tbb::concurrent_unordered_map<std::uint64_t, std::uint8_t, MixHash> states;  // winding number's, per vertex
   std::atomic<std::size_t> by_winding{0};
   std::array<std::atomic<std::size_t>, 3> cast{}, raw{}, crossings{}, tangent{}, inconsistent{};
@@ -79,8 +84,21 @@ LazyHermite::~LazyHermite() = default;
 
 const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32_t v) const {
   const std::uint64_t key = line_key(axis, u, v);
+  // Each thread keeps the lines it used last, direct-mapped: a node's corners and edges
+  // ask for the same few lines again and again, and the shared map's lookup was the
+  // largest single cost of the build (the pinion at N = 1024: 15% of the run).
+  struct Slot {
+    std::uint64_t owner = 0, key = 0;
+    const Line* line = nullptr;
+  };
+  thread_local std::array<Slot, 1024> cache;
+  Slot& slot = cache[MixHash{}(key) & 1023];
+  if (slot.owner == impl_->id && slot.key == key) return *slot.line;
   auto it = impl_->lines.find(key);
-  if (it != impl_->lines.end()) return it->second;
+  if (it != impl_->lines.end()) {
+    slot = {impl_->id, key, &it->second};
+    return it->second;
+  }
   // Cast it as sample_hermite does: the whole line, from the first plane to the last.
   const int au = (axis + 1) % 3, av = (axis + 2) % 3;
   const double d = frame_.perturbation();
@@ -112,6 +130,7 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
   line.consistent = sum == 0;
   const std::size_t n = line.crossings.size();
   auto [at, inserted] = impl_->lines.emplace(key, std::move(line));
+  slot = {impl_->id, key, &at->second};
   if (inserted) {  // counted once per line, whichever thread cast it first
     impl_->cast[axis] += 1;
     impl_->raw[axis] += raw.size();
