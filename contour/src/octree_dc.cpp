@@ -287,7 +287,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
               (closest_point_on_triangle(x, scene.local_vertex(last, 0), scene.local_vertex(last, 1),
                                          scene.local_vertex(last, 2)) - x).squaredNorm() <= radius * radius)
             continue;
-          if (!scene.any_within(x, radius, &last)) {
+          if (!scene.any_within(x, radius, &last) && !(options.on_closure && options.on_closure(x))) {
             far[t] = 1;
             break;
           }

@@ -514,6 +514,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   DcRefineStats rs;
   DcRefineOptions refine = refine_options(o, run);
   if (refine.max_error > 0) refine.max_error = tolerance / h;
+  if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
   tree.release_decisions();

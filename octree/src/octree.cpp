@@ -651,6 +651,9 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     // Above the target cell: the input's pieces in the box must fit one vertex.
     grid.pieces(o, s, sc.pieces, sc.triangles);
     if (sc.pieces.empty()) return leaf;
+    // Open input: a hole's rim (input pieces and the surface that closes the hole) splits
+    // down to the target cell, where the closure's crossings are as good as at the grid's.
+    if (grid.holds_closure(o, s)) return split;
     Qef qef;
     Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);

@@ -226,6 +226,24 @@ bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) cons
   return 2 * in > votes;
 }
 
+bool LazyHermite::holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  if (!winding_) return false;
+  for (int a = 0; a < 3; ++a) {
+    const int au = (a + 1) % 3, av = (a + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      std::array<std::uint32_t, 3> p = o;
+      p[au] += s * (e & 1);
+      p[av] += s * ((e >> 1) & 1);
+      std::array<std::uint32_t, 3> q = p;
+      q[a] += s;
+      if (q[a] > frame_.cells(a)) continue;
+      if (segment(a, p, s).empty() && inside_or_outer(p[0], p[1], p[2]) != inside_or_outer(q[0], q[1], q[2]))
+        return true;
+    }
+  }
+  return false;
+}
+
 void LazyHermite::accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef,
                                        Vec3& normal_sum) const {
   const int a = edge / 4, au = (a + 1) % 3, av = (a + 2) % 3;
@@ -329,6 +347,22 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
   pieces(o, s, found, scratch);
   if (!found.empty()) {
     add_pieces(found, box(o, s), qef, normal_sum);
+    // Open input: where the node's edges change sign with no crossing, the surface that
+    // closes a hole passes (a rim: the vertex belongs where it meets the pieces).
+    if (winding_)
+      for (int a = 0; a < 3; ++a) {
+        const int au = (a + 1) % 3, av = (a + 2) % 3;
+        for (int e = 0; e < 4; ++e) {
+          std::array<std::uint32_t, 3> p = o;
+          p[au] += s * (e & 1);
+          p[av] += s * ((e >> 1) & 1);
+          Vec3 x, n;
+          if (segment(a, p, s).empty() && closure_crossing(a, p, s, x, n)) {
+            qef.add(x, n);
+            normal_sum += n;
+          }
+        }
+      }
     return;
   }
   for (int a = 0; a < 3; ++a) {

@@ -74,6 +74,10 @@ struct DcRefineOptions {
   /// Called once per round (done = rounds so far, total = max_rounds + 1), where a cancel
   /// stops the refinement.
   Tick tick;
+  /// Open input: whether a point (local coordinates, as the scene's) lies on the surface
+  /// that closes a hole (the winding number about 1/2 there). Such a point is far from
+  /// the input by nature and does not count against max_error.
+  std::function<bool(const Vec3&)> on_closure;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves

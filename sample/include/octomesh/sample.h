@@ -481,6 +481,9 @@ class LazyHermite {
   bool closure_crossing(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s, Vec3& point,
                         Vec3& normal) const;
   const WindingNumber* winding() const { return winding_.get(); }
+  /// Whether some edge of the node changes state with no input crossing on it: the
+  /// surface that closes a hole passes through the node (open input only).
+  bool holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
 
   /// Lines cast, their hits and crossings (per axis), lines that do not pair up; vertices
   /// decided by the winding number.
