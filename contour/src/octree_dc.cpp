@@ -315,6 +315,13 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     std::vector<std::uint32_t> to_move;  // tree vertex ids
     std::vector<std::uint64_t> deep;  // keys of leaves to split down to the grid level
     std::vector<std::uint32_t> to_centre;  // tree vertex ids of finest leaves
+    // A top-down tree's finest leaf (below the cell) whose vertex must move and cannot
+    // split: its vertex goes to the box's centre.
+    auto centre_finest = [&](std::uint32_t v) {
+      if (!top_down || fine == 0) return;
+      const Box box = node_box(frame, tree.origin(leaf[v]), tree.size(leaf[v]));
+      if (tree.vertex_positions()[ids[v]] != 0.5 * (box.lo + box.hi)) to_centre.push_back(ids[v]);
+    };
     if (check_pairs) {
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
@@ -387,8 +394,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
         //    finest level) split; vertices of leaves at the finest level, where nothing
         //    can split, go to their box's centre (a finest cell of a top-down tree is a
         //    sixteenth of the cell by default: the centre is within 0.06 cells of it).
-        //    Vertices at the centres of grid cells make the faces of the dual grid, which
-        //    do not cross.
+        //    Where all the vertices around are at their cells' centres, the quads are
+        //    faces of the dual grid, which do not cross.
         if (!any_moved)
           for (std::size_t t : {f, g})
             for (int c = 0; c < 3; ++c) {
@@ -396,10 +403,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
               const Octree::Node& l = leaf[v];
               if (l.level < tree.depth())
                 keys.push_back(tree.key(l));
-              else if (top_down && fine > 0) {
-                const Box box = node_box(frame, tree.origin(l), tree.size(l));
-                if (tree.vertex_positions()[ids[v]] != 0.5 * (box.lo + box.hi)) to_centre.push_back(ids[v]);
-              }
+              else
+                centre_finest(v);
             }
       }
     }
@@ -417,9 +422,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           to_move.push_back(ids[v]);
         } else if (leaf[v].level < tree.depth()) {
           keys.push_back(tree.key(leaf[v]));
-        } else if (top_down && fine > 0) {  // two finest leaves' centres never coincide
-          const Box box = node_box(frame, tree.origin(leaf[v]), tree.size(leaf[v]));
-          if (tree.vertex_positions()[ids[v]] != 0.5 * (box.lo + box.hi)) to_centre.push_back(ids[v]);
+        } else {
+          centre_finest(v);  // two finest leaves' centres never coincide
         }
     }
     // The last round only checks (max_rounds rounds change the tree).

@@ -73,6 +73,22 @@ int clip(const Vec3* p, int n, int axis, double c, int keep, Vec3* out) {
   return m;
 }
 
+/// Calls f(axis, start) for the 12 edges of the node at o of size s (start: the edge's
+/// lower end) until f returns true; returns whether it did.
+template <class F>
+bool each_edge(const std::array<std::uint32_t, 3>& o, std::uint32_t s, F&& f) {
+  for (int a = 0; a < 3; ++a) {
+    const int au = (a + 1) % 3, av = (a + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      std::array<std::uint32_t, 3> p = o;
+      p[au] += s * (e & 1);
+      p[av] += s * ((e >> 1) & 1);
+      if (f(a, p)) return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 LazyHermite::LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options,
@@ -228,20 +244,12 @@ bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) cons
 
 bool LazyHermite::holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
   if (!winding_) return false;
-  for (int a = 0; a < 3; ++a) {
-    const int au = (a + 1) % 3, av = (a + 2) % 3;
-    for (int e = 0; e < 4; ++e) {
-      std::array<std::uint32_t, 3> p = o;
-      p[au] += s * (e & 1);
-      p[av] += s * ((e >> 1) & 1);
-      std::array<std::uint32_t, 3> q = p;
-      q[a] += s;
-      if (q[a] > frame_.cells(a)) continue;
-      if (segment(a, p, s).empty() && inside_or_outer(p[0], p[1], p[2]) != inside_or_outer(q[0], q[1], q[2]))
-        return true;
-    }
-  }
-  return false;
+  return each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
+    std::array<std::uint32_t, 3> q = p;
+    q[a] += s;
+    return q[a] <= frame_.cells(a) && segment(a, p, s).empty() &&
+           inside_or_outer(p[0], p[1], p[2]) != inside_or_outer(q[0], q[1], q[2]);
+  });
 }
 
 void LazyHermite::accumulate_cube_edge(const std::array<std::uint32_t, 3>& o, int edge, Qef& qef,
@@ -347,43 +355,26 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
   pieces(o, s, found, scratch);
   if (!found.empty()) {
     add_pieces(found, box(o, s), qef, normal_sum);
-    // Open input: where the node's edges change sign with no crossing, the surface that
-    // closes a hole passes (a rim: the vertex belongs where it meets the pieces).
-    if (winding_)
-      for (int a = 0; a < 3; ++a) {
-        const int au = (a + 1) % 3, av = (a + 2) % 3;
-        for (int e = 0; e < 4; ++e) {
-          std::array<std::uint32_t, 3> p = o;
-          p[au] += s * (e & 1);
-          p[av] += s * ((e >> 1) & 1);
-          Vec3 x, n;
-          if (segment(a, p, s).empty() && closure_crossing(a, p, s, x, n)) {
-            qef.add(x, n);
-            normal_sum += n;
-          }
-        }
-      }
-    return;
+    if (!winding_) return;
   }
-  for (int a = 0; a < 3; ++a) {
-    const int au = (a + 1) % 3, av = (a + 2) % 3;
-    for (int e = 0; e < 4; ++e) {
-      std::array<std::uint32_t, 3> p = o;
-      p[au] += s * (e & 1);
-      p[av] += s * ((e >> 1) & 1);
-      const std::span<const Crossing> on = segment(a, p, s);
+  // The node's edges: their crossings where no piece was found, and on open input the
+  // closing surface's crossing where an edge changes sign with none (with pieces: a
+  // hole's rim, where the vertex belongs where the two meet).
+  each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
+    const std::span<const Crossing> on = segment(a, p, s);
+    if (found.empty())
       for (const Crossing& c : on) {
         const Vec3 n(c.n[0], c.n[1], c.n[2]);
-        qef.add(point(a, p[au], p[av], c), n);
+        qef.add(point(a, p[(a + 1) % 3], p[(a + 2) % 3], c), n);
         normal_sum += n;
       }
-      Vec3 x, n;
-      if (on.empty() && closure_crossing(a, p, s, x, n)) {
-        qef.add(x, n);
-        normal_sum += n;
-      }
+    Vec3 x, n;
+    if (on.empty() && closure_crossing(a, p, s, x, n)) {
+      qef.add(x, n);
+      normal_sum += n;
     }
-  }
+    return false;
+  });
 }
 
 SamplingStats LazyHermite::stats() const {
