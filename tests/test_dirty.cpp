@@ -182,8 +182,9 @@ TEST(DirtyInput, OpenBoxIsClosedOverItsHole) {
 // crossings join the pieces in a leaf's vertex, and the repair rounds do not count the
 // closing surface as far from the input (it is far by nature). Before, an open box at
 // N = 64 came out in 472,910 triangles, not 2-manifold, with 6 intersecting pairs. Not
-// yet reliable (README, "Known limits"): some of these keep intersecting pairs or stray
-// more than a cell at the rim, so only the output's size and closure are asserted here.
+// yet reliable (README, "Known limits"): axis-aligned open boxes keep intersecting pairs
+// or stray more than a cell at the rim, so for the boxes only the output's size and
+// closure are asserted; the holed spheres are held to what the bottom-up build gives.
 TEST(DirtyInput, TopDownOnOpenInputStaysSmallAndClosed) {
   auto top_down = [](const TriangleMesh& soup, int resolution) {
     MeshOptions o;
@@ -191,7 +192,7 @@ TEST(DirtyInput, TopDownOnOpenInputStaysSmallAndClosed) {
     o.build = MeshOptions::Build::top_down;
     MeshResult r = mesh(soup, o);
     EXPECT_EQ(r.stats["octree"]["build"]["method"].get<std::string>(), "top-down");
-    return std::move(r.mesh);
+    return Meshed{std::move(r.mesh), r.cell, std::move(r.stats)};
   };
   const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
   const Eigen::Matrix3d turn = rotation(0.5, 0.3, 0.2);
@@ -199,16 +200,18 @@ TEST(DirtyInput, TopDownOnOpenInputStaysSmallAndClosed) {
     TriangleMesh open = box;
     open.tri.erase(open.tri.begin() + 6 * face, open.tri.begin() + 6 * face + 6);
     SCOPED_TRACE(face);
-    for (const TriangleMesh& m : {top_down(open, 64), top_down(test::rotated(open, turn, Vec3(0.5, 0.2, 0.7)), 64)}) {
-      EXPECT_TRUE(test::topology(m).closed_manifold());
-      EXPECT_LT(m.triangle_count(), 20000u);
+    for (const Meshed& m : {top_down(open, 64), top_down(test::rotated(open, turn, Vec3(0.5, 0.2, 0.7)), 64)}) {
+      EXPECT_TRUE(test::topology(m.mesh).closed_manifold());
+      EXPECT_LT(m.mesh.triangle_count(), 20000u);
     }
   }
   const Vec3 c(0.03, -0.02, 0.01);
+  const TriangleMesh whole = test::make_sphere(c, 1.0);
   for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(M_PI / 2, 0, 0), rotation(0.7, 0.4, 0.2)}) {
-    const TriangleMesh m = top_down(holed_sphere(c, R), 48);
-    EXPECT_TRUE(test::topology(m).closed_manifold());
-    EXPECT_LT(m.triangle_count(), 20000u);
+    const Meshed m = top_down(holed_sphere(c, R), 48);
+    expect_means(m, whole, 2);
+    EXPECT_EQ(m.stats["octree"]["refinement"]["intersecting_pairs"].get<std::size_t>(), 0u);
+    EXPECT_LT(m.mesh.triangle_count(), 20000u);
   }
 }
 

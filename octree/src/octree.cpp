@@ -653,7 +653,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (sc.pieces.empty()) return leaf;
     // Open input: a hole's rim (input pieces and the surface that closes the hole) splits
     // down to the target cell, where the closure's crossings are as good as at the grid's.
-    if (grid.holds_closure(o, s)) return split;
+    if (grid.holds_rim(o, s, sc.pieces) || grid.holds_closure(o, s)) return split;
     Qef qef;
     Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);

@@ -37,6 +37,7 @@ struct LazyHermite::Impl {
   const std::uint64_t id = next_lazy_id++;
   tbb::concurrent_unordered_map<std::uint64_t, Line, MixHash> lines;  // never erased: lines stay in place
   tbb::concurrent_unordered_map<std::uint64_t, std::uint8_t, MixHash> states;  // winding number's, per vertex
+  std::vector<std::uint8_t> boundary;  // open input: per triangle, bit c for its edge c -> c + 1 on a rim
   std::atomic<std::size_t> by_winding{0};
   std::array<std::atomic<std::size_t>, 3> cast{}, raw{}, crossings{}, tangent{}, inconsistent{};
 };
@@ -89,14 +90,71 @@ bool each_edge(const std::array<std::uint32_t, 3>& o, std::uint32_t s, F&& f) {
   return false;
 }
 
+/// Per triangle, bit c set when its edge from corner c to c + 1 belongs to no other
+/// triangle (an odd count of triangles on the edge: a hole's rim).
+std::vector<std::uint8_t> boundary_edges(const TriangleMesh& m) {
+  const std::size_t nt = m.triangle_count();
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> edges(3 * nt);  // (edge, triangle * 3 + c)
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint64_t a = m.tri[3 * t + c], b = m.tri[3 * t + (c + 1) % 3];
+      edges[3 * t + c] = {std::min(a, b) << 32 | std::max(a, b), static_cast<std::uint32_t>(3 * t + c)};
+    }
+  std::sort(edges.begin(), edges.end());
+  std::vector<std::uint8_t> out(nt, 0);
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i;
+    while (j < edges.size() && edges[j].first == edges[i].first) ++j;
+    if ((j - i) % 2 == 1)
+      for (std::size_t k = i; k < j; ++k) out[edges[k].second / 3] |= std::uint8_t(1u << (edges[k].second % 3));
+    i = j;
+  }
+  return out;
+}
+
+/// Whether the segment a-b meets the box [lo, hi] (slabs).
+bool segment_meets_box(const Vec3& a, const Vec3& b, const Vec3& lo, const Vec3& hi) {
+  double t0 = 0, t1 = 1;
+  for (int k = 0; k < 3; ++k) {
+    const double d = b[k] - a[k];
+    if (d == 0) {
+      if (a[k] < lo[k] || a[k] > hi[k]) return false;
+      continue;
+    }
+    double u = (lo[k] - a[k]) / d, v = (hi[k] - a[k]) / d;
+    if (u > v) std::swap(u, v);
+    t0 = std::max(t0, u);
+    t1 = std::min(t1, v);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 LazyHermite::LazyHermite(const Scene& scene, const Frame& frame, const SamplingOptions& options,
                          std::shared_ptr<const WindingNumber> winding)
     : scene_(scene), frame_(frame), merge_(options.merge_fraction * frame.perturbation()),
-      winding_(std::move(winding)), impl_(std::make_unique<Impl>()) {}
+      winding_(std::move(winding)), impl_(std::make_unique<Impl>()) {
+  if (winding_) impl_->boundary = boundary_edges(scene_.mesh());
+}
 
 LazyHermite::~LazyHermite() = default;
+
+bool LazyHermite::holds_rim(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                            const std::vector<SurfacePiece>& pieces) const {
+  if (!winding_ || impl_->boundary.empty()) return false;
+  const Box b = box(o, s);
+  const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
+  for (const SurfacePiece& p : pieces) {
+    const std::uint8_t bits = impl_->boundary[p.triangle];
+    for (int c = 0; c < 3; ++c)
+      if ((bits >> c & 1) &&
+          segment_meets_box(scene_.local_vertex(p.triangle, c), scene_.local_vertex(p.triangle, (c + 1) % 3), lo, hi))
+        return true;
+  }
+  return false;
+}
 
 const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32_t v) const {
   const std::uint64_t key = line_key(axis, u, v);

@@ -484,6 +484,10 @@ class LazyHermite {
   /// Whether some edge of the node changes state with no input crossing on it: the
   /// surface that closes a hole passes through the node (open input only).
   bool holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+  /// Whether a boundary edge of the input (an edge of one triangle: a hole's rim) meets
+  /// the node's box; `pieces` are the node's (open input only: false without a winding
+  /// number).
+  bool holds_rim(const std::array<std::uint32_t, 3>& o, std::uint32_t s, const std::vector<SurfacePiece>& pieces) const;
 
   /// Lines cast, their hits and crossings (per axis), lines that do not pair up; vertices
   /// decided by the winding number.
