@@ -358,16 +358,14 @@ void LazyHermite::pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint3
     Vec3 buf[2][10];
     int n = 3;
     for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
-    // Quick rejection by the triangle's bounds, and no clipping for a triangle inside the
-    // box (most of them on a dense input).
-    bool outside = false, inside = true;
-    for (int a = 0; a < 3 && !outside; ++a) {
+    // triangles_in_box has rejected those whose bounds miss the box; a triangle inside
+    // it is not clipped (most of them on a dense input).
+    bool inside = true;
+    for (int a = 0; a < 3 && inside; ++a) {
       const double mn = std::min({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
       const double mx = std::max({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
-      outside = mx < lo[a] || mn > hi[a];
-      inside = inside && mn >= lo[a] && mx <= hi[a];
+      inside = mn >= lo[a] && mx <= hi[a];
     }
-    if (outside) continue;
     int cur = 0;
     for (int a = 0; a < 3 && n > 0 && !inside; ++a) {
       n = clip(buf[cur], n, a, lo[a], 1, buf[1 - cur]);
