@@ -21,6 +21,9 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+# CGAL is found once here (solid/ fills holes with it, verify/ checks with it); each keeps it
+# in its own translation units.
+find_package(CGAL REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 # The libraries also go into the Python extension module (a shared object).

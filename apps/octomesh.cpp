@@ -270,6 +270,17 @@ int run_mesh(MeshArgs& args) {
                  c["places"][0]["at_least"].get<bool>() ? "at least " : "", c["max_distance_cells"].get<double>(),
                  at[0].get<double>(), at[1].get<double>(), at[2].get<double>());
   }
+  // Surface the output has where the input has none, said unless quiet.
+  if (!args.quiet && stats["input"].contains("holes") && stats["input"]["holes"]["filled"].get<std::size_t>() > 0) {
+    const Json& h = stats["input"]["holes"];
+    std::fprintf(stderr,
+                 "octomesh: note: %s: %zu hole%s of the input (%zu boundary edges, area %.6g) closed by patches of its "
+                 "own vertices; %zu boundary edges left to the winding number (--no-fill-holes: leave them all to "
+                 "it; stats: input.holes)\n",
+                 args.input.c_str(), h["filled"].get<std::size_t>(), h["filled"].get<std::size_t>() == 1 ? "" : "s",
+                 h["filled_edges"].get<std::size_t>(), h["filled_area"].get<double>(),
+                 h["unfilled_edges"].get<std::size_t>());
+  }
   // Guarantees the output does not meet, said as plainly.
   const std::size_t coincident = stats["output"]["coincident_vertices"].get<std::size_t>();
   if (coincident > 0)
@@ -516,6 +527,9 @@ int main(int argc, char** argv) {
                    "input farther than this (finest cells) from the output is reported lost (stderr, stats; 0: off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  mesh->add_flag("!--no-fill-holes", m.options.fill_holes,
+                 "open input: leave its holes to the winding number instead of closing each loop of boundary "
+                 "edges with a patch of its own vertices");
   mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
                                                                     {"top-down", octomesh::MeshOptions::Build::top_down},

@@ -284,3 +284,44 @@ void expect_deep_run_clean(const char* name, int resolution) {
 TEST(DeepTopDown, FandiskAt8192IsClosedManifoldAndFreeOfIntersections) { expect_deep_run_clean("fandisk.off", 8192); }
 
 TEST(DeepTopDown, PinionAt2048IsClosedManifoldAndFreeOfIntersections) { expect_deep_run_clean("pinion.off", 2048); }
+
+// Open models closed by patches of their own vertices (MeshOptions::fill_holes, the
+// default): CGAL's blade (two open ends of 120 edges) and elephant-with-holes (171 holes,
+// 65 of its vertices where two holes touch, each given two indices), at N = 256, 512 and
+// 1024. Before (the winding number closing the holes): the blade at 512 had 148
+// intersecting pairs and was not 2-manifold; the elephant at 256 had 65 pairs, was not
+// 2-manifold and left 3 places of the input uncovered.
+TEST(OpenModels, HolesClosedByPatchesAreCleanSolidsCoveringTheInput) {
+  for (const char* name : {"blade.off", "elephant-with-holes.off"}) {
+    const auto path = cgal_mesh(name);
+    REQUIRE_CGAL_MESH(path);
+    const TriangleMesh input = read_mesh(path).mesh;
+    for (int resolution : {256, 512, 1024}) {
+      SCOPED_TRACE(std::string(name) + " N=" + std::to_string(resolution));
+      MeshOptions o;
+      o.frame.resolution = resolution;
+      const MeshResult r = mesh(input, o);
+      const Json& holes = r.stats["input"]["holes"];
+      EXPECT_GT(holes["filled"].get<std::size_t>(), 0u);
+      EXPECT_EQ(holes["unfilled_edges"].get<std::size_t>(), 0u);
+      EXPECT_EQ(r.stats["octree"]["build"]["method"].get<std::string>(), "top-down");
+      const MeshCheck c = check_mesh(r.mesh);
+      EXPECT_TRUE(c.closed);
+      EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, " << c.nonmanifold_vertices << " pinched";
+      EXPECT_EQ(c.welded_vertices, 0u);
+      EXPECT_EQ(c.self_intersecting_pairs, 0u);
+      EXPECT_EQ(c.components, 1u);
+      // Every part of the input within a cell of the output (the coverage check samples
+      // it two cells apart and at every vertex) ...
+      EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+      // ... and, measured densely at 256, within a cell everywhere.
+      if (resolution == 256) {
+        DistanceOptions d;
+        d.sample_spacing = r.cell / 2;
+        const DistanceReport dist = measure_distance(r.mesh, input, d);
+        EXPECT_LE(dist.ref_to_mesh, r.cell);
+        std::printf("%s N=256: %zu triangles, input -> output %.2f cells\n", name, c.triangles, dist.ref_to_mesh / r.cell);
+      }
+    }
+  }
+}

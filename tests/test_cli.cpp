@@ -470,14 +470,24 @@ TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
   const auto j = nlohmann::json::parse(std::ifstream(d / "dirty.json"));
   EXPECT_EQ(j["input"]["orientation"]["faces_flipped"].get<int>(), 2);
   EXPECT_EQ(j["input"]["duplicates_dropped"].get<int>(), 1);
-  EXPECT_GT(j["sampling"]["vertex_signs"]["closure_crossings"].get<int>(), 0);
-  // --sign crossings leaves the hole to the lines' votes; winding asks every line.
+  // The missing top is closed by a patch: the box's 12 triangles.
+  EXPECT_EQ(j["input"]["holes"]["filled"].get<int>(), 1);
+  EXPECT_EQ(j["output"]["triangles"].get<int>(), 12);
+  // Without it, the winding number closes the hole: --sign crossings leaves the hole to
+  // the lines' votes; winding asks every line; parity refuses open input.
+  const std::string unfilled = "mesh " + q(dirty) + " -o " + q(d / "s.obj") + " --resolution 24 --no-fill-holes";
+  {
+    const CliRun r = octomesh_cli(unfilled + " --stats " + q(d / "s.json") + " --check --require closed,manifold -q");
+    EXPECT_EQ(r.code, 0) << r.output;
+    const auto u = nlohmann::json::parse(std::ifstream(d / "s.json"));
+    EXPECT_EQ(u["input"]["holes"]["filled"].get<int>(), 0);
+    EXPECT_GT(u["sampling"]["vertex_signs"]["closure_crossings"].get<int>(), 0);
+  }
   for (const char* sign : {"crossings", "winding"}) {
-    const CliRun r = octomesh_cli("mesh " + q(dirty) + " -o " + q(d / "s.obj") + " --resolution 24 --sign " + sign +
-                                  " --check --require closed,manifold -q");
+    const CliRun r = octomesh_cli(unfilled + " --sign " + sign + " --check --require closed,manifold -q");
     EXPECT_EQ(r.code, 0) << sign << ": " << r.output;
   }
-  EXPECT_EQ(octomesh_cli("mesh " + q(dirty) + " -o " + q(d / "s.obj") + " --sign parity").code, 1);
+  EXPECT_EQ(octomesh_cli(unfilled + " --sign parity").code, 1);
   // A single plane bounds nothing: a clear error, no output (mesh and vdb alike).
   const auto plane = d.file("plane.obj", "v 0 0 0\nv 1 0 0.2\nv 1 1 0.3\nv 0 1 0.1\nf 1 2 3\nf 1 3 4\n");
   for (const std::string cmd : {"mesh " + q(plane) + " -o " + q(d / "p.obj"), "vdb " + q(plane) + " -o " + q(d / "p.vdb")}) {

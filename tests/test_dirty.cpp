@@ -6,6 +6,7 @@
 #include <random>
 
 #include "mesh_checks.h"
+#include "octomesh/check.h"
 #include "octomesh/contour.h"
 #include "octomesh/solid.h"
 #include "octomesh/mesher.h"
@@ -37,10 +38,11 @@ struct Meshed {
 /// What `octomesh mesh` does (the pipeline call): clean, orient the shells, sample,
 /// adaptive DC refined and repaired (or DMC).
 Meshed mesh_as_the_cli(const TriangleMesh& soup, int resolution, SignMethod sign = SignMethod::automatic,
-                       bool dmc = false) {
+                       bool dmc = false, bool fill_holes = true) {
   MeshOptions o;
   o.frame.resolution = resolution;
   o.sampling.sign = sign;
+  o.fill_holes = fill_holes;
   if (dmc) o.method = Method::dmc;
   MeshResult r = mesh(soup, o);
   return {std::move(r.mesh), r.cell, std::move(r.stats)};
@@ -168,12 +170,18 @@ TEST(SignMethods, AgreeOnClosedInput) {
 
 TEST(DirtyInput, OpenBoxIsClosedOverItsHole) {
   const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
+  const Meshed closed = mesh_as_the_cli(box, 32);
   for (int face = 0; face < 6; ++face) {  // each face missing in turn
     TriangleMesh open = box;
     open.tri.erase(open.tri.begin() + 6 * face, open.tri.begin() + 6 * face + 6);
-    const Meshed m = mesh_as_the_cli(open, 32);
     SCOPED_TRACE(face);
-    expect_means(m, box, 2);
+    // Closed by a patch (the missing face itself: as many triangles as the closed box
+    // makes), or by the winding number.
+    const Meshed filled = mesh_as_the_cli(open, 32);
+    expect_means(filled, box, 2);
+    EXPECT_EQ(filled.mesh.triangle_count(), closed.mesh.triangle_count());
+    EXPECT_EQ(filled.stats["input"]["holes"]["filled"].get<std::size_t>(), 1u);
+    expect_means(mesh_as_the_cli(open, 32, SignMethod::automatic, false, false), box, 2);
   }
 }
 
@@ -190,6 +198,7 @@ TEST(DirtyInput, TopDownOnOpenInputStaysSmallAndClosed) {
     MeshOptions o;
     o.frame.resolution = resolution;
     o.build = MeshOptions::Build::top_down;
+    o.fill_holes = false;  // the winding number closes the holes
     MeshResult r = mesh(soup, o);
     EXPECT_EQ(r.stats["octree"]["build"]["method"].get<std::string>(), "top-down");
     return Meshed{std::move(r.mesh), r.cell, std::move(r.stats)};
@@ -219,21 +228,186 @@ TEST(DirtyInput, SphereWithAHoleFacingAnyWay) {
   const Vec3 c(0.03, -0.02, 0.01);
   const TriangleMesh whole = test::make_sphere(c, 1.0);
   for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(M_PI / 2, 0, 0), rotation(0.7, 0.4, 0.2)}) {
+    // By default the hole is closed by a patch, and the closed sphere is sampled as such.
     const Meshed m = mesh_as_the_cli(holed_sphere(c, R), 48);
     expect_means(m, whole, 2);
+    EXPECT_EQ(m.stats["input"]["holes"]["filled"].get<std::size_t>(), 1u);
+    EXPECT_EQ(m.stats["sampling"]["vertex_signs"]["by_winding_number"].get<std::size_t>(), 0u);
+    expect_means(mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, false, false), whole, 2);
   }
-  // With the hole facing +x, the x-lines through it do not pair up: the winding number
-  // decides their vertices, and closes the hole with crossings where it is 1/2.
-  const Meshed x = mesh_as_the_cli(holed_sphere(c, rotation(0, M_PI / 2, 0)), 48);
+  // Without the patch (--no-fill-holes), with the hole facing +x, the x-lines through it
+  // do not pair up: the winding number decides their vertices, and closes the hole with
+  // crossings where it is 1/2.
+  const Meshed x = mesh_as_the_cli(holed_sphere(c, rotation(0, M_PI / 2, 0)), 48, SignMethod::automatic, false, false);
   const Json& signs = x.stats["sampling"]["vertex_signs"];
   EXPECT_GT(signs["by_winding_number"].get<std::size_t>(), 0u);
   EXPECT_GT(signs["closure_crossings"].get<std::size_t>(), 0u);
   EXPECT_EQ(signs["closure_missed"].get<std::size_t>(), 0u);
   // DMC asks the same rule at its dual vertices and on its dual edges.
   for (const auto& R : {rotation(0, 0, 0), rotation(0, M_PI / 2, 0), rotation(0.7, 0.4, 0.2)}) {
-    const Meshed m = mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, true);
-    expect_means(m, whole, 2);
+    expect_means(mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, true), whole, 2);
+    expect_means(mesh_as_the_cli(holed_sphere(c, R), 48, SignMethod::automatic, true, false), whole, 2);
   }
+}
+
+// Holes closed by patches before sampling (fill_holes): each loop of boundary edges
+// triangulated by CGAL's hole filling from the input's own vertices.
+namespace {
+
+/// Closed, 2-manifold and oriented after welding by position, no intersecting pair
+/// (exact predicates), no degenerate or duplicate face.
+void expect_clean_solid(const TriangleMesh& m) {
+  const MeshCheck c = check_mesh(m);
+  EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, " << c.nonmanifold_vertices << " pinched";
+  EXPECT_TRUE(c.oriented);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(c.degenerate_faces, 0u);
+  EXPECT_EQ(c.duplicate_faces, 0u);
+}
+
+}  // namespace
+
+TEST(FillHoles, AMissingFaceIsClosedByThatFace) {
+  const Vec3 lo(0.013, -0.21, 0.37), hi(1.029, 0.61, 1.11);
+  const TriangleMesh box = test::make_box(lo, hi);
+  const double sides[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
+  for (int face = 0; face < 6; ++face) {
+    SCOPED_TRACE(face);
+    TriangleMesh open = box;
+    open.tri.erase(open.tri.begin() + 6 * face, open.tri.begin() + 6 * face + 6);
+    orient_shells(open);
+    const HoleStats s = fill_holes(open, {});
+    EXPECT_EQ(s.loops, 1u);
+    EXPECT_EQ(s.filled, 1u);
+    EXPECT_EQ(s.added_triangles, 2u);
+    EXPECT_EQ(s.filled_edges, 4u);
+    EXPECT_EQ(s.unfilled_edges, 0u);
+    const int a = face / 2;  // faces 0, 1 are normal to x; 2, 3 to y; 4, 5 to z
+    EXPECT_NEAR(s.filled_area, sides[(a + 1) % 3] * sides[(a + 2) % 3], 1e-12);
+    EXPECT_NEAR(test::volume(open), sides[0] * sides[1] * sides[2], 1e-12);
+    expect_clean_solid(open);
+  }
+}
+
+TEST(FillHoles, HolesThatTouchAtAVertexAreTwoPatches) {
+  // Two triangles of a sphere that share one vertex and no edge, removed: two holes that
+  // touch at that vertex. Each is a loop of three edges through it once, and its patch is
+  // the triangle that was removed. Then the same with the vertex given a second index on
+  // one side (as CGAL's elephant-with-holes has it): the loops are traced welded by position.
+  const TriangleMesh sphere = test::make_sphere({0.1, 0.2, -0.3}, 1.0, 16, 8);
+  std::size_t first = 0, second = 0;
+  std::uint32_t shared = 0;
+  for (std::size_t t = 40; t < sphere.triangle_count() && !second; ++t)
+    for (std::size_t u = t + 1; u < sphere.triangle_count() && !second; ++u) {
+      int common = 0;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          if (sphere.tri[3 * t + i] == sphere.tri[3 * u + j]) ++common, shared = sphere.tri[3 * t + i];
+      if (common == 1) first = t, second = u;
+    }
+  ASSERT_GT(second, 0u);
+  for (bool split : {false, true}) {
+    SCOPED_TRACE(split);
+    TriangleMesh open;
+    open.xyz = sphere.xyz;
+    std::vector<std::array<std::uint32_t, 3>> removed;
+    for (std::size_t t = 0; t < sphere.triangle_count(); ++t)
+      if (t == first || t == second)
+        removed.push_back({sphere.tri[3 * t], sphere.tri[3 * t + 1], sphere.tri[3 * t + 2]});
+      else
+        open.tri.insert(open.tri.end(), sphere.tri.begin() + 3 * t, sphere.tri.begin() + 3 * t + 3);
+    if (split) {
+      // The faces on one side of the pinch (the fan walked from the first hole's edge
+      // out of the vertex) get a copy of it: a face is on that side when it shares an
+      // edge chain around the vertex with the face after the first removed one.
+      const std::uint32_t copy = static_cast<std::uint32_t>(open.vertex_count());
+      open.xyz.insert(open.xyz.end(), {sphere.xyz[3 * shared], sphere.xyz[3 * shared + 1], sphere.xyz[3 * shared + 2]});
+      std::vector<std::size_t> around;
+      for (std::size_t t = 0; t < open.triangle_count(); ++t)
+        for (int c = 0; c < 3; ++c)
+          if (open.tri[3 * t + c] == shared) around.push_back(3 * t + c);
+      // Grow one fan from the first face around the vertex across shared edges.
+      std::vector<char> in_fan(around.size(), 0);
+      in_fan[0] = 1;
+      for (bool grew = true; grew;) {
+        grew = false;
+        for (std::size_t i = 0; i < around.size(); ++i)
+          for (std::size_t j = 0; j < around.size(); ++j) {
+            if (!in_fan[i] || in_fan[j]) continue;
+            const std::size_t ti = around[i] / 3, tj = around[j] / 3;
+            int common = 0;
+            for (int a = 0; a < 3; ++a)
+              for (int b = 0; b < 3; ++b) common += open.tri[3 * ti + a] == open.tri[3 * tj + b];
+            if (common == 2) in_fan[j] = 1, grew = true;
+          }
+      }
+      ASSERT_LT(std::count(in_fan.begin(), in_fan.end(), 1), static_cast<long>(around.size()));
+      for (std::size_t i = 0; i < around.size(); ++i)
+        if (in_fan[i]) open.tri[around[i]] = copy;
+    }
+    orient_shells(open);
+    const HoleStats s = fill_holes(open, {});
+    EXPECT_EQ(s.loops, 2u);
+    EXPECT_EQ(s.filled, 2u);
+    EXPECT_EQ(s.added_triangles, 2u);
+    EXPECT_EQ(s.unfilled_edges, 0u);
+    // The patches are the removed triangles, facing as they did.
+    for (std::size_t k = 0; k < 2; ++k) {
+      std::array<std::uint32_t, 3> patch;
+      std::copy(open.tri.end() - 3 * (2 - k), open.tri.end() - 3 * (1 - k), patch.begin());
+      bool found = false;
+      for (const auto& r : removed)
+        for (int turn = 0; turn < 3; ++turn)
+          found = found || (patch[0] == r[turn] && patch[1] == r[(turn + 1) % 3] && patch[2] == r[(turn + 2) % 3]);
+      EXPECT_TRUE(found) << patch[0] << " " << patch[1] << " " << patch[2];
+    }
+    expect_clean_solid(open);
+  }
+}
+
+TEST(FillHoles, SheetsSlitsAndTangledLoopsAreLeftOpen) {
+  // An open sheet (a square in a plane): its patch would lie on it, a solid of no volume.
+  TriangleMesh sheet;
+  sheet.xyz = {0, 0, 0, 1, 0, 0.2, 1, 1, 0.3, 0, 1, 0.1};
+  sheet.tri = {0, 1, 2, 0, 2, 3};
+  TriangleMesh m = sheet;
+  HoleOptions o;
+  o.min_thickness = 0.01;
+  HoleStats s = fill_holes(m, o);
+  EXPECT_EQ(s.loops, 1u);
+  EXPECT_EQ(s.filled, 0u);
+  EXPECT_EQ(s.sheets, 1u);
+  EXPECT_EQ(s.unfilled_edges, 4u);
+  EXPECT_EQ(m.tri, sheet.tri);
+  // A slit: a box face split on one side of its diagonal by a vertex at the diagonal's
+  // midpoint (a T-junction, the trace of a dropped zero-area face) is closed as it is.
+  TriangleMesh box = test::make_box({0, 0, 0}, {1, 1, 1});
+  const std::uint32_t a = box.tri[0], c = box.tri[2], b = box.tri[1];
+  const std::uint32_t mid = static_cast<std::uint32_t>(box.vertex_count());
+  for (int k = 0; k < 3; ++k) box.xyz.push_back(0.5 * (box.xyz[3 * a + k] + box.xyz[3 * c + k]));
+  box.tri.erase(box.tri.begin(), box.tri.begin() + 3);
+  box.tri.insert(box.tri.end(), {a, b, mid, mid, b, c});
+  const std::vector<std::uint32_t> slit = box.tri;
+  s = fill_holes(box, {});
+  EXPECT_EQ(s.loops, 1u);
+  EXPECT_EQ(s.slits, 1u);
+  EXPECT_EQ(s.filled, 0u);
+  EXPECT_EQ(s.unfilled_edges, 0u);
+  EXPECT_EQ(box.tri, slit);
+  // Two sheets that share an edge with a third (an edge of three faces): no loop runs
+  // through it, the part stays open, and no patch is kept on it.
+  TriangleMesh fin = test::make_box({0, 0, 0}, {1, 1, 1});
+  fin.tri.erase(fin.tri.begin() + 6 * 5, fin.tri.begin() + 6 * 5 + 6);  // open top
+  const std::uint32_t e0 = fin.tri[0], e1 = fin.tri[1];
+  fin.xyz.insert(fin.xyz.end(), {-1, -1, -1});
+  fin.tri.insert(fin.tri.end(), {e0, e1, static_cast<std::uint32_t>(fin.vertex_count() - 1)});
+  const std::vector<std::uint32_t> before = fin.tri;
+  s = fill_holes(fin, {});
+  EXPECT_EQ(s.odd_edges, 1u);
+  EXPECT_EQ(s.filled, 0u);
+  EXPECT_GT(s.unfilled_edges, 0u);
+  EXPECT_EQ(fin.tri, before);
 }
 
 TEST(DirtyInput, FlippedDuplicatedAndDegenerateFacesChangeNothing) {

@@ -1,5 +1,4 @@
 # CGAL stays in this library's one translation unit so the core compiles fast.
-find_package(CGAL REQUIRED)
 include(CGAL_TBB_support)  # CGAL::TBB_support: CGAL's parallel box intersection
 add_library(octomesh_verify src/distance.cpp src/check.cpp)
 add_library(octomesh::verify ALIAS octomesh_verify)

@@ -121,6 +121,23 @@ Json orientation_json(const OrientStats& o) {
           {"reversed", o.reversed}};
 }
 
+Json holes_json(const HoleStats& h) {
+  return {{"loops", h.loops},
+          {"filled", h.filled},
+          {"filled_edges", h.filled_edges},
+          {"added_triangles", h.added_triangles},
+          {"filled_area", h.filled_area},
+          {"slits", h.slits},
+          {"unfilled_edges", h.unfilled_edges},
+          {"unfilled",
+           {{"tangled", h.tangled},
+            {"too_long", h.too_long},
+            {"no_patch", h.no_patch},
+            {"blocked", h.blocked},
+            {"sheets", h.sheets},
+            {"odd_edges", h.odd_edges}}}};
+}
+
 Json signs_json(const SamplingStats& ss) {
   return {{"by_crossings", ss.vertices_by_crossings},
           {"by_vote", ss.vertices_by_vote},
@@ -201,15 +218,28 @@ Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, c
           {"coincident_vertices", coincident_vertices(out)}};
 }
 
+/// The spacing of the target resolution, as Frame::uniform computes it.
+double target_spacing(const Bounds& b, const MeshOptions& o) {
+  if (o.frame.voxel_size > 0) return o.frame.voxel_size;
+  const int resolution = o.max_depth > 0 ? (1 << o.max_depth) - 2 * o.frame.padding : o.frame.resolution;
+  return b.longest_side() / resolution;
+}
+
 /// A copy of the input fit to mesh: indices and coordinates checked, degenerate and
 /// duplicate triangles dropped, shells oriented.
 struct Prepared {
-  TriangleMesh mesh;
+  TriangleMesh mesh;  // the input, as the checks measure against it
   ReadStats cleaned;
   OrientStats orientation;
+  /// The input with its holes' patches appended (when any hole was filled): what is sampled.
+  std::optional<TriangleMesh> closed;
+  HoleStats holes;
+  const TriangleMesh& solid() const { return closed ? *closed : mesh; }
+  /// Boundary edges left open after the patches: the winding number decides the signs.
+  bool open() const { return closed ? holes.unfilled_edges > 0 : orientation.open_edges > 0; }
 };
 
-Prepared prepare(const TriangleMesh& input) {
+Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
   if (input.tri.size() % 3 != 0 || input.xyz.size() % 3 != 0)
     throw Error(ErrorKind::invalid_input, "the mesh's arrays do not hold whole triangles and vertices");
   const std::size_t nv = input.vertex_count();
@@ -231,6 +261,19 @@ Prepared prepare(const TriangleMesh& input) {
                                                                   " triangles are degenerate or duplicates");
   // Each shell consistent with most of its faces, and the whole facing outward.
   p.orientation = orient_shells(p.mesh);
+  if (p.orientation.open_edges > 0 && o.fill_holes) {
+    // Holes closed by patches of the input's own vertices, so the input is sampled as a
+    // closed solid; what stays open is closed by the winding number. A part thinner than a
+    // quarter cell on average once closed is a sheet, not a solid with holes.
+    HoleOptions ho;
+    ho.min_thickness = target_spacing(bounds_of(p.mesh), o) / 4;
+    TriangleMesh closed = p.mesh;
+    p.holes = fill_holes(closed, ho);
+    if (p.holes.filled > 0 || p.holes.slits > 0) {
+      orient_outward(closed);
+      p.closed = std::move(closed);
+    }
+  }
   return p;
 }
 
@@ -414,11 +457,11 @@ struct SampledInput {
 SampledInput sample_input(std::unique_ptr<Prepared> in, const MeshOptions& o, Run& run, double bytes_after) {
   SampledInput s;
   s.in = std::move(in);
-  s.frame = make_frame(s.in->mesh, o);
+  s.frame = make_frame(s.in->solid(), o);
   run.stage("bvh");
-  s.scene = std::make_unique<Scene>(s.in->mesh, s.frame.centre());
-  check_memory_before_sampling(memory_limit(o), s.in->mesh, s.frame, detail::sampling_bytes_per_crossing + bytes_after,
-                               s.in->orientation.open_edges > 0 || o.sampling.sign == SignMethod::winding);
+  s.scene = std::make_unique<Scene>(s.in->solid(), s.frame.centre());
+  check_memory_before_sampling(memory_limit(o), s.in->solid(), s.frame, detail::sampling_bytes_per_crossing + bytes_after,
+                               s.in->open() || o.sampling.sign == SignMethod::winding);
   run.stage("sample");
   SamplingOptions so = o.sampling;
   so.tick = run.tick();
@@ -435,22 +478,16 @@ const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
   if (o.uniform) return "a uniform run";
   if (!o.mesh_lines[0].empty()) return "mesh lines";
   if (o.level_set_band > 0) return "a level set is made on the grid";
-  if (o.build == MeshOptions::Build::automatic && in.orientation.open_edges > 0)
+  if (o.build == MeshOptions::Build::automatic && in.open())
     return "open input (--build top-down forces the top-down build, not yet reliable there)";
   return nullptr;
-}
-
-/// The spacing of the target resolution, as Frame::uniform computes it.
-double target_spacing(const Bounds& b, const MeshOptions& o) {
-  if (o.frame.voxel_size > 0) return o.frame.voxel_size;
-  const int resolution = o.max_depth > 0 ? (1 << o.max_depth) - 2 * o.frame.padding : o.frame.resolution;
-  return b.longest_side() / resolution;
 }
 
 /// Adaptive DC with the octree built top-down: the grid is 2^fine times finer than the
 /// target cell, and only the lines the nodes ask for are cast.
 void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result) {
-  const Bounds bounds = bounds_of(in.mesh);
+  const TriangleMesh& solid = in.solid();
+  const Bounds bounds = bounds_of(solid);
   const double h = target_spacing(bounds, o);
   int fine = 0;
   while (fine < 10 && std::ldexp(1.0, -(fine + 1)) >= o.finest * (1 - 1e-9)) ++fine;
@@ -472,14 +509,14 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   fo.padding = o.frame.padding << fine;
   Frame frame = Frame::uniform(bounds, fo);
   run.stage("bvh");
-  const Scene scene(in.mesh, frame.centre());
+  const Scene scene(solid, frame.centre());
   // Open input (or asked for): signs from the winding number, as the bottom-up sampling.
   std::shared_ptr<const WindingNumber> winding;
-  const bool open = in.orientation.open_edges > 0;
+  const bool open = in.open();
   if (o.sampling.sign == SignMethod::winding || (o.sampling.sign == SignMethod::automatic && open)) {
-    detail::check_memory(memory_limit(o), WindingNumber::bytes_per_triangle * static_cast<double>(in.mesh.triangle_count()),
+    detail::check_memory(memory_limit(o), WindingNumber::bytes_per_triangle * static_cast<double>(solid.triangle_count()),
                          "the winding number's tree");
-    winding = std::make_shared<WindingNumber>(in.mesh, frame.centre());
+    winding = std::make_shared<WindingNumber>(solid, frame.centre());
   }
   run.stage("octree");
   const LazyHermite grid(scene, frame, o.sampling, winding);
@@ -601,12 +638,14 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
   Run run(hooks);
   in_arena(options.threads, [&] {
     run.stage("prepare");
-    auto prepared = std::make_unique<Prepared>(prepare(input));
+    auto prepared = std::make_unique<Prepared>(prepare(input, options));
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
                              {"vertices", prepared->mesh.vertex_count()},
                              {"degenerate_dropped", prepared->cleaned.degenerate_dropped},
                              {"duplicates_dropped", prepared->cleaned.duplicates_dropped},
                              {"orientation", orientation_json(prepared->orientation)}};
+    if (prepared->orientation.open_edges > 0)
+      result.stats["input"]["holes"] = options.fill_holes ? holes_json(prepared->holes) : Json{{"filled", 0}, {"fill_holes", false}};
     const char* bottom_up = bottom_up_reason(options, *prepared);
     if (!bottom_up) {
       mesh_top_down(*prepared, options, run, result);
@@ -683,7 +722,7 @@ LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, 
     // The same grid as mesh() (voxels beyond it are outside), so both agree.
     run.stage("prepare");
     const SampledInput s =
-        sample_input(std::make_unique<Prepared>(prepare(input)), options, run, detail::level_set_bytes_per_crossing(band.band));
+        sample_input(std::make_unique<Prepared>(prepare(input, options)), options, run, detail::level_set_bytes_per_crossing(band.band));
     const Prepared& in = *s.in;
     const Frame& frame = s.frame;
     const HermiteGrid& grid = *s.grid;

@@ -67,6 +67,11 @@ struct MeshOptions {
   /// bottom-up build keeps its own rule (octree.angle, octree.error, refine.max_error).
   double tolerance = 0.5;
   double tolerance_absolute = 0;
+  /// Open input: close each simple loop of boundary edges with a patch of the input's own
+  /// vertices (CGAL's hole filling) and mesh the closed solid; only what stays open (loops
+  /// through shared vertices, sheets, loops no patch fits) is closed by the winding number.
+  /// The checks still measure against the input as it was.
+  bool fill_holes = true;
   SamplingOptions sampling;
   OctreeOptions octree;
   DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)

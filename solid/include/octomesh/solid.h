@@ -38,6 +38,38 @@ OrientStats orient_shells(TriangleMesh& mesh);
 /// closure, which these boxes are taken to contain.
 std::vector<Box> hole_boxes(const TriangleMesh& mesh, double margin);
 
+struct HoleOptions {
+  /// A closed part whose volume is below half this times its area (thinner than this on
+  /// average) bounds no solid: its patches are dropped (an open sheet is no hole to close).
+  double min_thickness = 0;
+  /// Longer loops are left to the winding number (the patch search grows with the cube of
+  /// the loop's length where the Delaunay search space fails).
+  std::size_t max_loop_vertices = 4000;
+};
+struct HoleStats {
+  std::size_t loops = 0;            ///< loops of boundary edges (edges of one face)
+  std::size_t filled = 0;           ///< closed by a patch
+  std::size_t slits = 0;            ///< loops of no area (a dropped zero-area face's trace): closed as they are
+  std::size_t tangled = 0;          ///< through a vertex with several boundary edges
+  std::size_t too_long = 0;         ///< more than HoleOptions::max_loop_vertices
+  std::size_t no_patch = 0;         ///< CGAL's hole filling found no triangulation
+  std::size_t blocked = 0;          ///< patched, but another loop of the same part stays open
+  std::size_t sheets = 0;           ///< patched, but the closed part is thinner than min_thickness
+  std::size_t odd_edges = 0;        ///< edges of three, five, ... faces (no loop runs through them)
+  std::size_t added_triangles = 0;  ///< the patches' triangles, appended after the input's
+  std::size_t filled_edges = 0;     ///< boundary edges the patches close
+  std::size_t unfilled_edges = 0;   ///< boundary and odd edges still open
+  double filled_area = 0;           ///< the patches' area
+};
+/// Closes the input's holes: each loop of boundary edges that runs through vertices of one
+/// boundary edge in and one out is triangulated by CGAL's hole filling (Liepa 2003, with
+/// the faces along the loop guiding the patch; no new vertices, no degenerate triangles),
+/// its triangles facing as the faces beside them, appended to the mesh. A part's patches
+/// are kept only when every loop of the part is closed and the closed part is at least
+/// min_thickness thick on average; the rest is left open (for the winding number).
+/// Deterministic; the shells must be oriented first (orient_shells).
+HoleStats fill_holes(TriangleMesh& mesh, const HoleOptions& options);
+
 /// The generalized winding number of the triangles (Jacobson et al. 2013): the signed
 /// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
 /// smooth value between them where the mesh has holes. Evaluated through a tree of

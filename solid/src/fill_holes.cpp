@@ -1,0 +1,282 @@
+// Holes closed by patches before sampling: each simple loop of boundary edges is
+// triangulated by CGAL's hole filling (Liepa 2003: the triangulation of least dihedral
+// angle, then area, searched in the loop's 3D Delaunay triangulation). CGAL stays in this
+// translation unit.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <optional>
+
+#include "octomesh/solid.h"
+
+namespace octomesh {
+
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+
+struct Loop {
+  std::vector<std::uint32_t> vertices;  // in the direction the input's faces run along it
+  std::vector<std::uint32_t> thirds;    // the third corner of the face on each edge
+  bool tangled = false;                 // passes through a vertex with several boundary edges
+};
+
+Vec3 vertex(const TriangleMesh& m, std::uint32_t v) { return Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); }
+
+/// The boundary half-edges (edges of exactly one face, as that face runs) traced into
+/// loops, in a canonical order (by the lowest half-edge a loop holds). At a vertex left by
+/// one boundary half-edge the loop goes on along it. Where two holes touch at a vertex
+/// (two fans of faces around it, each between the two holes) it goes on along the edge
+/// that bounds the same hole: the one not met turning around the vertex through the faces
+/// of the arriving edge's own fan, so each hole is a loop through the vertex once. A loop
+/// is tangled where that fails: three or more fans, an edge of three or more faces or of
+/// two that run the same way, or a hole that touches itself.
+std::vector<Loop> boundary_loops(const TriangleMesh& m, std::vector<std::uint32_t>* odd_edges) {
+  using Half = std::array<std::uint32_t, 3>;  // from, to, face
+  std::vector<Half> halves;
+  halves.reserve(3 * m.triangle_count());
+  for (std::size_t t = 0; t < m.triangle_count(); ++t)
+    for (int c = 0; c < 3; ++c)
+      halves.push_back({m.tri[3 * t + c], m.tri[3 * t + (c + 1) % 3], static_cast<std::uint32_t>(t)});
+  std::sort(halves.begin(), halves.end());
+  auto range = [&](std::uint32_t from, std::uint32_t to) {
+    return std::equal_range(halves.begin(), halves.end(), Half{from, to, 0},
+                            [](const Half& x, const Half& y) { return x[0] != y[0] ? x[0] < y[0] : x[1] < y[1]; });
+  };
+  auto count = [&](std::uint32_t from, std::uint32_t to) {
+    const auto r = range(from, to);
+    return static_cast<std::size_t>(r.second - r.first);
+  };
+  auto third = [&](std::uint32_t face, std::uint32_t a, std::uint32_t b) {
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = m.tri[3 * face + c];
+      if (v != a && v != b) return v;
+    }
+    return a;
+  };
+  // Boundary half-edges: no other face on the edge, either way.
+  std::vector<Half> boundary;
+  odd_edges->clear();
+  for (std::size_t i = 0; i < halves.size(); ++i) {
+    const Half& h = halves[i];
+    const std::size_t same = count(h[0], h[1]), back = count(h[1], h[0]);
+    if (same == 1 && back == 0) boundary.push_back(h);
+    const bool first = i == 0 || halves[i - 1][0] != h[0] || halves[i - 1][1] != h[1];
+    if (first && (same + back) % 2 == 1 && same + back > 1 && (h[0] < h[1] || back == 0)) odd_edges->push_back(h[0]);
+  }
+  auto out_of = [&](std::uint32_t v) {
+    return std::equal_range(boundary.begin(), boundary.end(), Half{v, 0, 0},
+                            [](const Half& x, const Half& y) { return x[0] < y[0]; });
+  };
+  // The boundary half-edge out of v at the far end of the fan of the arriving edge's face.
+  auto fan_end = [&](const Half& h) -> std::optional<Half> {
+    std::uint32_t face = h[2], v = h[1], c = third(face, h[0], v);
+    for (std::size_t turns = 0; turns < 4096; ++turns) {
+      // face runs ... -> v -> c: its edge out of v is v -> c.
+      const std::size_t same = count(v, c), back = count(c, v);
+      if (same != 1 || back > 1) return std::nullopt;
+      if (back == 0) return Half{v, c, face};
+      face = (*range(c, v).first)[2];
+      c = third(face, c, v);
+    }
+    return std::nullopt;
+  };
+  // The next boundary half-edge of the same hole after from -> v, or none.
+  auto next = [&](const Half& h) -> std::optional<Half> {
+    const auto [lo, hi] = out_of(h[1]);
+    if (hi - lo == 1) return *lo;
+    if (hi - lo != 2) return std::nullopt;
+    const std::optional<Half> end = fan_end(h);
+    if (!end) return std::nullopt;
+    if (*end == *lo) return *(lo + 1);
+    if (*end == *(lo + 1)) return *lo;
+    return std::nullopt;
+  };
+  std::vector<char> used(boundary.size(), 0);
+  std::vector<Loop> loops;
+  std::vector<std::uint32_t> seen;
+  for (std::size_t s = 0; s < boundary.size(); ++s) {
+    if (used[s]) continue;
+    Loop loop;
+    std::size_t e = s;
+    while (!used[e]) {
+      used[e] = 1;
+      const Half& h = boundary[e];
+      loop.vertices.push_back(h[0]);
+      loop.thirds.push_back(third(h[2], h[0], h[1]));
+      const std::optional<Half> n = next(h);
+      if (!n) {
+        loop.tangled = true;
+        break;
+      }
+      e = static_cast<std::size_t>(std::lower_bound(boundary.begin(), boundary.end(), *n) - boundary.begin());
+    }
+    if (!loop.tangled && e != s) loop.tangled = true;  // ran into another loop's edges
+    seen = loop.vertices;
+    std::sort(seen.begin(), seen.end());
+    if (std::adjacent_find(seen.begin(), seen.end()) != seen.end()) loop.tangled = true;
+    loops.push_back(std::move(loop));
+  }
+  return loops;
+}
+
+/// The loop's vector area over its length squared: 0 for a slit.
+bool is_slit(const TriangleMesh& m, const Loop& loop) {
+  const Vec3 o = vertex(m, loop.vertices[0]);
+  Vec3 area = Vec3::Zero();
+  Vec3 lo = o, hi = o;
+  for (std::size_t i = 0; i < loop.vertices.size(); ++i) {
+    const Vec3 a = vertex(m, loop.vertices[i]) - o, b = vertex(m, loop.vertices[(i + 1) % loop.vertices.size()]) - o;
+    area += a.cross(b);
+    lo = lo.cwiseMin(a + o);
+    hi = hi.cwiseMax(a + o);
+  }
+  const double size = (hi - lo).norm();
+  return 0.5 * area.norm() <= 1e-9 * size * size;
+}
+
+/// The mesh with each vertex replaced by the first vertex at its exact position: a seam
+/// whose two sides hold their own copies of its vertices is closed, not a hole.
+TriangleMesh welded(const TriangleMesh& mesh) {
+  std::vector<std::uint32_t> order(mesh.vertex_count());
+  std::iota(order.begin(), order.end(), 0u);
+  auto key = [&](std::uint32_t v) { return std::array{mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]}; };
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const auto ka = key(a), kb = key(b);
+    return ka != kb ? ka < kb : a < b;
+  });
+  std::vector<std::uint32_t> first(mesh.vertex_count());
+  for (std::size_t i = 0; i < order.size(); ++i)
+    first[order[i]] = i > 0 && key(order[i]) == key(order[i - 1]) ? first[order[i - 1]] : order[i];
+  TriangleMesh out;
+  out.xyz = mesh.xyz;
+  out.tri.reserve(mesh.tri.size());
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
+    const std::uint32_t a = first[mesh.tri[3 * t]], b = first[mesh.tri[3 * t + 1]], c = first[mesh.tri[3 * t + 2]];
+    if (a != b && b != c && c != a) out.tri.insert(out.tri.end(), {a, b, c});
+  }
+  return out;
+}
+
+}  // namespace
+
+HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
+  HoleStats stats;
+  // Loops are traced on the mesh welded by position; the patches use the first vertex at
+  // each position, which the input has at the same place.
+  const TriangleMesh mesh = welded(input);
+  std::vector<std::uint32_t> odd;  // a vertex of each edge of three, five, ... faces
+  std::vector<Loop> loops = boundary_loops(mesh, &odd);
+  stats.loops = loops.size();
+  // Each loop's patch, as triangles of input vertices (empty: not filled).
+  std::vector<std::vector<std::array<std::uint32_t, 3>>> patches(loops.size());
+  enum class Why : char { filled, slit, tangled, too_long, no_patch, blocked, sheet };
+  std::vector<Why> why(loops.size(), Why::filled);
+  tbb::parallel_for(std::size_t(0), loops.size(), [&](std::size_t i) {
+    const Loop& loop = loops[i];
+    if (loop.tangled) {
+      why[i] = Why::tangled;
+      return;
+    }
+    if (is_slit(mesh, loop)) {
+      why[i] = Why::slit;
+      return;
+    }
+    if (loop.vertices.size() > options.max_loop_vertices) {
+      why[i] = Why::too_long;
+      return;
+    }
+    std::vector<Kernel::Point_3> points, thirds;
+    for (std::size_t k = 0; k < loop.vertices.size(); ++k) {
+      const Vec3 p = vertex(mesh, loop.vertices[k]), q = vertex(mesh, loop.thirds[k]);
+      points.emplace_back(p.x(), p.y(), p.z());
+      thirds.emplace_back(q.x(), q.y(), q.z());
+    }
+    std::vector<CGAL::Triple<int, int, int>> out;
+    CGAL::Polygon_mesh_processing::triangulate_hole_polyline(points, thirds, std::back_inserter(out));
+    if (out.size() + 2 != loop.vertices.size()) {
+      why[i] = Why::no_patch;
+      return;
+    }
+    // A triangulation of a polygon by its own corners: with its indices in loop order, each
+    // triangle runs as the loop does. The patch runs against it, as the faces beyond it do.
+    for (const auto& t : out) {
+      std::array<int, 3> k{t.first, t.second, t.third};
+      std::sort(k.begin(), k.end());
+      patches[i].push_back({loop.vertices[k[2]], loop.vertices[k[1]], loop.vertices[k[0]]});
+    }
+  });
+  // Components (by shared vertices) with their patches: kept only where every loop of the
+  // component is closed and the closed part has the thickness of a solid.
+  std::vector<std::uint32_t> parent(mesh.vertex_count());
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+    for (int c = 1; c < 3; ++c) parent[find(mesh.tri[3 * t + c])] = find(mesh.tri[3 * t]);
+  std::vector<char> open(mesh.vertex_count(), 0);
+  for (std::size_t i = 0; i < loops.size(); ++i)
+    if (why[i] != Why::filled && why[i] != Why::slit) open[find(loops[i].vertices[0])] = 1;
+  for (std::uint32_t v : odd) open[find(v)] = 1;
+  // Area and volume per component, the patches included (volume against the component's
+  // root vertex, so the terms stay small).
+  std::vector<double> area(mesh.vertex_count(), 0), volume(mesh.vertex_count(), 0);
+  auto add = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    const std::uint32_t r = find(a);
+    const Vec3 o = vertex(mesh, r), p = vertex(mesh, a) - o, q = vertex(mesh, b) - o, s = vertex(mesh, c) - o;
+    area[r] += 0.5 * (q - p).cross(s - p).norm();
+    volume[r] += p.dot(q.cross(s)) / 6;
+  };
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) add(mesh.tri[3 * t], mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
+  std::vector<double> patch_area(loops.size(), 0);
+  for (std::size_t i = 0; i < loops.size(); ++i)
+    for (const auto& t : patches[i]) {
+      const double before = area[find(t[0])];
+      add(t[0], t[1], t[2]);
+      patch_area[i] = area[find(t[0])] - before + patch_area[i];
+    }
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    if (why[i] != Why::filled) continue;
+    const std::uint32_t r = find(loops[i].vertices[0]);
+    if (open[r]) {
+      why[i] = Why::blocked;  // another loop of its component stays open: the winding number closes both
+      continue;
+    }
+    if (std::abs(volume[r]) < 0.5 * options.min_thickness * area[r]) why[i] = Why::sheet;
+  }
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    if (why[i] == Why::filled) {
+      ++stats.filled;
+      stats.added_triangles += patches[i].size();
+      stats.filled_area += patch_area[i];
+      stats.filled_edges += loops[i].vertices.size();
+      for (const auto& t : patches[i]) input.tri.insert(input.tri.end(), t.begin(), t.end());
+      continue;
+    }
+    if (why[i] == Why::slit) {
+      ++stats.slits;
+      continue;
+    }
+    stats.unfilled_edges += loops[i].vertices.size();
+    switch (why[i]) {
+      case Why::tangled: ++stats.tangled; break;
+      case Why::too_long: ++stats.too_long; break;
+      case Why::no_patch: ++stats.no_patch; break;
+      case Why::blocked: ++stats.blocked; break;
+      case Why::sheet: ++stats.sheets; break;
+      default: break;
+    }
+  }
+  stats.odd_edges = odd.size();
+  stats.unfilled_edges += stats.odd_edges;
+  return stats;
+}
+
+}  // namespace octomesh
