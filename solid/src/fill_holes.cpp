@@ -187,18 +187,41 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
       why[i] = Why::slit;
       return;
     }
-    if (loop.vertices.size() > options.max_loop_vertices) {
-      why[i] = Why::too_long;
-      return;
-    }
     std::vector<Kernel::Point_3> points, thirds;
     for (std::size_t k = 0; k < loop.vertices.size(); ++k) {
       const Vec3 p = vertex(mesh, loop.vertices[k]), q = vertex(mesh, loop.thirds[k]);
       points.emplace_back(p.x(), p.y(), p.z());
       thirds.emplace_back(q.x(), q.y(), q.z());
     }
+    // How far the loop strays from its least-squares plane: a loop close to a plane is
+    // patched by a 2D constrained Delaunay triangulation in that plane (n log n); CGAL
+    // falls back to the search in the 3D Delaunay triangulation, whose cost grows with
+    // about the square of the loop's length (a wavy loop of 2,000 edges: 1.7 s), where the
+    // projection is not a simple polygon or the loop is not flat enough.
+    Vec3 mean = Vec3::Zero();
+    for (std::uint32_t v : loop.vertices) mean += vertex(mesh, v);
+    mean /= static_cast<double>(loop.vertices.size());
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    Vec3 lo = vertex(mesh, loop.vertices[0]), hi = lo;
+    for (std::uint32_t v : loop.vertices) {
+      const Vec3 d = vertex(mesh, v) - mean;
+      scatter += d * d.transpose();
+      lo = lo.cwiseMin(d + mean);
+      hi = hi.cwiseMax(d + mean);
+    }
+    const Vec3 normal = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
+    double off_plane = 0;
+    for (std::uint32_t v : loop.vertices) off_plane = std::max(off_plane, std::abs((vertex(mesh, v) - mean).dot(normal)));
+    const bool flat = off_plane <= options.flat_fraction * (hi - lo).norm();
+    if (!flat && loop.vertices.size() > options.max_loop_vertices) {
+      why[i] = Why::too_long;
+      return;
+    }
     std::vector<CGAL::Triple<int, int, int>> out;
-    CGAL::Polygon_mesh_processing::triangulate_hole_polyline(points, thirds, std::back_inserter(out));
+    CGAL::Polygon_mesh_processing::triangulate_hole_polyline(
+        points, thirds, std::back_inserter(out),
+        CGAL::parameters::use_2d_constrained_delaunay_triangulation(true).threshold_distance(
+            flat ? 1.01 * off_plane + 1e-300 : 0.0));
     if (out.size() + 2 != loop.vertices.size()) {
       why[i] = Why::no_patch;
       return;

@@ -42,9 +42,13 @@ struct HoleOptions {
   /// A closed part whose volume is below half this times its area (thinner than this on
   /// average) bounds no solid: its patches are dropped (an open sheet is no hole to close).
   double min_thickness = 0;
-  /// Longer loops are left to the winding number (the patch search grows with the cube of
-  /// the loop's length where the Delaunay search space fails).
-  std::size_t max_loop_vertices = 4000;
+  /// A loop within this fraction of its diagonal of its least-squares plane is patched in
+  /// that plane (a 2D constrained Delaunay triangulation, when its projection is a simple
+  /// polygon), whatever its length; other loops search CGAL's 3D Delaunay space.
+  double flat_fraction = 0.02;
+  /// Loops that are not flat and longer than this are left to the winding number: the 3D
+  /// search grows with about the square of the loop's length (2,000 edges: 1.7 s).
+  std::size_t max_loop_vertices = 2000;
 };
 struct HoleStats {
   std::size_t loops = 0;            ///< loops of boundary edges (edges of one face)
