@@ -537,7 +537,7 @@ int main(int argc, char** argv) {
   mesh->add_option("--build", m.options.build,
                    "dc: top-down (the octree from the root, only the lines its nodes need, refined below the cell "
                    "where parts are thinner), bottom-up (from every line of the uniform grid) or auto (top-down on "
-                   "closed input, bottom-up on open input)")
+                   "closed input and on open input whose holes were patched, bottom-up on input left open)")
       ->transform(CLI::CheckedTransformer(builds))
       ->default_str("auto");
   mesh->add_option("--finest", m.options.finest,

@@ -35,7 +35,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
          uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
          memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
-         finest=None, tolerance=None, tolerance_absolute=None, progress=None):
+         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -45,7 +45,10 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     where the input lies farther than lost_distance cells (default 1) from the output (parts
     thinner than a cell). build: "top-down" (the octree from the root, refined below the cell
     down to `finest` cells where parts are thinner), "bottom-up" (from every line of the
-    uniform grid) or "auto" (top-down on closed input, bottom-up on open input). tolerance
+    uniform grid) or "auto" (top-down on closed input and on open input whose holes were
+    patched, bottom-up on input left open). fill_holes (default True): patch each loop of
+    boundary edges of open input from its own vertices before meshing (stats["input"]["holes"]);
+    False leaves the holes to the winding number. tolerance
     (top-down): the Hausdorff distance the output may have, in cells (default 0.5), or
     tolerance_absolute in the model's units. progress: a callable(stage, done,
     total) called from this thread; returning False cancels (octomesh.Cancelled). The other
@@ -57,7 +60,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
                    lost_distance=lost_distance, build=build, finest=finest, tolerance=tolerance,
-                   tolerance_absolute=tolerance_absolute)
+                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None
     return _octomesh._mesh(vertices, faces, options, progress)

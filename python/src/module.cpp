@@ -206,6 +206,7 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("eigen_threshold", o.octree.qef.eigen_threshold);
   get("max_error", o.refine.max_error);
   get("fix_intersections", o.fix_intersections);
+  get("fill_holes", o.fill_holes);
   get("near", o.dmc.near);
   get("snap", o.dmc.snap);
   get("max_leaf", o.dmc.max_leaf_cells);

@@ -175,6 +175,27 @@ def test_tolerance_in_cells_or_absolute_matches_the_command_line(bracket, tmp_pa
     assert bad.returncode != 0 and "--tolerance" in bad.stderr and not (tmp_path / "x.ply").exists()
 
 
+def test_open_input_is_patched_unless_asked_not_to(tmp_path):
+    v, f = box((0.013, -0.21, 0.37), (1.029, 0.61, 1.11))
+    open_box = (v, f[2:])  # one face missing
+    path = tmp_path / "open.obj"
+    octomesh.write(str(path), *open_box)
+    out = tmp_path / "o.ply"
+    r = run_cli("mesh", path, "-o", out, "--resolution", 24, "-q")
+    assert r.returncode == 0, r.stderr
+    v_cli, f_cli = octomesh.read(str(out))
+    patched = octomesh.mesh(*open_box, resolution=24)
+    assert np.array_equal(patched.faces, f_cli) and np.array_equal(patched.vertices, v_cli)
+    assert patched.stats["input"]["holes"]["filled"] == 1
+    assert patched.stats["octree"]["build"]["method"] == "top-down"
+    left = octomesh.mesh(*open_box, resolution=24, fill_holes=False)
+    assert left.stats["input"]["holes"]["filled"] == 0
+    assert left.stats["octree"]["build"]["method"] == "bottom-up"
+    for m in (patched, left):
+        report = octomesh.check(m.vertices, m.faces)
+        assert report["mesh"]["closed"] and report["mesh"]["manifold"]
+
+
 def test_read_write_round_trip_with_meshio(bracket, tmp_path):
     meshio = pytest.importorskip("meshio")
     result = octomesh.mesh(*bracket, resolution=48)

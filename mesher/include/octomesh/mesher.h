@@ -53,9 +53,9 @@ struct MeshOptions {
   /// How adaptive DC builds its octree: top-down from the root, casting only the lines its
   /// nodes need and refining below the cell where the surface is thinner; or bottom-up from
   /// every line of the uniform grid (the build before it). automatic: top-down on closed
-  /// input, bottom-up on open input (top-down there, with the winding number's signs, is
-  /// not yet reliable: CGAL's elephant-with-holes breaks). top_down forces it on open input
-  /// too. DMC, uniform runs, mesh lines and level sets always use the bottom-up build.
+  /// input (and on open input whose holes fill_holes closed), bottom-up on input left open
+  /// (top-down there, with the winding number's signs, is not yet reliable: CGAL's
+  /// elephant-with-holes breaks). top_down forces it on open input too. DMC, uniform runs, mesh lines and level sets always use the bottom-up build.
   enum class Build { automatic, top_down, bottom_up } build = Build::automatic;
   /// Top-down: the finest cell, in cells (rounded down to 1/2^k): parts thinner than a
   /// cell refine down to it; what is thinner still is reported lost.
