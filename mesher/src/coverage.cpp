@@ -93,15 +93,23 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
   const std::size_t block = 1024, nblocks = (nt + block - 1) / block;
   tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
     std::vector<Vec3> pts;
+    std::uint32_t last = Scene::none;
     for (std::size_t t = b * block; t < std::min(nt, (b + 1) * block); ++t) {
       samples(input, t, spacing, owner, pts);
       const Vec3 a = vertex(input, input.tri[3 * t]);
       const Vec3 n = (vertex(input, input.tri[3 * t + 1]) - a).cross(vertex(input, input.tri[3 * t + 2]) - a).normalized();
       for (std::size_t i = 0; i < pts.size(); ++i) {
         // Covered by a sheet of the output facing the same way: a wall whose two sides the
-        // output fused into one (a lost cavity) counts as lost too.
+        // output fused into one (a lost cavity) counts as lost too. The output triangle
+        // that covered the last sample is tried first: neighbouring samples mostly lie
+        // under the same one (the same answer, without the BVH).
         const Vec3 p = pts[i] - centre;
-        if (out.any_facing_within(p, bound, n)) continue;
+        if (last != Scene::none && out.normal(last).dot(n) >= 0 &&
+            (closest_point_on_triangle(p, out.local_vertex(last, 0), out.local_vertex(last, 1),
+                                       out.local_vertex(last, 2)) - p).squaredNorm() <= bound * bound)
+          continue;
+        if (out.any_facing_within(p, bound, n, &last)) continue;
+        last = Scene::none;
         distance[first[t] + i] = static_cast<float>(std::min(out.distance_facing(p, cov.cap, n), cov.cap));
       }
     }

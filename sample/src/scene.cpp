@@ -244,10 +244,11 @@ double Scene::distance_facing(const Vec3& p, double radius, const Vec3& normal) 
   return q.found ? std::sqrt(q.best2) : std::numeric_limits<double>::infinity();
 }
 
-bool Scene::any_facing_within(const Vec3& p, double radius, const Vec3& normal) const {
+bool Scene::any_facing_within(const Vec3& p, double radius, const Vec3& normal, std::uint32_t* triangle) const {
   NearestQuery q{this, p, radius * radius};
   q.facing = &normal;
   point_query(impl_->scene, p, radius, any_triangle, &q);
+  if (q.found && triangle) *triangle = q.triangle;
   return q.found;
 }
 

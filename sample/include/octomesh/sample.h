@@ -119,8 +119,10 @@ class Scene {
   /// The same, counting only triangles that face the way of `normal` (a unit normal with
   /// normal . n >= 0): the distance to the nearest sheet facing that way.
   double distance_facing(const Vec3& local_point, double radius, const Vec3& normal) const;
-  /// Whether a triangle facing the way of `normal` lies within `radius`.
-  bool any_facing_within(const Vec3& local_point, double radius, const Vec3& normal) const;
+  /// Whether a triangle facing the way of `normal` lies within `radius` (its index goes to
+  /// *triangle when given).
+  bool any_facing_within(const Vec3& local_point, double radius, const Vec3& normal,
+                         std::uint32_t* triangle = nullptr) const;
   /// Appends every triangle that may lie within `radius` of the point (local
   /// coordinates): a superset, from the BVH's bounds; the caller tests them exactly.
   void triangles_near(const Vec3& local_point, double radius, std::vector<std::uint32_t>& out) const;
@@ -130,6 +132,8 @@ class Scene {
   const Vec3& centre() const { return centre_; }
   /// Unit normal of a triangle, from the double coordinates.
   Vec3 normal(std::uint32_t tri) const;
+  /// No triangle (for callers that remember one).
+  static constexpr std::uint32_t none = 0xFFFFFFFFu;
   /// Vertex of a triangle in local coordinates (double).
   Vec3 local_vertex(std::uint32_t tri, int corner) const {
     const std::uint32_t k = mesh_.tri[3 * tri + corner];
