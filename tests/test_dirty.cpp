@@ -366,6 +366,29 @@ TEST(FillHoles, HolesThatTouchAtAVertexAreTwoPatches) {
   }
 }
 
+TEST(FillHoles, APatchThatWouldCrossTheInputIsDropped) {
+  // A box missing its top, and a rod (a thin closed box) through the plane of the top:
+  // the top's patch would cut the rod, so it is dropped and the box stays open.
+  TriangleMesh open = test::make_box({0, 0, 0}, {1, 1, 1});
+  open.tri.erase(open.tri.begin() + 6 * 5, open.tri.begin() + 6 * 5 + 6);  // face 5: z = 1
+  const TriangleMesh rod = test::make_box({0.4, 0.4, 0.5}, {0.6, 0.6, 1.5});
+  for (bool crossed : {false, true}) {
+    SCOPED_TRACE(crossed);
+    TriangleMesh m = crossed ? test::joined(open, rod) : open;
+    orient_shells(m);
+    const std::size_t before = m.triangle_count();
+    HoleOptions o;
+    o.intersections = [](const TriangleMesh& mesh, const std::vector<std::uint8_t>& only) {
+      return self_intersecting_pairs(mesh, &only);
+    };
+    const HoleStats s = fill_holes(m, o);
+    EXPECT_EQ(s.loops, 1u);
+    EXPECT_EQ(s.filled, crossed ? 0u : 1u);
+    EXPECT_EQ(s.crossing, crossed ? 1u : 0u);
+    EXPECT_EQ(m.triangle_count(), before + (crossed ? 0u : 2u));
+  }
+}
+
 TEST(FillHoles, SheetsSlitsAndTangledLoopsAreLeftOpen) {
   // An open sheet (a square in a plane): its patch would lie on it, a solid of no volume.
   TriangleMesh sheet;

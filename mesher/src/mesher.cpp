@@ -133,6 +133,7 @@ Json holes_json(const HoleStats& h) {
            {{"tangled", h.tangled},
             {"too_long", h.too_long},
             {"no_patch", h.no_patch},
+            {"crossing", h.crossing},
             {"blocked", h.blocked},
             {"sheets", h.sheets},
             {"odd_edges", h.odd_edges}}}};
@@ -267,6 +268,9 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
     // quarter cell on average once closed is a sheet, not a solid with holes.
     HoleOptions ho;
     ho.min_thickness = target_spacing(bounds_of(p.mesh), o) / 4;
+    ho.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+      return self_intersecting_pairs(m, &only);
+    };
     TriangleMesh closed = p.mesh;
     p.holes = fill_holes(closed, ho);
     if (p.holes.filled > 0 || p.holes.slits > 0) {

@@ -175,7 +175,7 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
   stats.loops = loops.size();
   // Each loop's patch, as triangles of input vertices (empty: not filled).
   std::vector<std::vector<std::array<std::uint32_t, 3>>> patches(loops.size());
-  enum class Why : char { filled, slit, tangled, too_long, no_patch, blocked, sheet };
+  enum class Why : char { filled, slit, tangled, too_long, no_patch, crossing, blocked, sheet };
   std::vector<Why> why(loops.size(), Why::filled);
   tbb::parallel_for(std::size_t(0), loops.size(), [&](std::size_t i) {
     const Loop& loop = loops[i];
@@ -234,6 +234,25 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
       patches[i].push_back({loop.vertices[k[2]], loop.vertices[k[1]], loop.vertices[k[0]]});
     }
   });
+  // Patches that cross the input or each other (exact predicates, on the mesh welded as
+  // the loops were traced) are dropped.
+  if (options.intersections) {
+    TriangleMesh trial = mesh;
+    std::vector<std::size_t> loop_of;  // per patch triangle
+    for (std::size_t i = 0; i < loops.size(); ++i)
+      for (const auto& t : patches[i]) {
+        trial.tri.insert(trial.tri.end(), t.begin(), t.end());
+        loop_of.push_back(i);
+      }
+    if (!loop_of.empty()) {
+      const std::size_t first = mesh.triangle_count();
+      std::vector<std::uint8_t> fresh(trial.triangle_count(), 0);
+      std::fill(fresh.begin() + static_cast<std::ptrdiff_t>(first), fresh.end(), 1);
+      for (const auto& [f, g] : options.intersections(trial, fresh))
+        for (const std::size_t t : {f, g})
+          if (t >= first && why[loop_of[t - first]] == Why::filled) why[loop_of[t - first]] = Why::crossing;
+    }
+  }
   // Components (by shared vertices) with their patches: kept only where every loop of the
   // component is closed and the closed part has the thickness of a solid.
   std::vector<std::uint32_t> parent(mesh.vertex_count());
@@ -292,6 +311,7 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
       case Why::tangled: ++stats.tangled; break;
       case Why::too_long: ++stats.too_long; break;
       case Why::no_patch: ++stats.no_patch; break;
+      case Why::crossing: ++stats.crossing; break;
       case Why::blocked: ++stats.blocked; break;
       case Why::sheet: ++stats.sheets; break;
       default: break;

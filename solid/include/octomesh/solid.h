@@ -4,6 +4,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <utility>
 #include <vector>
 
 #include "octomesh/mesh.h"
@@ -49,6 +51,12 @@ struct HoleOptions {
   /// Loops that are not flat and longer than this are left to the winding number: the 3D
   /// search grows with about the square of the loop's length (2,000 edges: 1.7 s).
   std::size_t max_loop_vertices = 2000;
+  /// The pairs (f, g) of triangles of a mesh that intersect other than at shared vertices
+  /// and edges, with at least one of them flagged (the caller passes verify/'s exact test).
+  /// When given, a patch that crosses the input or another patch is dropped (its part
+  /// stays open); when empty, patches are not checked.
+  std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>
+      intersections;
 };
 struct HoleStats {
   std::size_t loops = 0;            ///< loops of boundary edges (edges of one face)
@@ -57,6 +65,7 @@ struct HoleStats {
   std::size_t tangled = 0;          ///< through a vertex with several boundary edges
   std::size_t too_long = 0;         ///< more than HoleOptions::max_loop_vertices
   std::size_t no_patch = 0;         ///< CGAL's hole filling found no triangulation
+  std::size_t crossing = 0;         ///< patched, but the patch crosses the input or another patch
   std::size_t blocked = 0;          ///< patched, but another loop of the same part stays open
   std::size_t sheets = 0;           ///< patched, but the closed part is thinner than min_thickness
   std::size_t odd_edges = 0;        ///< edges of three, five, ... faces (no loop runs through them)
@@ -69,7 +78,8 @@ struct HoleStats {
 /// boundary edge in and one out is triangulated by CGAL's hole filling (Liepa 2003, with
 /// the faces along the loop guiding the patch; no new vertices, no degenerate triangles),
 /// its triangles facing as the faces beside them, appended to the mesh. A part's patches
-/// are kept only when every loop of the part is closed and the closed part is at least
+/// are kept only when every loop of the part is closed, no patch crosses the input or
+/// another patch (HoleOptions::intersections), and the closed part is at least
 /// min_thickness thick on average; the rest is left open (for the winding number).
 /// Deterministic; the shells must be oriented first (orient_shells).
 HoleStats fill_holes(TriangleMesh& mesh, const HoleOptions& options);
