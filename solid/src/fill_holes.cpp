@@ -5,6 +5,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -38,12 +39,36 @@ Vec3 vertex(const TriangleMesh& m, std::uint32_t v) { return Vec3(m.xyz[3 * v], 
 /// two that run the same way, or a hole that touches itself.
 std::vector<Loop> boundary_loops(const TriangleMesh& m, std::vector<std::uint32_t>* odd_edges) {
   using Half = std::array<std::uint32_t, 3>;  // from, to, face
+  const std::size_t nh = 3 * m.triangle_count();
+  auto half = [&](std::size_t h) -> Half {
+    const std::size_t t = h / 3;
+    const int c = static_cast<int>(h % 3);
+    return {m.tri[3 * t + c], m.tri[3 * t + (c + 1) % 3], static_cast<std::uint32_t>(t)};
+  };
+  // The half-edges by their undirected edge: an edge of one face is a boundary edge, one
+  // of three, five, ... faces an odd edge.
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> undirected(nh);
+  tbb::parallel_for(std::size_t(0), nh, [&](std::size_t h) {
+    const Half e = half(h);
+    undirected[h] = {std::uint64_t(std::min(e[0], e[1])) << 32 | std::max(e[0], e[1]), static_cast<std::uint32_t>(h)};
+  });
+  tbb::parallel_sort(undirected.begin(), undirected.end());
+  std::vector<Half> boundary;
+  odd_edges->clear();
+  for (std::size_t i = 0; i < nh;) {
+    std::size_t j = i + 1;
+    while (j < nh && undirected[j].first == undirected[i].first) ++j;
+    if (j - i == 1)
+      boundary.push_back(half(undirected[i].second));
+    else if ((j - i) % 2 == 1)
+      odd_edges->push_back(static_cast<std::uint32_t>(undirected[i].first >> 32));
+    i = j;
+  }
+  undirected = {};
+  std::sort(boundary.begin(), boundary.end());
+  // The half-edges in order, for turning around a vertex where two holes touch (made only
+  // when some vertex has two boundary edges out).
   std::vector<Half> halves;
-  halves.reserve(3 * m.triangle_count());
-  for (std::size_t t = 0; t < m.triangle_count(); ++t)
-    for (int c = 0; c < 3; ++c)
-      halves.push_back({m.tri[3 * t + c], m.tri[3 * t + (c + 1) % 3], static_cast<std::uint32_t>(t)});
-  std::sort(halves.begin(), halves.end());
   auto range = [&](std::uint32_t from, std::uint32_t to) {
     return std::equal_range(halves.begin(), halves.end(), Half{from, to, 0},
                             [](const Half& x, const Half& y) { return x[0] != y[0] ? x[0] < y[0] : x[1] < y[1]; });
@@ -52,6 +77,12 @@ std::vector<Loop> boundary_loops(const TriangleMesh& m, std::vector<std::uint32_
     const auto r = range(from, to);
     return static_cast<std::size_t>(r.second - r.first);
   };
+  for (std::size_t i = 1; i < boundary.size() && halves.empty(); ++i)
+    if (boundary[i][0] == boundary[i - 1][0]) {
+      halves.resize(nh);
+      tbb::parallel_for(std::size_t(0), nh, [&](std::size_t h) { halves[h] = half(h); });
+      tbb::parallel_sort(halves.begin(), halves.end());
+    }
   auto third = [&](std::uint32_t face, std::uint32_t a, std::uint32_t b) {
     for (int c = 0; c < 3; ++c) {
       const std::uint32_t v = m.tri[3 * face + c];
@@ -59,16 +90,6 @@ std::vector<Loop> boundary_loops(const TriangleMesh& m, std::vector<std::uint32_
     }
     return a;
   };
-  // Boundary half-edges: no other face on the edge, either way.
-  std::vector<Half> boundary;
-  odd_edges->clear();
-  for (std::size_t i = 0; i < halves.size(); ++i) {
-    const Half& h = halves[i];
-    const std::size_t same = count(h[0], h[1]), back = count(h[1], h[0]);
-    if (same == 1 && back == 0) boundary.push_back(h);
-    const bool first = i == 0 || halves[i - 1][0] != h[0] || halves[i - 1][1] != h[1];
-    if (first && (same + back) % 2 == 1 && same + back > 1 && (h[0] < h[1] || back == 0)) odd_edges->push_back(h[0]);
-  }
   auto out_of = [&](std::uint32_t v) {
     return std::equal_range(boundary.begin(), boundary.end(), Half{v, 0, 0},
                             [](const Half& x, const Half& y) { return x[0] < y[0]; });
@@ -146,7 +167,7 @@ TriangleMesh welded(const TriangleMesh& mesh) {
   std::vector<std::uint32_t> order(mesh.vertex_count());
   std::iota(order.begin(), order.end(), 0u);
   auto key = [&](std::uint32_t v) { return std::array{mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]}; };
-  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
     const auto ka = key(a), kb = key(b);
     return ka != kb ? ka < kb : a < b;
   });
