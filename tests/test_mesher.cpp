@@ -247,6 +247,35 @@ TriangleMesh hollow_box(double w) {
   return test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
 }
 
+// A plate a tenth of a cell thick, tilted against the axes: the top-down build refines
+// below the cell until its vertices see both faces, and where its budget stops it (here
+// at N = 16 and 20, where the plate's area is large against the count of nodes at the
+// cell) the node becomes a leaf with one vertex. Before, such a node whose corners agreed
+// was dropped, and the quads of the finer leaves beside it that needed its vertex were
+// missing: the output was open (at N = 64 too: 2.5M triangles, not closed).
+TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.2, Vec3::UnitZ()) * Eigen::AngleAxisd(0.3, Vec3::UnitY()) *
+                                Eigen::AngleAxisd(0.5, Vec3::UnitX()))
+                                   .toRotationMatrix();
+  for (const int n : {16, 20}) {
+    SCOPED_TRACE(n);
+    const TriangleMesh plate = test::rotated(test::make_box({0, 0, 0}, {1, 0.6, 0.1 / n}), turn, Vec3::Zero());
+    MeshOptions o;
+    o.frame.resolution = n;
+    const MeshResult r = mesh(plate, o);
+    EXPECT_GT(r.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+    EXPECT_TRUE(c.manifold);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    EXPECT_LE(measure_distance(r.mesh, plate, d).hausdorff, r.cell);
+  }
+}
+
 TEST(Mesher, PartsTheOutputLostAreReported) {
   const double h = 1.0 / 64;
   MeshOptions o;

@@ -687,15 +687,15 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         build_stats_.stopped_level = L;
       if (build_stats_.stopped_level >= 0 && L >= build_stats_.stopped_level) {
         // Over the budget (at this level or above): not split for what the corners cannot
-        // see; a node with a sign change keeps one vertex, one without is dropped (lost,
-        // and reported as such by the coverage check). Below, only what one vertex per
+        // see; the node is a leaf with one vertex (the part its corners cannot see is
+        // lost, and reported as such by the coverage check). Also a node whose corners
+        // agree: it holds input, and finer leaves beside it can have sign changes on
+        // edges along its faces, whose quads need its vertex (dropped, it left holes: a
+        // plate a tenth of a cell thick came out open). Below, only what one vertex per
         // leaf needs splits.
-        const std::uint32_t s = 1u << (D - L);
         for (std::size_t n = 0; n < state.size(); ++n)
           if (state[n] == hidden) {
-            const auto p = demorton(candidates[n].code);
-            const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
-            state[n] = cc == 0 || cc == 255 ? absent : leaf;
+            state[n] = leaf;
             ++build_stats_.stopped_nodes;
           }
       }
