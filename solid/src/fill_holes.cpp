@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <exception>
 #include <numeric>
 #include <optional>
 
@@ -239,10 +240,14 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
       return;
     }
     std::vector<CGAL::Triple<int, int, int>> out;
-    CGAL::Polygon_mesh_processing::triangulate_hole_polyline(
-        points, thirds, std::back_inserter(out),
-        CGAL::parameters::use_2d_constrained_delaunay_triangulation(true).threshold_distance(
-            flat ? 1.01 * off_plane + 1e-300 : 0.0));
+    try {
+      CGAL::Polygon_mesh_processing::triangulate_hole_polyline(
+          points, thirds, std::back_inserter(out),
+          CGAL::parameters::use_2d_constrained_delaunay_triangulation(true).threshold_distance(
+              flat ? 1.01 * off_plane + 1e-300 : 0.0));
+    } catch (const std::exception&) {
+      out.clear();  // a failed precondition on a degenerate loop: no patch, the loop stays open
+    }
     if (out.size() + 2 != loop.vertices.size()) {
       why[i] = Why::no_patch;
       return;
