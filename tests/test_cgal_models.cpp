@@ -321,6 +321,12 @@ TEST(OpenModels, HolesClosedByPatchesAreCleanSolidsCoveringTheInput) {
         const DistanceReport dist = measure_distance(r.mesh, input, d);
         EXPECT_LE(dist.ref_to_mesh, r.cell);
         std::printf("%s N=256: %zu triangles, input -> output %.2f cells\n", name, c.triangles, dist.ref_to_mesh / r.cell);
+        // The loops are patched in parallel: the same output on one thread.
+        MeshOptions one = o;
+        one.threads = 1;
+        const MeshResult serial = mesh(input, one);
+        EXPECT_EQ(serial.mesh.xyz, r.mesh.xyz);
+        EXPECT_EQ(serial.mesh.tri, r.mesh.tri);
       }
     }
   }
