@@ -637,15 +637,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | c.code))
       return split;
     // An edge crossed twice or more: its ends' signs do not show the surface there.
-    for (int a = 0; a < 3; ++a) {
-      const int au = (a + 1) % 3, av = (a + 2) % 3;
-      for (int e = 0; e < 4; ++e) {
-        std::array<std::uint32_t, 3> q = o;
-        q[au] += s * (e & 1);
-        q[av] += s * ((e >> 1) & 1);
-        if (grid.segment(a, q, s).size() >= 2) return topology_safe(grid, o, s, cc) ? hidden : split;
-      }
-    }
+    if (detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& q) { return grid.segment(a, q, s).size() >= 2; }))
+      return topology_safe(grid, o, s, cc) ? hidden : split;
     if (!topology_safe(grid, o, s, cc)) return split;
     if (L >= target) return leaf;
     // Above the target cell: the input's pieces in the box must fit one vertex.

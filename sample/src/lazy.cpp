@@ -74,21 +74,6 @@ int clip(const Vec3* p, int n, int axis, double c, int keep, Vec3* out) {
   return m;
 }
 
-/// Calls f(axis, start) for the 12 edges of the node at o of size s (start: the edge's
-/// lower end) until f returns true; returns whether it did.
-template <class F>
-bool each_edge(const std::array<std::uint32_t, 3>& o, std::uint32_t s, F&& f) {
-  for (int a = 0; a < 3; ++a) {
-    const int au = (a + 1) % 3, av = (a + 2) % 3;
-    for (int e = 0; e < 4; ++e) {
-      std::array<std::uint32_t, 3> p = o;
-      p[au] += s * (e & 1);
-      p[av] += s * ((e >> 1) & 1);
-      if (f(a, p)) return true;
-    }
-  }
-  return false;
-}
 
 /// Per triangle, bit c set when its edge from corner c to c + 1 belongs to no other
 /// triangle (an odd count of triangles on the edge: a hole's rim).
@@ -302,7 +287,7 @@ bool LazyHermite::inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) cons
 
 bool LazyHermite::holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
   if (!winding_) return false;
-  return each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
+  return detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
     std::array<std::uint32_t, 3> q = p;
     q[a] += s;
     return q[a] <= frame_.cells(a) && segment(a, p, s).empty() &&
@@ -416,7 +401,7 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
   // The node's edges: their crossings where no piece was found, and on open input the
   // closing surface's crossing where an edge changes sign with none (with pieces: a
   // hole's rim, where the vertex belongs where the two meet).
-  each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
+  detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& p) {
     const std::span<const Crossing> on = segment(a, p, s);
     if (found.empty())
       for (const Crossing& c : on) {

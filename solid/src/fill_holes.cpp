@@ -153,10 +153,10 @@ bool is_slit(const TriangleMesh& m, const Loop& loop) {
   Vec3 area = Vec3::Zero();
   Vec3 lo = o, hi = o;
   for (std::size_t i = 0; i < loop.vertices.size(); ++i) {
-    const Vec3 a = vertex(m, loop.vertices[i]) - o, b = vertex(m, loop.vertices[(i + 1) % loop.vertices.size()]) - o;
-    area += a.cross(b);
-    lo = lo.cwiseMin(a + o);
-    hi = hi.cwiseMax(a + o);
+    const Vec3 p = vertex(m, loop.vertices[i]);
+    area += (p - o).cross(vertex(m, loop.vertices[(i + 1) % loop.vertices.size()]) - o);
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
   }
   const double size = (hi - lo).norm();
   return 0.5 * area.norm() <= 1e-9 * size * size;
@@ -226,10 +226,10 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
     Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
     Vec3 lo = vertex(mesh, loop.vertices[0]), hi = lo;
     for (std::uint32_t v : loop.vertices) {
-      const Vec3 d = vertex(mesh, v) - mean;
+      const Vec3 p = vertex(mesh, v), d = p - mean;
       scatter += d * d.transpose();
-      lo = lo.cwiseMin(d + mean);
-      hi = hi.cwiseMax(d + mean);
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
     }
     const Vec3 normal = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
     double off_plane = 0;
@@ -296,20 +296,19 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
   // Area and volume per component, the patches included (volume against the component's
   // root vertex, so the terms stay small).
   std::vector<double> area(mesh.vertex_count(), 0), volume(mesh.vertex_count(), 0);
+  // Adds a triangle to its component's sums; returns its area.
   auto add = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const std::uint32_t r = find(a);
     const Vec3 o = vertex(mesh, r), p = vertex(mesh, a) - o, q = vertex(mesh, b) - o, s = vertex(mesh, c) - o;
-    area[r] += 0.5 * (q - p).cross(s - p).norm();
+    const double da = 0.5 * (q - p).cross(s - p).norm();
+    area[r] += da;
     volume[r] += p.dot(q.cross(s)) / 6;
+    return da;
   };
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t) add(mesh.tri[3 * t], mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
   std::vector<double> patch_area(loops.size(), 0);
   for (std::size_t i = 0; i < loops.size(); ++i)
-    for (const auto& t : patches[i]) {
-      const double before = area[find(t[0])];
-      add(t[0], t[1], t[2]);
-      patch_area[i] = area[find(t[0])] - before + patch_area[i];
-    }
+    for (const auto& t : patches[i]) patch_area[i] += add(t[0], t[1], t[2]);
   for (std::size_t i = 0; i < loops.size(); ++i) {
     if (why[i] != Why::filled) continue;
     const std::uint32_t r = find(loops[i].vertices[0]);

@@ -235,6 +235,21 @@ struct SamplingStats {
 class WindingNumber;
 
 namespace detail {
+/// Calls f(axis, start) for the 12 edges of the node at o of size s (start: the edge's
+/// lower end) until f returns true; returns whether it did.
+template <class F>
+bool each_edge(const std::array<std::uint32_t, 3>& o, std::uint32_t s, F&& f) {
+  for (int a = 0; a < 3; ++a) {
+    const int au = (a + 1) % 3, av = (a + 2) % 3;
+    for (int e = 0; e < 4; ++e) {
+      std::array<std::uint32_t, 3> p = o;
+      p[au] += s * (e & 1);
+      p[av] += s * ((e >> 1) & 1);
+      if (f(a, p)) return true;
+    }
+  }
+  return false;
+}
 /// The corners' states of the cube with lowest vertex o and side s as an MC case (bit c
 /// set when corner c is inside), from any source with inside_or_outer.
 template <class Grid>
