@@ -127,6 +127,50 @@ std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
   return planes;
 }
 
+/// A length in cells ("0.5"), or absolute in the model's units with the suffix 'abs'
+/// ("2e-6abs"): sets one of the two and leaves the other.
+void cells_or_absolute(const char* option, const std::string& text, double& cells, double& absolute_value) {
+  const bool absolute = text.size() > 3 && text.compare(text.size() - 3, 3, "abs") == 0;
+  const std::string number = absolute ? text.substr(0, text.size() - 3) : text;
+  std::size_t used = 0;
+  double t = 0;
+  try {
+    t = std::stod(number, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != number.size() || !std::isfinite(t) || t <= 0)
+    throw CLI::ValidationError(option, "a positive number of cells, or a length followed by 'abs' (got '" + text + "')");
+  (absolute ? absolute_value : cells) = t;
+}
+
+/// Where each output triangle came from, as the output formats hold it: CAD input's B-rep
+/// face and body (PLY properties; OBJ groups named by body and face), else the input
+/// triangle (PLY); -1 where there is none (a patch over a hole).
+std::optional<octomesh::FaceData> face_data(const octomesh::MeshResult& r, const octomesh::CadModel* cad) {
+  auto column = [](const std::vector<std::uint32_t>& v) {
+    std::vector<std::int32_t> c(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i)
+      c[i] = v[i] == octomesh::MeshResult::no_source ? -1 : static_cast<std::int32_t>(v[i]);
+    return c;
+  };
+  octomesh::FaceData fd;
+  if (cad && !r.source_face.empty()) {
+    fd.properties = {{"cad_face", column(r.source_face)}, {"cad_body", column(r.source_body)}};
+    const std::size_t nf = cad->face_count();
+    for (std::size_t f = 0; f < nf; ++f)
+      fd.group_names.push_back(cad->bodies()[cad->body_of_face(f)].name + ":face_" + std::to_string(f));
+    fd.group_names.push_back("patch");
+    fd.group.resize(r.source_face.size());
+    for (std::size_t i = 0; i < r.source_face.size(); ++i)
+      fd.group[i] = r.source_face[i] == octomesh::MeshResult::no_source ? static_cast<std::uint32_t>(nf) : r.source_face[i];
+    return fd;
+  }
+  if (r.source_triangle.empty()) return std::nullopt;
+  fd.properties = {{"source_triangle", column(r.source_triangle)}};
+  return fd;
+}
+
 bool same_file(const std::string& a, const std::string& b) {
   std::error_code ec;
   return std::filesystem::exists(b, ec) && std::filesystem::equivalent(a, b, ec);
@@ -151,6 +195,7 @@ int run_mesh(MeshArgs& args) {
   }
   // Requirements and options are checked before any work, so a typo costs nothing.
   const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
+  const bool cad_input = octomesh::is_cad_path(args.input);
   const auto requirements = octomesh::parse_requirements(args.require, !vdb_input, true);
   octomesh::MeshOptions& o = args.options;
   o.method = args.method == "dmc" ? octomesh::Method::dmc : args.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
@@ -173,8 +218,11 @@ int run_mesh(MeshArgs& args) {
   printer.report("read", 0, 1);
   octomesh::ReadResult in;
   std::optional<octomesh::LevelSet> level_set;
+  std::optional<octomesh::CadModel> cad;
   if (vdb_input)
     level_set = octomesh::LevelSet::read(args.input);
+  else if (cad_input)
+    cad = octomesh::CadModel::read(args.input);
   else
     in = octomesh::read_mesh(args.input, as_read);
   if (!args.mesh_lines.empty()) {
@@ -182,7 +230,7 @@ int run_mesh(MeshArgs& args) {
     // The planes must enclose the model: said of the mesh-lines file, before any work
     // (a level set has its own voxels: the pipeline refuses the lines then).
     if (!vdb_input) try {
-        octomesh::Frame::from_planes(o.mesh_lines, octomesh::bounds_of(in.mesh));
+        octomesh::Frame::from_planes(o.mesh_lines, cad ? cad->bounds() : octomesh::bounds_of(in.mesh));
       } catch (const octomesh::GridError& e) {
         throw octomesh::InputError(args.mesh_lines, 0, e.what());
       }
@@ -192,8 +240,12 @@ int run_mesh(MeshArgs& args) {
   throw_if_interrupted();
 
   octomesh::MeshResult result = naming_the_input(args.input, [&] {
-    return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks) : octomesh::mesh(in.mesh, o, hooks);
+    return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks)
+           : cad     ? octomesh::mesh_cad(*cad, o, hooks)
+                     : octomesh::mesh(in.mesh, o, hooks);
   });
+  // CAD input: the tessellation is the input the report shows and the checks measured.
+  if (result.tessellation) in.mesh = std::move(*result.tessellation);
   lap();
   Json& stats = result.stats;
   stats["input"]["file"] = args.input;
@@ -205,7 +257,8 @@ int run_mesh(MeshArgs& args) {
     stats["vdb"]["file"] = args.vdb;
   }
   printer.report("write", 0, 1);
-  octomesh::write_mesh(args.output, result.mesh);
+  const std::optional<octomesh::FaceData> tags = face_data(result, cad ? &*cad : nullptr);
+  octomesh::write_mesh(args.output, result.mesh, tags ? &*tags : nullptr);
   const double write_seconds = lap();
   printer.report("write", 1, 1);
   Json times = {{"read", read_seconds}};
@@ -547,24 +600,26 @@ int main(int argc, char** argv) {
   mesh->add_option_function<std::string>(
           "--tolerance",
           [&m](const std::string& text) {
-            // T in cells, or T followed by "abs" in the model's units.
-            const bool absolute = text.size() > 3 && text.compare(text.size() - 3, 3, "abs") == 0;
-            const std::string number = absolute ? text.substr(0, text.size() - 3) : text;
-            std::size_t used = 0;
-            double t = 0;
-            try {
-              t = std::stod(number, &used);
-            } catch (const std::exception&) {
-              used = 0;
-            }
-            if (used != number.size() || !std::isfinite(t) || t <= 0)
-              throw CLI::ValidationError("--tolerance", "a positive number of cells, or a length followed by 'abs' (got '" +
-                                                            text + "')");
-            (absolute ? m.options.tolerance_absolute : m.options.tolerance) = t;
+            cells_or_absolute("--tolerance", text, m.options.tolerance, m.options.tolerance_absolute);
           },
           "top-down: the Hausdorff distance the output may have, in cells (default 0.5), or in the model's units "
           "with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's planes pass within half of it")
       ->type_name("T");
+  mesh->add_option_function<std::string>(
+          "--deflection",
+          [&m](const std::string& text) {
+            cells_or_absolute("--deflection", text, m.options.cad.deflection, m.options.cad.deflection_absolute);
+          },
+          "CAD input: the tessellation's largest distance from the B-rep, in cells (default 0.05), or in the "
+          "model's units with the suffix 'abs'")
+      ->type_name("D");
+  mesh->add_option("--cad-angle", m.options.cad.angle,
+                   "CAD input: the tessellation's largest angle between neighbouring normals, in degrees")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 90.0));
+  mesh->add_flag("--sources", m.options.sources,
+                 "tag each output triangle with the input triangle it lies on (PLY face property source_triangle); "
+                 "CAD input is always tagged with its B-rep face and body (PLY cad_face, cad_body; OBJ groups)");
   mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
   mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
   mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")

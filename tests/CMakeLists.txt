@@ -37,3 +37,17 @@ if(TARGET octomesh_verify)
   # sanitized build's model tests run with the rest through scripts/sanitize).
   gtest_discover_tests(octomesh_model_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS cgal-data)
 endif()
+
+# CAD input (OpenCASCADE): shapes made with OCCT's primitives and OCCT's sample parts
+# (scripts/fetch-occt-data). Its own binary and label: OCCT is not in the sanitized suite.
+if(OCTOMESH_HAVE_CAD)
+  find_package(OpenCASCADE QUIET)
+  add_executable(octomesh_cad_tests test_cad.cpp)
+  target_include_directories(octomesh_cad_tests SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+  target_link_libraries(octomesh_cad_tests PRIVATE octomesh::mesher octomesh::cad octomesh::verify octomesh::io
+                        TKPrim TKTopAlgo TKBRep TKGeomBase TKG3d TKMath TKernel GTest::gtest_main)
+  target_compile_definitions(octomesh_cad_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
+                             OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
+  add_dependencies(octomesh_cad_tests octomesh)
+  gtest_discover_tests(octomesh_cad_tests DISCOVERY_TIMEOUT 120 PROPERTIES LABELS cad)
+endif()

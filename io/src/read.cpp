@@ -52,7 +52,7 @@ bool zero_area(const TriangleMesh& m, std::uint32_t a, std::uint32_t b, std::uin
 
 }  // namespace
 
-void clean_triangles(TriangleMesh& mesh, ReadStats& stats) {
+void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint32_t>* kept) {
   // Each triangle's sorted corners; the first of equal keys is kept (a sort of the keys
   // with their indices finds the others: 1.3M triangles in 0.15 s, against 0.7 s through
   // a hash set).
@@ -80,6 +80,7 @@ void clean_triangles(TriangleMesh& mesh, ReadStats& stats) {
   }
   std::vector<std::pair<std::array<std::uint32_t, 3>, std::uint32_t>>().swap(keys);
   std::size_t out = 0;
+  if (kept) kept->clear();
   for (std::size_t t = 0; t < nt; ++t) {
     if (fate[t] == degenerate) {
       ++stats.degenerate_dropped;
@@ -90,6 +91,7 @@ void clean_triangles(TriangleMesh& mesh, ReadStats& stats) {
       continue;
     }
     for (int c = 0; c < 3; ++c) mesh.tri[out++] = mesh.tri[3 * t + c];
+    if (kept) kept->push_back(static_cast<std::uint32_t>(t));
   }
   mesh.tri.resize(out);
   // Drop vertices no triangle uses, so bounds and outputs see only the surface.

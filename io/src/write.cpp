@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <charconv>
 #include <bit>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -80,7 +81,7 @@ void append_number(std::string& out, double v) {
   out.append(buf, ptr);
 }
 
-void write_obj(TempFile& f, const TriangleMesh& m) {
+void write_obj(TempFile& f, const TriangleMesh& m, const FaceData* fd) {
   std::string s = "# octomesh\n";
   for (std::size_t v = 0; v < m.vertex_count(); ++v) {
     s += 'v';
@@ -91,7 +92,15 @@ void write_obj(TempFile& f, const TriangleMesh& m) {
     s += '\n';
     if (s.size() > (1 << 20)) f.write(s), s.clear();
   }
+  const bool groups = fd && !fd->group.empty();
   for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    if (groups && (t == 0 || fd->group[t] != fd->group[t - 1])) {
+      std::string name = fd->group[t] < fd->group_names.size() ? fd->group_names[fd->group[t]] : std::to_string(fd->group[t]);
+      for (char& c : name)
+        if (std::isspace(static_cast<unsigned char>(c))) c = '_';
+      (s += "g ") += name.empty() ? std::string("_") : name;
+      s += '\n';
+    }
     s += 'f';
     for (int k = 0; k < 3; ++k) (s += ' ') += std::to_string(m.tri[3 * t + k] + 1);
     s += '\n';
@@ -119,20 +128,27 @@ void write_off(TempFile& f, const TriangleMesh& m) {
   f.write(s);
 }
 
-void write_ply(TempFile& f, const TriangleMesh& m) {
+void write_ply(TempFile& f, const TriangleMesh& m, const FaceData* fd) {
   static_assert(std::endian::native == std::endian::little, "binary writers assume a little-endian host");
   f.write("ply\nformat binary_little_endian 1.0\ncomment octomesh\nelement vertex " + std::to_string(m.vertex_count()) +
           "\nproperty double x\nproperty double y\nproperty double z\nelement face " +
-          std::to_string(m.triangle_count()) + "\nproperty list uchar uint vertex_indices\nend_header\n");
+          std::to_string(m.triangle_count()) + "\nproperty list uchar uint vertex_indices\n");
+  const std::size_t columns = fd ? fd->properties.size() : 0;
+  for (std::size_t c = 0; c < columns; ++c) f.write("property int " + fd->properties[c].first + "\n");
+  f.write("end_header\n");
   // Doubles, as computed: rounded to floats, nearly flat neighbours can fold over each
   // other (adaptive DC's intersection-free pinion at N = 1024 had 5,795 pairs in floats).
   f.write(m.xyz.data(), m.xyz.size() * sizeof(double));
   std::vector<char> buf;
-  buf.reserve(13 * m.triangle_count());
+  buf.reserve((13 + 4 * columns) * m.triangle_count());
   for (std::size_t t = 0; t < m.triangle_count(); ++t) {
     buf.push_back(3);
     const char* p = reinterpret_cast<const char*>(&m.tri[3 * t]);
     buf.insert(buf.end(), p, p + 12);
+    for (std::size_t c = 0; c < columns; ++c) {
+      const char* v = reinterpret_cast<const char*>(&fd->properties[c].second[t]);
+      buf.insert(buf.end(), v, v + 4);
+    }
   }
   f.write(buf.data(), buf.size());
 }
@@ -161,18 +177,25 @@ void write_stl(TempFile& f, const TriangleMesh& m) {
 
 }  // namespace
 
-void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh) {
+void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, const FaceData* faces) {
   MeshFormat format;
   try {
     format = format_of(path);
   } catch (const InputError&) {
     throw OutputError(path, "unknown output format (use .obj, .ply, .stl or .off)");
   }
+  if (faces) {
+    for (const auto& [name, column] : faces->properties)
+      if (column.size() != mesh.triangle_count() || name.empty() || name.find_first_of(" \t\n") != std::string::npos)
+        throw OutputError(path, "face property '" + name + "' is not one value per triangle with a one-word name");
+    if (!faces->group.empty() && faces->group.size() != mesh.triangle_count())
+      throw OutputError(path, "the face groups are not one per triangle");
+  }
   TempFile f(path);
   switch (format) {
-    case MeshFormat::obj: write_obj(f, mesh); break;
+    case MeshFormat::obj: write_obj(f, mesh, faces); break;
     case MeshFormat::off: write_off(f, mesh); break;
-    case MeshFormat::ply: write_ply(f, mesh); break;
+    case MeshFormat::ply: write_ply(f, mesh, faces); break;
     case MeshFormat::stl: write_stl(f, mesh); break;
   }
   f.commit();

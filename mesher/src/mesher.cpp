@@ -3,9 +3,14 @@
 #include <sys/resource.h>
 #include <tbb/task_arena.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <mutex>
 
@@ -231,6 +236,7 @@ double target_spacing(const Bounds& b, const MeshOptions& o) {
 struct Prepared {
   TriangleMesh mesh;  // the input, as the checks measure against it
   ReadStats cleaned;
+  std::vector<std::uint32_t> kept;  // each triangle's index in the input as given
   OrientStats orientation;
   /// The input with its holes' patches appended (when any hole was filled): what is sampled.
   std::optional<TriangleMesh> closed;
@@ -254,7 +260,7 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
   Prepared p;
   p.mesh = input;
   p.cleaned.triangles_read = input.triangle_count();
-  detail::clean_triangles(p.mesh, p.cleaned);
+  detail::clean_triangles(p.mesh, p.cleaned, &p.kept);
   if (p.mesh.tri.empty())
     throw Error(ErrorKind::invalid_input, input.tri.empty() ? std::string("the mesh holds no triangles")
                                                             : "no valid triangle: all " +
@@ -376,8 +382,38 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   result.cell = frame.min_spacing();
 }
 
+/// Each output triangle's source: the input triangle nearest to its centroid (the lowest
+/// index among equally near ones, so the tags do not depend on the thread count), as its
+/// index in the input as given (`kept`); patches that closed holes are no source.
+void tag_sources(const TriangleMesh& reference, const std::vector<std::uint32_t>& kept, Run& run, MeshResult& result) {
+  run.stage("sources");
+  const Vec3 centre = bounds_centre(reference);
+  const Scene scene(reference, centre);
+  const TriangleMesh& out = result.mesh;
+  const std::size_t n = out.triangle_count();
+  const double radius = 4 * (bounds_of(reference).diagonal() + bounds_of(out).diagonal()) + 1;
+  result.source_triangle.assign(n, MeshResult::no_source);
+  const Tick tick = run.tick();
+  std::atomic<std::size_t> done{0};
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t t = r.begin(); t < r.end(); ++t) {
+      Vec3 c = Vec3::Zero();
+      for (int k = 0; k < 3; ++k) c += Vec3(out.xyz[3 * out.tri[3 * t + k]], out.xyz[3 * out.tri[3 * t + k] + 1],
+                                            out.xyz[3 * out.tri[3 * t + k] + 2]);
+      const std::uint32_t s = scene.nearest_index(c / 3 - centre, radius);
+      if (s != Scene::none && s < kept.size()) result.source_triangle[t] = kept[s];
+    }
+    tick(done += r.size(), n);
+  });
+  std::size_t untagged = 0;
+  for (std::uint32_t s : result.source_triangle) untagged += s == MeshResult::no_source;
+  result.stats["sources"] = {{"tagged", n - untagged}, {"untagged", untagged}};
+}
+
 /// The check (with the input as reference where there is one), then the times.
-void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result) {
+void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result,
+            const std::vector<std::uint32_t>* kept = nullptr) {
+  if (reference && kept && o.sources) tag_sources(*reference, *kept, run, result);
   if (reference && o.lost_distance > 0) {
     // Samples two cells apart (every input vertex among them), so a lost part two cells
     // long in some direction, or with a vertex of the input, is seen. Their number grows
@@ -634,13 +670,15 @@ void validate(const MeshOptions& o) {
   check_number(o.finest, "--finest", 1e-3, 1);
   check_number(o.tolerance, "--tolerance", 1e-6, 1e6);
   check_number(o.tolerance_absolute, "--tolerance", 0, 1e300);
+  check_number(o.cad.deflection, "--deflection", 1e-4, 10);
+  check_number(o.cad.deflection_absolute, "--deflection", 0, 1e300);
+  check_number(o.cad.angle, "--cad-angle", 0.5, 90);
 }
 
-MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
-  validate(options);
-  MeshResult result;
-  Run run(hooks);
-  in_arena(options.threads, [&] {
+namespace {
+
+/// mesh() within its arena and run.
+void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result) {
     run.stage("prepare");
     auto prepared = std::make_unique<Prepared>(prepare(input, options));
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
@@ -653,7 +691,7 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
     const char* bottom_up = bottom_up_reason(options, *prepared);
     if (!bottom_up) {
       mesh_top_down(*prepared, options, run, result);
-      finish(&prepared->mesh, options, run, result);
+      finish(&prepared->mesh, options, run, result, &prepared->kept);
       return;
     }
     const SampledInput s = sample_input(std::move(prepared), options, run, bytes_after_sampling(options));
@@ -670,7 +708,112 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
     }
     contour(*s.grid, s.scene.get(), options, run, result);
     if (result.stats.contains("octree")) result.stats["octree"]["build"] = {{"method", "bottom-up"}, {"why", bottom_up}};
-    finish(&in.mesh, options, run, result);
+    finish(&in.mesh, options, run, result, &in.kept);
+}
+
+}  // namespace
+
+MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
+  validate(options);
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] { mesh_soup(input, options, run, result); });
+  return result;
+}
+
+MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const RunHooks& hooks) {
+  validate(options);
+  MeshOptions o = options;
+  o.sources = true;
+  MeshResult result;
+  Run run(hooks);
+  in_arena(o.threads, [&] {
+    run.stage("tessellate");
+    const Bounds bounds = model.bounds();
+    double h = target_spacing(bounds, o);
+    if (!o.mesh_lines[0].empty()) {
+      h = std::numeric_limits<double>::infinity();
+      for (const auto& planes : o.mesh_lines)
+        for (std::size_t i = 1; i < planes.size(); ++i) h = std::min(h, planes[i] - planes[i - 1]);
+    }
+    TessellationOptions to;
+    to.deflection = o.cad.deflection_absolute > 0 ? o.cad.deflection_absolute : o.cad.deflection * h;
+    to.angle = o.cad.angle * M_PI / 180;
+    to.parallel = o.threads != 1;
+    Tessellation t = model.tessellate(to);
+    if (t.mesh.tri.empty())
+      throw InputError(model.path(), 0, "no face of the model could be tessellated (" + std::to_string(t.faces_without_triangles) + " faces)");
+    // The tessellation stays for the whole run: what follows may use the rest of the limit.
+    const double bytes = static_cast<double>(t.mesh.xyz.size() * sizeof(double) + t.mesh.tri.size() * sizeof(std::uint32_t) +
+                                             t.face_of_triangle.size() * sizeof(std::uint32_t));
+    const std::size_t limit = memory_limit(o);
+    detail::check_memory(limit, bytes, "the tessellation");
+    o.memory_limit = static_cast<double>(limit) - bytes;
+    mesh_soup(t.mesh, o, run, result);
+    result.stats["tessellation"] = {{"deflection", to.deflection},
+                                    {"deflection_cells", to.deflection / h},
+                                    {"angle_degrees", o.cad.angle},
+                                    {"triangles", t.mesh.triangle_count()},
+                                    {"vertices", t.mesh.vertex_count()},
+                                    {"faces_without_triangles", t.faces_without_triangles},
+                                    {"bytes", bytes}};
+    // Faces and bodies of the output triangles, and how much of the output each holds.
+    const std::size_t nf = model.face_count(), nb = model.bodies().size();
+    const TriangleMesh& out = result.mesh;
+    result.source_face.assign(out.triangle_count(), MeshResult::no_source);
+    result.source_body.assign(out.triangle_count(), MeshResult::no_source);
+    std::vector<std::size_t> face_tris(nf, 0), body_tris(nb, 0);
+    std::vector<double> face_area(nf, 0.0), body_area(nb, 0.0);
+    std::size_t untagged = 0;
+    for (std::size_t i = 0; i < out.triangle_count(); ++i) {
+      const std::uint32_t s = result.source_triangle[i];
+      if (s == MeshResult::no_source) {
+        ++untagged;
+        continue;
+      }
+      const std::uint32_t f = t.face_of_triangle[s];
+      const std::uint32_t b = static_cast<std::uint32_t>(model.body_of_face(f));
+      result.source_face[i] = f;
+      result.source_body[i] = b;
+      const Vec3 p0(out.xyz[3 * out.tri[3 * i]], out.xyz[3 * out.tri[3 * i] + 1], out.xyz[3 * out.tri[3 * i] + 2]);
+      const Vec3 p1(out.xyz[3 * out.tri[3 * i + 1]], out.xyz[3 * out.tri[3 * i + 1] + 1], out.xyz[3 * out.tri[3 * i + 1] + 2]);
+      const Vec3 p2(out.xyz[3 * out.tri[3 * i + 2]], out.xyz[3 * out.tri[3 * i + 2] + 1], out.xyz[3 * out.tri[3 * i + 2] + 2]);
+      const double a = 0.5 * (p1 - p0).cross(p2 - p0).norm();
+      ++face_tris[f], ++body_tris[b];
+      face_area[f] += a, body_area[b] += a;
+    }
+    Json faces = Json::array(), bodies = Json::array();
+    std::size_t faces_without_output = 0;
+    for (std::size_t f = 0; f < nf; ++f) {
+      faces_without_output += face_tris[f] == 0;
+      faces.push_back({{"body", model.body_of_face(f)},
+                       {"area", model.face_area(f)},
+                       {"output_triangles", face_tris[f]},
+                       {"output_area", face_area[f]}});
+    }
+    for (std::size_t b = 0; b < nb; ++b) {
+      const CadBody& body = model.bodies()[b];
+      bodies.push_back({{"name", body.name},
+                        {"kind", kind_name(body.kind)},
+                        {"faces", body.faces},
+                        {"output_triangles", body_tris[b]},
+                        {"output_area", body_area[b]}});
+    }
+    const CadSewing& sewing = model.sewing();
+    Json& cad = result.stats["input"]["cad"];
+    cad = {{"format", model.format()},
+           {"unit", model.unit()},
+           {"coordinates_unit", model.coordinates_unit()},
+           {"bodies", nb},
+           {"faces", nf},
+           {"sewing",
+            {{"faces", sewing.faces}, {"bodies", sewing.bodies}, {"free_edges", sewing.free_edges},
+             {"tolerance", sewing.tolerance}}}};
+    result.stats["sources"]["untagged"] = untagged;
+    result.stats["sources"]["faces_without_output"] = faces_without_output;
+    result.stats["sources"]["bodies"] = bodies;
+    result.stats["sources"]["faces"] = faces;
+    result.tessellation = std::move(t.mesh);
   });
   return result;
 }

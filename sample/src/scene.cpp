@@ -76,6 +76,21 @@ bool nearest_triangle(RTCPointQueryFunctionArguments* args) {
   return true;
 }
 
+/// The nearest triangle, the lowest index at equal distances.
+bool nearest_lowest(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<NearestQuery*>(args->userPtr);
+  const std::uint32_t t = args->primID;
+  const Vec3 x = closest_point_on_triangle(q->p, q->scene->local_vertex(t, 0), q->scene->local_vertex(t, 1),
+                                           q->scene->local_vertex(t, 2));
+  const double d2 = (x - q->p).squaredNorm();
+  if (d2 > q->best2 || (q->found && d2 == q->best2 && t > q->triangle)) return false;
+  q->best2 = d2;
+  q->found = true;
+  q->triangle = t;
+  args->query->radius = std::min(args->query->radius, static_cast<float>(std::sqrt(d2) * (1 + 1e-6) + 1e-30));
+  return true;
+}
+
 /// Any triangle within the query's radius: the first found ends the search.
 bool any_triangle(RTCPointQueryFunctionArguments* args) {
   auto* q = static_cast<NearestQuery*>(args->userPtr);
@@ -235,6 +250,12 @@ bool Scene::closest_within(const Vec3& p, double radius, Vec3& closest) const {
   point_query(impl_->scene, p, radius, nearest_triangle, &q);
   if (q.found) closest = q.closest;
   return q.found;
+}
+
+std::uint32_t Scene::nearest_index(const Vec3& p, double radius) const {
+  NearestQuery q{this, p, radius * radius};
+  point_query(impl_->scene, p, radius, nearest_lowest, &q);
+  return q.found ? q.triangle : none;
 }
 
 double Scene::distance_facing(const Vec3& p, double radius, const Vec3& normal) const {

@@ -7,10 +7,13 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "octomesh/error.h"
 #include "octomesh/mesh.h"
@@ -66,17 +69,30 @@ ReadResult read_mesh(const std::filesystem::path& path, const ReadOptions& optio
 ReadResult read_mesh_data(std::string_view data, MeshFormat format, const std::filesystem::path& path,
                           const ReadOptions& options = {});
 
+/// Data of each triangle written with a mesh (where each came from): PLY face properties
+/// and OBJ groups. STL and OFF hold neither and get none.
+struct FaceData {
+  /// Named integer columns of one value per triangle: `property int NAME` of PLY's faces.
+  std::vector<std::pair<std::string, std::vector<std::int32_t>>> properties;
+  /// OBJ: each triangle's group (an index into group_names), a `g` line where it changes
+  /// (whitespace in names becomes '_'). Empty: no groups.
+  std::vector<std::uint32_t> group;
+  std::vector<std::string> group_names;
+};
+
 /// Writes a mesh (format by extension: OBJ and OFF text with round-trip doubles, PLY
 /// binary in doubles, STL binary in floats, the one format that cannot hold doubles) to
 /// a temporary file beside `path`, then renames it into place. On failure the target is untouched and no temporary is left.
-void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh);
+/// `faces` (optional): per-triangle data, each column one value per triangle.
+void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, const FaceData* faces = nullptr);
 
 /// Writes bytes (a JSON or HTML report) the same safe way: temporary file, then rename.
 void write_file(const std::filesystem::path& path, std::string_view contents);
 
 namespace detail {
-/// Removes degenerate and duplicate triangles and unused vertices, counting them.
-void clean_triangles(TriangleMesh& mesh, ReadStats& stats);
+/// Removes degenerate and duplicate triangles and unused vertices, counting them; the
+/// order of the rest is kept, and `kept` (when given) gets each one's index before.
+void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint32_t>* kept = nullptr);
 }  // namespace detail
 
 }  // namespace octomesh

@@ -6,6 +6,8 @@
 //                   Hermite data -> octree -> DC (refined, self-intersections removed),
 //                   DMC or MC -> MeshResult (mesh and the `--stats` JSON)
 //   mesh_level_set  a level set's zero crossings as the Hermite data, then the same
+//   mesh_cad        a B-rep (STEP, IGES, BREP): tessellated at a deflection tied to the
+//                   cell, then as mesh, each output triangle tagged with its B-rep face
 //   level_set       the input's narrow band of exact signed distances (OpenVDB)
 //   check_report    the `octomesh check` report of any mesh, with distances to a reference
 //
@@ -14,6 +16,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <cstddef>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -22,6 +25,7 @@
 #include <string_view>
 #include <vector>
 
+#include "octomesh/cad.h"
 #include "octomesh/contour.h"
 #include "octomesh/error.h"
 #include "octomesh/mesh.h"
@@ -90,6 +94,19 @@ struct MeshOptions {
   double lost_distance = 1;
   /// > 0: also make the input's level set with this half-width in voxels (MeshResult::level_set).
   double level_set_band = 0;
+  /// Tag every output triangle with the input triangle it lies on (MeshResult::source_triangle:
+  /// the input triangle nearest to its centroid, an Embree point query). Always on for CAD input.
+  bool sources = false;
+  /// CAD input (mesh_cad): the tessellation that stands in for the B-rep.
+  struct Cad {
+    /// Largest distance of a tessellation triangle from its face, in cells (deflection_absolute
+    /// > 0: in the model's coordinates instead): well inside the mesher's own tolerance, so
+    /// the tessellation adds little to the output's error.
+    double deflection = 0.05;
+    double deflection_absolute = 0;
+    /// Largest angle between neighbouring tessellation normals, in degrees.
+    double angle = 20;
+  } cad;
 };
 
 /// Throws Error(invalid_options) naming the first option that is out of range or not finite.
@@ -112,12 +129,27 @@ struct MeshResult {
   Json stats;
   double cell = 0;                    ///< the cell of the target resolution (the grid spacing of bottom-up runs)
   std::optional<LevelSet> level_set;  ///< with MeshOptions::level_set_band > 0
+  /// Where each output triangle came from (MeshOptions::sources, CAD input): the index of
+  /// its input triangle (the input as given, before degenerate faces were dropped), or
+  /// no_source where it is nearest to a patch that closed a hole.
+  std::vector<std::uint32_t> source_triangle;
+  /// CAD input: the B-rep face and body (CadModel's indices) of each output triangle.
+  std::vector<std::uint32_t> source_face, source_body;
+  /// CAD input: the tessellation that was meshed (and that the checks measured against).
+  std::optional<TriangleMesh> tessellation;
+  static constexpr std::uint32_t no_source = 0xFFFFFFFFu;
 };
 
 /// Meshes a triangle soup: degenerate and duplicate triangles dropped, shells oriented,
 /// then the run the options describe. Throws Error: invalid_input (no triangle, or a
 /// surface that encloses no solid), invalid_options, resource_limit, cancelled, internal.
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
+
+/// Meshes a B-rep (CadModel, cad/): tessellated (stage "tessellate") at options.cad's
+/// deflection, then meshed as mesh() meshes a soup, every output triangle tagged with its
+/// B-rep face and body (source_face, source_body; stats "input.cad" and "sources").
+/// Throws as mesh() does; InputError when the tessellation fails.
+MeshResult mesh_cad(const CadModel& model, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
 /// Meshes the zero level of a level set (its zero crossings are the Hermite data; DMC
 /// meshes its zero surface at voxel resolution again). The grid is the level set's own:

@@ -112,6 +112,10 @@ class Scene {
   double distance_within(const Vec3& local_point, double radius) const;
   /// The closest point of the input (local coordinates) when within `radius`.
   bool closest_within(const Vec3& local_point, double radius, Vec3& closest) const;
+  /// The input triangle nearest to the point (local coordinates) within `radius`, the
+  /// lowest index among equally near ones (so the answer does not depend on the BVH's
+  /// traversal); Scene::none when no triangle is within it.
+  std::uint32_t nearest_index(const Vec3& local_point, double radius) const;
   /// Whether some input triangle lies within `radius` of the point (local coordinates):
   /// distance_within(p, radius) <= radius, stopping at the first triangle found (its
   /// index goes to *triangle when given).

@@ -1,0 +1,21 @@
+# CAD input: OpenCASCADE stays in src/cad.cpp. Without it (OCTOMESH_CAD=OFF, or the
+# packages missing) the module still builds and says that CAD input is not available.
+option(OCTOMESH_CAD "Read STEP, IGES and BREP files with OpenCASCADE (when found)" ON)
+if(OCTOMESH_CAD)
+  find_package(OpenCASCADE QUIET)
+endif()
+if(OCTOMESH_CAD AND OpenCASCADE_FOUND)
+  message(STATUS "octomesh: CAD input with OpenCASCADE ${OpenCASCADE_VERSION}")
+  add_library(octomesh_cad src/cad_common.cpp src/cad.cpp)
+  target_include_directories(octomesh_cad SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+  target_link_libraries(octomesh_cad PRIVATE TKXDESTEP TKXDEIGES TKSTEP TKIGES TKXSBase TKXCAF TKLCAF TKCAF TKCDF
+                        TKMesh TKBRep TKTopAlgo TKGeomAlgo TKGeomBase TKG3d TKG2d TKMath TKernel TBB::tbb)
+  set(OCTOMESH_HAVE_CAD ON PARENT_SCOPE)
+else()
+  message(STATUS "octomesh: CAD input not available (OpenCASCADE not found: install libocct-data-exchange-dev)")
+  add_library(octomesh_cad src/cad_common.cpp src/cad_unavailable.cpp)
+  set(OCTOMESH_HAVE_CAD OFF PARENT_SCOPE)
+endif()
+add_library(octomesh::cad ALIAS octomesh_cad)
+target_include_directories(octomesh_cad PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(octomesh_cad PUBLIC octomesh::io)

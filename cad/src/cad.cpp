@@ -1,0 +1,567 @@
+// CadModel with OpenCASCADE: STEP and IGES through the XCAF readers (assembly
+// structure, names, units), BREP through BRepTools; tessellation by BRepMesh.
+#include <BRepBndLib.hxx>
+#include <BRepBuilderAPI_Sewing.hxx>
+#include <BRepGProp.hxx>
+#include <BRepMesh_IncrementalMesh.hxx>
+#include <BRepTools.hxx>
+#include <BRep_Builder.hxx>
+#include <BRep_Tool.hxx>
+#include <Bnd_Box.hxx>
+#include <GProp_GProps.hxx>
+#include <IFSelect_ReturnStatus.hxx>
+#include <IGESCAFControl_Reader.hxx>
+#include <IGESData_GlobalSection.hxx>
+#include <IGESData_IGESModel.hxx>
+#include <IMeshTools_Parameters.hxx>
+#include <Interface_Static.hxx>
+#include <Message.hxx>
+#include <Message_Messenger.hxx>
+#include <Message_PrinterOStream.hxx>
+#include <Poly_PolygonOnTriangulation.hxx>
+#include <Poly_Triangulation.hxx>
+#include <STEPCAFControl_Reader.hxx>
+#include <STEPControl_Reader.hxx>
+#include <Standard_Failure.hxx>
+#include <TColStd_SequenceOfAsciiString.hxx>
+#include <TDF_Label.hxx>
+#include <TDF_LabelSequence.hxx>
+#include <TDataStd_Name.hxx>
+#include <TDocStd_Document.hxx>
+#include <TopExp_Explorer.hxx>
+#include <TopTools_DataMapOfShapeInteger.hxx>
+#include <TopTools_IndexedMapOfShape.hxx>
+#include <TopoDS.hxx>
+#include <TopoDS_Compound.hxx>
+#include <TopoDS_Edge.hxx>
+#include <TopoDS_Face.hxx>
+#include <XCAFApp_Application.hxx>
+#include <XCAFDoc_DocumentTool.hxx>
+#include <XCAFDoc_ShapeTool.hxx>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <unordered_map>
+
+#include "octomesh/cad.h"
+#include "octomesh/io.h"
+
+namespace octomesh {
+
+struct CadModel::Impl {
+  std::filesystem::path path;
+  std::string format, unit, coordinates_unit;
+  std::vector<CadBody> bodies;
+  std::vector<TopoDS_Shape> body_shapes;
+  std::vector<TopoDS_Face> faces; // oriented as in their body
+  std::vector<std::uint32_t> face_body;
+  std::vector<double> face_area;
+  TopoDS_Compound shape; // every body, located
+  double resolution = 0; // the file's own tolerance (IGES), 0: none
+  CadSewing sewing;
+  Bounds bounds;
+};
+
+namespace {
+
+/// OpenCASCADE's readers print to stdout through the default messenger; a
+/// library does not print, so its printers go (once, for the process).
+void silence_occt() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    const Handle(Message_Messenger) &m = Message::DefaultMessenger();
+    m->RemovePrinters(STANDARD_TYPE(Message_PrinterOStream));
+  });
+}
+
+std::string lower_extension(const std::filesystem::path &p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) {
+    return static_cast<char>(std::tolower(c));
+  });
+  return e;
+}
+
+std::string label_name(const TDF_Label &label) {
+  Handle(TDataStd_Name) n;
+  if (label.IsNull() || !label.FindAttribute(TDataStd_Name::GetID(), n))
+    return {};
+  return TCollection_AsciiString(n->Get(), '?').ToCString();
+}
+
+/// Collects the bodies of a model: solids, then shells in no solid, then faces
+/// in no shell, each with its faces (oriented as the body has them).
+class BodyCollector {
+public:
+  explicit BodyCollector(CadModel::Impl &m) : m_(m) {
+    builder_.MakeCompound(m_.shape);
+  }
+
+  void add(const TopoDS_Shape &shape, const std::string &name) {
+    if (shape.IsNull())
+      return;
+    std::vector<std::pair<CadBody::Kind, TopoDS_Shape>> found;
+    for (TopExp_Explorer e(shape, TopAbs_SOLID); e.More(); e.Next())
+      found.emplace_back(CadBody::Kind::solid, e.Current());
+    for (TopExp_Explorer e(shape, TopAbs_SHELL, TopAbs_SOLID); e.More();
+         e.Next())
+      found.emplace_back(CadBody::Kind::shell, e.Current());
+    for (TopExp_Explorer e(shape, TopAbs_FACE, TopAbs_SHELL); e.More();
+         e.Next())
+      found.emplace_back(CadBody::Kind::face, e.Current());
+    for (std::size_t i = 0; i < found.size(); ++i) {
+      const auto &[kind, body] = found[i];
+      CadBody b;
+      b.kind = kind;
+      if (name.empty())
+        b.name = std::string(kind_name(kind)) + " " +
+                 std::to_string(m_.bodies.size() + 1);
+      else
+        b.name = found.size() > 1 ? name + " #" + std::to_string(i + 1) : name;
+      b.faces = 0;
+      for (TopExp_Explorer e(body, TopAbs_FACE); e.More(); e.Next()) {
+        const Standard_Integer before = seen_.Extent();
+        if (seen_.Add(e.Current()) <= before)
+          continue; // already in an earlier body
+        m_.faces.push_back(TopoDS::Face(e.Current()));
+        m_.face_body.push_back(static_cast<std::uint32_t>(m_.bodies.size()));
+        ++b.faces;
+      }
+      builder_.Add(m_.shape, body);
+      m_.bodies.push_back(std::move(b));
+      m_.body_shapes.push_back(body);
+    }
+  }
+
+private:
+  CadModel::Impl &m_;
+  BRep_Builder builder_;
+  TopTools_IndexedMapOfShape
+      seen_; // faces by TShape and location (not orientation)
+};
+
+/// Walks an XCAF document's assembly tree: each simple shape, moved to where
+/// its instance puts it, named by its instance (or else its product).
+void collect_document(const Handle(TDocStd_Document) & doc,
+                      BodyCollector &out) {
+  const Handle(XCAFDoc_ShapeTool) tool =
+      XCAFDoc_DocumentTool::ShapeTool(doc->Main());
+  TDF_LabelSequence roots;
+  tool->GetFreeShapes(roots);
+  auto visit = [&](auto &&self, const TDF_Label &label,
+                   const TopLoc_Location &location,
+                   const std::string &outer) -> void {
+    TDF_Label prototype = label;
+    TopLoc_Location here = location;
+    if (XCAFDoc_ShapeTool::IsReference(label)) {
+      XCAFDoc_ShapeTool::GetReferredShape(label, prototype);
+      here = location * XCAFDoc_ShapeTool::GetLocation(label);
+    }
+    std::string name = label_name(label);
+    if (name.empty())
+      name = label_name(prototype);
+    if (name.empty())
+      name = outer;
+    if (XCAFDoc_ShapeTool::IsAssembly(prototype)) {
+      TDF_LabelSequence components;
+      XCAFDoc_ShapeTool::GetComponents(prototype, components);
+      for (Standard_Integer i = 1; i <= components.Length(); ++i)
+        self(self, components.Value(i), here, name);
+      return;
+    }
+    TopoDS_Shape shape = XCAFDoc_ShapeTool::GetShape(prototype);
+    if (!here.IsIdentity())
+      shape = shape.Moved(here);
+    out.add(shape, name);
+  };
+  for (Standard_Integer i = 1; i <= roots.Length(); ++i)
+    visit(visit, roots.Value(i), TopLoc_Location(), std::string());
+}
+
+void read_step(CadModel::Impl &m) {
+  Handle(TDocStd_Document) doc;
+  XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
+  STEPCAFControl_Reader reader;
+  reader.SetNameMode(true);
+  reader.SetColorMode(false);
+  reader.SetLayerMode(false);
+  if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
+    throw InputError(
+        m.path, 0,
+        "not a readable STEP file (OpenCASCADE's STEP reader failed)");
+  TColStd_SequenceOfAsciiString length, angle, solid_angle;
+  reader.ChangeReader().FileUnits(length, angle, solid_angle);
+  if (length.Length() > 0)
+    m.unit = length.Value(1).ToCString();
+  if (!reader.Transfer(doc))
+    throw InputError(m.path, 0,
+                     "the STEP file's shapes could not be translated");
+  BodyCollector bodies(m);
+  collect_document(doc, bodies);
+  XCAFApp_Application::GetApplication()->Close(doc);
+}
+
+void read_iges(CadModel::Impl &m) {
+  Handle(TDocStd_Document) doc;
+  XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
+  IGESCAFControl_Reader reader;
+  reader.SetNameMode(true);
+  reader.SetColorMode(false);
+  reader.SetLayerMode(false);
+  if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
+    throw InputError(
+        m.path, 0,
+        "not a readable IGES file (OpenCASCADE's IGES reader failed)");
+  if (const Handle(IGESData_IGESModel) model = reader.IGESModel();
+      !model.IsNull()) {
+    const Handle(TCollection_HAsciiString) u =
+        model->GlobalSection().UnitName();
+    if (!u.IsNull())
+      m.unit = u->ToCString();
+    m.resolution = model->GlobalSection().Resolution();
+  }
+  if (!reader.Transfer(doc))
+    throw InputError(m.path, 0,
+                     "the IGES file's shapes could not be translated");
+  BodyCollector bodies(m);
+  collect_document(doc, bodies);
+  XCAFApp_Application::GetApplication()->Close(doc);
+}
+
+void read_brep(CadModel::Impl &m) {
+  // OCCT's BREP reader prints to stdout on a file that is not one: look at its
+  // header first.
+  {
+    std::ifstream in(m.path, std::ios::binary);
+    std::string head(256, '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<std::size_t>(in.gcount()));
+    if (head.find("CASCADE Topology") == std::string::npos)
+      throw InputError(m.path, 1,
+                       "not a BREP file (no 'CASCADE Topology' header)");
+  }
+  TopoDS_Shape shape;
+  BRep_Builder builder;
+  if (!BRepTools::Read(shape, m.path.c_str(), builder) || shape.IsNull())
+    throw InputError(
+        m.path, 0,
+        "not a readable BREP file (OpenCASCADE's BRep reader failed)");
+  BodyCollector bodies(m);
+  bodies.add(shape, std::string());
+}
+
+/// Faces that are in no solid (IGES models are mostly loose faces; STEP and
+/// BREP files hold open shells) are sewn into shells where their edges meet
+/// within the file's tolerance (IGES: its resolution; at least 1e-6 of the
+/// model's diagonal), so their tessellation is one surface instead of patches
+/// with gaps between them. Solids are kept as they are. Sewn bodies keep the
+/// name their faces had when they all had one.
+void sew_open_bodies(CadModel::Impl &m, double diagonal) {
+  std::vector<std::size_t> open;
+  for (std::size_t b = 0; b < m.bodies.size(); ++b)
+    if (m.bodies[b].kind != CadBody::Kind::solid)
+      open.push_back(b);
+  if (open.empty())
+    return;
+  m.sewing.tolerance =
+      std::max(std::min(m.resolution, 1e-4 * diagonal), 1e-6 * diagonal);
+  BRepBuilderAPI_Sewing sewing(m.sewing.tolerance);
+  for (std::size_t b : open)
+    sewing.Add(m.body_shapes[b]);
+  sewing.Perform();
+  const TopoDS_Shape sewn = sewing.SewedShape();
+  if (sewn.IsNull())
+    return;
+  m.sewing.free_edges = static_cast<std::size_t>(sewing.NbFreeEdges());
+  // Which name each sewn face comes from.
+  TopTools_DataMapOfShapeInteger from;
+  std::size_t open_faces = 0;
+  for (std::size_t b : open)
+    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More();
+         e.Next(), ++open_faces) {
+      const TopoDS_Shape &f = e.Current();
+      from.Bind(sewing.IsModified(f) ? sewing.Modified(f) : f,
+                static_cast<Standard_Integer>(b));
+    }
+  CadModel::Impl old;
+  std::swap(old.bodies, m.bodies);
+  std::swap(old.body_shapes, m.body_shapes);
+  m.faces.clear();
+  m.face_body.clear();
+  m.shape = TopoDS_Compound();
+  BodyCollector again(m);
+  for (std::size_t b = 0; b < old.bodies.size(); ++b)
+    if (old.bodies[b].kind == CadBody::Kind::solid)
+      again.add(old.body_shapes[b], old.bodies[b].name);
+  const std::size_t first_sewn = m.bodies.size();
+  again.add(sewn, std::string());
+  for (std::size_t b = first_sewn; b < m.bodies.size(); ++b) {
+    std::string name;
+    bool one = true;
+    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More() && one;
+         e.Next()) {
+      const Standard_Integer *src = from.Seek(e.Current());
+      if (!src)
+        continue;
+      const std::string &n = old.bodies[static_cast<std::size_t>(*src)].name;
+      if (name.empty())
+        name = n;
+      one = name == n;
+    }
+    if (one && !name.empty())
+      m.bodies[b].name = name;
+  }
+  m.sewing.faces = open_faces;
+  m.sewing.bodies = m.bodies.size() - first_sewn;
+}
+
+} // namespace
+
+bool cad_available() { return true; }
+
+CadModel::CadModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CadModel::CadModel(CadModel &&) noexcept = default;
+CadModel &CadModel::operator=(CadModel &&) noexcept = default;
+CadModel::~CadModel() = default;
+
+CadModel CadModel::read(const std::filesystem::path &path) {
+  silence_occt();
+  auto m = std::make_unique<Impl>();
+  m->path = path;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(path, 0, "no such file");
+  const std::string ext = lower_extension(path);
+  try {
+    if (ext == ".step" || ext == ".stp") {
+      m->format = "step";
+      m->coordinates_unit = "mm";
+      read_step(*m);
+    } else if (ext == ".iges" || ext == ".igs") {
+      m->format = "iges";
+      m->coordinates_unit = "mm";
+      read_iges(*m);
+    } else if (ext == ".brep" || ext == ".brp") {
+      m->format = "brep";
+      read_brep(*m);
+    } else {
+      throw InputError(
+          path, 0, "not a CAD file (use .step, .stp, .iges, .igs or .brep)");
+    }
+  } catch (const Standard_Failure &e) {
+    throw InputError(path, 0,
+                     std::string("OpenCASCADE failed reading it: ") +
+                         e.GetMessageString());
+  }
+  if (m->faces.empty())
+    throw InputError(
+        path, 0, "the file holds no face (no solid, shell or surface to mesh)");
+  try {
+    Bnd_Box rough;
+    BRepBndLib::Add(m->shape, rough);
+    sew_open_bodies(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
+  } catch (const Standard_Failure &e) {
+    throw InputError(path, 0,
+                     std::string("OpenCASCADE failed sewing its faces: ") +
+                         e.GetMessageString());
+  }
+  // Face areas (parallel: each face is its own geometry).
+  m->face_area.assign(m->faces.size(), 0.0);
+  tbb::parallel_for(std::size_t(0), m->faces.size(), [&](std::size_t f) {
+    try {
+      GProp_GProps props;
+      BRepGProp::SurfaceProperties(m->faces[f], props);
+      m->face_area[f] = std::abs(props.Mass());
+    } catch (const Standard_Failure &) {
+      m->face_area[f] = std::numeric_limits<double>::quiet_NaN();
+    }
+  });
+  Bnd_Box box;
+  BRepBndLib::AddOptimal(m->shape, box, false, false);
+  if (box.IsVoid())
+    throw InputError(path, 0, "the file's faces have no extent");
+  double x0, y0, z0, x1, y1, z1;
+  box.Get(x0, y0, z0, x1, y1, z1);
+  for (double v : {x0, y0, z0, x1, y1, z1})
+    if (!std::isfinite(v) || std::abs(v) > ReadOptions{}.max_abs_coordinate)
+      throw InputError(path, 0,
+                       "the model is unbounded or has huge coordinates (an "
+                       "infinite surface?)");
+  m->bounds = Bounds{{x0, y0, z0}, {x1, y1, z1}};
+  return CadModel(std::move(m));
+}
+
+const std::filesystem::path &CadModel::path() const { return impl_->path; }
+const std::string &CadModel::format() const { return impl_->format; }
+const std::string &CadModel::unit() const { return impl_->unit; }
+const std::string &CadModel::coordinates_unit() const {
+  return impl_->coordinates_unit;
+}
+const std::vector<CadBody> &CadModel::bodies() const { return impl_->bodies; }
+std::size_t CadModel::face_count() const { return impl_->faces.size(); }
+std::size_t CadModel::body_of_face(std::size_t face) const {
+  return impl_->face_body.at(face);
+}
+double CadModel::face_area(std::size_t face) const {
+  return impl_->face_area.at(face);
+}
+Bounds CadModel::bounds() const { return impl_->bounds; }
+const CadSewing &CadModel::sewing() const { return impl_->sewing; }
+
+Tessellation CadModel::tessellate(const TessellationOptions &o) const {
+  if (!(o.deflection > 0) || !std::isfinite(o.deflection) || !(o.angle > 0) ||
+      !(o.angle < 3.2))
+    throw Error(
+        ErrorKind::invalid_options,
+        "the tessellation needs a deflection > 0 and an angle in (0, pi]");
+  Tessellation t;
+  t.deflection = o.deflection;
+  t.angle = o.angle;
+  try {
+    // The file's own triangulations (BREP files may hold coarse ones) are
+    // replaced.
+    BRepTools::Clean(impl_->shape);
+    IMeshTools_Parameters p;
+    p.Deflection = o.deflection;
+    p.Angle = o.angle;
+    p.Relative = false;
+    p.InParallel = o.parallel;
+    p.MinSize = o.deflection * 1e-3;
+    BRepMesh_IncrementalMesh mesher(impl_->shape, p);
+  } catch (const Standard_Failure &e) {
+    throw InputError(impl_->path, 0,
+                     std::string("OpenCASCADE failed tessellating it: ") +
+                         e.GetMessageString());
+  }
+  // Every face's nodes, then nodes joined where faces share an edge (its
+  // discretisation is one list of nodes on each face's triangulation, in the
+  // edge's order), then by equal position (vertices where edges meet; seams of
+  // periodic faces).
+  struct FaceMesh {
+    Handle(Poly_Triangulation) tri;
+    TopLoc_Location loc;
+    std::uint32_t first = 0;
+  };
+  std::vector<FaceMesh> fm(impl_->faces.size());
+  std::vector<gp_Pnt> nodes;
+  for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
+    fm[f].tri = BRep_Tool::Triangulation(impl_->faces[f], fm[f].loc);
+    fm[f].first = static_cast<std::uint32_t>(nodes.size());
+    if (fm[f].tri.IsNull() || fm[f].tri->NbTriangles() == 0) {
+      ++t.faces_without_triangles;
+      fm[f].tri.Nullify();
+      continue;
+    }
+    const gp_Trsf &trsf = fm[f].loc.Transformation();
+    for (Standard_Integer n = 1; n <= fm[f].tri->NbNodes(); ++n)
+      nodes.push_back(fm[f].tri->Node(n).Transformed(trsf));
+  }
+  std::vector<std::uint32_t> parent(nodes.size());
+  for (std::uint32_t i = 0; i < parent.size(); ++i)
+    parent[i] = i;
+  auto root = [&](std::uint32_t i) {
+    while (parent[i] != i)
+      i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  auto join = [&](std::uint32_t a, std::uint32_t b) {
+    a = root(a), b = root(b);
+    if (a != b)
+      parent[std::max(a, b)] = std::min(a, b);
+  };
+  {
+    TopTools_IndexedMapOfShape edges;
+    std::vector<std::vector<std::vector<std::uint32_t>>>
+        on_edge; // per edge: each face's node list
+    for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
+      if (fm[f].tri.IsNull())
+        continue;
+      for (TopExp_Explorer e(impl_->faces[f], TopAbs_EDGE); e.More();
+           e.Next()) {
+        const TopoDS_Edge &edge = TopoDS::Edge(e.Current());
+        const Handle(Poly_PolygonOnTriangulation) &p =
+            BRep_Tool::PolygonOnTriangulation(edge, fm[f].tri, fm[f].loc);
+        if (p.IsNull())
+          continue;
+        const Standard_Integer k = edges.Add(edge);
+        if (static_cast<std::size_t>(k) > on_edge.size())
+          on_edge.resize(static_cast<std::size_t>(k));
+        std::vector<std::uint32_t> list;
+        for (Standard_Integer n = 1; n <= p->NbNodes(); ++n)
+          list.push_back(fm[f].first +
+                         static_cast<std::uint32_t>(p->Node(n) - 1));
+        on_edge[static_cast<std::size_t>(k - 1)].push_back(std::move(list));
+      }
+    }
+    for (auto &lists : on_edge)
+      for (std::size_t i = 1; i < lists.size(); ++i) {
+        std::vector<std::uint32_t> &a = lists[0];
+        std::vector<std::uint32_t> &b = lists[i];
+        if (a.size() != b.size() || a.empty())
+          continue; // not one discretisation: left to the position weld
+        const bool reverse = nodes[a.front()].SquareDistance(nodes[b.front()]) >
+                             nodes[a.front()].SquareDistance(nodes[b.back()]);
+        for (std::size_t n = 0; n < a.size(); ++n)
+          join(a[n], reverse ? b[b.size() - 1 - n] : b[n]);
+      }
+  }
+  struct Key {
+    double x, y, z;
+    bool operator==(const Key &k) const {
+      return x == k.x && y == k.y && z == k.z;
+    }
+  };
+  struct KeyHash {
+    std::size_t operator()(const Key &k) const {
+      auto bits = [](double d) {
+        std::uint64_t u;
+        d = d == 0 ? 0.0 : d; // -0 and +0 weld
+        std::memcpy(&u, &d, sizeof u);
+        return u;
+      };
+      std::uint64_t h = bits(k.x) * 0x9E3779B97F4A7C15ull;
+      h = (h ^ bits(k.y)) * 0x9E3779B97F4A7C15ull;
+      h = (h ^ bits(k.z)) * 0x9E3779B97F4A7C15ull;
+      return static_cast<std::size_t>(h ^ (h >> 31));
+    }
+  };
+  std::unordered_map<Key, std::uint32_t, KeyHash> by_position;
+  std::vector<std::uint32_t> vertex(nodes.size(),
+                                    std::numeric_limits<std::uint32_t>::max());
+  for (std::uint32_t i = 0; i < nodes.size(); ++i) {
+    const std::uint32_t r = root(i);
+    if (vertex[r] == std::numeric_limits<std::uint32_t>::max()) {
+      const Key k{nodes[r].X(), nodes[r].Y(), nodes[r].Z()};
+      auto [it, added] = by_position.try_emplace(
+          k, static_cast<std::uint32_t>(t.mesh.vertex_count()));
+      if (added)
+        t.mesh.xyz.insert(t.mesh.xyz.end(), {k.x, k.y, k.z});
+      vertex[r] = it->second;
+    }
+    vertex[i] = vertex[r];
+  }
+  for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
+    const Handle(Poly_Triangulation) &tri = fm[f].tri;
+    if (tri.IsNull())
+      continue;
+    const bool reversed = impl_->faces[f].Orientation() == TopAbs_REVERSED;
+    for (Standard_Integer i = 1; i <= tri->NbTriangles(); ++i) {
+      Standard_Integer a, b, c;
+      tri->Triangle(i).Get(a, b, c);
+      if (reversed)
+        std::swap(b, c);
+      for (Standard_Integer n : {a, b, c})
+        t.mesh.tri.push_back(
+            vertex[fm[f].first + static_cast<std::uint32_t>(n - 1)]);
+      t.face_of_triangle.push_back(static_cast<std::uint32_t>(f));
+    }
+  }
+  return t;
+}
+
+} // namespace octomesh

@@ -1,0 +1,315 @@
+// CAD input (cad/, OpenCASCADE): B-reps made here with OCCT's primitives and
+// written as BREP files, and OpenCASCADE's own sample parts
+// (scripts/fetch-occt-data; skipped without them). Built only with OpenCASCADE.
+#include <BRepPrimAPI_MakeBox.hxx>
+#include <BRepPrimAPI_MakeCylinder.hxx>
+#include <BRepTools.hxx>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "octomesh/cad.h"
+#include "octomesh/check.h"
+#include "octomesh/io.h"
+#include "octomesh/mesher.h"
+#include "octomesh/verify.h"
+#include "test_support.h"
+
+using namespace octomesh;
+
+namespace {
+
+std::array<double, 3> vertex(const TriangleMesh &m, std::size_t t, int k) {
+  return m.vertex(m.tri[3 * t + k]);
+}
+
+std::array<double, 3> centroid(const TriangleMesh &m, std::size_t t) {
+  std::array<double, 3> c{0, 0, 0};
+  for (int k = 0; k < 3; ++k)
+    for (int a = 0; a < 3; ++a)
+      c[a] += vertex(m, t, k)[a] / 3;
+  return c;
+}
+
+void expect_clean_solid(const TriangleMesh &m, long euler) {
+  const MeshCheck c = check_mesh(m); // welded by position, exact predicates
+  EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, "
+                          << c.nonmanifold_vertices << " vertices";
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(c.euler, euler);
+}
+
+/// The output's triangles per face add up to the mesh, and each face's count is
+/// in the stats.
+void expect_counts_add_up(const MeshResult &r, std::size_t faces) {
+  ASSERT_EQ(r.source_face.size(), r.mesh.triangle_count());
+  ASSERT_EQ(r.source_body.size(), r.mesh.triangle_count());
+  const Json &s = r.stats["sources"];
+  ASSERT_EQ(s["faces"].size(), faces);
+  std::size_t sum = 0;
+  std::vector<std::size_t> counted(faces, 0);
+  for (std::uint32_t f : r.source_face)
+    if (f != MeshResult::no_source)
+      ++counted.at(f);
+  for (std::size_t f = 0; f < faces; ++f) {
+    EXPECT_EQ(s["faces"][f]["output_triangles"].get<std::size_t>(), counted[f])
+        << "face " << f;
+    sum += counted[f];
+  }
+  EXPECT_EQ(sum + s["untagged"].get<std::size_t>(), r.mesh.triangle_count());
+}
+
+} // namespace
+
+TEST(
+    Cad,
+    ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLiesOn) {
+  test::TempDir dir;
+  const auto path = dir / "box.brep";
+  ASSERT_TRUE(BRepTools::Write(
+      BRepPrimAPI_MakeBox(gp_Pnt(1, 2, 3), 10, 20, 30).Shape(), path.c_str()));
+  const CadModel model = CadModel::read(path);
+  ASSERT_EQ(model.bodies().size(), 1u);
+  EXPECT_EQ(model.bodies()[0].kind, CadBody::Kind::solid);
+  ASSERT_EQ(model.face_count(), 6u);
+  std::multiset<long> areas;
+  for (std::size_t f = 0; f < 6; ++f)
+    areas.insert(std::lround(model.face_area(f)));
+  EXPECT_EQ(areas, (std::multiset<long>{200, 200, 300, 300, 600, 600}));
+  const Bounds b = model.bounds();
+  EXPECT_NEAR(b.lo[0], 1, 1e-6);
+  EXPECT_NEAR(b.hi[2], 33, 1e-6);
+
+  MeshOptions o;
+  o.frame.resolution = 32;
+  const MeshResult r = mesh_cad(model, o);
+  expect_clean_solid(r.mesh, 2);
+  expect_counts_add_up(r, 6);
+  // Every triangle lies in one of the box's six planes, and that plane's face
+  // is its tag: one plane per face, all six faces used.
+  const double eps = 1e-9 * 30;
+  std::map<std::uint32_t, std::pair<int, double>>
+      plane_of_face; // face -> (axis, coordinate)
+  for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
+    const std::uint32_t f = r.source_face[t];
+    ASSERT_NE(f, MeshResult::no_source) << "triangle " << t;
+    int axis = -1;
+    for (int a = 0; a < 3; ++a)
+      if (std::abs(vertex(r.mesh, t, 0)[a] - vertex(r.mesh, t, 1)[a]) <= eps &&
+          std::abs(vertex(r.mesh, t, 0)[a] - vertex(r.mesh, t, 2)[a]) <= eps)
+        axis = a;
+    ASSERT_GE(axis, 0) << "triangle " << t << " lies in no axis plane";
+    const double c = vertex(r.mesh, t, 0)[axis];
+    const auto [it, added] = plane_of_face.try_emplace(f, axis, c);
+    EXPECT_EQ(it->second.first, axis) << "face " << f;
+    EXPECT_NEAR(it->second.second, c, eps) << "face " << f;
+  }
+  EXPECT_EQ(plane_of_face.size(), 6u);
+  std::set<std::pair<int, long>> planes;
+  for (const auto &[f, p] : plane_of_face)
+    planes.insert({p.first, std::lround(p.second)});
+  EXPECT_EQ(planes, (std::set<std::pair<int, long>>{
+                        {0, 1}, {0, 11}, {1, 2}, {1, 22}, {2, 3}, {2, 33}}));
+  EXPECT_EQ(r.stats["input"]["cad"]["format"], "brep");
+  EXPECT_EQ(r.stats["input"]["cad"]["faces"], 6);
+}
+
+TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
+  test::TempDir dir;
+  const auto path = dir / "cylinder.brep";
+  const double R = 5, H = 12;
+  ASSERT_TRUE(
+      BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
+  const CadModel model = CadModel::read(path);
+  ASSERT_EQ(model.face_count(), 3u);
+  MeshOptions o;
+  o.frame.resolution = 48;
+  const MeshResult r = mesh_cad(model, o);
+  expect_clean_solid(r.mesh, 2);
+  expect_counts_add_up(r, 3);
+  ASSERT_TRUE(r.tessellation);
+  const double h = r.cell;
+  const double deflection = r.stats["tessellation"]["deflection"].get<double>();
+  EXPECT_NEAR(deflection, 0.05 * h, 1e-12);
+  // Exact distances to the three faces: the lateral face (r = R, 0 <= z <= H)
+  // and the caps.
+  auto lateral = [&](const std::array<double, 3> &p) {
+    const double rho = std::hypot(p[0], p[1]);
+    const double dz = std::max({0.0, -p[2], p[2] - H});
+    return std::hypot(rho - R, dz);
+  };
+  auto cap = [&](const std::array<double, 3> &p, double z) {
+    const double rho = std::hypot(p[0], p[1]);
+    return std::hypot(std::max(0.0, rho - R), p[2] - z);
+  };
+  // Which face index is which: the caps' areas are pi R^2, the lateral one 2 pi
+  // R H.
+  std::size_t lateral_face = 3;
+  for (std::size_t f = 0; f < 3; ++f)
+    if (std::abs(model.face_area(f) - 2 * M_PI * R * H) < 1e-6 * R * H)
+      lateral_face = f;
+  ASSERT_LT(lateral_face, 3u);
+  std::size_t per_face[3] = {0, 0, 0};
+  for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
+    const std::array<double, 3> c = centroid(r.mesh, t);
+    const std::uint32_t f = r.source_face[t];
+    ASSERT_LT(f, 3u);
+    ++per_face[f];
+    double d_tag, d_other;
+    if (f == lateral_face) {
+      d_tag = lateral(c);
+      d_other = std::min(cap(c, 0), cap(c, H));
+    } else {
+      const bool top = c[2] > H / 2;
+      d_tag = cap(c, top ? H : 0);
+      d_other = std::min(lateral(c), cap(c, top ? 0 : H));
+      // The cap a triangle is tagged with is the one on its side.
+      EXPECT_LE(cap(c, top ? H : 0), cap(c, top ? 0 : H));
+    }
+    // The tag is the nearest tessellation triangle: the exact nearest face, up
+    // to the tessellation's deflection.
+    EXPECT_LE(d_tag, d_other + deflection + 1e-9) << "triangle " << t;
+    EXPECT_LE(d_tag, 0.5 * h) << "triangle " << t;
+  }
+  for (std::size_t f = 0; f < 3; ++f)
+    EXPECT_GT(per_face[f], 0u) << "face " << f;
+}
+
+TEST(Cad, UnreadableFilesAreInputErrorsNamingTheFile) {
+  test::TempDir dir;
+  for (const char *name : {"garbage.step", "garbage.iges", "garbage.brep"}) {
+    const auto p = dir.file(name, "this is not a CAD file\n");
+    try {
+      (void)CadModel::read(p);
+      ADD_FAILURE() << name << " was read";
+    } catch (const InputError &e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos)
+          << e.what();
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
+    }
+  }
+  EXPECT_THROW((void)CadModel::read(dir / "missing.step"), InputError);
+  // A STEP file with a valid header and no shape.
+  const auto empty =
+      dir.file("empty.step", "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;"
+                             "1');\nFILE_NAME('e','',(''),(''),'','','');\n"
+                             "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;"
+                             "\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n");
+  EXPECT_THROW((void)CadModel::read(empty), InputError);
+}
+
+TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
+  test::TempDir dir;
+  const auto in = dir / "box.brep";
+  ASSERT_TRUE(
+      BRepTools::Write(BRepPrimAPI_MakeBox(10, 10, 10).Shape(), in.c_str()));
+  const auto ply = dir / "box.ply", obj = dir / "box.obj";
+  const std::string bin = OCTOMESH_BINARY;
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + ply.string() +
+                         " --resolution 16 -q")
+                            .c_str()),
+            0);
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + obj.string() +
+                         " --resolution 16 -q")
+                            .c_str()),
+            0);
+  // PLY: the two face properties after the vertex list; the mesh reads back
+  // closed.
+  std::ifstream f(ply, std::ios::binary);
+  std::string header, line;
+  while (std::getline(f, line) && line != "end_header")
+    header += line + "\n";
+  EXPECT_NE(header.find("property int cad_face\nproperty int cad_body\n"),
+            std::string::npos)
+      << header;
+  const TriangleMesh back = read_mesh(ply).mesh;
+  expect_clean_solid(back, 2);
+  // OBJ: six groups, one per face, named by body and face.
+  std::ifstream o(obj);
+  std::set<std::string> groups;
+  while (std::getline(o, line))
+    if (line.rfind("g ", 0) == 0)
+      groups.insert(line.substr(2));
+  EXPECT_EQ(groups.size(), 6u);
+  EXPECT_EQ(groups.count("solid_1:face_0"), 1u);
+  // A file that is not a B-rep: exit 2, no output.
+  const auto bad = dir.file("bad.step", "not step\n");
+  const auto out = dir / "bad.ply";
+  EXPECT_EQ(WEXITSTATUS(std::system((bin + " mesh " + bad.string() + " -o " +
+                                     out.string() + " -q 2>/dev/null")
+                                        .c_str())),
+            2);
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// ---- OpenCASCADE's sample parts (occt-misc), default DC at N = 256 ----
+
+namespace {
+
+std::filesystem::path occt_part(const std::string &name) {
+  return std::filesystem::path(OCTOMESH_SOURCE_DIR) / ".cache" / "occt-data" /
+         name;
+}
+
+struct Part {
+  const char *file;
+  long euler;
+};
+
+class OcctParts : public testing::TestWithParam<Part> {};
+
+} // namespace
+
+TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheTessellationAndSharp) {
+  const auto path = occt_part(GetParam().file);
+  if (!std::filesystem::exists(path))
+    GTEST_SKIP() << path
+                 << " is missing: run scripts/fetch-occt-data (it downloads "
+                    "Debian's occt-misc)";
+  const CadModel model = CadModel::read(path);
+  MeshOptions o;
+  o.frame.resolution = 256;
+  const MeshResult r = mesh_cad(model, o);
+  ASSERT_TRUE(r.tessellation);
+  // The tessellation is a closed solid of the part's genus; the output has the
+  // same.
+  CheckOptions fast;
+  fast.self_intersections = false;
+  const MeshCheck input = check_mesh(*r.tessellation, fast);
+  ASSERT_TRUE(input.closed && input.manifold);
+  EXPECT_EQ(input.euler, GetParam().euler);
+  expect_clean_solid(r.mesh, input.euler);
+  expect_counts_add_up(r, model.face_count());
+  const double h = r.cell;
+  DistanceOptions d;
+  d.sample_spacing = h / 2;
+  const DistanceReport dr = measure_distance(r.mesh, *r.tessellation, d);
+  std::printf("%s: %zu faces, %zu tessellation -> %zu output triangles, "
+              "Hausdorff %.3f cells (+%.3f sampling), feature "
+              "mean %.4f cells\n",
+              GetParam().file, model.face_count(),
+              r.tessellation->triangle_count(), r.mesh.triangle_count(),
+              dr.hausdorff / h, dr.spacing / h, dr.feature_mean / h);
+  // Sampled (the spacing grows to keep the samples within
+  // DistanceOptions::max_samples): within the default tolerance of half a cell,
+  // and sharp.
+  EXPECT_LE(dr.hausdorff, 0.5 * h);
+  EXPECT_LE(dr.feature_mean, 0.05 * h);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Data, OcctParts,
+    testing::Values(Part{"step/screw.step", 2}, Part{"step/linkrods.step", -2},
+                    Part{"occ/Pump_Nut.brep", 0}, Part{"occ/solid.brep", -2}),
+    [](const testing::TestParamInfo<Part> &i) {
+      std::string n = std::filesystem::path(i.param.file).stem().string();
+      for (char &c : n)
+        if (!std::isalnum(static_cast<unsigned char>(c)))
+          c = '_';
+      return n;
+    });
