@@ -459,9 +459,25 @@ int run_check(const CheckArgs& args) {
   keep.keep_all = true;  // degenerate and duplicate faces are findings, not noise
   const octomesh::ReadResult mesh = octomesh::read_mesh(args.mesh, keep);
   std::optional<octomesh::ReadResult> reference;
-  if (!args.reference.empty()) reference = octomesh::read_mesh(args.reference);
+  // A CAD reference: distances against its exact B-rep, guided by a fine tessellation (a
+  // twentieth of the cell, or 1/4000 of the diagonal without a cell).
+  std::optional<octomesh::CadModel> cad;
+  std::optional<octomesh::Tessellation> tessellation;
+  std::optional<octomesh::CadSurface> exact;
+  if (!args.reference.empty() && octomesh::is_cad_path(args.reference)) {
+    cad = octomesh::CadModel::read(args.reference);
+    octomesh::TessellationOptions to;
+    to.deflection = args.settings.cell > 0 ? args.settings.cell / 20 : cad->bounds().diagonal() / 4000;
+    tessellation = cad->tessellate(to);
+    reference.emplace();
+    reference->mesh = tessellation->mesh;
+    exact.emplace(*cad, *tessellation);
+  } else if (!args.reference.empty()) {
+    reference = octomesh::read_mesh(args.reference);
+  }
   octomesh::CheckSettings settings = args.settings;
   settings.self_intersections = !args.no_self_intersections;
+  if (exact) settings.exact = &*exact;
   Json report = octomesh::check_report(mesh.mesh, reference ? &reference->mesh : nullptr, settings);
   report["mesh"]["file"] = args.mesh;
   if (reference) report["distance"]["reference"] = args.reference;
@@ -641,7 +657,9 @@ int main(int argc, char** argv) {
   CLI::App* check = app.add_subcommand("check", "check a mesh (any triangle soup): topology, self-intersections, "
                                                  "triangle quality, and distances to a reference");
   check->add_option("mesh", c.mesh, "mesh to check (STL, OBJ, PLY, OFF)")->required();
-  check->add_option("--ref", c.reference, "reference: Hausdorff, mean, feature and normal errors against it");
+  check->add_option("--ref", c.reference,
+                    "reference: Hausdorff, mean, feature and normal errors against it (a STEP, IGES or BREP file: "
+                    "against its exact B-rep)");
   check->add_option("--json", c.json, "write the report as JSON (- for standard output)");
   check->add_option("--cell", c.settings.cell, "finest cell size of the run that made the mesh: distances in cells too")
       ->check(CLI::PositiveNumber);

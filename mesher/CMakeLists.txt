@@ -3,5 +3,5 @@
 add_library(octomesh_mesher src/mesher.cpp src/check_report.cpp src/coverage.cpp src/memory.cpp)
 add_library(octomesh::mesher ALIAS octomesh_mesher)
 target_include_directories(octomesh_mesher PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(octomesh_mesher PUBLIC octomesh::io octomesh::cad octomesh::contour octomesh::vdb nlohmann_json::nlohmann_json
-                      PRIVATE octomesh::verify TBB::tbb)
+target_link_libraries(octomesh_mesher PUBLIC octomesh::io octomesh::cad octomesh::verify octomesh::contour octomesh::vdb nlohmann_json::nlohmann_json
+                      PRIVATE TBB::tbb)

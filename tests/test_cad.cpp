@@ -1,14 +1,15 @@
 // CAD input (cad/, OpenCASCADE): B-reps made here with OCCT's primitives and
 // written as BREP files, and OpenCASCADE's own sample parts
 // (scripts/fetch-occt-data; skipped without them). Built only with OpenCASCADE.
+#include <gtest/gtest.h>
+
 #include <BRepPrimAPI_MakeBox.hxx>
 #include <BRepPrimAPI_MakeCylinder.hxx>
 #include <BRepTools.hxx>
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -23,23 +24,19 @@ using namespace octomesh;
 
 namespace {
 
-std::array<double, 3> vertex(const TriangleMesh &m, std::size_t t, int k) {
-  return m.vertex(m.tri[3 * t + k]);
-}
+std::array<double, 3> vertex(const TriangleMesh &m, std::size_t t, int k) { return m.vertex(m.tri[3 * t + k]); }
 
 std::array<double, 3> centroid(const TriangleMesh &m, std::size_t t) {
   std::array<double, 3> c{0, 0, 0};
   for (int k = 0; k < 3; ++k)
-    for (int a = 0; a < 3; ++a)
-      c[a] += vertex(m, t, k)[a] / 3;
+    for (int a = 0; a < 3; ++a) c[a] += vertex(m, t, k)[a] / 3;
   return c;
 }
 
 void expect_clean_solid(const TriangleMesh &m, long euler) {
-  const MeshCheck c = check_mesh(m); // welded by position, exact predicates
+  const MeshCheck c = check_mesh(m);  // welded by position, exact predicates
   EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
-  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, "
-                          << c.nonmanifold_vertices << " vertices";
+  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, " << c.nonmanifold_vertices << " vertices";
   EXPECT_EQ(c.self_intersecting_pairs, 0u);
   EXPECT_EQ(c.euler, euler);
 }
@@ -54,32 +51,26 @@ void expect_counts_add_up(const MeshResult &r, std::size_t faces) {
   std::size_t sum = 0;
   std::vector<std::size_t> counted(faces, 0);
   for (std::uint32_t f : r.source_face)
-    if (f != MeshResult::no_source)
-      ++counted.at(f);
+    if (f != MeshResult::no_source) ++counted.at(f);
   for (std::size_t f = 0; f < faces; ++f) {
-    EXPECT_EQ(s["faces"][f]["output_triangles"].get<std::size_t>(), counted[f])
-        << "face " << f;
+    EXPECT_EQ(s["faces"][f]["output_triangles"].get<std::size_t>(), counted[f]) << "face " << f;
     sum += counted[f];
   }
   EXPECT_EQ(sum + s["untagged"].get<std::size_t>(), r.mesh.triangle_count());
 }
 
-} // namespace
+}  // namespace
 
-TEST(
-    Cad,
-    ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLiesOn) {
+TEST(Cad, ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLiesOn) {
   test::TempDir dir;
   const auto path = dir / "box.brep";
-  ASSERT_TRUE(BRepTools::Write(
-      BRepPrimAPI_MakeBox(gp_Pnt(1, 2, 3), 10, 20, 30).Shape(), path.c_str()));
+  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeBox(gp_Pnt(1, 2, 3), 10, 20, 30).Shape(), path.c_str()));
   const CadModel model = CadModel::read(path);
   ASSERT_EQ(model.bodies().size(), 1u);
   EXPECT_EQ(model.bodies()[0].kind, CadBody::Kind::solid);
   ASSERT_EQ(model.face_count(), 6u);
   std::multiset<long> areas;
-  for (std::size_t f = 0; f < 6; ++f)
-    areas.insert(std::lround(model.face_area(f)));
+  for (std::size_t f = 0; f < 6; ++f) areas.insert(std::lround(model.face_area(f)));
   EXPECT_EQ(areas, (std::multiset<long>{200, 200, 300, 300, 600, 600}));
   const Bounds b = model.bounds();
   EXPECT_NEAR(b.lo[0], 1, 1e-6);
@@ -93,8 +84,7 @@ TEST(
   // Every triangle lies in one of the box's six planes, and that plane's face
   // is its tag: one plane per face, all six faces used.
   const double eps = 1e-9 * 30;
-  std::map<std::uint32_t, std::pair<int, double>>
-      plane_of_face; // face -> (axis, coordinate)
+  std::map<std::uint32_t, std::pair<int, double>> plane_of_face;  // face -> (axis, coordinate)
   for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
     const std::uint32_t f = r.source_face[t];
     ASSERT_NE(f, MeshResult::no_source) << "triangle " << t;
@@ -111,10 +101,8 @@ TEST(
   }
   EXPECT_EQ(plane_of_face.size(), 6u);
   std::set<std::pair<int, long>> planes;
-  for (const auto &[f, p] : plane_of_face)
-    planes.insert({p.first, std::lround(p.second)});
-  EXPECT_EQ(planes, (std::set<std::pair<int, long>>{
-                        {0, 1}, {0, 11}, {1, 2}, {1, 22}, {2, 3}, {2, 33}}));
+  for (const auto &[f, p] : plane_of_face) planes.insert({p.first, std::lround(p.second)});
+  EXPECT_EQ(planes, (std::set<std::pair<int, long>>{{0, 1}, {0, 11}, {1, 2}, {1, 22}, {2, 3}, {2, 33}}));
   EXPECT_EQ(r.stats["input"]["cad"]["format"], "brep");
   EXPECT_EQ(r.stats["input"]["cad"]["faces"], 6);
 }
@@ -123,8 +111,7 @@ TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
   test::TempDir dir;
   const auto path = dir / "cylinder.brep";
   const double R = 5, H = 12;
-  ASSERT_TRUE(
-      BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
+  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
   const CadModel model = CadModel::read(path);
   ASSERT_EQ(model.face_count(), 3u);
   MeshOptions o;
@@ -151,8 +138,7 @@ TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
   // R H.
   std::size_t lateral_face = 3;
   for (std::size_t f = 0; f < 3; ++f)
-    if (std::abs(model.face_area(f) - 2 * M_PI * R * H) < 1e-6 * R * H)
-      lateral_face = f;
+    if (std::abs(model.face_area(f) - 2 * M_PI * R * H) < 1e-6 * R * H) lateral_face = f;
   ASSERT_LT(lateral_face, 3u);
   std::size_t per_face[3] = {0, 0, 0};
   for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
@@ -176,8 +162,79 @@ TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
     EXPECT_LE(d_tag, d_other + deflection + 1e-9) << "triangle " << t;
     EXPECT_LE(d_tag, 0.5 * h) << "triangle " << t;
   }
-  for (std::size_t f = 0; f < 3; ++f)
-    EXPECT_GT(per_face[f], 0u) << "face " << f;
+  for (std::size_t f = 0; f < 3; ++f) EXPECT_GT(per_face[f], 0u) << "face " << f;
+}
+
+TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
+  test::TempDir dir;
+  const auto path = dir / "cylinder.brep";
+  const double R = 5, H = 12;
+  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
+  const CadModel model = CadModel::read(path);
+  TessellationOptions to;
+  to.deflection = 0.05;  // coarse on purpose: the exact distances must not depend on it
+  const Tessellation t = model.tessellate(to);
+  const CadSurface exact(model, t);
+  auto analytic = [&](const std::array<double, 3> &p) {
+    const double rho = std::hypot(p[0], p[1]);
+    const double lateral = std::hypot(rho - R, std::max({0.0, -p[2], p[2] - H}));
+    const double caps =
+        std::min(std::hypot(std::max(0.0, rho - R), p[2]), std::hypot(std::max(0.0, rho - R), p[2] - H));
+    return std::min(lateral, caps);
+  };
+  // Points around the cylinder, each asked with its nearest tessellation triangle (found
+  // by brute force), at distances up to twice the deflection and beyond the rims.
+  std::size_t asked = 0;
+  for (double z : {-0.3, 0.0, 0.05, 3.0, 6.0, 11.97, 12.0, 12.4})
+    for (double rho : {0.0, 2.0, 4.9, 4.97, 5.0, 5.04, 5.3})
+      for (double phi : {0.0, 0.7, 2.0, 3.1, 4.4, 5.9}) {
+        const std::array<double, 3> p{rho * std::cos(phi), rho * std::sin(phi), z};
+        std::size_t near = 0;
+        double best = std::numeric_limits<double>::infinity();
+        for (std::size_t k = 0; k < t.mesh.triangle_count(); ++k) {
+          const auto c = centroid(t.mesh, k);
+          const double d = std::hypot(c[0] - p[0], c[1] - p[1], c[2] - p[2]);
+          if (d < best) best = d, near = k;
+        }
+        const double d = exact.distance(p, near);
+        EXPECT_GE(d, analytic(p) - 1e-7) << p[0] << " " << p[1] << " " << p[2];
+        // Where the nearest triangle is on the nearest face, the distance is exact.
+        if (std::abs(rho - R) > 0.2 && std::abs(z) > 0.2 && std::abs(z - H) > 0.2)
+          EXPECT_NEAR(d, analytic(p), 1e-7) << p[0] << " " << p[1] << " " << p[2];
+        ++asked;
+      }
+  EXPECT_EQ(asked, 8u * 7 * 6);
+  // Samples lie on the exact surface (not on the chords), and cover it about as asked.
+  double spacing = 0.2;
+  const auto samples = exact.samples(spacing, 0);
+  EXPECT_DOUBLE_EQ(spacing, 0.2);
+  const double area = 2 * M_PI * R * H + 2 * M_PI * R * R;
+  EXPECT_GE(static_cast<double>(samples.size()), area / (spacing * spacing));
+  double worst = 0;
+  for (const auto &p : samples) worst = std::max(worst, analytic(p));
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_GT(t.deflection, 1e-2);  // the chords are that far from the surface
+  double bounded = 0.01;
+  EXPECT_LE(exact.samples(bounded, 100000).size(), 100000u);
+  EXPECT_GT(bounded, 0.01);
+  // The sharp edges are the two rims, sampled on the exact circles.
+  std::size_t edges = 0;
+  const auto rims = exact.sharp_edge_samples(0.1, 30, edges);
+  EXPECT_EQ(edges, 2u);
+  EXPECT_GE(rims.size(), static_cast<std::size_t>(2 * 2 * M_PI * R / 0.1));
+  for (const auto &p : rims) {
+    EXPECT_NEAR(std::hypot(p[0], p[1]), R, 1e-9);
+    EXPECT_LT(std::min(std::abs(p[2]), std::abs(p[2] - H)), 1e-9);
+  }
+  // The pipeline's check measures against it.
+  MeshOptions o;
+  o.frame.resolution = 48;
+  o.check = true;
+  const MeshResult r = mesh_cad(model, o);
+  const Json &d = r.stats["check"]["distance"];
+  EXPECT_NE(d["against"].get<std::string>().find("exact B-rep"), std::string::npos);
+  EXPECT_EQ(d["feature"]["sharp_edges"], 2);
+  EXPECT_LE(d["hausdorff"]["cells"].get<double>(), 0.5);
 }
 
 TEST(Cad, UnreadableFilesAreInputErrorsNamingTheFile) {
@@ -188,62 +245,48 @@ TEST(Cad, UnreadableFilesAreInputErrorsNamingTheFile) {
       (void)CadModel::read(p);
       ADD_FAILURE() << name << " was read";
     } catch (const InputError &e) {
-      EXPECT_NE(std::string(e.what()).find(name), std::string::npos)
-          << e.what();
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
       EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
     }
   }
   EXPECT_THROW((void)CadModel::read(dir / "missing.step"), InputError);
   // A STEP file with a valid header and no shape.
-  const auto empty =
-      dir.file("empty.step", "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;"
-                             "1');\nFILE_NAME('e','',(''),(''),'','','');\n"
-                             "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;"
-                             "\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n");
+  const auto empty = dir.file("empty.step",
+                              "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;"
+                              "1');\nFILE_NAME('e','',(''),(''),'','','');\n"
+                              "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;"
+                              "\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n");
   EXPECT_THROW((void)CadModel::read(empty), InputError);
 }
 
 TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
   test::TempDir dir;
   const auto in = dir / "box.brep";
-  ASSERT_TRUE(
-      BRepTools::Write(BRepPrimAPI_MakeBox(10, 10, 10).Shape(), in.c_str()));
+  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeBox(10, 10, 10).Shape(), in.c_str()));
   const auto ply = dir / "box.ply", obj = dir / "box.obj";
   const std::string bin = OCTOMESH_BINARY;
-  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + ply.string() +
-                         " --resolution 16 -q")
-                            .c_str()),
-            0);
-  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + obj.string() +
-                         " --resolution 16 -q")
-                            .c_str()),
-            0);
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + ply.string() + " --resolution 16 -q").c_str()), 0);
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + obj.string() + " --resolution 16 -q").c_str()), 0);
   // PLY: the two face properties after the vertex list; the mesh reads back
   // closed.
   std::ifstream f(ply, std::ios::binary);
   std::string header, line;
-  while (std::getline(f, line) && line != "end_header")
-    header += line + "\n";
-  EXPECT_NE(header.find("property int cad_face\nproperty int cad_body\n"),
-            std::string::npos)
-      << header;
+  while (std::getline(f, line) && line != "end_header") header += line + "\n";
+  EXPECT_NE(header.find("property int cad_face\nproperty int cad_body\n"), std::string::npos) << header;
   const TriangleMesh back = read_mesh(ply).mesh;
   expect_clean_solid(back, 2);
   // OBJ: six groups, one per face, named by body and face.
   std::ifstream o(obj);
   std::set<std::string> groups;
   while (std::getline(o, line))
-    if (line.rfind("g ", 0) == 0)
-      groups.insert(line.substr(2));
+    if (line.rfind("g ", 0) == 0) groups.insert(line.substr(2));
   EXPECT_EQ(groups.size(), 6u);
   EXPECT_EQ(groups.count("solid_1:face_0"), 1u);
   // A file that is not a B-rep: exit 2, no output.
   const auto bad = dir.file("bad.step", "not step\n");
   const auto out = dir / "bad.ply";
-  EXPECT_EQ(WEXITSTATUS(std::system((bin + " mesh " + bad.string() + " -o " +
-                                     out.string() + " -q 2>/dev/null")
-                                        .c_str())),
-            2);
+  EXPECT_EQ(
+      WEXITSTATUS(std::system((bin + " mesh " + bad.string() + " -o " + out.string() + " -q 2>/dev/null").c_str())), 2);
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
@@ -252,8 +295,7 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
 namespace {
 
 std::filesystem::path occt_part(const std::string &name) {
-  return std::filesystem::path(OCTOMESH_SOURCE_DIR) / ".cache" / "occt-data" /
-         name;
+  return std::filesystem::path(OCTOMESH_SOURCE_DIR) / ".cache" / "occt-data" / name;
 }
 
 struct Part {
@@ -263,9 +305,9 @@ struct Part {
 
 class OcctParts : public testing::TestWithParam<Part> {};
 
-} // namespace
+}  // namespace
 
-TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheTessellationAndSharp) {
+TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheExactBrepAndSharp) {
   const auto path = occt_part(GetParam().file);
   if (!std::filesystem::exists(path))
     GTEST_SKIP() << path
@@ -286,30 +328,35 @@ TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheTessellationAndSharp) {
   expect_clean_solid(r.mesh, input.euler);
   expect_counts_add_up(r, model.face_count());
   const double h = r.cell;
+  // Against the exact B-rep: a tessellation of the run's deflection guides the queries.
+  TessellationOptions to;
+  to.deflection = r.stats["tessellation"]["deflection"].get<double>();
+  to.angle = o.cad.angle * M_PI / 180;
+  const Tessellation guide = model.tessellate(to);
+  const CadSurface exact(model, guide);
   DistanceOptions d;
   d.sample_spacing = h / 2;
-  const DistanceReport dr = measure_distance(r.mesh, *r.tessellation, d);
-  std::printf("%s: %zu faces, %zu tessellation -> %zu output triangles, "
-              "Hausdorff %.3f cells (+%.3f sampling), feature "
-              "mean %.4f cells\n",
-              GetParam().file, model.face_count(),
-              r.tessellation->triangle_count(), r.mesh.triangle_count(),
-              dr.hausdorff / h, dr.spacing / h, dr.feature_mean / h);
-  // Sampled (the spacing grows to keep the samples within
-  // DistanceOptions::max_samples): within the default tolerance of half a cell,
-  // and sharp.
+  d.exact = &exact;
+  const DistanceReport dr = measure_distance(r.mesh, guide.mesh, d);
+  std::printf(
+      "%s: %zu faces, %zu tessellation -> %zu output triangles; against the B-rep: Hausdorff %.3f cells (output "
+      "-> B-rep %.3f, B-rep -> output %.3f, +%.3f sampling), %zu sharp edges: mean error %.4f cells\n",
+      GetParam().file, model.face_count(), r.tessellation->triangle_count(), r.mesh.triangle_count(), dr.hausdorff / h,
+      dr.mesh_to_ref / h, dr.ref_to_mesh / h, dr.spacing / h, dr.sharp_edges, dr.feature_mean / h);
+  ASSERT_TRUE(dr.exact);
+  // Sampled (the spacing grows to keep the samples within DistanceOptions::max_samples):
+  // within the default tolerance of half a cell of the exact B-rep, and sharp.
   EXPECT_LE(dr.hausdorff, 0.5 * h);
+  EXPECT_GT(dr.sharp_edges, 0u);
   EXPECT_LE(dr.feature_mean, 0.05 * h);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Data, OcctParts,
-    testing::Values(Part{"step/screw.step", 2}, Part{"step/linkrods.step", -2},
-                    Part{"occ/Pump_Nut.brep", 0}, Part{"occ/solid.brep", -2}),
-    [](const testing::TestParamInfo<Part> &i) {
-      std::string n = std::filesystem::path(i.param.file).stem().string();
-      for (char &c : n)
-        if (!std::isalnum(static_cast<unsigned char>(c)))
-          c = '_';
-      return n;
-    });
+INSTANTIATE_TEST_SUITE_P(Data, OcctParts,
+                         testing::Values(Part{"step/screw.step", 2}, Part{"step/linkrods.step", -2},
+                                         Part{"occ/Pump_Nut.brep", 0}, Part{"occ/solid.brep", -2}),
+                         [](const testing::TestParamInfo<Part> &i) {
+                           std::string n = std::filesystem::path(i.param.file).stem().string();
+                           for (char &c : n)
+                             if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+                           return n;
+                         });

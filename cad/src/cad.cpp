@@ -1,14 +1,25 @@
 // CadModel with OpenCASCADE: STEP and IGES through the XCAF readers (assembly
 // structure, names, units), BREP through BRepTools; tessellation by BRepMesh.
+#include "octomesh/cad.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <BRepAdaptor_Curve.hxx>
+#include <BRepAdaptor_Surface.hxx>
 #include <BRepBndLib.hxx>
 #include <BRepBuilderAPI_Sewing.hxx>
 #include <BRepGProp.hxx>
 #include <BRepMesh_IncrementalMesh.hxx>
 #include <BRepTools.hxx>
+#include <BRepTopAdaptor_FClass2d.hxx>
 #include <BRep_Builder.hxx>
 #include <BRep_Tool.hxx>
 #include <Bnd_Box.hxx>
+#include <GCPnts_AbscissaPoint.hxx>
 #include <GProp_GProps.hxx>
+#include <Geom2d_Curve.hxx>
 #include <IFSelect_ReturnStatus.hxx>
 #include <IGESCAFControl_Reader.hxx>
 #include <IGESData_GlobalSection.hxx>
@@ -22,15 +33,20 @@
 #include <Poly_Triangulation.hxx>
 #include <STEPCAFControl_Reader.hxx>
 #include <STEPControl_Reader.hxx>
+#include <ShapeAnalysis_Curve.hxx>
+#include <ShapeAnalysis_Surface.hxx>
 #include <Standard_Failure.hxx>
 #include <TColStd_SequenceOfAsciiString.hxx>
 #include <TDF_Label.hxx>
 #include <TDF_LabelSequence.hxx>
 #include <TDataStd_Name.hxx>
 #include <TDocStd_Document.hxx>
+#include <TopExp.hxx>
 #include <TopExp_Explorer.hxx>
 #include <TopTools_DataMapOfShapeInteger.hxx>
+#include <TopTools_IndexedDataMapOfShapeListOfShape.hxx>
 #include <TopTools_IndexedMapOfShape.hxx>
+#include <TopTools_ListOfShape.hxx>
 #include <TopoDS.hxx>
 #include <TopoDS_Compound.hxx>
 #include <TopoDS_Edge.hxx>
@@ -38,8 +54,6 @@
 #include <XCAFApp_Application.hxx>
 #include <XCAFDoc_DocumentTool.hxx>
 #include <XCAFDoc_ShapeTool.hxx>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -48,7 +62,6 @@
 #include <mutex>
 #include <unordered_map>
 
-#include "octomesh/cad.h"
 #include "octomesh/io.h"
 
 namespace octomesh {
@@ -58,11 +71,11 @@ struct CadModel::Impl {
   std::string format, unit, coordinates_unit;
   std::vector<CadBody> bodies;
   std::vector<TopoDS_Shape> body_shapes;
-  std::vector<TopoDS_Face> faces; // oriented as in their body
+  std::vector<TopoDS_Face> faces;  // oriented as in their body
   std::vector<std::uint32_t> face_body;
   std::vector<double> face_area;
-  TopoDS_Compound shape; // every body, located
-  double resolution = 0; // the file's own tolerance (IGES), 0: none
+  TopoDS_Compound shape;  // every body, located
+  double resolution = 0;  // the file's own tolerance (IGES), 0: none
   CadSewing sewing;
   Bounds bounds;
 };
@@ -81,53 +94,43 @@ void silence_occt() {
 
 std::string lower_extension(const std::filesystem::path &p) {
   std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) {
-    return static_cast<char>(std::tolower(c));
-  });
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return e;
 }
 
 std::string label_name(const TDF_Label &label) {
   Handle(TDataStd_Name) n;
-  if (label.IsNull() || !label.FindAttribute(TDataStd_Name::GetID(), n))
-    return {};
+  if (label.IsNull() || !label.FindAttribute(TDataStd_Name::GetID(), n)) return {};
   return TCollection_AsciiString(n->Get(), '?').ToCString();
 }
 
 /// Collects the bodies of a model: solids, then shells in no solid, then faces
 /// in no shell, each with its faces (oriented as the body has them).
 class BodyCollector {
-public:
-  explicit BodyCollector(CadModel::Impl &m) : m_(m) {
-    builder_.MakeCompound(m_.shape);
-  }
+ public:
+  explicit BodyCollector(CadModel::Impl &m) : m_(m) { builder_.MakeCompound(m_.shape); }
 
   void add(const TopoDS_Shape &shape, const std::string &name) {
-    if (shape.IsNull())
-      return;
+    if (shape.IsNull()) return;
     std::vector<std::pair<CadBody::Kind, TopoDS_Shape>> found;
     for (TopExp_Explorer e(shape, TopAbs_SOLID); e.More(); e.Next())
       found.emplace_back(CadBody::Kind::solid, e.Current());
-    for (TopExp_Explorer e(shape, TopAbs_SHELL, TopAbs_SOLID); e.More();
-         e.Next())
+    for (TopExp_Explorer e(shape, TopAbs_SHELL, TopAbs_SOLID); e.More(); e.Next())
       found.emplace_back(CadBody::Kind::shell, e.Current());
-    for (TopExp_Explorer e(shape, TopAbs_FACE, TopAbs_SHELL); e.More();
-         e.Next())
+    for (TopExp_Explorer e(shape, TopAbs_FACE, TopAbs_SHELL); e.More(); e.Next())
       found.emplace_back(CadBody::Kind::face, e.Current());
     for (std::size_t i = 0; i < found.size(); ++i) {
       const auto &[kind, body] = found[i];
       CadBody b;
       b.kind = kind;
       if (name.empty())
-        b.name = std::string(kind_name(kind)) + " " +
-                 std::to_string(m_.bodies.size() + 1);
+        b.name = std::string(kind_name(kind)) + " " + std::to_string(m_.bodies.size() + 1);
       else
         b.name = found.size() > 1 ? name + " #" + std::to_string(i + 1) : name;
       b.faces = 0;
       for (TopExp_Explorer e(body, TopAbs_FACE); e.More(); e.Next()) {
         const Standard_Integer before = seen_.Extent();
-        if (seen_.Add(e.Current()) <= before)
-          continue; // already in an earlier body
+        if (seen_.Add(e.Current()) <= before) continue;  // already in an earlier body
         m_.faces.push_back(TopoDS::Face(e.Current()));
         m_.face_body.push_back(static_cast<std::uint32_t>(m_.bodies.size()));
         ++b.faces;
@@ -138,23 +141,19 @@ public:
     }
   }
 
-private:
+ private:
   CadModel::Impl &m_;
   BRep_Builder builder_;
-  TopTools_IndexedMapOfShape
-      seen_; // faces by TShape and location (not orientation)
+  TopTools_IndexedMapOfShape seen_;  // faces by TShape and location (not orientation)
 };
 
 /// Walks an XCAF document's assembly tree: each simple shape, moved to where
 /// its instance puts it, named by its instance (or else its product).
-void collect_document(const Handle(TDocStd_Document) & doc,
-                      BodyCollector &out) {
-  const Handle(XCAFDoc_ShapeTool) tool =
-      XCAFDoc_DocumentTool::ShapeTool(doc->Main());
+void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector &out) {
+  const Handle(XCAFDoc_ShapeTool) tool = XCAFDoc_DocumentTool::ShapeTool(doc->Main());
   TDF_LabelSequence roots;
   tool->GetFreeShapes(roots);
-  auto visit = [&](auto &&self, const TDF_Label &label,
-                   const TopLoc_Location &location,
+  auto visit = [&](auto &&self, const TDF_Label &label, const TopLoc_Location &location,
                    const std::string &outer) -> void {
     TDF_Label prototype = label;
     TopLoc_Location here = location;
@@ -163,24 +162,19 @@ void collect_document(const Handle(TDocStd_Document) & doc,
       here = location * XCAFDoc_ShapeTool::GetLocation(label);
     }
     std::string name = label_name(label);
-    if (name.empty())
-      name = label_name(prototype);
-    if (name.empty())
-      name = outer;
+    if (name.empty()) name = label_name(prototype);
+    if (name.empty()) name = outer;
     if (XCAFDoc_ShapeTool::IsAssembly(prototype)) {
       TDF_LabelSequence components;
       XCAFDoc_ShapeTool::GetComponents(prototype, components);
-      for (Standard_Integer i = 1; i <= components.Length(); ++i)
-        self(self, components.Value(i), here, name);
+      for (Standard_Integer i = 1; i <= components.Length(); ++i) self(self, components.Value(i), here, name);
       return;
     }
     TopoDS_Shape shape = XCAFDoc_ShapeTool::GetShape(prototype);
-    if (!here.IsIdentity())
-      shape = shape.Moved(here);
+    if (!here.IsIdentity()) shape = shape.Moved(here);
     out.add(shape, name);
   };
-  for (Standard_Integer i = 1; i <= roots.Length(); ++i)
-    visit(visit, roots.Value(i), TopLoc_Location(), std::string());
+  for (Standard_Integer i = 1; i <= roots.Length(); ++i) visit(visit, roots.Value(i), TopLoc_Location(), std::string());
 }
 
 void read_step(CadModel::Impl &m) {
@@ -191,16 +185,11 @@ void read_step(CadModel::Impl &m) {
   reader.SetColorMode(false);
   reader.SetLayerMode(false);
   if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
-    throw InputError(
-        m.path, 0,
-        "not a readable STEP file (OpenCASCADE's STEP reader failed)");
+    throw InputError(m.path, 0, "not a readable STEP file (OpenCASCADE's STEP reader failed)");
   TColStd_SequenceOfAsciiString length, angle, solid_angle;
   reader.ChangeReader().FileUnits(length, angle, solid_angle);
-  if (length.Length() > 0)
-    m.unit = length.Value(1).ToCString();
-  if (!reader.Transfer(doc))
-    throw InputError(m.path, 0,
-                     "the STEP file's shapes could not be translated");
+  if (length.Length() > 0) m.unit = length.Value(1).ToCString();
+  if (!reader.Transfer(doc)) throw InputError(m.path, 0, "the STEP file's shapes could not be translated");
   BodyCollector bodies(m);
   collect_document(doc, bodies);
   XCAFApp_Application::GetApplication()->Close(doc);
@@ -214,20 +203,13 @@ void read_iges(CadModel::Impl &m) {
   reader.SetColorMode(false);
   reader.SetLayerMode(false);
   if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
-    throw InputError(
-        m.path, 0,
-        "not a readable IGES file (OpenCASCADE's IGES reader failed)");
-  if (const Handle(IGESData_IGESModel) model = reader.IGESModel();
-      !model.IsNull()) {
-    const Handle(TCollection_HAsciiString) u =
-        model->GlobalSection().UnitName();
-    if (!u.IsNull())
-      m.unit = u->ToCString();
+    throw InputError(m.path, 0, "not a readable IGES file (OpenCASCADE's IGES reader failed)");
+  if (const Handle(IGESData_IGESModel) model = reader.IGESModel(); !model.IsNull()) {
+    const Handle(TCollection_HAsciiString) u = model->GlobalSection().UnitName();
+    if (!u.IsNull()) m.unit = u->ToCString();
     m.resolution = model->GlobalSection().Resolution();
   }
-  if (!reader.Transfer(doc))
-    throw InputError(m.path, 0,
-                     "the IGES file's shapes could not be translated");
+  if (!reader.Transfer(doc)) throw InputError(m.path, 0, "the IGES file's shapes could not be translated");
   BodyCollector bodies(m);
   collect_document(doc, bodies);
   XCAFApp_Application::GetApplication()->Close(doc);
@@ -242,15 +224,12 @@ void read_brep(CadModel::Impl &m) {
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<std::size_t>(in.gcount()));
     if (head.find("CASCADE Topology") == std::string::npos)
-      throw InputError(m.path, 1,
-                       "not a BREP file (no 'CASCADE Topology' header)");
+      throw InputError(m.path, 1, "not a BREP file (no 'CASCADE Topology' header)");
   }
   TopoDS_Shape shape;
   BRep_Builder builder;
   if (!BRepTools::Read(shape, m.path.c_str(), builder) || shape.IsNull())
-    throw InputError(
-        m.path, 0,
-        "not a readable BREP file (OpenCASCADE's BRep reader failed)");
+    throw InputError(m.path, 0, "not a readable BREP file (OpenCASCADE's BRep reader failed)");
   BodyCollector bodies(m);
   bodies.add(shape, std::string());
 }
@@ -264,29 +243,22 @@ void read_brep(CadModel::Impl &m) {
 void sew_open_bodies(CadModel::Impl &m, double diagonal) {
   std::vector<std::size_t> open;
   for (std::size_t b = 0; b < m.bodies.size(); ++b)
-    if (m.bodies[b].kind != CadBody::Kind::solid)
-      open.push_back(b);
-  if (open.empty())
-    return;
-  m.sewing.tolerance =
-      std::max(std::min(m.resolution, 1e-4 * diagonal), 1e-6 * diagonal);
+    if (m.bodies[b].kind != CadBody::Kind::solid) open.push_back(b);
+  if (open.empty()) return;
+  m.sewing.tolerance = std::max(std::min(m.resolution, 1e-4 * diagonal), 1e-6 * diagonal);
   BRepBuilderAPI_Sewing sewing(m.sewing.tolerance);
-  for (std::size_t b : open)
-    sewing.Add(m.body_shapes[b]);
+  for (std::size_t b : open) sewing.Add(m.body_shapes[b]);
   sewing.Perform();
   const TopoDS_Shape sewn = sewing.SewedShape();
-  if (sewn.IsNull())
-    return;
+  if (sewn.IsNull()) return;
   m.sewing.free_edges = static_cast<std::size_t>(sewing.NbFreeEdges());
   // Which name each sewn face comes from.
   TopTools_DataMapOfShapeInteger from;
   std::size_t open_faces = 0;
   for (std::size_t b : open)
-    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More();
-         e.Next(), ++open_faces) {
+    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More(); e.Next(), ++open_faces) {
       const TopoDS_Shape &f = e.Current();
-      from.Bind(sewing.IsModified(f) ? sewing.Modified(f) : f,
-                static_cast<Standard_Integer>(b));
+      from.Bind(sewing.IsModified(f) ? sewing.Modified(f) : f, static_cast<Standard_Integer>(b));
     }
   CadModel::Impl old;
   std::swap(old.bodies, m.bodies);
@@ -296,31 +268,26 @@ void sew_open_bodies(CadModel::Impl &m, double diagonal) {
   m.shape = TopoDS_Compound();
   BodyCollector again(m);
   for (std::size_t b = 0; b < old.bodies.size(); ++b)
-    if (old.bodies[b].kind == CadBody::Kind::solid)
-      again.add(old.body_shapes[b], old.bodies[b].name);
+    if (old.bodies[b].kind == CadBody::Kind::solid) again.add(old.body_shapes[b], old.bodies[b].name);
   const std::size_t first_sewn = m.bodies.size();
   again.add(sewn, std::string());
   for (std::size_t b = first_sewn; b < m.bodies.size(); ++b) {
     std::string name;
     bool one = true;
-    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More() && one;
-         e.Next()) {
+    for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More() && one; e.Next()) {
       const Standard_Integer *src = from.Seek(e.Current());
-      if (!src)
-        continue;
+      if (!src) continue;
       const std::string &n = old.bodies[static_cast<std::size_t>(*src)].name;
-      if (name.empty())
-        name = n;
+      if (name.empty()) name = n;
       one = name == n;
     }
-    if (one && !name.empty())
-      m.bodies[b].name = name;
+    if (one && !name.empty()) m.bodies[b].name = name;
   }
   m.sewing.faces = open_faces;
   m.sewing.bodies = m.bodies.size() - first_sewn;
 }
 
-} // namespace
+}  // namespace
 
 bool cad_available() { return true; }
 
@@ -334,8 +301,7 @@ CadModel CadModel::read(const std::filesystem::path &path) {
   auto m = std::make_unique<Impl>();
   m->path = path;
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    throw InputError(path, 0, "no such file");
+  if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path, 0, "no such file");
   const std::string ext = lower_extension(path);
   try {
     if (ext == ".step" || ext == ".stp") {
@@ -350,25 +316,18 @@ CadModel CadModel::read(const std::filesystem::path &path) {
       m->format = "brep";
       read_brep(*m);
     } else {
-      throw InputError(
-          path, 0, "not a CAD file (use .step, .stp, .iges, .igs or .brep)");
+      throw InputError(path, 0, "not a CAD file (use .step, .stp, .iges, .igs or .brep)");
     }
   } catch (const Standard_Failure &e) {
-    throw InputError(path, 0,
-                     std::string("OpenCASCADE failed reading it: ") +
-                         e.GetMessageString());
+    throw InputError(path, 0, std::string("OpenCASCADE failed reading it: ") + e.GetMessageString());
   }
-  if (m->faces.empty())
-    throw InputError(
-        path, 0, "the file holds no face (no solid, shell or surface to mesh)");
+  if (m->faces.empty()) throw InputError(path, 0, "the file holds no face (no solid, shell or surface to mesh)");
   try {
     Bnd_Box rough;
     BRepBndLib::Add(m->shape, rough);
     sew_open_bodies(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
   } catch (const Standard_Failure &e) {
-    throw InputError(path, 0,
-                     std::string("OpenCASCADE failed sewing its faces: ") +
-                         e.GetMessageString());
+    throw InputError(path, 0, std::string("OpenCASCADE failed sewing its faces: ") + e.GetMessageString());
   }
   // Face areas (parallel: each face is its own geometry).
   m->face_area.assign(m->faces.size(), 0.0);
@@ -383,8 +342,7 @@ CadModel CadModel::read(const std::filesystem::path &path) {
   });
   Bnd_Box box;
   BRepBndLib::AddOptimal(m->shape, box, false, false);
-  if (box.IsVoid())
-    throw InputError(path, 0, "the file's faces have no extent");
+  if (box.IsVoid()) throw InputError(path, 0, "the file's faces have no extent");
   double x0, y0, z0, x1, y1, z1;
   box.Get(x0, y0, z0, x1, y1, z1);
   for (double v : {x0, y0, z0, x1, y1, z1})
@@ -399,26 +357,17 @@ CadModel CadModel::read(const std::filesystem::path &path) {
 const std::filesystem::path &CadModel::path() const { return impl_->path; }
 const std::string &CadModel::format() const { return impl_->format; }
 const std::string &CadModel::unit() const { return impl_->unit; }
-const std::string &CadModel::coordinates_unit() const {
-  return impl_->coordinates_unit;
-}
+const std::string &CadModel::coordinates_unit() const { return impl_->coordinates_unit; }
 const std::vector<CadBody> &CadModel::bodies() const { return impl_->bodies; }
 std::size_t CadModel::face_count() const { return impl_->faces.size(); }
-std::size_t CadModel::body_of_face(std::size_t face) const {
-  return impl_->face_body.at(face);
-}
-double CadModel::face_area(std::size_t face) const {
-  return impl_->face_area.at(face);
-}
+std::size_t CadModel::body_of_face(std::size_t face) const { return impl_->face_body.at(face); }
+double CadModel::face_area(std::size_t face) const { return impl_->face_area.at(face); }
 Bounds CadModel::bounds() const { return impl_->bounds; }
 const CadSewing &CadModel::sewing() const { return impl_->sewing; }
 
 Tessellation CadModel::tessellate(const TessellationOptions &o) const {
-  if (!(o.deflection > 0) || !std::isfinite(o.deflection) || !(o.angle > 0) ||
-      !(o.angle < 3.2))
-    throw Error(
-        ErrorKind::invalid_options,
-        "the tessellation needs a deflection > 0 and an angle in (0, pi]");
+  if (!(o.deflection > 0) || !std::isfinite(o.deflection) || !(o.angle > 0) || !(o.angle < 3.2))
+    throw Error(ErrorKind::invalid_options, "the tessellation needs a deflection > 0 and an angle in (0, pi]");
   Tessellation t;
   t.deflection = o.deflection;
   t.angle = o.angle;
@@ -434,9 +383,7 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
     p.MinSize = o.deflection * 1e-3;
     BRepMesh_IncrementalMesh mesher(impl_->shape, p);
   } catch (const Standard_Failure &e) {
-    throw InputError(impl_->path, 0,
-                     std::string("OpenCASCADE failed tessellating it: ") +
-                         e.GetMessageString());
+    throw InputError(impl_->path, 0, std::string("OpenCASCADE failed tessellating it: ") + e.GetMessageString());
   }
   // Every face's nodes, then nodes joined where faces share an edge (its
   // discretisation is one list of nodes on each face's triangulation, in the
@@ -458,43 +405,32 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
       continue;
     }
     const gp_Trsf &trsf = fm[f].loc.Transformation();
-    for (Standard_Integer n = 1; n <= fm[f].tri->NbNodes(); ++n)
-      nodes.push_back(fm[f].tri->Node(n).Transformed(trsf));
+    for (Standard_Integer n = 1; n <= fm[f].tri->NbNodes(); ++n) nodes.push_back(fm[f].tri->Node(n).Transformed(trsf));
   }
   std::vector<std::uint32_t> parent(nodes.size());
-  for (std::uint32_t i = 0; i < parent.size(); ++i)
-    parent[i] = i;
+  for (std::uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
   auto root = [&](std::uint32_t i) {
-    while (parent[i] != i)
-      i = parent[i] = parent[parent[i]];
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
     return i;
   };
   auto join = [&](std::uint32_t a, std::uint32_t b) {
     a = root(a), b = root(b);
-    if (a != b)
-      parent[std::max(a, b)] = std::min(a, b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
   };
   {
     TopTools_IndexedMapOfShape edges;
-    std::vector<std::vector<std::vector<std::uint32_t>>>
-        on_edge; // per edge: each face's node list
+    std::vector<std::vector<std::vector<std::uint32_t>>> on_edge;  // per edge: each face's node list
     for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
-      if (fm[f].tri.IsNull())
-        continue;
-      for (TopExp_Explorer e(impl_->faces[f], TopAbs_EDGE); e.More();
-           e.Next()) {
+      if (fm[f].tri.IsNull()) continue;
+      for (TopExp_Explorer e(impl_->faces[f], TopAbs_EDGE); e.More(); e.Next()) {
         const TopoDS_Edge &edge = TopoDS::Edge(e.Current());
-        const Handle(Poly_PolygonOnTriangulation) &p =
-            BRep_Tool::PolygonOnTriangulation(edge, fm[f].tri, fm[f].loc);
-        if (p.IsNull())
-          continue;
+        const Handle(Poly_PolygonOnTriangulation) &p = BRep_Tool::PolygonOnTriangulation(edge, fm[f].tri, fm[f].loc);
+        if (p.IsNull()) continue;
         const Standard_Integer k = edges.Add(edge);
-        if (static_cast<std::size_t>(k) > on_edge.size())
-          on_edge.resize(static_cast<std::size_t>(k));
+        if (static_cast<std::size_t>(k) > on_edge.size()) on_edge.resize(static_cast<std::size_t>(k));
         std::vector<std::uint32_t> list;
         for (Standard_Integer n = 1; n <= p->NbNodes(); ++n)
-          list.push_back(fm[f].first +
-                         static_cast<std::uint32_t>(p->Node(n) - 1));
+          list.push_back(fm[f].first + static_cast<std::uint32_t>(p->Node(n) - 1));
         on_edge[static_cast<std::size_t>(k - 1)].push_back(std::move(list));
       }
     }
@@ -502,25 +438,21 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
       for (std::size_t i = 1; i < lists.size(); ++i) {
         std::vector<std::uint32_t> &a = lists[0];
         std::vector<std::uint32_t> &b = lists[i];
-        if (a.size() != b.size() || a.empty())
-          continue; // not one discretisation: left to the position weld
-        const bool reverse = nodes[a.front()].SquareDistance(nodes[b.front()]) >
-                             nodes[a.front()].SquareDistance(nodes[b.back()]);
-        for (std::size_t n = 0; n < a.size(); ++n)
-          join(a[n], reverse ? b[b.size() - 1 - n] : b[n]);
+        if (a.size() != b.size() || a.empty()) continue;  // not one discretisation: left to the position weld
+        const bool reverse =
+            nodes[a.front()].SquareDistance(nodes[b.front()]) > nodes[a.front()].SquareDistance(nodes[b.back()]);
+        for (std::size_t n = 0; n < a.size(); ++n) join(a[n], reverse ? b[b.size() - 1 - n] : b[n]);
       }
   }
   struct Key {
     double x, y, z;
-    bool operator==(const Key &k) const {
-      return x == k.x && y == k.y && z == k.z;
-    }
+    bool operator==(const Key &k) const { return x == k.x && y == k.y && z == k.z; }
   };
   struct KeyHash {
     std::size_t operator()(const Key &k) const {
       auto bits = [](double d) {
         std::uint64_t u;
-        d = d == 0 ? 0.0 : d; // -0 and +0 weld
+        d = d == 0 ? 0.0 : d;  // -0 and +0 weld
         std::memcpy(&u, &d, sizeof u);
         return u;
       };
@@ -531,37 +463,255 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
     }
   };
   std::unordered_map<Key, std::uint32_t, KeyHash> by_position;
-  std::vector<std::uint32_t> vertex(nodes.size(),
-                                    std::numeric_limits<std::uint32_t>::max());
+  std::vector<std::uint32_t> vertex(nodes.size(), std::numeric_limits<std::uint32_t>::max());
   for (std::uint32_t i = 0; i < nodes.size(); ++i) {
     const std::uint32_t r = root(i);
     if (vertex[r] == std::numeric_limits<std::uint32_t>::max()) {
       const Key k{nodes[r].X(), nodes[r].Y(), nodes[r].Z()};
-      auto [it, added] = by_position.try_emplace(
-          k, static_cast<std::uint32_t>(t.mesh.vertex_count()));
-      if (added)
-        t.mesh.xyz.insert(t.mesh.xyz.end(), {k.x, k.y, k.z});
+      auto [it, added] = by_position.try_emplace(k, static_cast<std::uint32_t>(t.mesh.vertex_count()));
+      if (added) t.mesh.xyz.insert(t.mesh.xyz.end(), {k.x, k.y, k.z});
       vertex[r] = it->second;
     }
     vertex[i] = vertex[r];
   }
   for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
     const Handle(Poly_Triangulation) &tri = fm[f].tri;
-    if (tri.IsNull())
-      continue;
+    if (tri.IsNull()) continue;
     const bool reversed = impl_->faces[f].Orientation() == TopAbs_REVERSED;
+    const bool has_uv = tri->HasUVNodes();
     for (Standard_Integer i = 1; i <= tri->NbTriangles(); ++i) {
       Standard_Integer a, b, c;
       tri->Triangle(i).Get(a, b, c);
-      if (reversed)
-        std::swap(b, c);
-      for (Standard_Integer n : {a, b, c})
-        t.mesh.tri.push_back(
-            vertex[fm[f].first + static_cast<std::uint32_t>(n - 1)]);
+      if (reversed) std::swap(b, c);
+      for (Standard_Integer n : {a, b, c}) {
+        t.mesh.tri.push_back(vertex[fm[f].first + static_cast<std::uint32_t>(n - 1)]);
+        const gp_Pnt2d q = has_uv ? tri->UVNode(n) : gp_Pnt2d(NAN, NAN);
+        t.uv.insert(t.uv.end(), {q.X(), q.Y()});
+      }
       t.face_of_triangle.push_back(static_cast<std::uint32_t>(f));
     }
   }
   return t;
 }
 
-} // namespace octomesh
+}  // namespace octomesh
+
+// ---- CadSurface: distances to the exact B-rep ----
+
+namespace octomesh {
+namespace {
+
+/// The closest point of triangle abc to p, as barycentric weights of a, b, c (Ericson,
+/// Real-Time Collision Detection, 5.1.5).
+std::array<double, 3> closest_weights(const gp_XYZ &p, const gp_XYZ &a, const gp_XYZ &b, const gp_XYZ &c) {
+  const gp_XYZ ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab * ap, d2 = ac * ap;
+  if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
+  const gp_XYZ bp = p - b;
+  const double d3 = ab * bp, d4 = ac * bp;
+  if (d3 >= 0 && d4 <= d3) return {0, 1, 0};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {1 - v, v, 0};
+  }
+  const gp_XYZ cp = p - c;
+  const double d5 = ab * cp, d6 = ac * cp;
+  if (d6 >= 0 && d5 <= d6) return {0, 0, 1};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {1 - w, 0, w};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {0, 1 - w, w};
+  }
+  const double denom = 1 / (va + vb + vc);
+  const double v = vb * denom, w = vc * denom;
+  return {1 - v - w, v, w};
+}
+
+/// What one thread needs to measure against one face (OCCT's adaptors and analysers
+/// cache as they go, so each thread has its own).
+struct FaceTools {
+  explicit FaceTools(const TopoDS_Face &face)
+      : surface(face),
+        analysis(new ShapeAnalysis_Surface(BRep_Tool::Surface(face))),
+        classifier(face, BRep_Tool::Tolerance(face)) {
+    for (TopExp_Explorer e(face, TopAbs_EDGE); e.More(); e.Next()) {
+      const TopoDS_Edge &edge = TopoDS::Edge(e.Current());
+      if (!BRep_Tool::Degenerated(edge)) edges.emplace_back(edge);
+    }
+  }
+  BRepAdaptor_Surface surface;
+  Handle(ShapeAnalysis_Surface) analysis;
+  BRepTopAdaptor_FClass2d classifier;
+  std::vector<BRepAdaptor_Curve> edges;
+};
+
+}  // namespace
+
+struct CadSurface::Impl {
+  const CadModel::Impl &model;
+  const Tessellation &tessellation;
+  double precision;
+  mutable tbb::enumerable_thread_specific<std::unordered_map<std::size_t, std::unique_ptr<FaceTools>>> tools;
+
+  FaceTools &face(std::size_t f) const {
+    auto &mine = tools.local();
+    auto &slot = mine[f];
+    if (!slot) slot = std::make_unique<FaceTools>(model.faces[f]);
+    return *slot;
+  }
+  gp_XYZ corner(std::size_t t, int k) const {
+    const std::uint32_t v = tessellation.mesh.tri[3 * t + k];
+    return gp_XYZ(tessellation.mesh.xyz[3 * v], tessellation.mesh.xyz[3 * v + 1], tessellation.mesh.xyz[3 * v + 2]);
+  }
+  bool has_uv(std::size_t t) const { return std::isfinite(tessellation.uv[6 * t]); }
+  gp_Pnt2d uv(std::size_t t, const std::array<double, 3> &w) const {
+    const double *q = &tessellation.uv[6 * t];
+    return gp_Pnt2d(w[0] * q[0] + w[1] * q[2] + w[2] * q[4], w[0] * q[1] + w[1] * q[3] + w[2] * q[5]);
+  }
+};
+
+CadSurface::CadSurface(const CadModel &model, const Tessellation &tessellation)
+    : impl_(new Impl{*model.impl_, tessellation, 1e-9 * std::max(model.bounds().diagonal(), 1e-300), {}}) {
+  if (tessellation.face_of_triangle.size() != tessellation.mesh.triangle_count() ||
+      tessellation.uv.size() != 6 * tessellation.mesh.triangle_count())
+    throw Error(ErrorKind::internal, "CadSurface: the tessellation is not of this model");
+}
+
+CadSurface::~CadSurface() = default;
+
+double CadSurface::distance(const std::array<double, 3> &point, std::size_t near) const {
+  const Impl &m = *impl_;
+  const gp_XYZ p(point[0], point[1], point[2]);
+  const std::size_t f = m.tessellation.face_of_triangle.at(near);
+  FaceTools &tools = m.face(f);
+  try {
+    // The foot of p on the face's surface, from the nearest tessellation point's
+    // parameters; inside the trims it is the nearest point of the face.
+    const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
+    const gp_Pnt target(p);
+    const gp_Pnt2d foot = m.has_uv(near) ? tools.analysis->NextValueOfUV(m.uv(near, w), target, m.precision, -1.0)
+                                         : tools.analysis->ValueOfUV(target, m.precision);
+    const TopAbs_State state = tools.classifier.Perform(foot);
+    if (state == TopAbs_IN || state == TopAbs_ON) return tools.surface.Value(foot.X(), foot.Y()).Distance(target);
+    // Outside the trims: the nearest point of the face is on its boundary.
+    double best = std::numeric_limits<double>::infinity();
+    ShapeAnalysis_Curve project;
+    for (const BRepAdaptor_Curve &edge : tools.edges) {
+      gp_Pnt q;
+      double param;
+      best = std::min(best, project.Project(edge, target, m.precision, q, param));
+    }
+    if (std::isfinite(best)) return best;
+  } catch (const Standard_Failure &) {
+  }
+  // No answer from the face: the tessellation's triangle, within the deflection of it.
+  const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
+  const gp_XYZ q = w[0] * m.corner(near, 0) + w[1] * m.corner(near, 1) + w[2] * m.corner(near, 2);
+  return (p - q).Modulus() + m.tessellation.deflection;
+}
+
+std::vector<std::array<double, 3>> CadSurface::samples(double &spacing, std::size_t max_samples) const {
+  const Impl &m = *impl_;
+  const std::size_t nt = m.tessellation.mesh.triangle_count();
+  // Each tessellation triangle's barycentric grid (as fine as its longest side needs),
+  // mapped through its face's parameters; coarser until the count is within the bound.
+  std::vector<std::size_t> first(nt + 1, 0);
+  std::vector<int> steps(nt);
+  std::vector<double> longest(nt);
+  for (std::size_t t = 0; t < nt; ++t) {
+    const gp_XYZ a = m.corner(t, 0), b = m.corner(t, 1), c = m.corner(t, 2);
+    longest[t] = std::max({(b - a).Modulus(), (c - b).Modulus(), (a - c).Modulus()});
+  }
+  for (int round = 0; round < 16; ++round) {
+    for (std::size_t t = 0; t < nt; ++t) {
+      steps[t] = std::max(1, static_cast<int>(std::ceil(longest[t] / spacing)));
+      first[t + 1] = first[t] + static_cast<std::size_t>((steps[t] + 1) * (steps[t] + 2) / 2);
+    }
+    if (max_samples == 0 || first[nt] <= max_samples) break;
+    spacing *= 1.05 * std::sqrt(static_cast<double>(first[nt]) / static_cast<double>(max_samples));
+  }
+  std::vector<std::array<double, 3>> out(first[nt]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 256), [&](const tbb::blocked_range<std::size_t> &r) {
+    for (std::size_t t = r.begin(); t < r.end(); ++t) {
+      FaceTools &tools = m.face(m.tessellation.face_of_triangle[t]);
+      const int n = steps[t];
+      std::size_t k = first[t];
+      for (int i = 0; i <= n; ++i)
+        for (int j = 0; j <= n - i; ++j, ++k) {
+          const std::array<double, 3> w{double(n - i - j) / n, double(i) / n, double(j) / n};
+          gp_Pnt x;
+          try {
+            if (m.has_uv(t)) {
+              const gp_Pnt2d q = m.uv(t, w);
+              x = tools.surface.Value(q.X(), q.Y());
+            } else {
+              const gp_Pnt p(w[0] * m.corner(t, 0) + w[1] * m.corner(t, 1) + w[2] * m.corner(t, 2));
+              x = tools.analysis->Value(tools.analysis->ValueOfUV(p, m.precision));
+            }
+          } catch (const Standard_Failure &) {
+            x = gp_Pnt(w[0] * m.corner(t, 0) + w[1] * m.corner(t, 1) + w[2] * m.corner(t, 2));
+          }
+          out[k] = {x.X(), x.Y(), x.Z()};
+        }
+    }
+  });
+  return out;
+}
+
+std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing, double angle,
+                                                                  std::size_t &edges) const {
+  const Impl &m = *impl_;
+  edges = 0;
+  TopTools_IndexedDataMapOfShapeListOfShape edge_faces;
+  TopExp::MapShapesAndAncestors(m.model.shape, TopAbs_EDGE, TopAbs_FACE, edge_faces);
+  const double cos_limit = std::cos(angle * M_PI / 180);
+  std::vector<std::array<double, 3>> out;
+  for (Standard_Integer i = 1; i <= edge_faces.Extent(); ++i) {
+    const TopoDS_Edge &edge = TopoDS::Edge(edge_faces.FindKey(i));
+    const TopTools_ListOfShape &faces = edge_faces.FindFromIndex(i);
+    if (faces.Extent() != 2 || BRep_Tool::Degenerated(edge)) continue;
+    const TopoDS_Face &f0 = TopoDS::Face(faces.First());
+    const TopoDS_Face &f1 = TopoDS::Face(faces.Last());
+    if (f0.IsSame(f1)) continue;  // a seam
+    try {
+      const BRepAdaptor_Curve curve(edge);
+      const double t0 = curve.FirstParameter(), t1 = curve.LastParameter();
+      // The faces' outward normals where they meet, at the edge's middle.
+      const double tm = 0.5 * (t0 + t1);
+      gp_Vec n[2];
+      int k = 0;
+      for (const TopoDS_Face *f : {&f0, &f1}) {
+        double a, b;
+        const Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(edge, *f, a, b);
+        if (pc.IsNull()) throw Standard_Failure("no pcurve");
+        const gp_Pnt2d q = pc->Value(tm);
+        const BRepAdaptor_Surface s(*f);
+        gp_Pnt x;
+        gp_Vec du, dv;
+        s.D1(q.X(), q.Y(), x, du, dv);
+        n[k] = du.Crossed(dv);
+        if (f->Orientation() == TopAbs_REVERSED) n[k].Reverse();
+        ++k;
+      }
+      if (n[0].Magnitude() == 0 || n[1].Magnitude() == 0) continue;
+      if (n[0].Normalized().Dot(n[1].Normalized()) >= cos_limit) continue;
+      ++edges;
+      const double length = GCPnts_AbscissaPoint::Length(curve);
+      const int steps = std::max(1, static_cast<int>(std::ceil(length / spacing)));
+      for (int s = 0; s <= steps; ++s) {
+        const gp_Pnt x = curve.Value(t0 + (t1 - t0) * s / steps);
+        out.push_back({x.X(), x.Y(), x.Z()});
+      }
+    } catch (const Standard_Failure &) {
+    }
+  }
+  return out;
+}
+
+}  // namespace octomesh

@@ -22,10 +22,8 @@ CadModel CadModel::read(const std::filesystem::path &path) {
 }
 
 namespace {
-[[noreturn]] void unavailable() {
-  throw Error(ErrorKind::internal, "CAD input is not available in this build");
-}
-} // namespace
+[[noreturn]] void unavailable() { throw Error(ErrorKind::internal, "CAD input is not available in this build"); }
+}  // namespace
 
 const std::filesystem::path &CadModel::path() const { unavailable(); }
 const std::string &CadModel::format() const { unavailable(); }
@@ -37,8 +35,15 @@ std::size_t CadModel::body_of_face(std::size_t) const { unavailable(); }
 double CadModel::face_area(std::size_t) const { unavailable(); }
 Bounds CadModel::bounds() const { unavailable(); }
 const CadSewing &CadModel::sewing() const { unavailable(); }
-Tessellation CadModel::tessellate(const TessellationOptions &) const {
+Tessellation CadModel::tessellate(const TessellationOptions &) const { unavailable(); }
+
+struct CadSurface::Impl {};
+CadSurface::CadSurface(const CadModel &, const Tessellation &) { unavailable(); }
+CadSurface::~CadSurface() = default;
+double CadSurface::distance(const std::array<double, 3> &, std::size_t) const { unavailable(); }
+std::vector<std::array<double, 3>> CadSurface::samples(double &, std::size_t) const { unavailable(); }
+std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double, double, std::size_t &) const {
   unavailable();
 }
 
-} // namespace octomesh
+}  // namespace octomesh

@@ -160,9 +160,11 @@ Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const
     d.sample_spacing = settings.accuracy > 0 ? settings.accuracy : settings.cell > 0 ? settings.cell / 4 : diagonal / 2000;
     d.feature_angle = settings.feature_angle;
     d.histogram_bins = 30;
+    d.exact = settings.exact;
     const DistanceReport r = measure_distance(mesh, *reference, d);
     const double h = settings.cell;
-    Json dist = {{"reference_triangles", reference->triangle_count()},
+    Json dist = {{"against", r.exact ? "the exact B-rep (the reference triangles guide the queries)" : "the reference triangles"},
+                 {"reference_triangles", reference->triangle_count()},
                  {"reference_diagonal", diagonal},
                  {"cell", h > 0 ? Json(h) : Json(nullptr)},
                  {"accuracy", r.spacing},

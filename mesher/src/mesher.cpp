@@ -382,6 +382,26 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   result.cell = frame.min_spacing();
 }
 
+/// An exact surface asked with the index of a kept triangle, answered with its index in
+/// the input as given.
+class KeptIndex final : public ExactSurface {
+ public:
+  KeptIndex(const ExactSurface& s, const std::vector<std::uint32_t>& kept) : s_(s), kept_(kept) {}
+  double distance(const std::array<double, 3>& p, std::size_t near) const override {
+    return s_.distance(p, kept_.at(near));
+  }
+  std::vector<std::array<double, 3>> samples(double& spacing, std::size_t max_samples) const override {
+    return s_.samples(spacing, max_samples);
+  }
+  std::vector<std::array<double, 3>> sharp_edge_samples(double spacing, double angle, std::size_t& edges) const override {
+    return s_.sharp_edge_samples(spacing, angle, edges);
+  }
+
+ private:
+  const ExactSurface& s_;
+  const std::vector<std::uint32_t>& kept_;
+};
+
 /// Each output triangle's source: the input triangle nearest to its centroid (the lowest
 /// index among equally near ones, so the tags do not depend on the thread count), as its
 /// index in the input as given (`kept`); patches that closed holes are no source.
@@ -412,7 +432,7 @@ void tag_sources(const TriangleMesh& reference, const std::vector<std::uint32_t>
 
 /// The check (with the input as reference where there is one), then the times.
 void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result,
-            const std::vector<std::uint32_t>* kept = nullptr) {
+            const std::vector<std::uint32_t>* kept = nullptr, const ExactSurface* exact = nullptr) {
   if (reference && kept && o.sources) tag_sources(*reference, *kept, run, result);
   if (reference && o.lost_distance > 0) {
     // Samples two cells apart (every input vertex among them), so a lost part two cells
@@ -451,6 +471,10 @@ void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshR
     run.stage("check");
     CheckSettings cs;
     cs.cell = result.cell;
+    // The exact surface knows the input's triangles as given; the reference is the input
+    // less its degenerate triangles.
+    std::optional<KeptIndex> by_kept;
+    if (exact && kept) cs.exact = &by_kept.emplace(*exact, *kept);
     result.stats["check"] = check_report(result.mesh, reference, cs);
   }
   run.finish();
@@ -678,7 +702,8 @@ void validate(const MeshOptions& o) {
 namespace {
 
 /// mesh() within its arena and run.
-void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result) {
+void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result,
+               const ExactSurface* exact = nullptr) {
     run.stage("prepare");
     auto prepared = std::make_unique<Prepared>(prepare(input, options));
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
@@ -691,7 +716,7 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
     const char* bottom_up = bottom_up_reason(options, *prepared);
     if (!bottom_up) {
       mesh_top_down(*prepared, options, run, result);
-      finish(&prepared->mesh, options, run, result, &prepared->kept);
+      finish(&prepared->mesh, options, run, result, &prepared->kept, exact);
       return;
     }
     const SampledInput s = sample_input(std::move(prepared), options, run, bytes_after_sampling(options));
@@ -708,7 +733,7 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
     }
     contour(*s.grid, s.scene.get(), options, run, result);
     if (result.stats.contains("octree")) result.stats["octree"]["build"] = {{"method", "bottom-up"}, {"why", bottom_up}};
-    finish(&in.mesh, options, run, result, &in.kept);
+    finish(&in.mesh, options, run, result, &in.kept, exact);
 }
 
 }  // namespace
@@ -749,7 +774,8 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     const std::size_t limit = memory_limit(o);
     detail::check_memory(limit, bytes, "the tessellation");
     o.memory_limit = static_cast<double>(limit) - bytes;
-    mesh_soup(t.mesh, o, run, result);
+    const CadSurface exact(model, t);
+    mesh_soup(t.mesh, o, run, result, &exact);
     result.stats["tessellation"] = {{"deflection", to.deflection},
                                     {"deflection_cells", to.deflection / h},
                                     {"angle_degrees", o.cad.angle},

@@ -15,6 +15,8 @@ options out of range, octomesh.Cancelled when the progress callback returned Fal
 KeyboardInterrupt on Ctrl-C. The GIL is released while meshing.
 """
 
+import inspect
+
 from ._octomesh import (  # noqa: F401
     Cancelled,
     Error,
@@ -27,7 +29,10 @@ from ._octomesh import (  # noqa: F401
 )
 from . import _octomesh
 
-__all__ = ["mesh", "check", "read", "write", "level_set", "Result", "Error", "InputError", "OptionsError",
+#: Whether this build reads STEP, IGES and BREP files (it was built with OpenCASCADE).
+cad_available = _octomesh.cad_available
+
+__all__ = ["mesh", "mesh_cad", "cad_available", "check", "read", "write", "level_set", "Result", "Error", "InputError", "OptionsError",
            "ResourceError", "Cancelled"]
 
 
@@ -35,7 +40,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
          uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
          memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
-         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, progress=None):
+         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, sources=False, progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -48,7 +53,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     uniform grid) or "auto" (top-down on closed input and on open input whose holes were
     patched, bottom-up on input left open). fill_holes (default True): patch each loop of
     boundary edges of open input from its own vertices before meshing (stats["input"]["holes"]);
-    False leaves the holes to the winding number. tolerance
+    False leaves the holes to the winding number. sources: also tag each output triangle
+    with the input triangle it lies on (Result.source_triangle). tolerance
     (top-down): the Hausdorff distance the output may have, in cells (default 0.5), or
     tolerance_absolute in the model's units. progress: a callable(stage, done,
     total) called from this thread; returning False cancels (octomesh.Cancelled). The other
@@ -60,10 +66,34 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
                    lost_distance=lost_distance, build=build, finest=finest, tolerance=tolerance,
-                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes)
+                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, sources=sources)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None
     return _octomesh._mesh(vertices, faces, options, progress)
+
+
+# mesh()'s options and their defaults, which mesh_cad() shares.
+_MESH_OPTIONS = {name: p.default for name, p in inspect.signature(mesh).parameters.items()
+                 if name not in ("vertices", "faces", "progress")}
+
+
+def mesh_cad(path, *, deflection=None, deflection_absolute=None, cad_angle=None, progress=None, **options):
+    """Meshes a CAD file (STEP, IGES or BREP, read with OpenCASCADE) as ``octomesh mesh
+    part.step`` does; returns a Result whose source_face and source_body give each output
+    triangle's B-rep face and body (stats["sources"]: triangles and area per face;
+    stats["input"]["cad"]: format, unit, bodies, sewing). deflection: the tessellation's
+    largest distance from the B-rep in cells (default 0.05), or deflection_absolute in the
+    model's units; cad_angle in degrees (default 20). The other keywords are mesh()'s.
+    Raises InputError naming the file when it cannot be read (or when this build has no
+    CAD input: see cad_available)."""
+    unknown = set(options) - set(_MESH_OPTIONS)
+    if unknown:
+        raise TypeError("mesh_cad() got unexpected keyword arguments: " + ", ".join(sorted(unknown)))
+    kw = dict(_MESH_OPTIONS)
+    kw.update(options, deflection=deflection, deflection_absolute=deflection_absolute, cad_angle=cad_angle)
+    if any(options.get(k) is not None for k in ("voxel_size", "mesh_lines", "max_depth")):
+        kw["resolution"] = None
+    return _octomesh._mesh_cad(str(path), kw, progress)
 
 
 def check(vertices, faces, ref=None, cell=None, *, accuracy=None, feature_angle=30.0, self_intersections=True):

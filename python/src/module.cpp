@@ -215,6 +215,10 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("threads", o.threads);
   get("check", o.check);
   get("lost_distance", o.lost_distance);
+  get("sources", o.sources);
+  get("deflection", o.cad.deflection);
+  get("deflection_absolute", o.cad.deflection_absolute);
+  get("cad_angle", o.cad.angle);
   double gb = 0;
   get("memory_limit", gb);
   o.memory_limit = gb * 1e9;
@@ -231,7 +235,31 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
 
 struct Result {
   py::object vertices, faces, stats;
+  py::object source_triangle = py::none(), source_face = py::none(), source_body = py::none();
 };
+
+/// A tag column as a read-only int64 array, -1 where there is no source (None when empty).
+py::object tags(const std::vector<std::uint32_t>& v) {
+  if (v.empty()) return py::none();
+  py::array_t<long long> a(static_cast<py::ssize_t>(v.size()));
+  long long* p = a.mutable_data();
+  for (std::size_t i = 0; i < v.size(); ++i)
+    p[i] = v[i] == octomesh::MeshResult::no_source ? -1 : static_cast<long long>(v[i]);
+  a.attr("flags").attr("writeable") = false;
+  return a;
+}
+
+Result result_of(octomesh::MeshResult&& r) {
+  Result out;
+  out.source_triangle = tags(r.source_triangle);
+  out.source_face = tags(r.source_face);
+  out.source_body = tags(r.source_body);
+  const py::tuple arrays = to_arrays(std::move(r.mesh));
+  out.vertices = arrays[0];
+  out.faces = arrays[1];
+  out.stats = to_python(r.stats);
+  return out;
+}
 
 }  // namespace
 
@@ -272,6 +300,13 @@ PYBIND11_MODULE(_octomesh, m) {
       .def_readonly("vertices", &Result::vertices, "n x 3 float64")
       .def_readonly("faces", &Result::faces, "m x 3 int64, counter-clockwise seen from outside")
       .def_readonly("stats", &Result::stats, "dict")
+      .def_readonly("source_triangle", &Result::source_triangle,
+                    "m int64: the input triangle each output triangle lies on (-1: a patch over a hole); None "
+                    "unless sources=True or CAD input")
+      .def_readonly("source_face", &Result::source_face,
+                    "CAD input: m int64, the B-rep face of each output triangle (the stats' sources.faces index)")
+      .def_readonly("source_body", &Result::source_body,
+                    "CAD input: m int64, the body (solid, shell or free face) of each output triangle")
       .def("__repr__", [](const Result& r) {
         return "<octomesh.Result: " + std::to_string(py::len(r.vertices)) + " vertices, " +
                std::to_string(py::len(r.faces)) + " faces>";
@@ -284,14 +319,26 @@ PYBIND11_MODULE(_octomesh, m) {
         octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
         octomesh::MeshResult r = run_released<octomesh::MeshResult>(
             [&](const octomesh::RunHooks& hooks) { return octomesh::mesh(input, options, hooks); }, progress);
-        Result out;
-        const py::tuple arrays = to_arrays(std::move(r.mesh));
-        out.vertices = arrays[0];
-        out.faces = arrays[1];
-        out.stats = to_python(r.stats);
-        return out;
+        return result_of(std::move(r));
       },
       py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("progress"));
+
+  m.def(
+      "_mesh_cad",
+      [](const std::string& path, const py::dict& kw, const py::object& progress) {
+        const octomesh::MeshOptions options = options_of(kw);
+        octomesh::MeshResult r = run_released<octomesh::MeshResult>(
+            [&](const octomesh::RunHooks& hooks) {
+              const octomesh::CadModel model = octomesh::CadModel::read(path);
+              octomesh::MeshResult r = octomesh::mesh_cad(model, options, hooks);
+              r.stats["input"]["file"] = path;
+              return r;
+            },
+            progress);
+        return result_of(std::move(r));
+      },
+      py::arg("path"), py::arg("options"), py::arg("progress"));
+  m.attr("cad_available") = octomesh::cad_available();
 
   m.def(
       "_check",

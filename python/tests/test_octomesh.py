@@ -269,3 +269,38 @@ def test_ctrl_c_stops_the_command_line_without_output(tmp_path):
     assert elapsed < 2.0, elapsed  # measured: well under a second
     assert list(tmp_path.iterdir()) == []
     assert {"stage", "done", "total", "seconds"} <= set(events[0])
+
+
+def test_mesh_cad_tags_every_triangle_with_its_face_as_the_command_line_writes(tmp_path):
+    import octomesh
+    if not octomesh.cad_available:
+        pytest.skip("this build has no CAD input (OpenCASCADE)")
+    part = os.path.join(os.path.dirname(__file__), "..", "..", ".cache", "occt-data", "occ", "solid.brep")
+    if not os.path.exists(part):
+        pytest.skip(part + " is missing: run scripts/fetch-occt-data")
+    r = octomesh.mesh_cad(part, resolution=64)
+    assert r.source_face.shape == (len(r.faces),) and r.source_body.shape == (len(r.faces),)
+    assert (r.source_face >= 0).all() and (r.source_body == 0).all()
+    faces = r.stats["sources"]["faces"]
+    assert len(faces) == r.stats["input"]["cad"]["faces"] == 8
+    assert [f["output_triangles"] for f in faces] == np.bincount(r.source_face, minlength=8).tolist()
+    report = octomesh.check(r.vertices, r.faces)
+    assert report["mesh"]["closed"] and report["mesh"]["manifold"]
+    out = tmp_path / "solid.ply"
+    assert run_cli("mesh", part, "-o", out, "--resolution", 64, "-q").returncode == 0
+    v, f = octomesh.read(str(out))
+    np.testing.assert_array_equal(v, r.vertices)
+    np.testing.assert_array_equal(f, r.faces)
+    with pytest.raises(TypeError):
+        octomesh.mesh_cad(part, resolutoin=64)
+    with pytest.raises(octomesh.InputError, match="nothing.step"):
+        octomesh.mesh_cad(tmp_path / "nothing.step")
+
+
+def test_sources_tag_each_output_triangle_with_an_input_triangle(bracket):
+    import octomesh
+    v, f = bracket
+    r = octomesh.mesh(v, f, resolution=32, sources=True)
+    assert r.source_triangle.shape == (len(r.faces),)
+    assert (r.source_triangle >= 0).all() and (r.source_triangle < len(f)).all()
+    assert octomesh.mesh(v, f, resolution=32).source_triangle is None

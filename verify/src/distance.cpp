@@ -119,8 +119,28 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   ref_tree.accelerate_distance_queries();
 
   double sm = r.spacing, sr = r.spacing;
-  const std::vector<double> da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
-  const std::vector<double> db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+  const ExactSurface* exact = options.exact;
+  r.exact = exact != nullptr;
+  std::vector<double> da, db;
+  if (exact) {
+    // Mesh samples against the exact surface, guided by the nearest reference triangle;
+    // the exact surface's own samples against the mesh.
+    const std::vector<Point> ms = bounded_samples(mesh, mp, sm, options.max_samples);
+    da.resize(ms.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ms.size(), 1024), [&](const tbb::blocked_range<std::size_t>& q) {
+      for (std::size_t i = q.begin(); i < q.end(); ++i) {
+        const auto hit = ref_tree.closest_point_and_primitive(ms[i]);
+        const std::size_t near = static_cast<std::size_t>(hit.second - rt.begin());
+        da[i] = exact->distance({ms[i].x(), ms[i].y(), ms[i].z()}, near);
+      }
+    });
+    std::vector<Point> es;
+    for (const auto& p : exact->samples(sr, options.max_samples)) es.emplace_back(p[0], p[1], p[2]);
+    db = distances(es, mesh_tree);
+  } else {
+    da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
+    db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+  }
   const OneSided a = summarize(da), b = summarize(db);
   r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
@@ -141,6 +161,17 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
     }
   const double cos_limit = std::cos(options.feature_angle * M_PI / 180);
   OneSided feature;
+  if (exact) {
+    const auto edge_points = exact->sharp_edge_samples(r.spacing, options.feature_angle, r.sharp_edges);
+    std::vector<Point> ep;
+    for (const auto& p : edge_points) ep.emplace_back(p[0], p[1], p[2]);
+    for (double d : distances(ep, mesh_tree)) {
+      feature.max = std::max(feature.max, d);
+      feature.sum += d;
+      ++feature.n;
+    }
+    edge_faces.clear();
+  }
   for (const auto& [e, fs] : edge_faces) {
     if (fs.size() != 2) continue;
     const K::Vector_3 n0 = rt[fs[0]].supporting_plane().orthogonal_vector();

@@ -11,6 +11,7 @@
 // unit and is taken as is.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "octomesh/mesh.h"
+#include "octomesh/verify.h"
 
 namespace octomesh {
 
@@ -34,19 +36,17 @@ bool is_cad_path(const std::filesystem::path &path);
 struct CadBody {
   enum class Kind { solid, shell, face };
   Kind kind = Kind::solid;
-  std::string
-      name; ///< from the file (the instance or product name), or "solid 3" etc.
-  std::size_t faces =
-      0; ///< faces of the model that belong to it (body_of_face)
+  std::string name;       ///< from the file (the instance or product name), or "solid 3" etc.
+  std::size_t faces = 0;  ///< faces of the model that belong to it (body_of_face)
 };
 const char *kind_name(CadBody::Kind kind);
 
 /// Loose faces and open shells sewn into shells on reading (where their edges
 /// meet within `tolerance`): IGES models are mostly loose faces.
 struct CadSewing {
-  std::size_t faces = 0; ///< faces that were in no solid and went to the sewing
-  std::size_t bodies = 0;     ///< bodies the sewing made of them
-  std::size_t free_edges = 0; ///< edges still of one face after it
+  std::size_t faces = 0;       ///< faces that were in no solid and went to the sewing
+  std::size_t bodies = 0;      ///< bodies the sewing made of them
+  std::size_t free_edges = 0;  ///< edges still of one face after it
   double tolerance = 0;
 };
 
@@ -66,16 +66,17 @@ struct Tessellation {
   /// nodes), so a closed solid tessellates to a closed mesh; triangles facing
   /// out of their solid.
   TriangleMesh mesh;
-  std::vector<std::uint32_t>
-      face_of_triangle; ///< the model's face index of each triangle
-  std::size_t faces_without_triangles =
-      0; ///< faces BRepMesh could not tessellate
+  std::vector<std::uint32_t> face_of_triangle;  ///< the model's face index of each triangle
+  /// Each triangle's corners in its face's parameter domain (u, v per corner; NaN where
+  /// BRepMesh gave none): points of the exact face inside its trims.
+  std::vector<double> uv;
+  std::size_t faces_without_triangles = 0;  ///< faces BRepMesh could not tessellate
   double deflection = 0, angle = 0;
 };
 
 /// A B-rep read from a file. Move-only; keeps the OpenCASCADE shape.
 class CadModel {
-public:
+ public:
   /// Reads a STEP, IGES or BREP file (by extension). Throws InputError naming
   /// the file when it cannot be read, is not of its format, or holds no face.
   static CadModel read(const std::filesystem::path &path);
@@ -110,9 +111,30 @@ public:
 
   struct Impl;
 
-private:
+ private:
+  friend class CadSurface;
   explicit CadModel(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
 
-} // namespace octomesh
+/// The exact B-rep behind a tessellation, for distances measured against the part the
+/// designer drew (ExactSurface, verify.h): a point's distance is to the surface of the face
+/// its nearest tessellation triangle lies on, within that face's trims, else to the face's
+/// edges; samples are the faces' points at the tessellation's parameters; sharp edges are
+/// the B-rep's edges whose two faces' normals differ by more than the angle. The model and
+/// the tessellation must outlive it. Safe to use from several threads.
+class CadSurface final : public ExactSurface {
+ public:
+  CadSurface(const CadModel &model, const Tessellation &tessellation);
+  ~CadSurface() override;
+  double distance(const std::array<double, 3> &p, std::size_t near) const override;
+  std::vector<std::array<double, 3>> samples(double &spacing, std::size_t max_samples) const override;
+  std::vector<std::array<double, 3>> sharp_edge_samples(double spacing, double angle,
+                                                        std::size_t &edges) const override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace octomesh

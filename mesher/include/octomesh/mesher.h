@@ -31,6 +31,7 @@
 #include "octomesh/mesh.h"
 #include "octomesh/octree.h"
 #include "octomesh/vdb.h"
+#include "octomesh/verify.h"
 
 namespace octomesh {
 
@@ -173,6 +174,9 @@ struct CheckSettings {
   double accuracy = 0;        ///< distance sample spacing (0: cell / 4, or diagonal / 2000)
   double feature_angle = 30;  ///< reference edges sharper than this are features
   bool self_intersections = true;
+  /// The exact surface the reference tessellates (CAD input: a CadSurface): distances,
+  /// the reference's samples and its sharp edges are then taken from it.
+  const ExactSurface* exact = nullptr;
 };
 
 /// The report of a mesh (topology after welding vertices by position, self-intersections,

@@ -10,6 +10,24 @@
 
 namespace octomesh {
 
+/// The exact surface a reference tessellates (a B-rep: cad/'s CadSurface), for distances
+/// measured against it rather than against the reference's triangles. Must be safe to
+/// call from several threads at once.
+class ExactSurface {
+ public:
+  virtual ~ExactSurface() = default;
+  /// Distance from p to the exact surface; `near` is the reference triangle nearest to p
+  /// (a guide to the part of the surface to look at). At least the true distance.
+  virtual double distance(const std::array<double, 3>& p, std::size_t near) const = 0;
+  /// Points on the exact surface about `spacing` apart, covering all of it; the spacing
+  /// grows (and says so) until there are at most `max_samples` (0: no bound).
+  virtual std::vector<std::array<double, 3>> samples(double& spacing, std::size_t max_samples) const = 0;
+  /// Points about `spacing` apart along the exact sharp edges: where two faces meet at
+  /// more than `angle` degrees (their number goes to `edges`).
+  virtual std::vector<std::array<double, 3>> sharp_edge_samples(double spacing, double angle,
+                                                                std::size_t& edges) const = 0;
+};
+
 struct DistanceOptions {
   /// Spacing of the sample grid on both surfaces and along the sharp edges, absolute;
   /// 0 means 1/2000 of the reference's bounding-box diagonal.
@@ -21,6 +39,9 @@ struct DistanceOptions {
   std::size_t max_samples = 4'000'000;
   /// Bins of the histograms of sample distances over [0, Hausdorff] (0: none).
   int histogram_bins = 0;
+  /// When set: distances to this exact surface (the reference then only guides the
+  /// queries), its own samples for the reference's side, its own sharp edges.
+  const ExactSurface* exact = nullptr;
 };
 
 struct DistanceReport {
@@ -39,6 +60,7 @@ struct DistanceReport {
   std::size_t samples = 0;
   double reference_diagonal = 0;  ///< of the reference's bounding box, for relative figures
   double spacing = 0;         ///< the coarsest sample spacing used: the true distances exceed the sampled ones by at most this
+  bool exact = false;         ///< measured against DistanceOptions::exact
   double histogram_max = 0;       ///< the histograms' range is [0, this]
   std::vector<std::size_t> mesh_to_ref_histogram, ref_to_mesh_histogram;
 };
