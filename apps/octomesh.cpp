@@ -304,6 +304,7 @@ int run_mesh(MeshArgs& args) {
                  {"check", stats["check"]}};
     octomesh::app::ReportSettings rs;
     rs.cell = result.cell;
+    if (!result.source_face.empty()) rs.source_face = &result.source_face;
     // The input as the pipeline meshed it (read as it is, it may hold degenerate faces).
     octomesh::ReadStats dropped;
     octomesh::detail::clean_triangles(in.mesh, dropped);

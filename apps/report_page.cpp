@@ -41,7 +41,18 @@ void write_report(const std::string& html_path, const TriangleMesh& output, cons
   for (const report::View& v : report::standard_views())
     out_views.push_back({std::string("output, ") + v.name, report::encode_png(report::render(output, v, ro))});
 
-  const std::string page = report::html_page(data, in_views, out_views);
+  std::vector<report::Figure> source_views;
+  if (settings.source_face && settings.source_face->size() == output.triangle_count()) {
+    report::RenderOptions by_face = ro;
+    by_face.scalar = nullptr;
+    by_face.triangle_colour = [&faces = *settings.source_face](std::size_t t) {
+      return faces[t] == 0xFFFFFFFFu ? std::array<std::uint8_t, 3>{150, 150, 150} : report::category_colour(faces[t]);
+    };
+    for (const report::View& v : report::standard_views())
+      source_views.push_back(
+          {std::string("output by B-rep face, ") + v.name, report::encode_png(report::render(output, v, by_face))});
+  }
+  const std::string page = report::html_page(data, in_views, out_views, source_views);
   write_file(json_path_for(html_path), data.dump(2) + "\n");
   write_file(html_path, page);
 }

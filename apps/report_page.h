@@ -11,6 +11,8 @@ namespace octomesh::app {
 struct ReportSettings {
   int image_size = 480;
   double cell = 0;  ///< finest cell: the distance colours span one cell (else the Hausdorff distance)
+  /// CAD input: each output triangle's B-rep face (MeshResult::source_face), for views by face.
+  const std::vector<std::uint32_t>* source_face = nullptr;
 };
 
 /// The JSON file written beside an HTML report: FILE.html -> FILE.json.

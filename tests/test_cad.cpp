@@ -282,6 +282,16 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
     if (line.rfind("g ", 0) == 0) groups.insert(line.substr(2));
   EXPECT_EQ(groups.size(), 6u);
   EXPECT_EQ(groups.count("solid_1:face_0"), 1u);
+  // The report shows the output coloured by B-rep face.
+  const auto html = dir / "box.html";
+  ASSERT_EQ(std::system(
+                (bin + " mesh " + in.string() + " -o " + ply.string() + " --resolution 16 -q --report " + html.string())
+                    .c_str()),
+            0);
+  std::ifstream page(html);
+  const std::string text((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("coloured by the B-rep face"), std::string::npos);
+  EXPECT_NE(text.find("exact B-rep"), std::string::npos);  // the check measured against it
   // A file that is not a B-rep: exit 2, no output.
   const auto bad = dir.file("bad.step", "not step\n");
   const auto out = dir / "bad.ply";

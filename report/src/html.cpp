@@ -178,7 +178,8 @@ std::string figures(const std::vector<Figure>& figs) {
 
 }  // namespace
 
-std::string html_page(const Json& data, const std::vector<Figure>& input_views, const std::vector<Figure>& output_views) {
+std::string html_page(const Json& data, const std::vector<Figure>& input_views, const std::vector<Figure>& output_views,
+                      const std::vector<Figure>& source_views) {
   const Json& check = data.contains("check") ? data["check"] : Json::object();
   const Json& mesh = check.contains("mesh") ? check["mesh"] : Json::object();
   const Json& dist = check.contains("distance") ? check["distance"] : Json::object();
@@ -269,6 +270,7 @@ std::string html_page(const Json& data, const std::vector<Figure>& input_views, 
                            num(dist["normal"]["p95_degrees"].get<double>(), "%.2f") + "&deg;",
                        status("normal_mean", status("normal_p95", ""))});
     metrics.push_back({"distance sample spacing (accuracy)", num(dist["accuracy"].get<double>()), ""});
+    if (dist.contains("against")) metrics.push_back({"distances measured against", esc(dist["against"].get<std::string>()), ""});
   }
   page += "<div class=\"cols\"><section><h2>Settings</h2>" + table(settings, "setting", "value") +
           "</section><section><h2>Metrics</h2>" + table(metrics, "metric", "value") + "</section></div>";
@@ -282,6 +284,9 @@ std::string html_page(const Json& data, const std::vector<Figure>& input_views, 
       if (data.contains("colour_scale"))
         page += legend(data["colour_scale"]["max"].get<double>(), data["colour_scale"]["unit"].get<std::string>());
     }
+    if (!source_views.empty())
+      page += "<p>Output, coloured by the B-rep face each triangle came from (grey: none; stats: sources).</p>" +
+              figures(source_views);
     page += "</section>";
   }
 

@@ -45,6 +45,18 @@ const std::vector<View>& standard_views() {
   return views;
 }
 
+std::array<std::uint8_t, 3> category_colour(std::size_t k) {
+  // Hues a golden angle apart, at two saturations, so neighbouring indices differ.
+  const double h = std::fmod(static_cast<double>(k) * 0.6180339887498949, 1.0) * 6;
+  const double s = k % 2 ? 0.45 : 0.65, v = 0.92;
+  const int sector = static_cast<int>(h) % 6;
+  const double f = h - std::floor(h);
+  const double p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
+  const double rgb[6][3] = {{v, t, p}, {q, v, p}, {p, v, t}, {p, q, v}, {t, p, v}, {v, p, q}};
+  return {static_cast<std::uint8_t>(255 * rgb[sector][0]), static_cast<std::uint8_t>(255 * rgb[sector][1]),
+          static_cast<std::uint8_t>(255 * rgb[sector][2])};
+}
+
 std::array<std::uint8_t, 3> ramp(double t) {
   // Pale blue-grey (on the input) through cyan, green and yellow to orange (one scale
   // away); the shading stays readable on the near-zero colour most of a good mesh has.
@@ -103,6 +115,9 @@ Image render(const TriangleMesh& mesh, const View& view, const RenderOptions& op
         double colour[3] = {170, 182, 200};  // a light steel blue
         if (!front) {
           colour[0] = 196, colour[1] = 64, colour[2] = 200;  // magenta: the inside of the surface
+        } else if (options.triangle_colour) {
+          const auto c = options.triangle_colour(tri);
+          for (int k = 0; k < 3; ++k) colour[k] = c[k];
         } else if (options.scalar) {
           const V3 hit = add(add(origin, scale(d, t)), centre);
           const double s = options.scalar(hit);

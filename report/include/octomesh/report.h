@@ -37,6 +37,8 @@ struct RenderOptions {
   /// the input), from 0 to `scalar_max`; values beyond are drawn in red.
   std::function<double(const std::array<double, 3>&)> scalar;
   double scalar_max = 1;
+  /// When set (instead of scalar): each triangle's own colour (the B-rep face it came from).
+  std::function<std::array<std::uint8_t, 3>(std::size_t triangle)> triangle_colour;
   /// Triangle edges drawn when triangles are large enough on screen.
   bool wireframe = true;
 };
@@ -49,6 +51,9 @@ Image render(const TriangleMesh& mesh, const View& view, const RenderOptions& op
 
 /// The colour of the scalar ramp at t in [0, 1].
 std::array<std::uint8_t, 3> ramp(double t);
+
+/// A colour for category k (a face index): neighbouring indices get distinct hues.
+std::array<std::uint8_t, 3> category_colour(std::size_t k);
 
 /// PNG bytes (stb_image_write).
 std::string encode_png(const Image& image);
@@ -63,7 +68,8 @@ struct Figure {
 /// The page: `data` holds "title", "settings" (key -> value), optionally "stats" (an
 /// `octomesh mesh --stats` object), "check" (an `octomesh check` report with requirements)
 /// and "colour_scale" ({"max": .., "unit": ..}); the figures are embedded as data URIs.
+/// `source_views`: the output coloured by source face (CAD input).
 std::string html_page(const nlohmann::ordered_json& data, const std::vector<Figure>& input_views,
-                      const std::vector<Figure>& output_views);
+                      const std::vector<Figure>& output_views, const std::vector<Figure>& source_views = {});
 
 }  // namespace octomesh::report
