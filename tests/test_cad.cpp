@@ -24,16 +24,16 @@ using namespace octomesh;
 
 namespace {
 
-std::array<double, 3> vertex(const TriangleMesh &m, std::size_t t, int k) { return m.vertex(m.tri[3 * t + k]); }
+std::array<double, 3> vertex(const TriangleMesh& m, std::size_t t, int k) { return m.vertex(m.tri[3 * t + k]); }
 
-std::array<double, 3> centroid(const TriangleMesh &m, std::size_t t) {
+std::array<double, 3> centroid(const TriangleMesh& m, std::size_t t) {
   std::array<double, 3> c{0, 0, 0};
   for (int k = 0; k < 3; ++k)
     for (int a = 0; a < 3; ++a) c[a] += vertex(m, t, k)[a] / 3;
   return c;
 }
 
-void expect_clean_solid(const TriangleMesh &m, long euler) {
+void expect_clean_solid(const TriangleMesh& m, long euler) {
   const MeshCheck c = check_mesh(m);  // welded by position, exact predicates
   EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
   EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " non-manifold edges, " << c.nonmanifold_vertices << " vertices";
@@ -43,10 +43,10 @@ void expect_clean_solid(const TriangleMesh &m, long euler) {
 
 /// The output's triangles per face add up to the mesh, and each face's count is
 /// in the stats.
-void expect_counts_add_up(const MeshResult &r, std::size_t faces) {
+void expect_counts_add_up(const MeshResult& r, std::size_t faces) {
   ASSERT_EQ(r.source_face.size(), r.mesh.triangle_count());
   ASSERT_EQ(r.source_body.size(), r.mesh.triangle_count());
-  const Json &s = r.stats["sources"];
+  const Json& s = r.stats["sources"];
   ASSERT_EQ(s["faces"].size(), faces);
   std::size_t sum = 0;
   std::vector<std::size_t> counted(faces, 0);
@@ -101,7 +101,7 @@ TEST(Cad, ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLi
   }
   EXPECT_EQ(plane_of_face.size(), 6u);
   std::set<std::pair<int, long>> planes;
-  for (const auto &[f, p] : plane_of_face) planes.insert({p.first, std::lround(p.second)});
+  for (const auto& [f, p] : plane_of_face) planes.insert({p.first, std::lround(p.second)});
   EXPECT_EQ(planes, (std::set<std::pair<int, long>>{{0, 1}, {0, 11}, {1, 2}, {1, 22}, {2, 3}, {2, 33}}));
   EXPECT_EQ(r.stats["input"]["cad"]["format"], "brep");
   EXPECT_EQ(r.stats["input"]["cad"]["faces"], 6);
@@ -125,12 +125,12 @@ TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
   EXPECT_NEAR(deflection, 0.05 * h, 1e-12);
   // Exact distances to the three faces: the lateral face (r = R, 0 <= z <= H)
   // and the caps.
-  auto lateral = [&](const std::array<double, 3> &p) {
+  auto lateral = [&](const std::array<double, 3>& p) {
     const double rho = std::hypot(p[0], p[1]);
     const double dz = std::max({0.0, -p[2], p[2] - H});
     return std::hypot(rho - R, dz);
   };
-  auto cap = [&](const std::array<double, 3> &p, double z) {
+  auto cap = [&](const std::array<double, 3>& p, double z) {
     const double rho = std::hypot(p[0], p[1]);
     return std::hypot(std::max(0.0, rho - R), p[2] - z);
   };
@@ -175,7 +175,7 @@ TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
   to.deflection = 0.05;  // coarse on purpose: the exact distances must not depend on it
   const Tessellation t = model.tessellate(to);
   const CadSurface exact(model, t);
-  auto analytic = [&](const std::array<double, 3> &p) {
+  auto analytic = [&](const std::array<double, 3>& p) {
     const double rho = std::hypot(p[0], p[1]);
     const double lateral = std::hypot(rho - R, std::max({0.0, -p[2], p[2] - H}));
     const double caps =
@@ -211,7 +211,7 @@ TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
   const double area = 2 * M_PI * R * H + 2 * M_PI * R * R;
   EXPECT_GE(static_cast<double>(samples.size()), area / (spacing * spacing));
   double worst = 0;
-  for (const auto &p : samples) worst = std::max(worst, analytic(p));
+  for (const auto& p : samples) worst = std::max(worst, analytic(p));
   EXPECT_LT(worst, 1e-9);
   EXPECT_GT(t.deflection, 1e-2);  // the chords are that far from the surface
   double bounded = 0.01;
@@ -222,7 +222,7 @@ TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
   const auto rims = exact.sharp_edge_samples(0.1, 30, edges);
   EXPECT_EQ(edges, 2u);
   EXPECT_GE(rims.size(), static_cast<std::size_t>(2 * 2 * M_PI * R / 0.1));
-  for (const auto &p : rims) {
+  for (const auto& p : rims) {
     EXPECT_NEAR(std::hypot(p[0], p[1]), R, 1e-9);
     EXPECT_LT(std::min(std::abs(p[2]), std::abs(p[2] - H)), 1e-9);
   }
@@ -231,7 +231,7 @@ TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
   o.frame.resolution = 48;
   o.check = true;
   const MeshResult r = mesh_cad(model, o);
-  const Json &d = r.stats["check"]["distance"];
+  const Json& d = r.stats["check"]["distance"];
   EXPECT_NE(d["against"].get<std::string>().find("exact B-rep"), std::string::npos);
   EXPECT_EQ(d["feature"]["sharp_edges"], 2);
   EXPECT_LE(d["hausdorff"]["cells"].get<double>(), 0.5);
@@ -239,12 +239,12 @@ TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
 
 TEST(Cad, UnreadableFilesAreInputErrorsNamingTheFile) {
   test::TempDir dir;
-  for (const char *name : {"garbage.step", "garbage.iges", "garbage.brep"}) {
+  for (const char* name : {"garbage.step", "garbage.iges", "garbage.brep"}) {
     const auto p = dir.file(name, "this is not a CAD file\n");
     try {
       (void)CadModel::read(p);
       ADD_FAILURE() << name << " was read";
-    } catch (const InputError &e) {
+    } catch (const InputError& e) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
       EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
     }
@@ -304,12 +304,12 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
 
 namespace {
 
-std::filesystem::path occt_part(const std::string &name) {
+std::filesystem::path occt_part(const std::string& name) {
   return std::filesystem::path(OCTOMESH_SOURCE_DIR) / ".cache" / "occt-data" / name;
 }
 
 struct Part {
-  const char *file;
+  const char* file;
   long euler;
 };
 
@@ -364,9 +364,9 @@ TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheExactBrepAndSharp) {
 INSTANTIATE_TEST_SUITE_P(Data, OcctParts,
                          testing::Values(Part{"step/screw.step", 2}, Part{"step/linkrods.step", -2},
                                          Part{"occ/Pump_Nut.brep", 0}, Part{"occ/solid.brep", -2}),
-                         [](const testing::TestParamInfo<Part> &i) {
+                         [](const testing::TestParamInfo<Part>& i) {
                            std::string n = std::filesystem::path(i.param.file).stem().string();
-                           for (char &c : n)
+                           for (char& c : n)
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return n;
                          });

@@ -87,18 +87,18 @@ namespace {
 void silence_occt() {
   static std::once_flag once;
   std::call_once(once, [] {
-    const Handle(Message_Messenger) &m = Message::DefaultMessenger();
+    const Handle(Message_Messenger)& m = Message::DefaultMessenger();
     m->RemovePrinters(STANDARD_TYPE(Message_PrinterOStream));
   });
 }
 
-std::string lower_extension(const std::filesystem::path &p) {
+std::string lower_extension(const std::filesystem::path& p) {
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return e;
 }
 
-std::string label_name(const TDF_Label &label) {
+std::string label_name(const TDF_Label& label) {
   Handle(TDataStd_Name) n;
   if (label.IsNull() || !label.FindAttribute(TDataStd_Name::GetID(), n)) return {};
   return TCollection_AsciiString(n->Get(), '?').ToCString();
@@ -108,9 +108,9 @@ std::string label_name(const TDF_Label &label) {
 /// in no shell, each with its faces (oriented as the body has them).
 class BodyCollector {
  public:
-  explicit BodyCollector(CadModel::Impl &m) : m_(m) { builder_.MakeCompound(m_.shape); }
+  explicit BodyCollector(CadModel::Impl& m) : m_(m) { builder_.MakeCompound(m_.shape); }
 
-  void add(const TopoDS_Shape &shape, const std::string &name) {
+  void add(const TopoDS_Shape& shape, const std::string& name) {
     if (shape.IsNull()) return;
     std::vector<std::pair<CadBody::Kind, TopoDS_Shape>> found;
     for (TopExp_Explorer e(shape, TopAbs_SOLID); e.More(); e.Next())
@@ -120,7 +120,7 @@ class BodyCollector {
     for (TopExp_Explorer e(shape, TopAbs_FACE, TopAbs_SHELL); e.More(); e.Next())
       found.emplace_back(CadBody::Kind::face, e.Current());
     for (std::size_t i = 0; i < found.size(); ++i) {
-      const auto &[kind, body] = found[i];
+      const auto& [kind, body] = found[i];
       CadBody b;
       b.kind = kind;
       if (name.empty())
@@ -142,19 +142,19 @@ class BodyCollector {
   }
 
  private:
-  CadModel::Impl &m_;
+  CadModel::Impl& m_;
   BRep_Builder builder_;
   TopTools_IndexedMapOfShape seen_;  // faces by TShape and location (not orientation)
 };
 
 /// Walks an XCAF document's assembly tree: each simple shape, moved to where
 /// its instance puts it, named by its instance (or else its product).
-void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector &out) {
+void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector& out) {
   const Handle(XCAFDoc_ShapeTool) tool = XCAFDoc_DocumentTool::ShapeTool(doc->Main());
   TDF_LabelSequence roots;
   tool->GetFreeShapes(roots);
-  auto visit = [&](auto &&self, const TDF_Label &label, const TopLoc_Location &location,
-                   const std::string &outer) -> void {
+  auto visit = [&](auto&& self, const TDF_Label& label, const TopLoc_Location& location,
+                   const std::string& outer) -> void {
     TDF_Label prototype = label;
     TopLoc_Location here = location;
     if (XCAFDoc_ShapeTool::IsReference(label)) {
@@ -177,7 +177,7 @@ void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector &out) 
   for (Standard_Integer i = 1; i <= roots.Length(); ++i) visit(visit, roots.Value(i), TopLoc_Location(), std::string());
 }
 
-void read_step(CadModel::Impl &m) {
+void read_step(CadModel::Impl& m) {
   Handle(TDocStd_Document) doc;
   XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
   STEPCAFControl_Reader reader;
@@ -195,7 +195,7 @@ void read_step(CadModel::Impl &m) {
   XCAFApp_Application::GetApplication()->Close(doc);
 }
 
-void read_iges(CadModel::Impl &m) {
+void read_iges(CadModel::Impl& m) {
   Handle(TDocStd_Document) doc;
   XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
   IGESCAFControl_Reader reader;
@@ -215,7 +215,7 @@ void read_iges(CadModel::Impl &m) {
   XCAFApp_Application::GetApplication()->Close(doc);
 }
 
-void read_brep(CadModel::Impl &m) {
+void read_brep(CadModel::Impl& m) {
   // OCCT's BREP reader prints to stdout on a file that is not one: look at its
   // header first.
   {
@@ -234,18 +234,17 @@ void read_brep(CadModel::Impl &m) {
   bodies.add(shape, std::string());
 }
 
-/// Faces that are in no solid (IGES models are mostly loose faces; STEP and
-/// BREP files hold open shells) are sewn into shells where their edges meet
-/// within the file's tolerance (IGES: its resolution; at least 1e-6 of the
-/// model's diagonal), so their tessellation is one surface instead of patches
-/// with gaps between them. Solids are kept as they are. Sewn bodies keep the
-/// name their faces had when they all had one.
-void sew_open_bodies(CadModel::Impl &m, double diagonal) {
+/// Faces that are in no solid (IGES models are mostly loose faces; STEP and BREP files
+/// hold open shells) are sewn into shells where their edges meet within the file's
+/// tolerance (IGES: its resolution, at most 1e-4 of the diagonal) or 1e-5 of the diagonal,
+/// so their tessellation is one surface instead of patches with gaps between them. Solids
+/// are kept as they are. Sewn bodies keep the name their faces had when they all had one.
+void sew_open_bodies(CadModel::Impl& m, double diagonal) {
   std::vector<std::size_t> open;
   for (std::size_t b = 0; b < m.bodies.size(); ++b)
     if (m.bodies[b].kind != CadBody::Kind::solid) open.push_back(b);
   if (open.empty()) return;
-  m.sewing.tolerance = std::max(std::min(m.resolution, 1e-4 * diagonal), 1e-6 * diagonal);
+  m.sewing.tolerance = std::max(std::min(m.resolution, 1e-4 * diagonal), 1e-5 * diagonal);
   BRepBuilderAPI_Sewing sewing(m.sewing.tolerance);
   for (std::size_t b : open) sewing.Add(m.body_shapes[b]);
   sewing.Perform();
@@ -257,7 +256,7 @@ void sew_open_bodies(CadModel::Impl &m, double diagonal) {
   std::size_t open_faces = 0;
   for (std::size_t b : open)
     for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More(); e.Next(), ++open_faces) {
-      const TopoDS_Shape &f = e.Current();
+      const TopoDS_Shape& f = e.Current();
       from.Bind(sewing.IsModified(f) ? sewing.Modified(f) : f, static_cast<Standard_Integer>(b));
     }
   CadModel::Impl old;
@@ -275,9 +274,9 @@ void sew_open_bodies(CadModel::Impl &m, double diagonal) {
     std::string name;
     bool one = true;
     for (TopExp_Explorer e(m.body_shapes[b], TopAbs_FACE); e.More() && one; e.Next()) {
-      const Standard_Integer *src = from.Seek(e.Current());
+      const Standard_Integer* src = from.Seek(e.Current());
       if (!src) continue;
-      const std::string &n = old.bodies[static_cast<std::size_t>(*src)].name;
+      const std::string& n = old.bodies[static_cast<std::size_t>(*src)].name;
       if (name.empty()) name = n;
       one = name == n;
     }
@@ -292,11 +291,11 @@ void sew_open_bodies(CadModel::Impl &m, double diagonal) {
 bool cad_available() { return true; }
 
 CadModel::CadModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-CadModel::CadModel(CadModel &&) noexcept = default;
-CadModel &CadModel::operator=(CadModel &&) noexcept = default;
+CadModel::CadModel(CadModel&&) noexcept = default;
+CadModel& CadModel::operator=(CadModel&&) noexcept = default;
 CadModel::~CadModel() = default;
 
-CadModel CadModel::read(const std::filesystem::path &path) {
+CadModel CadModel::read(const std::filesystem::path& path) {
   silence_occt();
   auto m = std::make_unique<Impl>();
   m->path = path;
@@ -318,7 +317,7 @@ CadModel CadModel::read(const std::filesystem::path &path) {
     } else {
       throw InputError(path, 0, "not a CAD file (use .step, .stp, .iges, .igs or .brep)");
     }
-  } catch (const Standard_Failure &e) {
+  } catch (const Standard_Failure& e) {
     throw InputError(path, 0, std::string("OpenCASCADE failed reading it: ") + e.GetMessageString());
   }
   if (m->faces.empty()) throw InputError(path, 0, "the file holds no face (no solid, shell or surface to mesh)");
@@ -326,7 +325,7 @@ CadModel CadModel::read(const std::filesystem::path &path) {
     Bnd_Box rough;
     BRepBndLib::Add(m->shape, rough);
     sew_open_bodies(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
-  } catch (const Standard_Failure &e) {
+  } catch (const Standard_Failure& e) {
     throw InputError(path, 0, std::string("OpenCASCADE failed sewing its faces: ") + e.GetMessageString());
   }
   // Face areas (parallel: each face is its own geometry).
@@ -336,7 +335,7 @@ CadModel CadModel::read(const std::filesystem::path &path) {
       GProp_GProps props;
       BRepGProp::SurfaceProperties(m->faces[f], props);
       m->face_area[f] = std::abs(props.Mass());
-    } catch (const Standard_Failure &) {
+    } catch (const Standard_Failure&) {
       m->face_area[f] = std::numeric_limits<double>::quiet_NaN();
     }
   });
@@ -354,18 +353,18 @@ CadModel CadModel::read(const std::filesystem::path &path) {
   return CadModel(std::move(m));
 }
 
-const std::filesystem::path &CadModel::path() const { return impl_->path; }
-const std::string &CadModel::format() const { return impl_->format; }
-const std::string &CadModel::unit() const { return impl_->unit; }
-const std::string &CadModel::coordinates_unit() const { return impl_->coordinates_unit; }
-const std::vector<CadBody> &CadModel::bodies() const { return impl_->bodies; }
+const std::filesystem::path& CadModel::path() const { return impl_->path; }
+const std::string& CadModel::format() const { return impl_->format; }
+const std::string& CadModel::unit() const { return impl_->unit; }
+const std::string& CadModel::coordinates_unit() const { return impl_->coordinates_unit; }
+const std::vector<CadBody>& CadModel::bodies() const { return impl_->bodies; }
 std::size_t CadModel::face_count() const { return impl_->faces.size(); }
 std::size_t CadModel::body_of_face(std::size_t face) const { return impl_->face_body.at(face); }
 double CadModel::face_area(std::size_t face) const { return impl_->face_area.at(face); }
 Bounds CadModel::bounds() const { return impl_->bounds; }
-const CadSewing &CadModel::sewing() const { return impl_->sewing; }
+const CadSewing& CadModel::sewing() const { return impl_->sewing; }
 
-Tessellation CadModel::tessellate(const TessellationOptions &o) const {
+Tessellation CadModel::tessellate(const TessellationOptions& o) const {
   if (!(o.deflection > 0) || !std::isfinite(o.deflection) || !(o.angle > 0) || !(o.angle < 3.2))
     throw Error(ErrorKind::invalid_options, "the tessellation needs a deflection > 0 and an angle in (0, pi]");
   Tessellation t;
@@ -382,7 +381,7 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
     p.InParallel = o.parallel;
     p.MinSize = o.deflection * 1e-3;
     BRepMesh_IncrementalMesh mesher(impl_->shape, p);
-  } catch (const Standard_Failure &e) {
+  } catch (const Standard_Failure& e) {
     throw InputError(impl_->path, 0, std::string("OpenCASCADE failed tessellating it: ") + e.GetMessageString());
   }
   // Every face's nodes, then nodes joined where faces share an edge (its
@@ -404,7 +403,7 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
       fm[f].tri.Nullify();
       continue;
     }
-    const gp_Trsf &trsf = fm[f].loc.Transformation();
+    const gp_Trsf& trsf = fm[f].loc.Transformation();
     for (Standard_Integer n = 1; n <= fm[f].tri->NbNodes(); ++n) nodes.push_back(fm[f].tri->Node(n).Transformed(trsf));
   }
   std::vector<std::uint32_t> parent(nodes.size());
@@ -423,8 +422,8 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
     for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
       if (fm[f].tri.IsNull()) continue;
       for (TopExp_Explorer e(impl_->faces[f], TopAbs_EDGE); e.More(); e.Next()) {
-        const TopoDS_Edge &edge = TopoDS::Edge(e.Current());
-        const Handle(Poly_PolygonOnTriangulation) &p = BRep_Tool::PolygonOnTriangulation(edge, fm[f].tri, fm[f].loc);
+        const TopoDS_Edge& edge = TopoDS::Edge(e.Current());
+        const Handle(Poly_PolygonOnTriangulation)& p = BRep_Tool::PolygonOnTriangulation(edge, fm[f].tri, fm[f].loc);
         if (p.IsNull()) continue;
         const Standard_Integer k = edges.Add(edge);
         if (static_cast<std::size_t>(k) > on_edge.size()) on_edge.resize(static_cast<std::size_t>(k));
@@ -434,10 +433,10 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
         on_edge[static_cast<std::size_t>(k - 1)].push_back(std::move(list));
       }
     }
-    for (auto &lists : on_edge)
+    for (auto& lists : on_edge)
       for (std::size_t i = 1; i < lists.size(); ++i) {
-        std::vector<std::uint32_t> &a = lists[0];
-        std::vector<std::uint32_t> &b = lists[i];
+        std::vector<std::uint32_t>& a = lists[0];
+        std::vector<std::uint32_t>& b = lists[i];
         if (a.size() != b.size() || a.empty()) continue;  // not one discretisation: left to the position weld
         const bool reverse =
             nodes[a.front()].SquareDistance(nodes[b.front()]) > nodes[a.front()].SquareDistance(nodes[b.back()]);
@@ -446,10 +445,10 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
   }
   struct Key {
     double x, y, z;
-    bool operator==(const Key &k) const { return x == k.x && y == k.y && z == k.z; }
+    bool operator==(const Key& k) const { return x == k.x && y == k.y && z == k.z; }
   };
   struct KeyHash {
-    std::size_t operator()(const Key &k) const {
+    std::size_t operator()(const Key& k) const {
       auto bits = [](double d) {
         std::uint64_t u;
         d = d == 0 ? 0.0 : d;  // -0 and +0 weld
@@ -475,7 +474,7 @@ Tessellation CadModel::tessellate(const TessellationOptions &o) const {
     vertex[i] = vertex[r];
   }
   for (std::size_t f = 0; f < impl_->faces.size(); ++f) {
-    const Handle(Poly_Triangulation) &tri = fm[f].tri;
+    const Handle(Poly_Triangulation)& tri = fm[f].tri;
     if (tri.IsNull()) continue;
     const bool reversed = impl_->faces[f].Orientation() == TopAbs_REVERSED;
     const bool has_uv = tri->HasUVNodes();
@@ -503,7 +502,7 @@ namespace {
 
 /// The closest point of triangle abc to p, as barycentric weights of a, b, c (Ericson,
 /// Real-Time Collision Detection, 5.1.5).
-std::array<double, 3> closest_weights(const gp_XYZ &p, const gp_XYZ &a, const gp_XYZ &b, const gp_XYZ &c) {
+std::array<double, 3> closest_weights(const gp_XYZ& p, const gp_XYZ& a, const gp_XYZ& b, const gp_XYZ& c) {
   const gp_XYZ ab = b - a, ac = c - a, ap = p - a;
   const double d1 = ab * ap, d2 = ac * ap;
   if (d1 <= 0 && d2 <= 0) return {1, 0, 0};
@@ -536,12 +535,12 @@ std::array<double, 3> closest_weights(const gp_XYZ &p, const gp_XYZ &a, const gp
 /// What one thread needs to measure against one face (OCCT's adaptors and analysers
 /// cache as they go, so each thread has its own).
 struct FaceTools {
-  explicit FaceTools(const TopoDS_Face &face)
+  explicit FaceTools(const TopoDS_Face& face)
       : surface(face),
         analysis(new ShapeAnalysis_Surface(BRep_Tool::Surface(face))),
         classifier(face, BRep_Tool::Tolerance(face)) {
     for (TopExp_Explorer e(face, TopAbs_EDGE); e.More(); e.Next()) {
-      const TopoDS_Edge &edge = TopoDS::Edge(e.Current());
+      const TopoDS_Edge& edge = TopoDS::Edge(e.Current());
       if (!BRep_Tool::Degenerated(edge)) edges.emplace_back(edge);
     }
   }
@@ -554,14 +553,14 @@ struct FaceTools {
 }  // namespace
 
 struct CadSurface::Impl {
-  const CadModel::Impl &model;
-  const Tessellation &tessellation;
+  const CadModel::Impl& model;
+  const Tessellation& tessellation;
   double precision;
   mutable tbb::enumerable_thread_specific<std::unordered_map<std::size_t, std::unique_ptr<FaceTools>>> tools;
 
-  FaceTools &face(std::size_t f) const {
-    auto &mine = tools.local();
-    auto &slot = mine[f];
+  FaceTools& face(std::size_t f) const {
+    auto& mine = tools.local();
+    auto& slot = mine[f];
     if (!slot) slot = std::make_unique<FaceTools>(model.faces[f]);
     return *slot;
   }
@@ -570,13 +569,13 @@ struct CadSurface::Impl {
     return gp_XYZ(tessellation.mesh.xyz[3 * v], tessellation.mesh.xyz[3 * v + 1], tessellation.mesh.xyz[3 * v + 2]);
   }
   bool has_uv(std::size_t t) const { return std::isfinite(tessellation.uv[6 * t]); }
-  gp_Pnt2d uv(std::size_t t, const std::array<double, 3> &w) const {
-    const double *q = &tessellation.uv[6 * t];
+  gp_Pnt2d uv(std::size_t t, const std::array<double, 3>& w) const {
+    const double* q = &tessellation.uv[6 * t];
     return gp_Pnt2d(w[0] * q[0] + w[1] * q[2] + w[2] * q[4], w[0] * q[1] + w[1] * q[3] + w[2] * q[5]);
   }
 };
 
-CadSurface::CadSurface(const CadModel &model, const Tessellation &tessellation)
+CadSurface::CadSurface(const CadModel& model, const Tessellation& tessellation)
     : impl_(new Impl{*model.impl_, tessellation, 1e-9 * std::max(model.bounds().diagonal(), 1e-300), {}}) {
   if (tessellation.face_of_triangle.size() != tessellation.mesh.triangle_count() ||
       tessellation.uv.size() != 6 * tessellation.mesh.triangle_count())
@@ -585,11 +584,11 @@ CadSurface::CadSurface(const CadModel &model, const Tessellation &tessellation)
 
 CadSurface::~CadSurface() = default;
 
-double CadSurface::distance(const std::array<double, 3> &point, std::size_t near) const {
-  const Impl &m = *impl_;
+double CadSurface::distance(const std::array<double, 3>& point, std::size_t near) const {
+  const Impl& m = *impl_;
   const gp_XYZ p(point[0], point[1], point[2]);
   const std::size_t f = m.tessellation.face_of_triangle.at(near);
-  FaceTools &tools = m.face(f);
+  FaceTools& tools = m.face(f);
   try {
     // The foot of p on the face's surface, from the nearest tessellation point's
     // parameters; inside the trims it is the nearest point of the face.
@@ -602,13 +601,13 @@ double CadSurface::distance(const std::array<double, 3> &point, std::size_t near
     // Outside the trims: the nearest point of the face is on its boundary.
     double best = std::numeric_limits<double>::infinity();
     ShapeAnalysis_Curve project;
-    for (const BRepAdaptor_Curve &edge : tools.edges) {
+    for (const BRepAdaptor_Curve& edge : tools.edges) {
       gp_Pnt q;
       double param;
       best = std::min(best, project.Project(edge, target, m.precision, q, param));
     }
     if (std::isfinite(best)) return best;
-  } catch (const Standard_Failure &) {
+  } catch (const Standard_Failure&) {
   }
   // No answer from the face: the tessellation's triangle, within the deflection of it.
   const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
@@ -616,8 +615,8 @@ double CadSurface::distance(const std::array<double, 3> &point, std::size_t near
   return (p - q).Modulus() + m.tessellation.deflection;
 }
 
-std::vector<std::array<double, 3>> CadSurface::samples(double &spacing, std::size_t max_samples) const {
-  const Impl &m = *impl_;
+std::vector<std::array<double, 3>> CadSurface::samples(double& spacing, std::size_t max_samples) const {
+  const Impl& m = *impl_;
   const std::size_t nt = m.tessellation.mesh.triangle_count();
   // Each tessellation triangle's barycentric grid (as fine as its longest side needs),
   // mapped through its face's parameters; coarser until the count is within the bound.
@@ -637,9 +636,9 @@ std::vector<std::array<double, 3>> CadSurface::samples(double &spacing, std::siz
     spacing *= 1.05 * std::sqrt(static_cast<double>(first[nt]) / static_cast<double>(max_samples));
   }
   std::vector<std::array<double, 3>> out(first[nt]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 256), [&](const tbb::blocked_range<std::size_t> &r) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 256), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t t = r.begin(); t < r.end(); ++t) {
-      FaceTools &tools = m.face(m.tessellation.face_of_triangle[t]);
+      FaceTools& tools = m.face(m.tessellation.face_of_triangle[t]);
       const int n = steps[t];
       std::size_t k = first[t];
       for (int i = 0; i <= n; ++i)
@@ -654,7 +653,7 @@ std::vector<std::array<double, 3>> CadSurface::samples(double &spacing, std::siz
               const gp_Pnt p(w[0] * m.corner(t, 0) + w[1] * m.corner(t, 1) + w[2] * m.corner(t, 2));
               x = tools.analysis->Value(tools.analysis->ValueOfUV(p, m.precision));
             }
-          } catch (const Standard_Failure &) {
+          } catch (const Standard_Failure&) {
             x = gp_Pnt(w[0] * m.corner(t, 0) + w[1] * m.corner(t, 1) + w[2] * m.corner(t, 2));
           }
           out[k] = {x.X(), x.Y(), x.Z()};
@@ -665,19 +664,19 @@ std::vector<std::array<double, 3>> CadSurface::samples(double &spacing, std::siz
 }
 
 std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing, double angle,
-                                                                  std::size_t &edges) const {
-  const Impl &m = *impl_;
+                                                                  std::size_t& edges) const {
+  const Impl& m = *impl_;
   edges = 0;
   TopTools_IndexedDataMapOfShapeListOfShape edge_faces;
   TopExp::MapShapesAndAncestors(m.model.shape, TopAbs_EDGE, TopAbs_FACE, edge_faces);
   const double cos_limit = std::cos(angle * M_PI / 180);
   std::vector<std::array<double, 3>> out;
   for (Standard_Integer i = 1; i <= edge_faces.Extent(); ++i) {
-    const TopoDS_Edge &edge = TopoDS::Edge(edge_faces.FindKey(i));
-    const TopTools_ListOfShape &faces = edge_faces.FindFromIndex(i);
+    const TopoDS_Edge& edge = TopoDS::Edge(edge_faces.FindKey(i));
+    const TopTools_ListOfShape& faces = edge_faces.FindFromIndex(i);
     if (faces.Extent() != 2 || BRep_Tool::Degenerated(edge)) continue;
-    const TopoDS_Face &f0 = TopoDS::Face(faces.First());
-    const TopoDS_Face &f1 = TopoDS::Face(faces.Last());
+    const TopoDS_Face& f0 = TopoDS::Face(faces.First());
+    const TopoDS_Face& f1 = TopoDS::Face(faces.Last());
     if (f0.IsSame(f1)) continue;  // a seam
     try {
       const BRepAdaptor_Curve curve(edge);
@@ -686,7 +685,7 @@ std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing
       const double tm = 0.5 * (t0 + t1);
       gp_Vec n[2];
       int k = 0;
-      for (const TopoDS_Face *f : {&f0, &f1}) {
+      for (const TopoDS_Face* f : {&f0, &f1}) {
         double a, b;
         const Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(edge, *f, a, b);
         if (pc.IsNull()) throw Standard_Failure("no pcurve");
@@ -708,7 +707,7 @@ std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing
         const gp_Pnt x = curve.Value(t0 + (t1 - t0) * s / steps);
         out.push_back({x.X(), x.Y(), x.Z()});
       }
-    } catch (const Standard_Failure &) {
+    } catch (const Standard_Failure&) {
     }
   }
   return out;

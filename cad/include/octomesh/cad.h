@@ -29,7 +29,7 @@ bool cad_available();
 
 /// Whether the path names a CAD file by its extension (.step .stp .iges .igs
 /// .brep .brp, any case).
-bool is_cad_path(const std::filesystem::path &path);
+bool is_cad_path(const std::filesystem::path& path);
 
 /// One body of the model: a solid, a shell that is in no solid, or a face that
 /// is in no shell, in the order the file's assembly lists them.
@@ -39,7 +39,7 @@ struct CadBody {
   std::string name;       ///< from the file (the instance or product name), or "solid 3" etc.
   std::size_t faces = 0;  ///< faces of the model that belong to it (body_of_face)
 };
-const char *kind_name(CadBody::Kind kind);
+const char* kind_name(CadBody::Kind kind);
 
 /// Loose faces and open shells sewn into shells on reading (where their edges
 /// meet within `tolerance`): IGES models are mostly loose faces.
@@ -79,35 +79,35 @@ class CadModel {
  public:
   /// Reads a STEP, IGES or BREP file (by extension). Throws InputError naming
   /// the file when it cannot be read, is not of its format, or holds no face.
-  static CadModel read(const std::filesystem::path &path);
-  CadModel(CadModel &&) noexcept;
-  CadModel &operator=(CadModel &&) noexcept;
+  static CadModel read(const std::filesystem::path& path);
+  CadModel(CadModel&&) noexcept;
+  CadModel& operator=(CadModel&&) noexcept;
   ~CadModel();
 
-  const std::filesystem::path &path() const;
+  const std::filesystem::path& path() const;
   /// "step", "iges" or "brep".
-  const std::string &format() const;
+  const std::string& format() const;
   /// The file's length unit as it names it ("millimetre", "inch", ...; empty
   /// for BREP).
-  const std::string &unit() const;
+  const std::string& unit() const;
   /// The coordinates' unit after reading: "mm" for STEP and IGES, "" for BREP.
-  const std::string &coordinates_unit() const;
+  const std::string& coordinates_unit() const;
   /// The bodies, and the faces each holds (a face shared by two bodies counts
   /// once).
-  const std::vector<CadBody> &bodies() const;
+  const std::vector<CadBody>& bodies() const;
   std::size_t face_count() const;
   /// The index of the body that holds a face.
   std::size_t body_of_face(std::size_t face) const;
   /// The face's area (exact, from its surface).
   double face_area(std::size_t face) const;
-  const CadSewing &sewing() const;
+  const CadSewing& sewing() const;
   /// Bounding box of the B-rep (tight: from the faces' geometry, not control
   /// points).
   Bounds bounds() const;
 
   /// Tessellates every face (BRepMesh, replacing any triangulation the file
   /// held). Not thread-safe against another tessellate() of the same model.
-  Tessellation tessellate(const TessellationOptions &options) const;
+  Tessellation tessellate(const TessellationOptions& options) const;
 
   struct Impl;
 
@@ -125,12 +125,12 @@ class CadModel {
 /// the tessellation must outlive it. Safe to use from several threads.
 class CadSurface final : public ExactSurface {
  public:
-  CadSurface(const CadModel &model, const Tessellation &tessellation);
+  CadSurface(const CadModel& model, const Tessellation& tessellation);
   ~CadSurface() override;
-  double distance(const std::array<double, 3> &p, std::size_t near) const override;
-  std::vector<std::array<double, 3>> samples(double &spacing, std::size_t max_samples) const override;
+  double distance(const std::array<double, 3>& p, std::size_t near) const override;
+  std::vector<std::array<double, 3>> samples(double& spacing, std::size_t max_samples) const override;
   std::vector<std::array<double, 3>> sharp_edge_samples(double spacing, double angle,
-                                                        std::size_t &edges) const override;
+                                                        std::size_t& edges) const override;
 
  private:
   struct Impl;
