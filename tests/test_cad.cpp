@@ -59,6 +59,13 @@ void expect_counts_add_up(const MeshResult& r, std::size_t faces) {
   EXPECT_EQ(sum + s["untagged"].get<std::size_t>(), r.mesh.triangle_count());
 }
 
+/// A cylinder of radius R and height H on the xy plane, made with OCCT and read back.
+CadModel cylinder(const test::TempDir& dir, double R, double H) {
+  const auto path = dir / "cylinder.brep";
+  EXPECT_TRUE(BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
+  return CadModel::read(path);
+}
+
 }  // namespace
 
 TEST(Cad, ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLiesOn) {
@@ -109,10 +116,8 @@ TEST(Cad, ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLi
 
 TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
   test::TempDir dir;
-  const auto path = dir / "cylinder.brep";
   const double R = 5, H = 12;
-  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
-  const CadModel model = CadModel::read(path);
+  const CadModel model = cylinder(dir, R, H);
   ASSERT_EQ(model.face_count(), 3u);
   MeshOptions o;
   o.frame.resolution = 48;
@@ -167,10 +172,8 @@ TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
 
 TEST(Cad, DistancesToTheExactBrepOfACylinderAreItsAnalyticDistances) {
   test::TempDir dir;
-  const auto path = dir / "cylinder.brep";
   const double R = 5, H = 12;
-  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeCylinder(R, H).Shape(), path.c_str()));
-  const CadModel model = CadModel::read(path);
+  const CadModel model = cylinder(dir, R, H);
   TessellationOptions to;
   to.deflection = 0.05;  // coarse on purpose: the exact distances must not depend on it
   const Tessellation t = model.tessellate(to);

@@ -177,42 +177,49 @@ void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector& out) 
   for (Standard_Integer i = 1; i <= roots.Length(); ++i) visit(visit, roots.Value(i), TopLoc_Location(), std::string());
 }
 
-void read_step(CadModel::Impl& m) {
+/// A STEP or IGES file through its XCAF reader: the file's units (`units(reader)`), then
+/// its shapes with their assembly structure and names. The document is closed however the
+/// reading ends.
+template <class Reader, class Units>
+void read_xcaf(CadModel::Impl& m, const char* format, Units&& units) {
   Handle(TDocStd_Document) doc;
-  XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
-  STEPCAFControl_Reader reader;
+  const Handle(XCAFApp_Application) app = XCAFApp_Application::GetApplication();
+  app->NewDocument("MDTV-XCAF", doc);
+  struct Closer {
+    const Handle(XCAFApp_Application) & app;
+    Handle(TDocStd_Document) & doc;
+    ~Closer() { app->Close(doc); }
+  } closer{app, doc};
+  Reader reader;
   reader.SetNameMode(true);
   reader.SetColorMode(false);
   reader.SetLayerMode(false);
   if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
-    throw InputError(m.path, 0, "not a readable STEP file (OpenCASCADE's STEP reader failed)");
-  TColStd_SequenceOfAsciiString length, angle, solid_angle;
-  reader.ChangeReader().FileUnits(length, angle, solid_angle);
-  if (length.Length() > 0) m.unit = length.Value(1).ToCString();
-  if (!reader.Transfer(doc)) throw InputError(m.path, 0, "the STEP file's shapes could not be translated");
+    throw InputError(m.path, 0,
+                     std::string("not a readable ") + format + " file (OpenCASCADE's " + format + " reader failed)");
+  units(reader);
+  if (!reader.Transfer(doc))
+    throw InputError(m.path, 0, std::string("the ") + format + " file's shapes could not be translated");
   BodyCollector bodies(m);
   collect_document(doc, bodies);
-  XCAFApp_Application::GetApplication()->Close(doc);
+}
+
+void read_step(CadModel::Impl& m) {
+  read_xcaf<STEPCAFControl_Reader>(m, "STEP", [&](STEPCAFControl_Reader& reader) {
+    TColStd_SequenceOfAsciiString length, angle, solid_angle;
+    reader.ChangeReader().FileUnits(length, angle, solid_angle);
+    if (length.Length() > 0) m.unit = length.Value(1).ToCString();
+  });
 }
 
 void read_iges(CadModel::Impl& m) {
-  Handle(TDocStd_Document) doc;
-  XCAFApp_Application::GetApplication()->NewDocument("MDTV-XCAF", doc);
-  IGESCAFControl_Reader reader;
-  reader.SetNameMode(true);
-  reader.SetColorMode(false);
-  reader.SetLayerMode(false);
-  if (reader.ReadFile(m.path.c_str()) != IFSelect_RetDone)
-    throw InputError(m.path, 0, "not a readable IGES file (OpenCASCADE's IGES reader failed)");
-  if (const Handle(IGESData_IGESModel) model = reader.IGESModel(); !model.IsNull()) {
-    const Handle(TCollection_HAsciiString) u = model->GlobalSection().UnitName();
-    if (!u.IsNull()) m.unit = u->ToCString();
-    m.resolution = model->GlobalSection().Resolution();
-  }
-  if (!reader.Transfer(doc)) throw InputError(m.path, 0, "the IGES file's shapes could not be translated");
-  BodyCollector bodies(m);
-  collect_document(doc, bodies);
-  XCAFApp_Application::GetApplication()->Close(doc);
+  read_xcaf<IGESCAFControl_Reader>(m, "IGES", [&](IGESCAFControl_Reader& reader) {
+    if (const Handle(IGESData_IGESModel) model = reader.IGESModel(); !model.IsNull()) {
+      const Handle(TCollection_HAsciiString) u = model->GlobalSection().UnitName();
+      if (!u.IsNull()) m.unit = u->ToCString();
+      m.resolution = model->GlobalSection().Resolution();
+    }
+  });
 }
 
 void read_brep(CadModel::Impl& m) {

@@ -411,7 +411,8 @@ void tag_sources(const TriangleMesh& reference, const std::vector<std::uint32_t>
   const Scene scene(reference, centre);
   const TriangleMesh& out = result.mesh;
   const std::size_t n = out.triangle_count();
-  const double radius = 4 * (bounds_of(reference).diagonal() + bounds_of(out).diagonal()) + 1;
+  // Far enough to reach the input from any output point: every centroid gets a source.
+  const double radius = 4 * (bounds_of(reference).diagonal() + bounds_of(out).diagonal());
   result.source_triangle.assign(n, MeshResult::no_source);
   const Tick tick = run.tick();
   std::atomic<std::size_t> done{0};
@@ -773,7 +774,8 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
                                              t.face_of_triangle.size() * sizeof(std::uint32_t));
     const std::size_t limit = memory_limit(o);
     detail::check_memory(limit, bytes, "the tessellation");
-    o.memory_limit = static_cast<double>(limit) - bytes;
+    o.memory_limit = std::max(1.0, static_cast<double>(limit) - bytes);  // 0 would mean "the default"
+
     const CadSurface exact(model, t);
     mesh_soup(t.mesh, o, run, result, &exact);
     result.stats["tessellation"] = {{"deflection", to.deflection},
