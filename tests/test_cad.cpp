@@ -366,6 +366,7 @@ TEST_P(OcctParts, At256AreCleanSolidsWithinHalfACellOfTheExactBrepAndSharp) {
 
 INSTANTIATE_TEST_SUITE_P(Data, OcctParts,
                          testing::Values(Part{"step/screw.step", 2}, Part{"step/linkrods.step", -2},
+                                         Part{"iges/hammer.iges", 2},
                                          Part{"occ/Pump_Nut.brep", 0}, Part{"occ/solid.brep", -2}),
                          [](const testing::TestParamInfo<Part>& i) {
                            std::string n = std::filesystem::path(i.param.file).stem().string();
