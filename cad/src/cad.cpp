@@ -596,10 +596,10 @@ double CadSurface::distance(const std::array<double, 3>& point, std::size_t near
   const gp_XYZ p(point[0], point[1], point[2]);
   const std::size_t f = m.tessellation.face_of_triangle.at(near);
   FaceTools& tools = m.face(f);
+  // The nearest point of the tessellation triangle: its parameters seed the search.
+  const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
   try {
-    // The foot of p on the face's surface, from the nearest tessellation point's
-    // parameters; inside the trims it is the nearest point of the face.
-    const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
+    // The foot of p on the face's surface; inside the trims it is the nearest point of the face.
     const gp_Pnt target(p);
     const gp_Pnt2d foot = m.has_uv(near) ? tools.analysis->NextValueOfUV(m.uv(near, w), target, m.precision, -1.0)
                                          : tools.analysis->ValueOfUV(target, m.precision);
@@ -617,7 +617,6 @@ double CadSurface::distance(const std::array<double, 3>& point, std::size_t near
   } catch (const Standard_Failure&) {
   }
   // No answer from the face: the tessellation's triangle, within the deflection of it.
-  const std::array<double, 3> w = closest_weights(p, m.corner(near, 0), m.corner(near, 1), m.corner(near, 2));
   const gp_XYZ q = w[0] * m.corner(near, 0) + w[1] * m.corner(near, 1) + w[2] * m.corner(near, 2);
   return (p - q).Modulus() + m.tessellation.deflection;
 }

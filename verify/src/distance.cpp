@@ -152,9 +152,10 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   r.mesh_to_ref_histogram = histogram(da, options.histogram_bins, r.histogram_max);
   r.ref_to_mesh_histogram = histogram(db, options.histogram_bins, r.histogram_max);
 
-  // Sharp edges of the reference: two faces whose normals differ by more than the angle.
+  // Sharp edges of the reference: two faces whose normals differ by more than the angle
+  // (the exact surface's own sharp edges instead, when there is one).
   std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::size_t>> edge_faces;
-  for (std::size_t f = 0; f < reference.triangle_count(); ++f)
+  for (std::size_t f = 0; !exact && f < reference.triangle_count(); ++f)
     for (int c = 0; c < 3; ++c) {
       const std::uint32_t u = reference.tri[3 * f + c], v = reference.tri[3 * f + (c + 1) % 3];
       edge_faces[{std::min(u, v), std::max(u, v)}].push_back(f);
@@ -170,7 +171,6 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
       feature.sum += d;
       ++feature.n;
     }
-    edge_faces.clear();
   }
   for (const auto& [e, fs] : edge_faces) {
     if (fs.size() != 2) continue;
