@@ -402,17 +402,18 @@ class KeptIndex final : public ExactSurface {
   const std::vector<std::uint32_t>& kept_;
 };
 
-/// Each output triangle's source: the input triangle nearest to its centroid (the lowest
-/// index among equally near ones, so the tags do not depend on the thread count), as its
-/// index in the input as given (`kept`); patches that closed holes are no source.
-void tag_sources(const TriangleMesh& reference, const std::vector<std::uint32_t>& kept, Run& run, MeshResult& result) {
+/// Each output triangle's source: the triangle of what was sampled (the input, then the
+/// patches that closed its holes) nearest to its centroid, the lowest index among equally
+/// near ones (so the tags do not depend on the thread count), as its index in the input as
+/// given (`kept`); a triangle nearest to a patch has no source.
+void tag_sources(const TriangleMesh& sampled, const std::vector<std::uint32_t>& kept, Run& run, MeshResult& result) {
   run.stage("sources");
-  const Vec3 centre = bounds_centre(reference);
-  const Scene scene(reference, centre);
+  const Vec3 centre = bounds_centre(sampled);
+  const Scene scene(sampled, centre);
   const TriangleMesh& out = result.mesh;
   const std::size_t n = out.triangle_count();
   // Far enough to reach the input from any output point: every centroid gets a source.
-  const double radius = 4 * (bounds_of(reference).diagonal() + bounds_of(out).diagonal());
+  const double radius = 4 * (bounds_of(sampled).diagonal() + bounds_of(out).diagonal());
   result.source_triangle.assign(n, MeshResult::no_source);
   const Tick tick = run.tick();
   std::atomic<std::size_t> done{0};
@@ -431,10 +432,12 @@ void tag_sources(const TriangleMesh& reference, const std::vector<std::uint32_t>
   result.stats["sources"] = {{"tagged", n - untagged}, {"untagged", untagged}};
 }
 
-/// The check (with the input as reference where there is one), then the times.
-void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshResult& result,
-            const std::vector<std::uint32_t>* kept = nullptr, const ExactSurface* exact = nullptr) {
-  if (reference && kept && o.sources) tag_sources(*reference, *kept, run, result);
+/// The sources, the coverage and the check (with the input as reference where there is
+/// one: `in` is null for a level set), then the times.
+void finish(const Prepared* in, const MeshOptions& o, Run& run, MeshResult& result,
+            const ExactSurface* exact = nullptr) {
+  const TriangleMesh* reference = in ? &in->mesh : nullptr;
+  if (in && o.sources) tag_sources(in->solid(), in->kept, run, result);
   if (reference && o.lost_distance > 0) {
     // Samples two cells apart (every input vertex among them), so a lost part two cells
     // long in some direction, or with a vertex of the input, is seen. Their number grows
@@ -475,7 +478,7 @@ void finish(const TriangleMesh* reference, const MeshOptions& o, Run& run, MeshR
     // The exact surface knows the input's triangles as given; the reference is the input
     // less its degenerate triangles.
     std::optional<KeptIndex> by_kept;
-    if (exact && kept) cs.exact = &by_kept.emplace(*exact, *kept);
+    if (exact && in) cs.exact = &by_kept.emplace(*exact, in->kept);
     result.stats["check"] = check_report(result.mesh, reference, cs);
   }
   run.finish();
@@ -717,7 +720,7 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
     const char* bottom_up = bottom_up_reason(options, *prepared);
     if (!bottom_up) {
       mesh_top_down(*prepared, options, run, result);
-      finish(&prepared->mesh, options, run, result, &prepared->kept, exact);
+      finish(prepared.get(), options, run, result, exact);
       return;
     }
     const SampledInput s = sample_input(std::move(prepared), options, run, bytes_after_sampling(options));
@@ -734,7 +737,7 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
     }
     contour(*s.grid, s.scene.get(), options, run, result);
     if (result.stats.contains("octree")) result.stats["octree"]["build"] = {{"method", "bottom-up"}, {"why", bottom_up}};
-    finish(&in.mesh, options, run, result, &in.kept, exact);
+    finish(&in, options, run, result, exact);
 }
 
 }  // namespace

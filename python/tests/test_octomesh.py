@@ -304,3 +304,11 @@ def test_sources_tag_each_output_triangle_with_an_input_triangle(bracket):
     assert r.source_triangle.shape == (len(r.faces),)
     assert (r.source_triangle >= 0).all() and (r.source_triangle < len(f)).all()
     assert octomesh.mesh(v, f, resolution=32).source_triangle is None
+    # A box without its x = 0 face: the patch that closes it is no input triangle (-1).
+    bv, bf = box((0, 0, 0), (1, 1, 1))
+    r = octomesh.mesh(bv, bf[2:], resolution=16, sources=True)
+    centroids = r.vertices[r.faces].mean(axis=1)
+    on_patch = np.abs(centroids[:, 0]) < 1e-12
+    assert on_patch.any() and (r.source_triangle[on_patch] == -1).all()
+    assert (r.source_triangle[~on_patch] >= 0).all() and (r.source_triangle < len(bf) - 2).all()
+    assert r.stats["sources"]["untagged"] == int(on_patch.sum())
