@@ -215,6 +215,7 @@ std::size_t Octree::memory_bytes() const {
     b += l.code.capacity() * 8 + l.leaf.capacity() + l.corner_case.capacity() + l.first_vertex.capacity() * 4 +
          l.first_child.capacity() * 4 + l.child_mask.capacity();
   for (const auto& l : decided_) b += l.code.capacity() * 8 + l.leaf.capacity();
+  for (const auto& l : leaf_triangles_) b += l.code.capacity() * 8 + l.first.capacity() * 8 + l.triangles.capacity() * 4;
   return b;
 }
 
@@ -497,6 +498,24 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
   normals_.assign(total, Vec3::Zero());
   errors_.assign(total, 0);
   qefs_.assign(total, Qef());
+  // The new leaves' triangle lists from grow() (top-down), by code: several grow() calls
+  // (split_leaves) may have added to a level.
+  std::vector<std::vector<std::uint32_t>> by_code(leaf_triangles_.size());
+  for (std::size_t L = 0; L < leaf_triangles_.size(); ++L) {
+    const auto& lt = leaf_triangles_[L];
+    by_code[L].resize(lt.code.size());
+    for (std::uint32_t i = 0; i < by_code[L].size(); ++i) by_code[L][i] = i;
+    std::stable_sort(by_code[L].begin(), by_code[L].end(), [&](std::uint32_t a, std::uint32_t b) { return lt.code[a] < lt.code[b]; });
+  }
+  auto listed = [&](int L, std::uint64_t code, std::span<const std::uint32_t>& out) {
+    if (static_cast<std::size_t>(L) >= by_code.size()) return false;
+    const auto& lt = leaf_triangles_[L];
+    const auto& idx = by_code[L];
+    const auto it = std::lower_bound(idx.begin(), idx.end(), code, [&](std::uint32_t i, std::uint64_t c) { return lt.code[i] < c; });
+    if (it == idx.end() || lt.code[*it] != code) return false;
+    out = std::span<const std::uint32_t>(lt.triangles.data() + lt.first[*it], lt.first[*it + 1] - lt.first[*it]);
+    return true;
+  };
   for (int L = 0; L <= D; ++L) {
     auto& lvl = levels_[L];
     const std::uint32_t s = 1u << (D - L);
@@ -524,7 +543,15 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
         Qef qef;
         Vec3 nsum = Vec3::Zero();
         if (comps == 1) {
-          grid.accumulate_leaf(origin, s, qef, nsum);
+          std::span<const std::uint32_t> triangles;
+          if constexpr (std::is_same_v<Source, LazyHermite>) {
+            if (listed(L, lvl.code[n], triangles))
+              grid.accumulate_leaf(origin, s, triangles, qef, nsum);
+            else
+              grid.accumulate_leaf(origin, s, qef, nsum);
+          } else {
+            grid.accumulate_leaf(origin, s, qef, nsum);
+          }
         } else {
           for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge(origin, e, qef, nsum);
         }
@@ -536,6 +563,7 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
       }
     });
   }
+  leaf_triangles_.assign(leaf_triangles_.size(), LeafTriangles{});
 }
 
 struct Octree::Candidate {
@@ -616,19 +644,34 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   enum State : std::uint8_t { absent, leaf, split, hidden };
   struct Scratch {
     std::vector<SurfacePiece> pieces;
-    std::vector<std::uint32_t> triangles;
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
-  auto decide = [&](int L, const Candidate& c) -> State {
+  // The candidates' triangle lists: candidate n's are pool[first[n]] … pool[first[n + 1]].
+  std::vector<std::uint32_t> pool;
+  std::vector<std::size_t> first;
+  {
+    std::vector<std::vector<std::uint32_t>> lists(candidates.size());
+    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) {
+      const std::uint32_t s = 1u << (D - level);
+      const auto p = demorton(candidates[n].code);
+      grid.meeting({p[0] * s, p[1] * s, p[2] * s}, s, lists[n]);
+    });
+    first.assign(1, 0);
+    for (const auto& l : lists) first.push_back(first.back() + l.size());
+    pool.reserve(first.back());
+    for (const auto& l : lists) pool.insert(pool.end(), l.begin(), l.end());
+  }
+  auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
     const std::uint32_t s = 1u << (D - L);
     const auto p = demorton(c.code);
     const std::array<std::uint32_t, 3> o{p[0] * s, p[1] * s, p[2] * s};
+    const std::span<const std::uint32_t> triangles(pool.data() + first[n], first[n + 1] - first[n]);
     const int cc = grid.corner_case(o, s);
     if (cc == 0 || cc == 255) {
       // One sign at every corner: empty unless input reaches into the box (a part its
       // corners cannot see: a thin wall, a blade, a small part), which splits it.
-      if (!grid.holds_input(o, s, sc.triangles)) return absent;
+      if (!grid.holds_input(o, s, triangles)) return absent;
       return L < D ? hidden : leaf;
     }
     if (L >= D) return leaf;
@@ -642,21 +685,46 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (!topology_safe(grid, o, s, cc)) return split;
     if (L >= target) return leaf;
     // Above the target cell: the input's pieces in the box must fit one vertex.
-    grid.pieces(o, s, sc.pieces, sc.triangles);
-    if (sc.pieces.empty()) return leaf;
-    // Open input: a hole's rim (input pieces and the surface that closes the hole) splits
-    // down to the target cell, where the closure's crossings are as good as at the grid's.
-    if (grid.holds_rim(o, s, sc.pieces) || grid.holds_closure(o, s)) return split;
+    if (grid.winding()) {
+      // Open input: a hole's rim (input pieces and the surface that closes the hole)
+      // splits down to the target cell, where the closure's crossings are as good as at
+      // the grid's.
+      grid.pieces(o, s, triangles, sc.pieces);
+      if (sc.pieces.empty()) return leaf;
+      if (grid.holds_rim(o, s, sc.pieces) || grid.holds_closure(o, s)) return split;
+    }
+    // The pieces fit a QEF, then are measured against its vertex. A short list's pieces
+    // are kept for that; a long one's (near the root: the whole input) are found again
+    // rather than stored, stopping at the first that is too far.
     Qef qef;
     Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);
-    LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
+    constexpr std::size_t kept_pieces = 4096;
+    const bool keep = triangles.size() <= kept_pieces;
+    if (keep && !grid.winding()) grid.pieces(o, s, triangles, sc.pieces);
+    bool far = false;
+    if (keep) {
+      if (sc.pieces.empty()) return leaf;
+      LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
+      const Vec3 v = qef.solve(box, options.qef).point;
+      for (const SurfacePiece& piece : sc.pieces)
+        if (std::abs(piece.normal.dot(v - piece.centroid)) > tol) return split;
+      return leaf;
+    }
+    bool any = false;
+    grid.each_piece(o, s, triangles, [&](const SurfacePiece& piece) {
+      LazyHermite::add_piece(piece, box, qef, normal_sum);
+      any = true;
+      return false;
+    });
+    if (!any) return leaf;
     const Vec3 v = qef.solve(box, options.qef).point;
-    for (const SurfacePiece& piece : sc.pieces)
-      if (std::abs(piece.normal.dot(v - piece.centroid)) > tol) return split;
-    return leaf;
+    grid.each_piece(o, s, triangles,
+                    [&](const SurfacePiece& piece) { return far = std::abs(piece.normal.dot(v - piece.centroid)) > tol; });
+    return far ? split : leaf;
   };
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
+  if (leaf_triangles_.size() < static_cast<std::size_t>(D + 1)) leaf_triangles_.resize(D + 1);
   for (int L = level; L <= D && !candidates.empty(); ++L) {
     if (options.memory_check) {
       // Before the level: each candidate a leaf (its codes, its vertex, QEF and the arrays
@@ -665,11 +733,13 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       for (const Level& l : decided_) nodes += l.code.size();
       constexpr double leaf_bytes = sizeof(Qef) + 2 * sizeof(Vec3) + sizeof(double) + 32 + 120;
       const double more = static_cast<double>(candidates.size());
+      // The triangle lists: this level's, as many for the next (and a mask byte each).
       options.memory_check(more * leaf_bytes +
-                           static_cast<double>(grid.memory_bytes()) * more / static_cast<double>(std::max<std::size_t>(nodes, 1)));
+                           static_cast<double>(grid.memory_bytes()) * more / static_cast<double>(std::max<std::size_t>(nodes, 1)) +
+                           static_cast<double>(pool.size()) * (2 * sizeof(std::uint32_t) + 1));
     }
     std::vector<std::uint8_t> state(candidates.size());
-    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, candidates[n]); });
+    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, n, candidates[n]); });
     if (L >= target) {
       std::size_t kept = 0, hidden_splits = 0;
       for (const std::uint8_t st : state) kept += st != absent, hidden_splits += st == hidden;
@@ -698,11 +768,47 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     std::vector<Candidate> next;
     Level& lvl = decided_[L];
     std::vector<std::pair<std::uint64_t, std::uint8_t>> added;
+    LeafTriangles& leaf_lists = leaf_triangles_[L];
     for (std::size_t n = 0; n < candidates.size(); ++n) {
       if (state[n] == absent) continue;
       added.push_back({candidates[n].code, state[n] == leaf});
       if (state[n] == split)
         for (std::uint64_t oct = 0; oct < 8; ++oct) next.push_back({candidates[n].code << 3 | oct, candidates[n].forced_until});
+      if (state[n] == leaf) {
+        leaf_lists.code.push_back(candidates[n].code);
+        leaf_lists.triangles.insert(leaf_lists.triangles.end(), pool.begin() + first[n], pool.begin() + first[n + 1]);
+        leaf_lists.first.push_back(leaf_lists.triangles.size());
+      }
+    }
+    // The children's triangle lists, split from their parents': one mask byte per
+    // (parent, triangle), counted per child, then filled in the children's order.
+    if (L < D && !next.empty()) {
+      const std::uint32_t s = 1u << (D - L);
+      std::vector<std::uint8_t> masks(pool.size());
+      std::vector<std::size_t> parents;  // the split candidates, in order
+      for (std::size_t n = 0; n < candidates.size(); ++n)
+        if (state[n] == split) parents.push_back(n);
+      std::vector<std::size_t> count(8 * parents.size() + 1, 0);
+      tbb::parallel_for(std::size_t(0), parents.size(), [&](std::size_t k) {
+        const std::size_t n = parents[k];
+        const auto p = demorton(candidates[n].code);
+        const std::span<const std::uint32_t> triangles(pool.data() + first[n], first[n + 1] - first[n]);
+        grid.child_masks({p[0] * s, p[1] * s, p[2] * s}, s, triangles, masks.data() + first[n]);
+        for (std::size_t i = first[n]; i < first[n + 1]; ++i)
+          for (int c = 0; c < 8; ++c) count[8 * k + c + 1] += (masks[i] >> c) & 1;
+      });
+      for (std::size_t i = 1; i < count.size(); ++i) count[i] += count[i - 1];
+      std::vector<std::uint32_t> next_pool(count.back());
+      tbb::parallel_for(std::size_t(0), parents.size(), [&](std::size_t k) {
+        const std::size_t n = parents[k];
+        std::array<std::size_t, 8> at;
+        for (int c = 0; c < 8; ++c) at[c] = count[8 * k + c];
+        for (std::size_t i = first[n]; i < first[n + 1]; ++i)
+          for (int c = 0; c < 8; ++c)
+            if ((masks[i] >> c) & 1) next_pool[at[c]++] = pool[i];
+      });
+      pool = std::move(next_pool);
+      first.assign(count.begin(), count.end());
     }
     // Into the level's sorted arrays (candidates come in code order).
     if (!added.empty()) {

@@ -326,74 +326,119 @@ Box LazyHermite::box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) con
 
 void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
                          std::vector<std::uint32_t>& scratch) const {
-  pieces_up_to(o, s, out, scratch, SIZE_MAX);
+  meeting(o, s, scratch);
+  pieces(o, s, scratch, out);
 }
 
-void LazyHermite::pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
-                               std::vector<std::uint32_t>& scratch, std::size_t most) const {
-  out.clear();
+void LazyHermite::meeting(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<std::uint32_t>& out) const {
   const Box b = box(o, s);
-  const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
-  scratch.clear();
-  scene_.triangles_in_box(lo, hi, scratch);
-  std::sort(scratch.begin(), scratch.end());
-  scratch.erase(std::unique(scratch.begin(), scratch.end()), scratch.end());
-  for (const std::uint32_t t : scratch) {
-    if (out.size() >= most) break;
-    Vec3 buf[2][10];
-    int n = 3;
-    for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
-    // triangles_in_box has rejected those whose bounds miss the box; a triangle inside
-    // it is not clipped (most of them on a dense input).
-    bool inside = true;
-    for (int a = 0; a < 3 && inside; ++a) {
-      const double mn = std::min({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
-      const double mx = std::max({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
-      inside = mn >= lo[a] && mx <= hi[a];
+  out.clear();
+  scene_.triangles_in_box(b.lo - frame_.centre(), b.hi - frame_.centre(), out);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+void LazyHermite::child_masks(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                              std::span<const std::uint32_t> triangles, std::uint8_t* masks) const {
+  // The planes between the children, as the children's boxes have them (box() of the
+  // child, less the centre), so the tests are those of meeting() on the child.
+  const Box b = box({o[0] + s / 2, o[1] + s / 2, o[2] + s / 2}, s / 2);
+  const Vec3 mid = b.lo - frame_.centre();
+  for (std::size_t i = 0; i < triangles.size(); ++i) {
+    const std::uint32_t t = triangles[i];
+    const Vec3 p = scene_.local_vertex(t, 0), q = scene_.local_vertex(t, 1), r = scene_.local_vertex(t, 2);
+    // Bit a of `low`/`high`: the bounds reach the lower/upper half along axis a (the node's
+    // own box is met already).
+    unsigned low = 0, high = 0;
+    for (int a = 0; a < 3; ++a) {
+      low |= unsigned(std::min({p[a], q[a], r[a]}) <= mid[a]) << a;
+      high |= unsigned(std::max({p[a], q[a], r[a]}) >= mid[a]) << a;
     }
-    int cur = 0;
-    for (int a = 0; a < 3 && n > 0 && !inside; ++a) {
-      n = clip(buf[cur], n, a, lo[a], 1, buf[1 - cur]);
-      cur = 1 - cur;
-      n = clip(buf[cur], n, a, hi[a], -1, buf[1 - cur]);
-      cur = 1 - cur;
-    }
-    if (n < 3) continue;
-    // Area and centroid of the convex polygon, as a fan.
-    Vec3 area_vec = Vec3::Zero(), csum = Vec3::Zero();
-    double area = 0;
-    for (int i = 1; i + 1 < n; ++i) {
-      const Vec3 cr = (buf[cur][i] - buf[cur][0]).cross(buf[cur][i + 1] - buf[cur][0]);
-      const double ai = 0.5 * cr.norm();
-      area_vec += cr;
-      area += ai;
-      csum += ai * (buf[cur][0] + buf[cur][i] + buf[cur][i + 1]) / 3.0;
-    }
-    if (!(area > 0)) continue;
-    out.push_back({csum / area + frame_.centre(), scene_.normal(t), area, t});
+    std::uint8_t m = 0;
+    for (unsigned c = 0; c < 8; ++c)
+      if (((c & high) | (~c & low & 7u)) == 7u) m |= std::uint8_t(1u << c);
+    masks[i] = m;
   }
+}
+
+bool LazyHermite::piece_of(std::uint32_t t, const Vec3& lo, const Vec3& hi, SurfacePiece& out) const {
+  Vec3 buf[2][10];
+  int n = 3;
+  for (int c = 0; c < 3; ++c) buf[0][c] = scene_.local_vertex(t, c);
+  // A triangle inside the box is not clipped (most of them on a dense input).
+  bool inside = true;
+  for (int a = 0; a < 3 && inside; ++a) {
+    const double mn = std::min({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
+    const double mx = std::max({buf[0][0][a], buf[0][1][a], buf[0][2][a]});
+    inside = mn >= lo[a] && mx <= hi[a];
+  }
+  int cur = 0;
+  for (int a = 0; a < 3 && n > 0 && !inside; ++a) {
+    n = clip(buf[cur], n, a, lo[a], 1, buf[1 - cur]);
+    cur = 1 - cur;
+    n = clip(buf[cur], n, a, hi[a], -1, buf[1 - cur]);
+    cur = 1 - cur;
+  }
+  if (n < 3) return false;
+  // Area and centroid of the convex polygon, as a fan.
+  Vec3 csum = Vec3::Zero();
+  double area = 0;
+  for (int i = 1; i + 1 < n; ++i) {
+    const Vec3 cr = (buf[cur][i] - buf[cur][0]).cross(buf[cur][i + 1] - buf[cur][0]);
+    const double ai = 0.5 * cr.norm();
+    area += ai;
+    csum += ai * (buf[cur][0] + buf[cur][i] + buf[cur][i + 1]) / 3.0;
+  }
+  if (!(area > 0)) return false;
+  out = SurfacePiece{csum / area + frame_.centre(), scene_.normal(t), area, t};
+  return true;
+}
+
+void LazyHermite::pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                         std::span<const std::uint32_t> triangles, std::vector<SurfacePiece>& out,
+                         std::size_t most) const {
+  out.clear();
+  if (most == 0) return;
+  each_piece(o, s, triangles, [&](const SurfacePiece& p) {
+    out.push_back(p);
+    return out.size() >= most;
+  });
 }
 
 bool LazyHermite::holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
                               std::vector<std::uint32_t>& scratch) const {
-  std::vector<SurfacePiece> found;
-  pieces_up_to(o, s, found, scratch, 1);
-  return !found.empty();
+  meeting(o, s, scratch);
+  return holds_input(o, s, std::span<const std::uint32_t>(scratch));
+}
+
+bool LazyHermite::holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                              std::span<const std::uint32_t> triangles) const {
+  bool found = false;
+  each_piece(o, s, triangles, [&](const SurfacePiece&) { return found = true; });
+  return found;
+}
+
+void LazyHermite::add_piece(const SurfacePiece& p, const Box& box, Qef& qef, Vec3& normal_sum) {
+  const double unit = (box.hi[0] - box.lo[0]) * (box.hi[1] - box.lo[1]);
+  qef.add(p.centroid, p.normal, p.area / unit);
+  normal_sum += p.area / unit * p.normal;
 }
 
 void LazyHermite::add_pieces(const std::vector<SurfacePiece>& pieces, const Box& box, Qef& qef, Vec3& normal_sum) {
-  const double unit = (box.hi[0] - box.lo[0]) * (box.hi[1] - box.lo[1]);
-  for (const SurfacePiece& p : pieces) {
-    qef.add(p.centroid, p.normal, p.area / unit);
-    normal_sum += p.area / unit * p.normal;
-  }
+  for (const SurfacePiece& p : pieces) add_piece(p, box, qef, normal_sum);
 }
 
 void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef,
                                   Vec3& normal_sum) const {
+  std::vector<std::uint32_t> triangles;
+  meeting(o, s, triangles);
+  accumulate_leaf(o, s, triangles, qef, normal_sum);
+}
+
+void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
+                                  std::span<const std::uint32_t> triangles, Qef& qef, Vec3& normal_sum) const {
   std::vector<SurfacePiece> found;
-  std::vector<std::uint32_t> scratch;
-  pieces(o, s, found, scratch);
+  pieces(o, s, triangles, found);
   if (!found.empty()) {
     add_pieces(found, box(o, s), qef, normal_sum);
     if (!winding_) return;

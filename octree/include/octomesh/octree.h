@@ -145,9 +145,19 @@ class Octree {
   void finish(const Source& grid, const OctreeOptions& options);
   struct Candidate;
   /// Top-down: decides the candidates of `level` and, level by level, the children of
-  /// those that split, adding every non-empty node to decided_.
+  /// those that split, adding every non-empty node to decided_. Each candidate carries the
+  /// input triangles that meet its box, split from its parent's (the BVH is asked only
+  /// for the first level); the leaves' lists wait in leaf_triangles_ for finish().
   void grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates,
             bool budget);
+  /// Per level: the leaves grow() decided and not yet finished, in code order, with the
+  /// input triangles meeting their boxes (triangles[first[n]] … triangles[first[n + 1]]).
+  struct LeafTriangles {
+    std::vector<std::uint64_t> code;
+    std::vector<std::size_t> first{0};
+    std::vector<std::uint32_t> triangles;
+  };
+  std::vector<LeafTriangles> leaf_triangles_;
   struct Level {
     UninitializedVector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;

@@ -486,15 +486,48 @@ class LazyHermite {
   /// plane weighted by its piece's area; where no piece is found (a sign change the
   /// input does not reach), the crossings on the node's 12 edges.
   void accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, Qef& qef, Vec3& normal_sum) const;
+  /// The same with the node's triangle list (meeting()) known.
+  void accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::span<const std::uint32_t> triangles,
+                       Qef& qef, Vec3& normal_sum) const;
   /// The pieces of input triangles in the node's box (perturbed as the grid vertices are),
   /// in triangle order; `scratch` is working memory.
   void pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
               std::vector<std::uint32_t>& scratch) const;
+  /// The same from the node's triangle list (meeting(), or a parent's list split by
+  /// child_masks()), stopping once `most` are found: no query of the BVH.
+  void pieces(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::span<const std::uint32_t> triangles,
+              std::vector<SurfacePiece>& out, std::size_t most = SIZE_MAX) const;
+  /// Calls f(piece) for each piece of the listed triangles in the node's box, in list
+  /// order, until it returns true: the pieces without storing them.
+  template <class F>
+  void each_piece(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::span<const std::uint32_t> triangles,
+                  F&& f) const {
+    const Box b = box(o, s);
+    const Vec3 lo = b.lo - frame_.centre(), hi = b.hi - frame_.centre();
+    SurfacePiece piece;
+    for (const std::uint32_t t : triangles)
+      if (piece_of(t, lo, hi, piece) && f(piece)) return;
+  }
+  /// The piece of triangle t in the box [lo, hi] (relative to the frame's centre); false
+  /// where it has none of positive area.
+  bool piece_of(std::uint32_t t, const Vec3& lo, const Vec3& hi, SurfacePiece& out) const;
+  /// The input triangles whose bounds meet the node's box (closed), in increasing order:
+  /// a superset of those with a piece in it.
+  void meeting(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<std::uint32_t>& out) const;
+  /// For each triangle of the node's list (meeting()), the octants of the node whose boxes
+  /// its bounds meet (bit c for the child at octant c, x = bit 0): the children's lists are
+  /// exactly what meeting() gives for them, in the same order, without the BVH.
+  void child_masks(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::span<const std::uint32_t> triangles,
+                   std::uint8_t* masks) const;
   /// Adds the pieces' planes to a leaf's QEF, each weighted by its area relative to a face
   /// of `box` (so weights stay near 1 at every level), and their normals so weighted.
   static void add_pieces(const std::vector<SurfacePiece>& pieces, const Box& box, Qef& qef, Vec3& normal_sum);
+  /// One piece so added.
+  static void add_piece(const SurfacePiece& piece, const Box& box, Qef& qef, Vec3& normal_sum);
   /// Whether some input triangle meets the node's box (stops at the first piece).
   bool holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<std::uint32_t>& scratch) const;
+  /// The same from the node's triangle list.
+  bool holds_input(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::span<const std::uint32_t> triangles) const;
   /// The node's box (perturbed), in absolute coordinates.
   Box box(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
 
@@ -520,9 +553,6 @@ class LazyHermite {
 
  private:
   struct Line;
-  /// pieces(), stopping once `most` are found.
-  void pieces_up_to(const std::array<std::uint32_t, 3>& o, std::uint32_t s, std::vector<SurfacePiece>& out,
-                    std::vector<std::uint32_t>& scratch, std::size_t most) const;
   const Line& get(int axis, std::uint32_t u, std::uint32_t v) const;
   bool line_state(const Line& line, double x) const;
   struct Impl;
