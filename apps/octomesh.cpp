@@ -335,6 +335,18 @@ int run_mesh(MeshArgs& args) {
                  h["filled_edges"].get<std::size_t>(), h["filled_area"].get<double>(),
                  h["unfilled_edges"].get<std::size_t>());
   }
+  // Parts left out as open sheets: lost input, said even when quiet.
+  if (stats["input"].contains("holes") && stats["input"]["holes"].contains("sheets_left_out") &&
+      stats["input"]["holes"]["sheets_left_out"]["parts"].get<std::size_t>() > 0) {
+    const Json& sh = stats["input"]["holes"]["sheets_left_out"];
+    const std::size_t parts = sh["parts"].get<std::size_t>();
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: %zu open sheet%s (%zu triangles, %.3g%% of the input's area) bound%s no solid "
+                 "and %s left out of the output: the loops of their boundary edges span at least half their area "
+                 "(stats: input.holes.sheets_left_out)\n",
+                 args.input.c_str(), parts, parts == 1 ? "" : "s", sh["triangles"].get<std::size_t>(),
+                 100 * sh["area_fraction"].get<double>(), parts == 1 ? "s" : "", parts == 1 ? "was" : "were");
+  }
   // Guarantees the output does not meet, said as plainly.
   const std::size_t coincident = stats["output"]["coincident_vertices"].get<std::size_t>();
   if (coincident > 0)

@@ -433,6 +433,101 @@ TEST(FillHoles, SheetsSlitsAndTangledLoopsAreLeftOpen) {
   EXPECT_EQ(fin.tri, before);
 }
 
+// Parts that bound no solid: an open sheet spans its own area with its boundary loop, a
+// single triangle too; a box missing a face spans a fifth of its area, also where its
+// hole cannot be patched.
+TEST(FillHoles, OpenSheetsAreToldFromSolidsWithHoles) {
+  TriangleMesh box = test::make_box({0, 0, 0}, {1, 1, 1});
+  box.tri.erase(box.tri.end() - 6, box.tri.end());  // no top: patched
+  TriangleMesh sheet;  // a bent square sheet of two triangles, far from the box
+  sheet.xyz = {3, 0, 0, 4, 0, 0.2, 4, 1, 0.3, 3, 1, 0.1};
+  sheet.tri = {0, 1, 2, 0, 2, 3};
+  TriangleMesh triangle;
+  triangle.xyz = {0, 3, 0, 1, 3, 0, 0, 4, 0};
+  triangle.tri = {0, 1, 2};
+  const TriangleMesh input = test::joined(test::joined(box, sheet), triangle);
+  double sheet_area = 0, area = 0;
+  for (std::size_t t = 0; t < input.triangle_count(); ++t) {
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) p[c] = Vec3(input.xyz[3 * input.tri[3 * t + c]], input.xyz[3 * input.tri[3 * t + c] + 1],
+                                            input.xyz[3 * input.tri[3 * t + c] + 2]);
+    const double a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).norm();
+    area += a;
+    if (t >= 10) sheet_area += a;
+  }
+  TriangleMesh m = input;
+  std::vector<std::uint8_t> in_sheet;
+  HoleOptions o;
+  o.min_thickness = 0.01;
+  const HoleStats s = fill_holes(m, o, &in_sheet);
+  EXPECT_EQ(s.loops, 3u);
+  EXPECT_EQ(s.filled, 1u);  // the box's top
+  EXPECT_EQ(s.sheet_parts, 2u);
+  EXPECT_EQ(s.sheet_triangles, 3u);
+  EXPECT_EQ(s.sheet_edges, 7u);
+  EXPECT_NEAR(s.sheet_area, sheet_area, 1e-12);
+  EXPECT_NEAR(s.area, area, 1e-12);
+  ASSERT_EQ(in_sheet.size(), input.triangle_count());
+  for (std::size_t t = 0; t < in_sheet.size(); ++t) EXPECT_EQ(in_sheet[t], t >= 10 ? 1 : 0) << t;
+  // The box alone, its hole unpatchable (every patch taken to cross): open, yet a solid.
+  TriangleMesh open = box;
+  HoleOptions crossing;
+  crossing.intersections = [](const TriangleMesh& mesh, const std::vector<std::uint8_t>& fresh) {
+    std::vector<std::pair<std::size_t, std::size_t>> pairs;
+    for (std::size_t t = 0; t < fresh.size(); ++t)
+      if (fresh[t]) pairs.push_back({0, t});
+    (void)mesh;
+    return pairs;
+  };
+  const HoleStats u = fill_holes(open, crossing, &in_sheet);
+  EXPECT_EQ(u.filled, 0u);
+  EXPECT_EQ(u.crossing, 1u);
+  EXPECT_EQ(u.sheet_parts, 0u);
+  EXPECT_EQ(u.unfilled_edges, 4u);
+  EXPECT_EQ(std::count(in_sheet.begin(), in_sheet.end(), 1), 0);
+}
+
+// A solid with an open sheet beside it: the sheet is left out and counted, the solid meshed
+// as alone (closed, within a cell, nothing reported lost); sheets alone are no solid.
+TEST(DirtyInput, OpenSheetsBesideASolidAreLeftOutAndSheetsAloneAreAnError) {
+  const TriangleMesh sphere = test::make_sphere({0, 0, 0}, 1.0);
+  TriangleMesh sheet;  // a flat square beside the sphere
+  sheet.xyz = {1.5, -0.5, -0.5, 1.5, 0.5, -0.5, 1.5, 0.5, 0.5, 1.5, -0.5, 0.5};
+  sheet.tri = {0, 1, 2, 0, 2, 3};
+  const Meshed r = mesh_as_the_cli(test::joined(sphere, sheet), 48);
+  const Json& left = r.stats["input"]["holes"]["sheets_left_out"];
+  EXPECT_EQ(left["parts"].get<int>(), 1);
+  EXPECT_EQ(left["triangles"].get<int>(), 2);
+  EXPECT_NEAR(left["area"].get<double>(), 1.0, 1e-12);
+  EXPECT_EQ(r.stats["coverage"]["lost_places"].get<int>(), 0);
+  const test::Topology t = test::topology(r.mesh);
+  EXPECT_TRUE(t.closed_manifold());
+  EXPECT_EQ(t.euler(), 2);
+  for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+    const double radius = Vec3(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]).norm();
+    EXPECT_NEAR(radius, 1.0, r.cell) << v;
+  }
+  // A strip of a cylinder (an open curved sheet) and a triangle: no solid, a clear error.
+  TriangleMesh strip;
+  for (int i = 0; i <= 16; ++i) {
+    const double a = 1.5 * i / 16.0;
+    for (double z : {0.0, 2.0}) strip.xyz.insert(strip.xyz.end(), {std::cos(a), std::sin(a), z});
+  }
+  for (std::uint32_t i = 0; i < 16; ++i) strip.tri.insert(strip.tri.end(), {2 * i, 2 * i + 2, 2 * i + 3, 2 * i, 2 * i + 3, 2 * i + 1});
+  MeshOptions o;
+  o.frame.resolution = 48;
+  try {
+    mesh(test::joined(strip, sheet), o);
+    ADD_FAILURE() << "open sheets meshed";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
+    const std::string m = e.what();
+    EXPECT_NE(m.find("encloses no solid: most of it is open sheets (2 parts, 34 of 34 triangles, 100% of the area"),
+              std::string::npos)
+        << m;
+  }
+}
+
 TEST(DirtyInput, FlippedDuplicatedAndDegenerateFacesChangeNothing) {
   const TriangleMesh sphere = test::make_sphere({0, 0, 0}, 1.0);
   const Meshed clean = mesh_as_the_cli(sphere, 40);

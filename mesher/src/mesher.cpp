@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -134,6 +135,10 @@ Json holes_json(const HoleStats& h) {
           {"filled_area", h.filled_area},
           {"slits", h.slits},
           {"unfilled_edges", h.unfilled_edges},
+          {"area", h.area},
+          {"sheets_left_out",
+           {{"parts", h.sheet_parts}, {"triangles", h.sheet_triangles}, {"boundary_edges", h.sheet_edges},
+            {"area", h.sheet_area}, {"area_fraction", h.area > 0 ? h.sheet_area / h.area : 0.0}}},
           {"unfilled",
            {{"tangled", h.tangled},
             {"too_long", h.too_long},
@@ -238,13 +243,31 @@ struct Prepared {
   ReadStats cleaned;
   std::vector<std::uint32_t> kept;  // each triangle's index in the input as given
   OrientStats orientation;
-  /// The input with its holes' patches appended (when any hole was filled): what is sampled.
+  /// The input with its holes' patches appended (when any hole was filled) and without its
+  /// parts that bound no solid (when any was found): what is sampled.
   std::optional<TriangleMesh> closed;
   HoleStats holes;
+  /// With parts that bound no solid left out: the input without them (what the coverage
+  /// check measures against; they are reported on their own), and each triangle of
+  /// `closed` as its index in the input as given (patches: none).
+  std::optional<TriangleMesh> without_sheets;
+  std::vector<std::uint32_t> closed_kept;
   const TriangleMesh& solid() const { return closed ? *closed : mesh; }
+  const TriangleMesh& covered() const { return without_sheets ? *without_sheets : mesh; }
+  /// Each triangle of solid() as its index in the input as given; beyond the end: patches.
+  const std::vector<std::uint32_t>& solid_kept() const { return without_sheets ? closed_kept : kept; }
   /// Boundary edges left open after the patches: the winding number decides the signs.
-  bool open() const { return closed ? holes.unfilled_edges > 0 : orientation.open_edges > 0; }
+  bool open() const {
+    return closed ? holes.unfilled_edges > holes.sheet_edges : orientation.open_edges > 0;
+  }
 };
+
+/// A percentage for messages: "12%", "0.3%".
+std::string percent(double fraction) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, fraction >= 0.1 ? "%.0f%%" : "%.1f%%", 100 * fraction);
+  return buf;
+}
 
 Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
   if (input.tri.size() % 3 != 0 || input.xyz.size() % 3 != 0)
@@ -278,8 +301,37 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
       return self_intersecting_pairs(m, &only);
     };
     TriangleMesh closed = p.mesh;
-    p.holes = fill_holes(closed, ho);
-    if (p.holes.filled > 0 || p.holes.slits > 0) {
+    std::vector<std::uint8_t> in_sheet;
+    p.holes = fill_holes(closed, ho, &in_sheet);
+    const HoleStats& h = p.holes;
+    if (h.sheet_parts > 0) {
+      // Open sheets: where most of the input is sheets, there is no solid to mesh; where
+      // some is, the sheets are left out (the winding number would close them with
+      // surface far from the input) and counted.
+      if (h.sheet_area >= 0.5 * h.area)
+        throw Error(ErrorKind::invalid_input,
+                    "the surface encloses no solid: most of it is open sheets (" + std::to_string(h.sheet_parts) +
+                        " part" + (h.sheet_parts == 1 ? "" : "s") + ", " + std::to_string(h.sheet_triangles) + " of " +
+                        std::to_string(p.mesh.triangle_count()) + " triangles, " + percent(h.sheet_area / h.area) +
+                        " of the area, " + std::to_string(h.sheet_edges) +
+                        " boundary edges), whose boundary loops span at least half their area: neither patches nor "
+                        "the winding number close them into a solid");
+      TriangleMesh kept_input = p.mesh, sampled = closed;
+      kept_input.tri.clear();
+      sampled.tri.clear();
+      const std::size_t nt = p.mesh.triangle_count();
+      for (std::size_t t = 0; t < closed.triangle_count(); ++t) {
+        if (t < nt && in_sheet[t]) continue;
+        sampled.tri.insert(sampled.tri.end(), closed.tri.begin() + 3 * t, closed.tri.begin() + 3 * t + 3);
+        if (t < nt) {
+          kept_input.tri.insert(kept_input.tri.end(), p.mesh.tri.begin() + 3 * t, p.mesh.tri.begin() + 3 * t + 3);
+          p.closed_kept.push_back(p.kept[t]);
+        }
+      }
+      closed = std::move(sampled);
+      p.without_sheets = std::move(kept_input);
+    }
+    if (h.filled > 0 || h.slits > 0 || h.sheet_parts > 0) {
       orient_outward(closed);
       p.closed = std::move(closed);
     }
@@ -437,8 +489,11 @@ void tag_sources(const TriangleMesh& sampled, const std::vector<std::uint32_t>& 
 void finish(const Prepared* in, const MeshOptions& o, Run& run, MeshResult& result,
             const ExactSurface* exact = nullptr) {
   const TriangleMesh* reference = in ? &in->mesh : nullptr;
-  if (in && o.sources) tag_sources(in->solid(), in->kept, run, result);
+  if (in && o.sources) tag_sources(in->solid(), in->solid_kept(), run, result);
   if (reference && o.lost_distance > 0) {
+    // Parts that bound no solid were left out and are reported as such: the coverage
+    // measures against the rest.
+    const TriangleMesh& covered = in->covered();
     // Samples two cells apart (every input vertex among them), so a lost part two cells
     // long in some direction, or with a vertex of the input, is seen. Their number grows
     // with the input's area over the cell squared, the output's with its features: past
@@ -448,10 +503,10 @@ void finish(const Prepared* in, const MeshOptions& o, Run& run, MeshResult& resu
     // spacing wide). The spacing is in the stats.
     run.stage("coverage");
     const double h = result.cell;
-    const double area = detail::surface_area(*reference);
+    const double area = detail::surface_area(covered);
     const double budget = std::max(double(1 << 20), 16.0 * static_cast<double>(result.mesh.triangle_count()));
     const double spacing = std::max(2 * h, std::sqrt(area / budget));
-    const detail::Coverage c = detail::input_coverage(*reference, result.mesh, bounds_centre(*reference),
+    const detail::Coverage c = detail::input_coverage(covered, result.mesh, bounds_centre(covered),
                                                       o.lost_distance * h, spacing, run.tick());
     Json places = Json::array();
     for (std::size_t i = 0; i < c.places.size() && i < 10; ++i) {

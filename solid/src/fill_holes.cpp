@@ -187,7 +187,7 @@ TriangleMesh welded(const TriangleMesh& mesh) {
 
 }  // namespace
 
-HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
+HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options, std::vector<std::uint8_t>* in_sheet) {
   HoleStats stats;
   // Loops are traced on the mesh welded by position; the patches use the first vertex at
   // each position, which the input has at the same place.
@@ -306,6 +306,7 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
     return da;
   };
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t) add(mesh.tri[3 * t], mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
+  const std::vector<double> input_area = area;  // per component, before the patches
   std::vector<double> patch_area(loops.size(), 0);
   for (std::size_t i = 0; i < loops.size(); ++i)
     for (const auto& t : patches[i]) patch_area[i] += add(t[0], t[1], t[2]);
@@ -318,6 +319,40 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options) {
     }
     if (std::abs(volume[r]) < 0.5 * options.min_thickness * area[r]) why[i] = Why::sheet;
   }
+  // Parts that bound no solid: what their loops span (the norms of the loops' vector areas:
+  // the least area a surface closing them can have, patched or not) against the part's
+  // own area. Their patches are not kept (a bent sheet and its patch would enclose a
+  // volume, the patch as large as the sheet).
+  std::vector<double> span(mesh.vertex_count(), 0);
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    if (why[i] == Why::slit) continue;
+    const auto& v = loops[i].vertices;
+    const Vec3 o = vertex(mesh, v[0]);
+    Vec3 vector_area = Vec3::Zero();
+    for (std::size_t k = 1; k + 1 < v.size(); ++k)
+      vector_area += 0.5 * (vertex(mesh, v[k]) - o).cross(vertex(mesh, v[k + 1]) - o);
+    span[find(v[0])] += vector_area.norm();
+  }
+  std::vector<char> sheet(mesh.vertex_count(), 0);
+  for (std::size_t r = 0; r < mesh.vertex_count(); ++r)
+    if (parent[r] == r && input_area[r] > 0 && span[r] >= 0.5 * input_area[r]) {
+      sheet[r] = 1;
+      ++stats.sheet_parts;
+      stats.sheet_area += input_area[r];
+    }
+  for (std::size_t r = 0; r < mesh.vertex_count(); ++r)
+    if (parent[r] == r) stats.area += input_area[r];
+  if (in_sheet) in_sheet->assign(mesh.triangle_count(), 0);
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+    if (sheet[find(mesh.tri[3 * t])]) {
+      ++stats.sheet_triangles;
+      if (in_sheet) (*in_sheet)[t] = 1;
+    }
+  for (std::size_t i = 0; i < loops.size(); ++i)
+    if (why[i] != Why::slit && sheet[find(loops[i].vertices[0])]) {
+      stats.sheet_edges += loops[i].vertices.size();
+      if (why[i] == Why::filled) why[i] = Why::sheet;
+    }
   for (std::size_t i = 0; i < loops.size(); ++i) {
     if (why[i] == Why::filled) {
       ++stats.filled;

@@ -73,6 +73,16 @@ struct HoleStats {
   std::size_t filled_edges = 0;     ///< boundary edges the patches close
   std::size_t unfilled_edges = 0;   ///< boundary and odd edges still open
   double filled_area = 0;           ///< the patches' area
+  /// Parts (components by shared vertices) that bound no solid: their loops of boundary
+  /// edges span at least half the part's area (each loop's span: the norm of its vector
+  /// area, the least area a surface closing it can have), patched or not. An open sheet
+  /// spans its own area (flat) or about it (curved), a hemisphere bowl half of it; a box
+  /// missing a face a fifth. Their patches are not kept (counted in `sheets`).
+  std::size_t sheet_parts = 0;
+  std::size_t sheet_triangles = 0;  ///< their triangles
+  std::size_t sheet_edges = 0;      ///< their boundary edges (counted in unfilled_edges too)
+  double sheet_area = 0;            ///< their area
+  double area = 0;                  ///< the whole input's area
 };
 /// Closes the input's holes: each loop of boundary edges that runs through vertices of one
 /// boundary edge in and one out is triangulated by CGAL's hole filling (Liepa 2003, with
@@ -82,7 +92,9 @@ struct HoleStats {
 /// another patch (HoleOptions::intersections), and the closed part is at least
 /// min_thickness thick on average; the rest is left open (for the winding number).
 /// Deterministic; the shells must be oriented first (orient_shells).
-HoleStats fill_holes(TriangleMesh& mesh, const HoleOptions& options);
+/// With `in_sheet`, each input triangle's flag: 1 where its part bounds no solid
+/// (HoleStats::sheet_parts).
+HoleStats fill_holes(TriangleMesh& mesh, const HoleOptions& options, std::vector<std::uint8_t>* in_sheet = nullptr);
 
 /// The generalized winding number of the triangles (Jacobson et al. 2013): the signed
 /// solid angle they subtend over 4 pi; 1 inside a closed outward mesh, 0 outside, and a
