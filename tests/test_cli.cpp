@@ -497,6 +497,23 @@ TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
   }
   EXPECT_FALSE(std::filesystem::exists(d / "p.obj"));
   EXPECT_FALSE(std::filesystem::exists(d / "p.vdb"));
+  // A cube with an open sheet beside it: the cube is meshed, the sheet left out and said
+  // so even with -q.
+  const auto cube_and_sheet = d.file(
+      "cube_sheet.obj",
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+      "f 1 4 3\nf 1 3 2\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n"
+      "v 3 0 0\nv 4 0 0\nv 4 1 0\nv 3 1 0\nf 9 10 11\nf 9 11 12\n");
+  const CliRun r = octomesh_cli("mesh " + q(cube_and_sheet) + " -o " + q(d / "cs.obj") + " --resolution 16 -q --stats " +
+                                q(d / "cs.json"));
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("cube_sheet.obj: 1 open sheet (2 triangles, 14.3% of the input's area) bounds no solid and "
+                          "was left out"),
+            std::string::npos)
+      << r.output;
+  const auto st = nlohmann::json::parse(std::ifstream(d / "cs.json"));
+  EXPECT_EQ(st["input"]["holes"]["sheets_left_out"]["parts"].get<int>(), 1);
+  EXPECT_EQ(st["output"]["triangles"].get<int>(), 12);  // the cube, on its own
 }
 
 TEST(Cli, SameBytesForAnyThreadCount) {
