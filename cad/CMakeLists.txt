@@ -6,10 +6,19 @@ if(OCTOMESH_CAD)
 endif()
 if(OCTOMESH_CAD AND OpenCASCADE_FOUND)
   message(STATUS "octomesh: CAD input with OpenCASCADE ${OpenCASCADE_VERSION}")
-  add_library(octomesh_cad src/cad_common.cpp src/cad.cpp)
-  target_include_directories(octomesh_cad SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
-  target_link_libraries(octomesh_cad PRIVATE TKXDESTEP TKXDEIGES TKSTEP TKIGES TKXSBase TKXCAF TKLCAF TKCAF TKCDF
-                        TKMesh TKShHealing TKBRep TKTopAlgo TKGeomAlgo TKGeomBase TKG3d TKG2d TKMath TKernel TBB::tbb)
+  # OpenCASCADE's 29 libraries take 35 MB of resident memory once loaded: they live in a
+  # module that the front (cad_front.cpp) loads with dlopen the first time a CAD file is
+  # read, so runs on other input do not pay for them.
+  add_library(octomesh_cad_occt MODULE src/cad.cpp src/cad_common.cpp)
+  target_include_directories(octomesh_cad_occt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_include_directories(octomesh_cad_occt SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+  target_link_libraries(octomesh_cad_occt PRIVATE octomesh::io octomesh::verify TKXDESTEP TKXDEIGES TKSTEP TKIGES
+                        TKXSBase TKXCAF TKLCAF TKCAF TKCDF TKMesh TKShHealing TKBRep TKTopAlgo TKGeomAlgo TKGeomBase
+                        TKG3d TKG2d TKMath TKernel TBB::tbb)
+  add_library(octomesh_cad src/cad_common.cpp src/cad_front.cpp)
+  target_compile_definitions(octomesh_cad PRIVATE OCTOMESH_CAD_MODULE_PATH="$<TARGET_FILE:octomesh_cad_occt>")
+  target_link_libraries(octomesh_cad PRIVATE ${CMAKE_DL_LIBS})
+  add_dependencies(octomesh_cad octomesh_cad_occt)
   set(OCTOMESH_HAVE_CAD ON PARENT_SCOPE)
 else()
   if(OCTOMESH_CAD)

@@ -62,11 +62,12 @@
 #include <mutex>
 #include <unordered_map>
 
+#include "cad_backend.h"
 #include "octomesh/io.h"
 
 namespace octomesh {
 
-struct CadModel::Impl {
+struct OcctImpl {
   std::filesystem::path path;
   std::string format, unit, coordinates_unit;
   std::vector<CadBody> bodies;
@@ -108,7 +109,7 @@ std::string label_name(const TDF_Label& label) {
 /// in no shell, each with its faces (oriented as the body has them).
 class BodyCollector {
  public:
-  explicit BodyCollector(CadModel::Impl& m) : m_(m) { builder_.MakeCompound(m_.shape); }
+  explicit BodyCollector(OcctImpl& m) : m_(m) { builder_.MakeCompound(m_.shape); }
 
   void add(const TopoDS_Shape& shape, const std::string& name) {
     if (shape.IsNull()) return;
@@ -142,7 +143,7 @@ class BodyCollector {
   }
 
  private:
-  CadModel::Impl& m_;
+  OcctImpl& m_;
   BRep_Builder builder_;
   TopTools_IndexedMapOfShape seen_;  // faces by TShape and location (not orientation)
 };
@@ -181,7 +182,7 @@ void collect_document(const Handle(TDocStd_Document) & doc, BodyCollector& out) 
 /// its shapes with their assembly structure and names. The document is closed however the
 /// reading ends.
 template <class Reader, class Units>
-void read_xcaf(CadModel::Impl& m, const char* format, Units&& units) {
+void read_xcaf(OcctImpl& m, const char* format, Units&& units) {
   Handle(TDocStd_Document) doc;
   const Handle(XCAFApp_Application) app = XCAFApp_Application::GetApplication();
   app->NewDocument("MDTV-XCAF", doc);
@@ -204,7 +205,7 @@ void read_xcaf(CadModel::Impl& m, const char* format, Units&& units) {
   collect_document(doc, bodies);
 }
 
-void read_step(CadModel::Impl& m) {
+void read_step(OcctImpl& m) {
   read_xcaf<STEPCAFControl_Reader>(m, "STEP", [&](STEPCAFControl_Reader& reader) {
     TColStd_SequenceOfAsciiString length, angle, solid_angle;
     reader.ChangeReader().FileUnits(length, angle, solid_angle);
@@ -212,7 +213,7 @@ void read_step(CadModel::Impl& m) {
   });
 }
 
-void read_iges(CadModel::Impl& m) {
+void read_iges(OcctImpl& m) {
   read_xcaf<IGESCAFControl_Reader>(m, "IGES", [&](IGESCAFControl_Reader& reader) {
     if (const Handle(IGESData_IGESModel) model = reader.IGESModel(); !model.IsNull()) {
       const Handle(TCollection_HAsciiString) u = model->GlobalSection().UnitName();
@@ -222,7 +223,7 @@ void read_iges(CadModel::Impl& m) {
   });
 }
 
-void read_brep(CadModel::Impl& m) {
+void read_brep(OcctImpl& m) {
   // OCCT's BREP reader prints to stdout on a file that is not one: look at its
   // header first.
   {
@@ -246,7 +247,7 @@ void read_brep(CadModel::Impl& m) {
 /// tolerance (IGES: its resolution, at most 1e-4 of the diagonal) or 1e-5 of the diagonal,
 /// so their tessellation is one surface instead of patches with gaps between them. Solids
 /// are kept as they are. Sewn bodies keep the name their faces had when they all had one.
-void sew_open_bodies(CadModel::Impl& m, double diagonal) {
+void sew_open_bodies(OcctImpl& m, double diagonal) {
   std::vector<std::size_t> open;
   for (std::size_t b = 0; b < m.bodies.size(); ++b)
     if (m.bodies[b].kind != CadBody::Kind::solid) open.push_back(b);
@@ -266,7 +267,7 @@ void sew_open_bodies(CadModel::Impl& m, double diagonal) {
       const TopoDS_Shape& f = e.Current();
       from.Bind(sewing.IsModified(f) ? sewing.Modified(f) : f, static_cast<Standard_Integer>(b));
     }
-  CadModel::Impl old;
+  OcctImpl old;
   std::swap(old.bodies, m.bodies);
   std::swap(old.body_shapes, m.body_shapes);
   m.faces.clear();
@@ -295,16 +296,18 @@ void sew_open_bodies(CadModel::Impl& m, double diagonal) {
 
 }  // namespace
 
-bool cad_available() { return true; }
+/// The B-rep and what works on it, behind the front's CadModel (cad_front.cpp).
+class OcctBackend final : public detail::CadBackend {
+ public:
+  OcctImpl m;
+  Tessellation tessellate(const TessellationOptions& o) const override;
+  std::unique_ptr<ExactSurface> surface(const Tessellation& t) const override;
+};
 
-CadModel::CadModel(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-CadModel::CadModel(CadModel&&) noexcept = default;
-CadModel& CadModel::operator=(CadModel&&) noexcept = default;
-CadModel::~CadModel() = default;
-
-CadModel CadModel::read(const std::filesystem::path& path) {
+std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
   silence_occt();
-  auto m = std::make_unique<Impl>();
+  auto backend = std::make_unique<OcctBackend>();
+  OcctImpl* m = &backend->m;
   m->path = path;
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path, 0, "no such file");
@@ -357,21 +360,11 @@ CadModel CadModel::read(const std::filesystem::path& path) {
                        "the model is unbounded or has huge coordinates (an "
                        "infinite surface?)");
   m->bounds = Bounds{{x0, y0, z0}, {x1, y1, z1}};
-  return CadModel(std::move(m));
+  return backend;
 }
 
-const std::filesystem::path& CadModel::path() const { return impl_->path; }
-const std::string& CadModel::format() const { return impl_->format; }
-const std::string& CadModel::unit() const { return impl_->unit; }
-const std::string& CadModel::coordinates_unit() const { return impl_->coordinates_unit; }
-const std::vector<CadBody>& CadModel::bodies() const { return impl_->bodies; }
-std::size_t CadModel::face_count() const { return impl_->faces.size(); }
-std::size_t CadModel::body_of_face(std::size_t face) const { return impl_->face_body.at(face); }
-double CadModel::face_area(std::size_t face) const { return impl_->face_area.at(face); }
-Bounds CadModel::bounds() const { return impl_->bounds; }
-const CadSewing& CadModel::sewing() const { return impl_->sewing; }
-
-Tessellation CadModel::tessellate(const TessellationOptions& o) const {
+Tessellation OcctBackend::tessellate(const TessellationOptions& o) const {
+  const OcctImpl* impl_ = &m;
   if (!(o.deflection > 0) || !std::isfinite(o.deflection) || !(o.angle > 0) || !(o.angle < 3.2))
     throw Error(ErrorKind::invalid_options, "the tessellation needs a deflection > 0 and an angle in (0, pi]");
   Tessellation t;
@@ -559,8 +552,8 @@ struct FaceTools {
 
 }  // namespace
 
-struct CadSurface::Impl {
-  const CadModel::Impl& model;
+struct SurfaceData {
+  const OcctImpl& model;
   const Tessellation& tessellation;
   double precision;
   mutable tbb::enumerable_thread_specific<std::unordered_map<std::size_t, std::unique_ptr<FaceTools>>> tools;
@@ -582,16 +575,26 @@ struct CadSurface::Impl {
   }
 };
 
-CadSurface::CadSurface(const CadModel& model, const Tessellation& tessellation)
-    : impl_(new Impl{*model.impl_, tessellation, 1e-9 * std::max(model.bounds().diagonal(), 1e-300), {}}) {
-  if (tessellation.face_of_triangle.size() != tessellation.mesh.triangle_count() ||
-      tessellation.uv.size() != 6 * tessellation.mesh.triangle_count())
-    throw Error(ErrorKind::internal, "CadSurface: the tessellation is not of this model");
+/// CadSurface's work, in this module.
+class OcctSurface final : public ExactSurface {
+ public:
+  OcctSurface(const OcctImpl& model, const Tessellation& tessellation)
+      : impl_(new SurfaceData{model, tessellation, 1e-9 * std::max(model.bounds.diagonal(), 1e-300), {}}) {}
+  double distance(const std::array<double, 3>& p, std::size_t near) const override;
+  std::vector<std::array<double, 3>> samples(double& spacing, std::size_t max_samples) const override;
+  std::vector<std::array<double, 3>> sharp_edge_samples(double spacing, double angle,
+                                                        std::size_t& edges) const override;
+
+ private:
+  using Impl = SurfaceData;
+  std::unique_ptr<SurfaceData> impl_;
+};
+
+std::unique_ptr<ExactSurface> OcctBackend::surface(const Tessellation& t) const {
+  return std::make_unique<OcctSurface>(m, t);
 }
 
-CadSurface::~CadSurface() = default;
-
-double CadSurface::distance(const std::array<double, 3>& point, std::size_t near) const {
+double OcctSurface::distance(const std::array<double, 3>& point, std::size_t near) const {
   const Impl& m = *impl_;
   const gp_XYZ p(point[0], point[1], point[2]);
   const std::size_t f = m.tessellation.face_of_triangle.at(near);
@@ -621,7 +624,7 @@ double CadSurface::distance(const std::array<double, 3>& point, std::size_t near
   return (p - q).Modulus() + m.tessellation.deflection;
 }
 
-std::vector<std::array<double, 3>> CadSurface::samples(double& spacing, std::size_t max_samples) const {
+std::vector<std::array<double, 3>> OcctSurface::samples(double& spacing, std::size_t max_samples) const {
   const Impl& m = *impl_;
   const std::size_t nt = m.tessellation.mesh.triangle_count();
   // Each tessellation triangle's barycentric grid (as fine as its longest side needs),
@@ -669,7 +672,7 @@ std::vector<std::array<double, 3>> CadSurface::samples(double& spacing, std::siz
   return out;
 }
 
-std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing, double angle,
+std::vector<std::array<double, 3>> OcctSurface::sharp_edge_samples(double spacing, double angle,
                                                                   std::size_t& edges) const {
   const Impl& m = *impl_;
   edges = 0;
@@ -720,3 +723,20 @@ std::vector<std::array<double, 3>> CadSurface::sharp_edge_samples(double spacing
 }
 
 }  // namespace octomesh
+
+// The module's one entry point (cad_backend.h): reads the file into the front's model.
+extern "C" void octomesh_cad_read(const std::filesystem::path& path, octomesh::CadModel::Impl& out) {
+  using namespace octomesh;
+  std::unique_ptr<OcctBackend> b = read_model(path);
+  const OcctImpl& m = b->m;
+  out.path = m.path;
+  out.format = m.format;
+  out.unit = m.unit;
+  out.coordinates_unit = m.coordinates_unit;
+  out.bodies = m.bodies;
+  out.face_body = m.face_body;
+  out.face_area = m.face_area;
+  out.bounds = m.bounds;
+  out.sewing = m.sewing;
+  out.backend = std::move(b);
+}
