@@ -635,6 +635,14 @@ int main(int argc, char** argv) {
           "with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's planes pass within half of it")
       ->type_name("T");
   mesh->add_option_function<std::string>(
+          "--offset",
+          [&m](const std::string& text) {
+            cells_or_absolute("--offset", text, m.options.offset, m.options.offset_absolute);
+          },
+          "mesh the input's outer offset instead: every point within D of its triangles (sheets, soups, open or "
+          "self-intersecting parts alike), D in cells, or in the model's units with the suffix 'abs'")
+      ->type_name("D");
+  mesh->add_option_function<std::string>(
           "--deflection",
           [&m](const std::string& text) {
             cells_or_absolute("--deflection", text, m.options.cad.deflection, m.options.cad.deflection_absolute);

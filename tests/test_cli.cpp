@@ -514,6 +514,14 @@ TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
   const auto st = nlohmann::json::parse(std::ifstream(d / "cs.json"));
   EXPECT_EQ(st["input"]["holes"]["sheets_left_out"]["parts"].get<int>(), 1);
   EXPECT_EQ(st["output"]["triangles"].get<int>(), 12);  // the cube, on its own
+  // The plane's offset, in cells and absolute: a closed solid about it.
+  for (const char* offset : {"2", "0.1abs"}) {
+    const CliRun o = octomesh_cli("mesh " + q(plane) + " -o " + q(d / "po.ply") + " --resolution 16 --offset " + offset +
+                                  " -q --check --require closed,manifold,no-self-intersections,components==1");
+    EXPECT_EQ(o.code, 0) << offset << ": " << o.output;
+  }
+  EXPECT_EQ(octomesh_cli("mesh " + q(plane) + " -o " + q(d / "po.ply") + " --offset -1").code, 1);
+  EXPECT_EQ(octomesh_cli("mesh " + q(plane) + " -o " + q(d / "po.ply") + " --offset 1 --method dmc").code, 1);
 }
 
 TEST(Cli, SameBytesForAnyThreadCount) {

@@ -276,6 +276,106 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
   }
 }
 
+// The outer offset of a square sheet is a rounded slab: every output vertex within a cell
+// of distance D from the square (exact distances), the square inside the output and
+// within D plus a cell of it; closed, 2-manifold, one component, no intersecting pairs.
+TEST(Offset, ASquareSheetBecomesARoundedSlabAtTheDistance) {
+  TriangleMesh sheet;
+  sheet.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  sheet.tri = {0, 1, 2, 0, 2, 3};
+  const double h = 1.0 / 32;
+  for (const double cells : {1.0, 2.0}) {
+    SCOPED_TRACE(cells);
+    MeshOptions o;
+    o.frame.resolution = 32;
+    o.offset = cells;
+    const MeshResult r = mesh(sheet, o);
+    EXPECT_NEAR(r.stats["offset"]["distance"].get<double>(), cells * h, 1e-15);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed);
+    EXPECT_TRUE(c.manifold);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(c.degenerate_faces, 0u);
+    double worst = 0;
+    for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+      const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
+      const Vec3 q(std::clamp(p.x(), 0.0, 1.0), std::clamp(p.y(), 0.0, 1.0), 0.0);
+      worst = std::max(worst, std::abs((p - q).norm() - cells * h));
+    }
+    EXPECT_LE(worst, h);
+    // The square inside: the output's winding number is 1 at its points.
+    const WindingNumber w(r.mesh, Vec3::Zero());
+    for (double x = 0; x <= 1.0; x += 0.125)
+      for (double y = 0; y <= 1.0; y += 0.125) EXPECT_NEAR(w.exact(Vec3(x, y, 0)), 1.0, 1e-9) << x << " " << y;
+    DistanceOptions d;
+    d.sample_spacing = h / 4;
+    EXPECT_LE(measure_distance(r.mesh, sheet, d).ref_to_mesh, (cells + 1) * h);
+  }
+}
+
+// Whatever the input: one triangle, three disjoint ones (a soup), a degenerate one (three
+// points on a line: its offset is a capsule), two crossing triangles. Closed, 2-manifold,
+// no pairs, a component per part; absolute distances as cells.
+TEST(Offset, SoupsDegenerateAndCrossingTrianglesHaveClosedOffsets) {
+  TriangleMesh soup;
+  soup.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0,  3, 0, 0, 4, 0, 1, 3, 1, 0.5,  0, 3, 0, 1, 3, 1, 2, 3, 2};
+  soup.tri = {0, 1, 2, 3, 4, 5, 6, 7, 8};
+  TriangleMesh crossing;
+  crossing.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.2, 0.2, -0.5, 0.3, 0.3, 0.5, 0.8, -0.2, 0};
+  crossing.tri = {0, 1, 2, 3, 4, 5};
+  struct Case {
+    const char* name;
+    TriangleMesh mesh;
+    std::size_t components;
+  };
+  TriangleMesh one = soup;
+  one.tri.resize(3);
+  one.xyz.resize(9);
+  for (const Case& k : {Case{"one", one, 1}, Case{"soup", soup, 3}, Case{"crossing", crossing, 1}}) {
+    SCOPED_TRACE(k.name);
+    MeshOptions o;
+    o.frame.resolution = 40;
+    const double h = bounds_of(k.mesh).longest_side() / 40;
+    o.offset_absolute = 1.5 * h;
+    const MeshResult r = mesh(k.mesh, o);
+    EXPECT_NEAR(r.stats["offset"]["distance_cells"].get<double>(), 1.5, 1e-9);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed);
+    EXPECT_TRUE(c.manifold);
+    EXPECT_EQ(c.components, k.components);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    DistanceOptions d;
+    d.sample_spacing = h / 4;
+    const DistanceReport dr = measure_distance(r.mesh, k.mesh, d);
+    EXPECT_LE(dr.ref_to_mesh, 2.5 * h);
+    EXPECT_LE(dr.mesh_to_ref, 2.5 * h);
+    EXPECT_GE(dr.mesh_to_ref, 0.5 * h);
+  }
+  // A segment (a triangle of no area) by itself is a capsule about it.
+  MeshResult capsule;
+  {
+    TriangleMesh seg;
+    seg.xyz = {0, 0, 0, 0.5, 0, 0, 1, 0, 0};
+    seg.tri = {0, 1, 2};
+    MeshOptions o;
+    o.frame.resolution = 40;
+    o.offset = 2;
+    capsule = mesh(seg, o);
+  }
+  const MeshCheck c = check_mesh(capsule.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  const double h = 1.0 / 40;
+  for (std::size_t v = 0; v < capsule.mesh.vertex_count(); ++v) {
+    const Vec3 p(capsule.mesh.xyz[3 * v], capsule.mesh.xyz[3 * v + 1], capsule.mesh.xyz[3 * v + 2]);
+    const Vec3 q(std::clamp(p.x(), 0.0, 1.0), 0, 0);
+    EXPECT_NEAR((p - q).norm(), 2 * h, h) << v;
+  }
+}
+
 TEST(Mesher, PartsTheOutputLostAreReported) {
   const double h = 1.0 / 64;
   MeshOptions o;

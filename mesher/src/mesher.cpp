@@ -269,7 +269,8 @@ std::string percent(double fraction) {
   return buf;
 }
 
-Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
+/// Indices within the vertices, coordinates finite and not huge; else Error(invalid_input).
+void check_arrays(const TriangleMesh& input) {
   if (input.tri.size() % 3 != 0 || input.xyz.size() % 3 != 0)
     throw Error(ErrorKind::invalid_input, "the mesh's arrays do not hold whole triangles and vertices");
   const std::size_t nv = input.vertex_count();
@@ -280,6 +281,10 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
   for (std::size_t i = 0; i < input.xyz.size(); ++i)
     if (!std::isfinite(input.xyz[i]) || std::abs(input.xyz[i]) > ReadOptions{}.max_abs_coordinate)
       throw Error(ErrorKind::invalid_input, "vertex " + std::to_string(i / 3) + " has a non-finite or huge coordinate");
+}
+
+Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
+  check_arrays(input);
   Prepared p;
   p.mesh = input;
   p.cleaned.triangles_read = input.triangle_count();
@@ -315,7 +320,7 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
                         std::to_string(p.mesh.triangle_count()) + " triangles, " + percent(h.sheet_area / h.area) +
                         " of the area, " + std::to_string(h.sheet_edges) +
                         " boundary edges), whose boundary loops span at least half their area: neither patches nor "
-                        "the winding number close them into a solid");
+                        "the winding number close them into a solid (--offset D meshes every point within D of them)");
       TriangleMesh kept_input = p.mesh, sampled = closed;
       kept_input.tri.clear();
       sampled.tri.clear();
@@ -750,6 +755,8 @@ void validate(const MeshOptions& o) {
     throw Error(ErrorKind::invalid_options, "a level set needs a uniform grid, not --mesh-lines");
   check_number(o.sampling.merge_fraction, "merge_fraction", 0, 1);
   check_number(o.lost_distance, "--lost-distance", 0, 1e300);
+  check_number(o.offset, "--offset", 0, 1 << 20);
+  check_number(o.offset_absolute, "--offset", 0, 1e300);
   check_number(o.finest, "--finest", 1e-3, 1);
   check_number(o.tolerance, "--tolerance", 1e-6, 1e6);
   check_number(o.tolerance_absolute, "--tolerance", 0, 1e300);
@@ -797,11 +804,51 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
 
 }  // namespace
 
+namespace {
+
+/// The input's outer offset (MeshOptions::offset): exact Hermite data of the points within
+/// the distance of its triangles (offset_hermite), then adaptive DC with the repair rounds'
+/// intersection removal (no error rounds: the input is not the surface meshed).
+void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result) {
+  if (options.method != Method::dc || options.uniform || !options.mesh_lines[0].empty() || options.level_set_band > 0)
+    throw Error(ErrorKind::invalid_options,
+                "--offset meshes with adaptive DC on a uniform frame: --method, --uniform, --mesh-lines and --vdb do "
+                "not apply");
+  run.stage("prepare");
+  check_arrays(input);
+  if (input.tri.empty()) throw Error(ErrorKind::invalid_input, "the mesh holds no triangles");
+  const Bounds b = bounds_of(input);
+  const double h = target_spacing(b, options);
+  const double distance = options.offset_absolute > 0 ? options.offset_absolute : options.offset * h;
+  MeshOptions o = options;
+  // The frame holds the offset, and a cell beyond it.
+  o.frame.padding += static_cast<int>(std::ceil(distance / h)) + 1;
+  o.refine.max_error = 0;
+  const Frame frame = make_frame(input, o);
+  const Scene scene(input, frame.centre());
+  run.stage("sample");
+  OffsetStats os;
+  const HermiteGrid grid = offset_hermite(input, frame, distance, &os);
+  if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+  result.stats["input"] = {{"triangles", input.triangle_count()}, {"vertices", input.vertex_count()}};
+  result.stats["offset"] = {{"distance", distance}, {"distance_cells", distance / frame.min_spacing()},
+                            {"intervals", os.intervals}};
+  contour(grid, &scene, o, run, result);
+  finish(nullptr, o, run, result);
+}
+
+}  // namespace
+
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
   validate(options);
   MeshResult result;
   Run run(hooks);
-  in_arena(options.threads, [&] { mesh_soup(input, options, run, result); });
+  in_arena(options.threads, [&] {
+    if (options.offset > 0 || options.offset_absolute > 0)
+      mesh_offset(input, options, run, result);
+    else
+      mesh_soup(input, options, run, result);
+  });
   return result;
 }
 

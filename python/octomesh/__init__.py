@@ -40,7 +40,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
          uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
          memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
-         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, sources=False, progress=None):
+         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, sources=False, offset=None,
+         offset_absolute=None, progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -56,7 +57,9 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     False leaves the holes to the winding number. sources: also tag each output triangle
     with the input triangle it lies on (Result.source_triangle). tolerance
     (top-down): the Hausdorff distance the output may have, in cells (default 0.5), or
-    tolerance_absolute in the model's units. progress: a callable(stage, done,
+    tolerance_absolute in the model's units. offset: mesh the input's outer offset instead
+    (every point within this many cells of its triangles; offset_absolute: in the model's
+    units), for input that bounds no solid. progress: a callable(stage, done,
     total) called from this thread; returning False cancels (octomesh.Cancelled). The other
     options are the command line's (``octomesh mesh --help``); memory_limit is in GB.
     """
@@ -66,7 +69,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
                    lost_distance=lost_distance, build=build, finest=finest, tolerance=tolerance,
-                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, sources=sources)
+                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, sources=sources, offset=offset,
+                   offset_absolute=offset_absolute)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None
     return _octomesh._mesh(vertices, faces, options, progress)

@@ -216,6 +216,8 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("check", o.check);
   get("lost_distance", o.lost_distance);
   get("sources", o.sources);
+  get("offset", o.offset);
+  get("offset_absolute", o.offset_absolute);
   get("deflection", o.cad.deflection);
   get("deflection_absolute", o.cad.deflection_absolute);
   get("cad_angle", o.cad.angle);

@@ -312,3 +312,20 @@ def test_sources_tag_each_output_triangle_with_an_input_triangle(bracket):
     assert on_patch.any() and (r.source_triangle[on_patch] == -1).all()
     assert (r.source_triangle[~on_patch] >= 0).all() and (r.source_triangle < len(bf) - 2).all()
     assert r.stats["sources"]["untagged"] == int(on_patch.sum())
+
+
+def test_offset_of_an_open_sheet_is_a_closed_solid_about_it():
+    # A square sheet bounds no solid; its offset at two cells is a rounded slab about it.
+    vertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    faces = [[0, 1, 2], [0, 2, 3]]
+    with pytest.raises(octomesh.InputError, match="open sheets"):
+        octomesh.mesh(vertices, faces, resolution=16)
+    r = octomesh.mesh(vertices, faces, resolution=16, offset=2, check=True)
+    assert r.stats["offset"]["distance_cells"] == pytest.approx(2)
+    mesh = r.stats["check"]["mesh"]
+    assert mesh["closed"] and mesh["manifold"] and mesh["components"] == 1
+    assert mesh["self_intersecting_pairs"] == 0
+    h = 1 / 16
+    v = np.asarray(r.vertices)
+    nearest = np.stack([np.clip(v[:, 0], 0, 1), np.clip(v[:, 1], 0, 1), np.zeros(len(v))], axis=1)
+    assert np.all(np.abs(np.linalg.norm(v - nearest, axis=1) - 2 * h) <= h)

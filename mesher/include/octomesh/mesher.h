@@ -98,6 +98,11 @@ struct MeshOptions {
   /// Tag every output triangle with the input triangle it lies on (MeshResult::source_triangle:
   /// the input triangle nearest to its centroid, an Embree point query). Always on for CAD input.
   bool sources = false;
+  /// > 0: mesh the outer offset of the input instead (the points within this distance of
+  /// any of its triangles, whatever they are: sheets, soups, open or self-intersecting
+  /// parts), in cells; offset_absolute > 0: in the model's units instead. Adaptive DC only.
+  double offset = 0;
+  double offset_absolute = 0;
   /// CAD input (mesh_cad): the tessellation that stands in for the B-rep.
   struct Cad {
     /// Largest distance of a tessellation triangle from its face, in cells (deflection_absolute

@@ -574,6 +574,20 @@ double expected_crossings(const TriangleMesh& mesh, const Frame& frame);
 /// flags of 3 (N+1)^2 lines, the sign field's run offsets).
 std::size_t line_array_bytes(const Frame& frame);
 
+struct OffsetStats {
+  std::size_t intervals = 0;  ///< (triangle, grid line) pairs within the distance
+};
+/// Hermite data of the outer offset of the triangles: the points within `distance` of
+/// any of them (absolute, > 0), whatever they are (sheets, soups, open or self-intersecting
+/// parts, degenerate faces: a segment or a point has its own offset). Exact on every grid
+/// line: the points of a line within the distance of one triangle form an interval (the
+/// distance to a convex set is convex along the line), found by golden-section search and
+/// bisection in double; the line's crossings are the ends of the union of its intervals,
+/// each with the unit normal from its triangle's closest point, away from it. The frame
+/// must hold the offset (its padding at least the distance). Parallel; the same for any
+/// thread count.
+HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats = nullptr);
+
 /// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
 /// lines with TBB; the result is identical for any number of threads.
