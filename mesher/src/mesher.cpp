@@ -14,6 +14,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <numeric>
 
 #include "coverage.h"
 #include "memory.h"
@@ -806,6 +807,49 @@ void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, 
 
 namespace {
 
+/// Drops the components (by shared vertices) whose signed volume is negative, and the
+/// vertices left unused; returns how many were dropped.
+std::size_t drop_inward_components(TriangleMesh& m) {
+  const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
+  std::vector<std::uint32_t> parent(nv);
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int c = 1; c < 3; ++c) parent[find(m.tri[3 * t + c])] = find(m.tri[3 * t]);
+  std::vector<double> volume(nv, 0);
+  for (std::size_t t = 0; t < nt; ++t) {
+    const std::uint32_t r = find(m.tri[3 * t]);
+    const Vec3 o(m.xyz[3 * r], m.xyz[3 * r + 1], m.xyz[3 * r + 2]);
+    Vec3 p[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = m.tri[3 * t + c];
+      p[c] = Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]) - o;
+    }
+    volume[r] += p[0].dot(p[1].cross(p[2])) / 6;
+  }
+  std::size_t dropped = 0;
+  for (std::size_t v = 0; v < nv; ++v) dropped += parent[v] == v && volume[v] < 0;
+  if (dropped == 0) return 0;
+  std::vector<std::uint32_t> index(nv, std::numeric_limits<std::uint32_t>::max());
+  TriangleMesh kept;
+  for (std::size_t t = 0; t < nt; ++t) {
+    if (volume[find(m.tri[3 * t])] < 0) continue;
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = m.tri[3 * t + c];
+      if (index[v] == std::numeric_limits<std::uint32_t>::max()) {
+        index[v] = static_cast<std::uint32_t>(kept.vertex_count());
+        kept.xyz.insert(kept.xyz.end(), m.xyz.begin() + 3 * v, m.xyz.begin() + 3 * v + 3);
+      }
+      kept.tri.push_back(index[v]);
+    }
+  }
+  m = std::move(kept);
+  return dropped;
+}
+
 /// The input's outer offset (MeshOptions::offset): exact Hermite data of the points within
 /// the distance of its triangles (offset_hermite), then adaptive DC with the repair rounds'
 /// intersection removal (no error rounds: the input is not the surface meshed).
@@ -825,15 +869,49 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   o.frame.padding += static_cast<int>(std::ceil(distance / h)) + 1;
   o.refine.max_error = 0;
   const Frame frame = make_frame(input, o);
+  // Before any of it: the intervals (two copies), the crossings of about twice the
+  // input's area (the offset's two sides of a sheet) and what follows sampling.
+  {
+    const double pairs = offset_line_pairs(input, frame, distance);
+    char what[160];
+    std::snprintf(what, sizeof what, "the offset on %u x %u x %u cells, up to %.3g (triangle, line) pairs",
+                  frame.cells(0), frame.cells(1), frame.cells(2), pairs);
+    detail::check_memory(memory_limit(o),
+                         static_cast<double>(line_array_bytes(frame)) + 64 * pairs +
+                             2 * expected_crossings(input, frame) * (32 + bytes_after_sampling(o)),
+                         what);
+  }
   const Scene scene(input, frame.centre());
+  // A closed input's shell has a cavity (the inside farther than the distance): where the
+  // input is closed, a gap on a line inside it (winding number 1/2 or more) is filled, so
+  // the cavity is never sampled nor contoured.
+  TriangleMesh oriented = input;
+  std::unique_ptr<WindingNumber> winding;
+  if (orient_shells(oriented).open_edges == 0) {
+    orient_outward(oriented);
+    // Its midpoints lie at least the distance from the surface, where the winding number
+    // of a closed part is near 0 or 1: a coarse expansion (1.2 radii) tells them apart.
+    winding = std::make_unique<WindingNumber>(oriented, frame.centre(), 1.2);
+  }
   run.stage("sample");
   OffsetStats os;
-  const HermiteGrid grid = offset_hermite(input, frame, distance, &os);
+  std::function<bool(const Vec3&)> enclosed;
+  if (winding) enclosed = [&](const Vec3& p) { return (*winding)(p - frame.centre()) >= 0.5; };
+  const HermiteGrid grid = offset_hermite(input, frame, distance, &os, enclosed);
   if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
   result.stats["input"] = {{"triangles", input.triangle_count()}, {"vertices", input.vertex_count()}};
   result.stats["offset"] = {{"distance", distance}, {"distance_cells", distance / frame.min_spacing()},
-                            {"intervals", os.intervals}};
+                            {"intervals", os.intervals}, {"input_closed", winding != nullptr},
+                            {"gaps_filled", os.gaps_filled}};
   contour(grid, &scene, o, run, result);
+  // The envelope: components that face inward (negative volume: the inner side of a
+  // closed part's shell, a cavity of the offset) are dropped, so the output encloses the
+  // input and everything it encloses, as a wrap does.
+  TriangleMesh& out = result.mesh;
+  const std::size_t cavities = drop_inward_components(out);
+  result.stats["output"]["vertices"] = out.vertex_count();
+  result.stats["output"]["triangles"] = out.triangle_count();
+  result.stats["offset"]["cavities_filled"] = cavities;
   finish(nullptr, o, run, result);
 }
 

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <vector>
 
 #include "octomesh/sample.h"
@@ -52,7 +53,28 @@ struct Interval {
 
 }  // namespace
 
-HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats) {
+double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance) {
+  const double d = frame.perturbation();
+  double pairs = 0;
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
+    const Vec3 a = corner(mesh, t, 0), b = corner(mesh, t, 1), c = corner(mesh, t, 2);
+    const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+    for (int axis = 0; axis < 3; ++axis) {
+      double lines = 1;
+      for (const int k : {(axis + 1) % 3, (axis + 2) % 3}) {
+        const auto& p = frame.planes(k);
+        const auto count = std::lower_bound(p.begin(), p.end(), hi[k] + distance - d) -
+                           std::lower_bound(p.begin(), p.end(), lo[k] - distance - d);
+        lines *= static_cast<double>(count);
+      }
+      pairs += lines;
+    }
+  }
+  return pairs;
+}
+
+HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats,
+                           const std::function<bool(const Vec3&)>& enclosed) {
   if (!(distance > 0) || !std::isfinite(distance)) throw GridError("an offset needs a distance > 0");
   const std::size_t nt = mesh.triangle_count();
   const Vec3 origin = frame.centre();
@@ -67,7 +89,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
     x.flat = !((x.b - x.a).cross(x.c - x.a).squaredNorm() > 1e-24 * scale * scale);
   });
   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings;
-  std::size_t evaluated = 0;
+  std::size_t evaluated = 0, gaps_filled = 0;
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
     const auto& pu = frame.planes(au);
@@ -183,22 +205,51 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       Crossing c{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
       crossings[axis].push_back({iv.line, c});
     };
+    // Per line: the merged intervals; a gap between two of them that `enclosed` says is
+    // enclosed joins them (no crossings at its ends).
+    std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
     for (std::size_t i = 0; i < all.size();) {
-      const Interval start = all[i];
-      Interval end = all[i];
-      std::size_t j = i + 1;
-      while (j < all.size() && all[j].line == start.line && all[j].x0 <= end.x1) {
-        if (all[j].x1 > end.x1) end = all[j];
-        ++j;
+      const std::uint64_t line = all[i].line;
+      merged.clear();
+      while (i < all.size() && all[i].line == line) {
+        const Interval start = all[i];
+        Interval end = all[i];
+        std::size_t j = i + 1;
+        while (j < all.size() && all[j].line == line && all[j].x0 <= end.x1) {
+          if (all[j].x1 > end.x1) end = all[j];
+          ++j;
+        }
+        merged.push_back({start, end});
+        i = j;
+      }
+      if (enclosed && merged.size() > 1) {
+        std::size_t k = 0;
+        for (std::size_t m = 1; m < merged.size(); ++m) {
+          Vec3 p;
+          p[au] = pu[line % nu] + d;
+          p[av] = pv[line / nu] + d;
+          p[axis] = 0.5 * (merged[k].second.x1 + merged[m].first.x0) + origin[axis];
+          if (enclosed(p)) {
+            merged[k].second = merged[m].second;
+            ++gaps_filled;
+          } else {
+            merged[++k] = merged[m];
+          }
+        }
+        merged.resize(k + 1);
       }
       // Beyond the grid's first or last plane the line's ends are outside anyway (the
       // frame's padding holds the offset).
-      crossing(start, start.x0, 1);
-      crossing(end, end.x1, -1);
-      i = j;
+      for (const auto& [start, end] : merged) {
+        crossing(start, start.x0, 1);
+        crossing(end, end.x1, -1);
+      }
     }
   }
-  if (stats) stats->intervals = evaluated;
+  if (stats) {
+    stats->intervals = evaluated;
+    stats->gaps_filled = gaps_filled;
+  }
   return hermite_from_crossings(frame, std::move(crossings));
 }
 

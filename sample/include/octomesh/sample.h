@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <functional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -575,7 +576,8 @@ double expected_crossings(const TriangleMesh& mesh, const Frame& frame);
 std::size_t line_array_bytes(const Frame& frame);
 
 struct OffsetStats {
-  std::size_t intervals = 0;  ///< (triangle, grid line) pairs within the distance
+  std::size_t intervals = 0;    ///< (triangle, grid line) pairs within the distance
+  std::size_t gaps_filled = 0;  ///< gaps on lines between two intervals, joined as enclosed
 };
 /// Hermite data of the outer offset of the triangles: the points within `distance` of
 /// any of them (absolute, > 0), whatever they are (sheets, soups, open or self-intersecting
@@ -585,8 +587,14 @@ struct OffsetStats {
 /// bisection in double; the line's crossings are the ends of the union of its intervals,
 /// each with the unit normal from its triangle's closest point, away from it. The frame
 /// must hold the offset (its padding at least the distance). Parallel; the same for any
-/// thread count.
-HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats = nullptr);
+/// thread count. With `enclosed` (a point in absolute coordinates), a gap on a line between
+/// two stretches within the distance whose middle it says is enclosed is filled: the
+/// offset's cavities (the inside of a closed part farther than the distance from it) go.
+HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats = nullptr,
+                           const std::function<bool(const Vec3&)>& enclosed = {});
+/// The (triangle, grid line) pairs offset_hermite looks at (lines within the distance of
+/// each triangle's bounds): an upper bound of its intervals, for the memory it will need.
+double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance);
 
 /// Casts one multi-hit ray per grid line along x, y and z, merges coincident hits into
 /// crossings and derives the inside/outside state of every grid vertex. Parallel over
