@@ -314,6 +314,32 @@ TEST(Offset, ASquareSheetBecomesARoundedSlabAtTheDistance) {
   }
 }
 
+// A closed cube's offset is the rounded cube about it, one surface: the shell's inside is
+// filled before contouring. Its volume is the Minkowski sum's, a^3 + 6 a^2 D + 3 pi a D^2 +
+// 4/3 pi D^3, and every vertex lies within a cell of distance D from the cube.
+TEST(Offset, AClosedCubeBecomesOneRoundedCube) {
+  const TriangleMesh cube = test::make_box({0, 0, 0}, {1, 1, 1});
+  MeshOptions o;
+  o.frame.resolution = 32;
+  o.offset = 3;
+  const MeshResult r = mesh(cube, o);
+  const double h = 1.0 / 32, D = 3 * h;
+  EXPECT_TRUE(r.stats["offset"]["input_closed"].get<bool>());
+  EXPECT_GT(r.stats["offset"]["gaps_filled"].get<std::size_t>(), 0u);
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  const double pi = 3.14159265358979323846;
+  EXPECT_NEAR(test::volume(r.mesh), 1 + 6 * D + 3 * pi * D * D + 4.0 / 3 * pi * D * D * D, 0.01);
+  for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+    const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
+    const Vec3 q = p.cwiseMax(Vec3::Zero()).cwiseMin(Vec3::Ones());
+    EXPECT_NEAR((p - q).norm(), D, h) << v;
+  }
+}
+
 // Whatever the input: one triangle, three disjoint ones (a soup), a degenerate one (three
 // points on a line: its offset is a capsule), two crossing triangles. Closed, 2-manifold,
 // no pairs, a component per part; absolute distances as cells.
