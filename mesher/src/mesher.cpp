@@ -854,10 +854,11 @@ std::size_t drop_inward_components(TriangleMesh& m) {
 /// the distance of its triangles (offset_hermite), then adaptive DC with the repair rounds'
 /// intersection removal (no error rounds: the input is not the surface meshed).
 void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result) {
-  if (options.method != Method::dc || options.uniform || !options.mesh_lines[0].empty() || options.level_set_band > 0)
+  if (options.method != Method::dc || options.uniform || !options.mesh_lines[0].empty() || options.level_set_band > 0 ||
+      options.max_depth > 0)
     throw Error(ErrorKind::invalid_options,
-                "--offset meshes with adaptive DC on a uniform frame: --method, --uniform, --mesh-lines and --vdb do "
-                "not apply");
+                "--offset meshes with adaptive DC on a uniform frame: --method, --uniform, --mesh-lines, --max-depth and "
+                "--vdb do not apply");
   run.stage("prepare");
   check_arrays(input);
   if (input.tri.empty()) throw Error(ErrorKind::invalid_input, "the mesh holds no triangles");
