@@ -14,7 +14,6 @@
 #include <limits>
 #include <memory>
 #include <mutex>
-#include <numeric>
 
 #include "coverage.h"
 #include "memory.h"
@@ -322,9 +321,9 @@ Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
                         " of the area, " + std::to_string(h.sheet_edges) +
                         " boundary edges), whose boundary loops span at least half their area: neither patches nor "
                         "the winding number close them into a solid (--offset D meshes every point within D of them)");
-      TriangleMesh kept_input = p.mesh, sampled = closed;
-      kept_input.tri.clear();
-      sampled.tri.clear();
+      TriangleMesh kept_input, sampled;
+      kept_input.xyz = p.mesh.xyz;
+      sampled.xyz = closed.xyz;
       const std::size_t nt = p.mesh.triangle_count();
       for (std::size_t t = 0; t < closed.triangle_count(); ++t) {
         if (t < nt && in_sheet[t]) continue;
@@ -811,17 +810,10 @@ namespace {
 /// vertices left unused; returns how many were dropped.
 std::size_t drop_inward_components(TriangleMesh& m) {
   const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
-  std::vector<std::uint32_t> parent(nv);
-  std::iota(parent.begin(), parent.end(), 0u);
-  auto find = [&](std::uint32_t v) {
-    while (parent[v] != v) v = parent[v] = parent[parent[v]];
-    return v;
-  };
-  for (std::size_t t = 0; t < nt; ++t)
-    for (int c = 1; c < 3; ++c) parent[find(m.tri[3 * t + c])] = find(m.tri[3 * t]);
+  const std::vector<std::uint32_t> root = vertex_components(m);
   std::vector<double> volume(nv, 0);
   for (std::size_t t = 0; t < nt; ++t) {
-    const std::uint32_t r = find(m.tri[3 * t]);
+    const std::uint32_t r = root[m.tri[3 * t]];
     const Vec3 o(m.xyz[3 * r], m.xyz[3 * r + 1], m.xyz[3 * r + 2]);
     Vec3 p[3];
     for (int c = 0; c < 3; ++c) {
@@ -831,12 +823,12 @@ std::size_t drop_inward_components(TriangleMesh& m) {
     volume[r] += p[0].dot(p[1].cross(p[2])) / 6;
   }
   std::size_t dropped = 0;
-  for (std::size_t v = 0; v < nv; ++v) dropped += parent[v] == v && volume[v] < 0;
+  for (std::size_t v = 0; v < nv; ++v) dropped += root[v] == v && volume[v] < 0;
   if (dropped == 0) return 0;
   std::vector<std::uint32_t> index(nv, std::numeric_limits<std::uint32_t>::max());
   TriangleMesh kept;
   for (std::size_t t = 0; t < nt; ++t) {
-    if (volume[find(m.tri[3 * t])] < 0) continue;
+    if (volume[root[m.tri[3 * t]]] < 0) continue;
     for (int c = 0; c < 3; ++c) {
       const std::uint32_t v = m.tri[3 * t + c];
       if (index[v] == std::numeric_limits<std::uint32_t>::max()) {

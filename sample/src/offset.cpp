@@ -45,6 +45,15 @@ struct Tri {
   double distance(const Vec3& p) const { return (closest(p) - p).norm(); }
 };
 
+/// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
+/// axis: indices [first, second) of `planes`.
+std::pair<std::size_t, std::size_t> lines_between(const std::vector<double>& planes, double lo, double hi, double d) {
+  const auto at = [&](double x) {
+    return static_cast<std::size_t>(std::lower_bound(planes.begin(), planes.end(), x - d) - planes.begin());
+  };
+  return {at(lo), at(hi)};
+}
+
 struct Interval {
   std::uint64_t line;
   double x0, x1;      // the line's points within the distance (relative to the origin)
@@ -62,10 +71,8 @@ double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double di
     for (int axis = 0; axis < 3; ++axis) {
       double lines = 1;
       for (const int k : {(axis + 1) % 3, (axis + 2) % 3}) {
-        const auto& p = frame.planes(k);
-        const auto count = std::lower_bound(p.begin(), p.end(), hi[k] + distance - d) -
-                           std::lower_bound(p.begin(), p.end(), lo[k] - distance - d);
-        lines *= static_cast<double>(count);
+        const auto [first, last] = lines_between(frame.planes(k), lo[k] - distance, hi[k] + distance, d);
+        lines *= static_cast<double>(last - first);
       }
       pairs += lines;
     }
@@ -101,14 +108,11 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       for (std::size_t t = r.begin(); t < r.end(); ++t) {
         const Tri& x = tris[t];
         const Vec3 lo = x.a.cwiseMin(x.b).cwiseMin(x.c), hi = x.a.cwiseMax(x.b).cwiseMax(x.c);
-        // The lines (perturbed as the grid's are) within the distance of the bounds.
-        const auto first = [&](const std::vector<double>& p, double v, int a) {
-          return static_cast<std::size_t>(std::lower_bound(p.begin(), p.end(), v + origin[a] - d) - p.begin());
-        };
-        const std::size_t u0 = first(pu, lo[au] - distance, au), u1 = first(pu, hi[au] + distance, au);
-        const std::size_t v0 = first(pv, lo[av] - distance, av), v1 = first(pv, hi[av] + distance, av);
-        for (std::size_t v = v0; v < v1 && v < pv.size(); ++v)
-          for (std::size_t u = u0; u < u1 && u < pu.size(); ++u) {
+        // The lines within the distance of the bounds.
+        const auto [u0, u1] = lines_between(pu, lo[au] - distance + origin[au], hi[au] + distance + origin[au], d);
+        const auto [v0, v1] = lines_between(pv, lo[av] - distance + origin[av], hi[av] + distance + origin[av], d);
+        for (std::size_t v = v0; v < v1; ++v)
+          for (std::size_t u = u0; u < u1; ++u) {
             Vec3 p;
             p[au] = pu[u] + d - origin[au];
             p[av] = pv[v] + d - origin[av];

@@ -147,19 +147,25 @@ std::vector<Loop> boundary_loops(const TriangleMesh& m, std::vector<std::uint32_
   return loops;
 }
 
-/// The loop's vector area over its length squared: 0 for a slit.
-bool is_slit(const TriangleMesh& m, const Loop& loop) {
+/// The loop's vector area (half the sum of its edges' cross products about its first
+/// vertex): its norm is the least area a surface closing the loop can have.
+Vec3 vector_area(const TriangleMesh& m, const Loop& loop) {
   const Vec3 o = vertex(m, loop.vertices[0]);
   Vec3 area = Vec3::Zero();
-  Vec3 lo = o, hi = o;
-  for (std::size_t i = 0; i < loop.vertices.size(); ++i) {
-    const Vec3 p = vertex(m, loop.vertices[i]);
-    area += (p - o).cross(vertex(m, loop.vertices[(i + 1) % loop.vertices.size()]) - o);
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
+  for (std::size_t i = 0; i < loop.vertices.size(); ++i)
+    area += (vertex(m, loop.vertices[i]) - o).cross(vertex(m, loop.vertices[(i + 1) % loop.vertices.size()]) - o);
+  return 0.5 * area;
+}
+
+/// The loop's vector area over its size squared: 0 for a slit.
+bool is_slit(const TriangleMesh& m, const Loop& loop) {
+  Vec3 lo = vertex(m, loop.vertices[0]), hi = lo;
+  for (const std::uint32_t v : loop.vertices) {
+    lo = lo.cwiseMin(vertex(m, v));
+    hi = hi.cwiseMax(vertex(m, v));
   }
   const double size = (hi - lo).norm();
-  return 0.5 * area.norm() <= 1e-9 * size * size;
+  return vector_area(m, loop).norm() <= 1e-9 * size * size;
 }
 
 /// The mesh with each vertex replaced by the first vertex at its exact position: a seam
@@ -281,24 +287,17 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options, std::vecto
   }
   // Components (by shared vertices) with their patches: kept only where every loop of the
   // component is closed and the closed part has the thickness of a solid.
-  std::vector<std::uint32_t> parent(mesh.vertex_count());
-  std::iota(parent.begin(), parent.end(), 0u);
-  auto find = [&](std::uint32_t v) {
-    while (parent[v] != v) v = parent[v] = parent[parent[v]];
-    return v;
-  };
-  for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
-    for (int c = 1; c < 3; ++c) parent[find(mesh.tri[3 * t + c])] = find(mesh.tri[3 * t]);
+  const std::vector<std::uint32_t> root = vertex_components(mesh);
   std::vector<char> open(mesh.vertex_count(), 0);
   for (std::size_t i = 0; i < loops.size(); ++i)
-    if (why[i] != Why::filled && why[i] != Why::slit) open[find(loops[i].vertices[0])] = 1;
-  for (std::uint32_t v : odd) open[find(v)] = 1;
+    if (why[i] != Why::filled && why[i] != Why::slit) open[root[loops[i].vertices[0]]] = 1;
+  for (std::uint32_t v : odd) open[root[v]] = 1;
   // Area and volume per component, the patches included (volume against the component's
   // root vertex, so the terms stay small).
   std::vector<double> area(mesh.vertex_count(), 0), volume(mesh.vertex_count(), 0);
   // Adds a triangle to its component's sums; returns its area.
   auto add = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-    const std::uint32_t r = find(a);
+    const std::uint32_t r = root[a];
     const Vec3 o = vertex(mesh, r), p = vertex(mesh, a) - o, q = vertex(mesh, b) - o, s = vertex(mesh, c) - o;
     const double da = 0.5 * (q - p).cross(s - p).norm();
     area[r] += da;
@@ -312,7 +311,7 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options, std::vecto
     for (const auto& t : patches[i]) patch_area[i] += add(t[0], t[1], t[2]);
   for (std::size_t i = 0; i < loops.size(); ++i) {
     if (why[i] != Why::filled) continue;
-    const std::uint32_t r = find(loops[i].vertices[0]);
+    const std::uint32_t r = root[loops[i].vertices[0]];
     if (open[r]) {
       why[i] = Why::blocked;  // another loop of its component stays open: the winding number closes both
       continue;
@@ -324,32 +323,25 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options, std::vecto
   // own area. Their patches are not kept (a bent sheet and its patch would enclose a
   // volume, the patch as large as the sheet).
   std::vector<double> span(mesh.vertex_count(), 0);
-  for (std::size_t i = 0; i < loops.size(); ++i) {
-    if (why[i] == Why::slit) continue;
-    const auto& v = loops[i].vertices;
-    const Vec3 o = vertex(mesh, v[0]);
-    Vec3 vector_area = Vec3::Zero();
-    for (std::size_t k = 1; k + 1 < v.size(); ++k)
-      vector_area += 0.5 * (vertex(mesh, v[k]) - o).cross(vertex(mesh, v[k + 1]) - o);
-    span[find(v[0])] += vector_area.norm();
-  }
+  for (std::size_t i = 0; i < loops.size(); ++i)
+    if (why[i] != Why::slit) span[root[loops[i].vertices[0]]] += vector_area(mesh, loops[i]).norm();
   std::vector<char> sheet(mesh.vertex_count(), 0);
   for (std::size_t r = 0; r < mesh.vertex_count(); ++r)
-    if (parent[r] == r && input_area[r] > 0 && span[r] >= 0.5 * input_area[r]) {
+    if (root[r] == r && input_area[r] > 0 && span[r] >= 0.5 * input_area[r]) {
       sheet[r] = 1;
       ++stats.sheet_parts;
       stats.sheet_area += input_area[r];
     }
   for (std::size_t r = 0; r < mesh.vertex_count(); ++r)
-    if (parent[r] == r) stats.area += input_area[r];
+    if (root[r] == r) stats.area += input_area[r];
   if (in_sheet) in_sheet->assign(mesh.triangle_count(), 0);
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
-    if (sheet[find(mesh.tri[3 * t])]) {
+    if (sheet[root[mesh.tri[3 * t]]]) {
       ++stats.sheet_triangles;
       if (in_sheet) (*in_sheet)[t] = 1;
     }
   for (std::size_t i = 0; i < loops.size(); ++i)
-    if (why[i] != Why::slit && sheet[find(loops[i].vertices[0])]) {
+    if (why[i] != Why::slit && sheet[root[loops[i].vertices[0]]]) {
       stats.sheet_edges += loops[i].vertices.size();
       if (why[i] == Why::filled) why[i] = Why::sheet;
     }

@@ -42,6 +42,21 @@ struct Bounds {
   double longest_side() const { return std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}); }
 };
 
+/// Each vertex's component (triangles joined by shared vertices) as one vertex of it, the
+/// same for all of its vertices (union-find; an unused vertex is its own).
+inline std::vector<std::uint32_t> vertex_components(const TriangleMesh& mesh) {
+  std::vector<std::uint32_t> parent(mesh.vertex_count());
+  for (std::uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
+  auto find = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t)
+    for (int c = 1; c < 3; ++c) parent[find(mesh.tri[3 * t + c])] = find(mesh.tri[3 * t]);
+  for (std::uint32_t v = 0; v < parent.size(); ++v) parent[v] = find(v);
+  return parent;
+}
+
 inline Bounds bounds_of(const TriangleMesh& mesh) {
   if (mesh.tri.empty()) return Bounds{};
   constexpr double inf = std::numeric_limits<double>::infinity();
