@@ -295,6 +295,10 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
   const std::string text((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("coloured by the B-rep face"), std::string::npos);
   EXPECT_NE(text.find("exact B-rep"), std::string::npos);  // the check measured against it
+  // --offset is refused on CAD input (exit 1), not ignored.
+  const auto off = dir / "off.ply";
+  EXPECT_NE(std::system((bin + " mesh " + in.string() + " -o " + off.string() + " --offset 1 -q 2>/dev/null").c_str()), 0);
+  EXPECT_FALSE(std::filesystem::exists(off));
   // A file that is not a B-rep: exit 2, no output.
   const auto bad = dir.file("bad.step", "not step\n");
   const auto out = dir / "bad.ply";

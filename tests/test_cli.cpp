@@ -427,6 +427,7 @@ TEST(Cli, VdbExportAndLevelSetInput) {
   // DMC on a level set (through its zero surface at voxel resolution): closed, but not
   // 2-manifold after welding vertices by position (DMC leaves coincident vertices under two
   // indices and zero-area faces; README "Known limits").
+  EXPECT_EQ(octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "off.obj") + " --offset 1").code, 1);
   r = octomesh_cli("mesh " + q(d / "sphere.vdb") + " -o " + q(d / "dmc.obj") + " --method dmc --check --require closed -q");
   ASSERT_EQ(r.code, 0) << r.output;
   // What a level set cannot do, and bad files.

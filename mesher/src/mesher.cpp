@@ -925,6 +925,10 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
 
 MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const RunHooks& hooks) {
   validate(options);
+  if (options.offset > 0 || options.offset_absolute > 0)
+    throw Error(ErrorKind::invalid_options,
+                "--offset is not available for CAD input yet: tessellate the part (e.g. octomesh mesh part.step "
+                "--resolution N -o part.ply) and mesh the offset of that");
   MeshOptions o = options;
   o.sources = true;
   MeshResult result;
@@ -1029,6 +1033,8 @@ MeshResult mesh_level_set(const LevelSet& level_set, const MeshOptions& options,
     throw Error(ErrorKind::invalid_options,
                 "a level-set input has its own voxels: --resolution, --voxel-size, --mesh-lines, --max-depth and "
                 "--vdb do not apply");
+  if (options.offset > 0 || options.offset_absolute > 0)
+    throw Error(ErrorKind::invalid_options, "--offset is not available for level-set input");
   if (options.sampling.sign != SignMethod::automatic)
     throw Error(ErrorKind::invalid_options, "a level-set input has its signs in its values: --sign does not apply");
   MeshResult result;
