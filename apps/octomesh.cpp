@@ -291,6 +291,12 @@ int run_mesh(MeshArgs& args) {
       }
       settings["min depth"] = o.octree.min_depth;
     }
+    if (stats.contains("offset")) {
+      char text[96];
+      std::snprintf(text, sizeof text, "%.4g (%.3g cells)%s", stats["offset"]["distance"].get<double>(),
+                    stats["offset"]["distance_cells"].get<double>(), o.offset_inward ? ", inward" : "");
+      settings["offset"] = text;
+    }
     if (o.method == octomesh::Method::dmc) {
       settings["near"] = o.dmc.near;
       settings["snap"] = o.dmc.snap;
@@ -642,6 +648,8 @@ int main(int argc, char** argv) {
           "mesh the input's outer offset instead: every point within D of its triangles (sheets, soups, open or "
           "self-intersecting parts alike), D in cells, or in the model's units with the suffix 'abs'")
       ->type_name("D");
+  mesh->add_flag("--inward", m.options.offset_inward,
+                 "with --offset D: a closed solid's inner offset instead (its points farther than D from its surface)");
   mesh->add_option_function<std::string>(
           "--deflection",
           [&m](const std::string& text) {

@@ -523,6 +523,27 @@ TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
   }
   EXPECT_EQ(octomesh_cli("mesh " + q(plane) + " -o " + q(d / "po.ply") + " --offset -1").code, 1);
   EXPECT_EQ(octomesh_cli("mesh " + q(plane) + " -o " + q(d / "po.ply") + " --offset 1 --method dmc").code, 1);
+  // --inward: the cube's inner offset is the smaller cube (8 corners, 12 triangles); the
+  // plane has none (exit 2, no output); without --offset it is an option error.
+  const CliRun in = octomesh_cli("mesh " + q(cube_and_sheet) + " -o " + q(d / "ci.obj") +
+                                 " --resolution 16 --offset 0.1abs --inward -q --check --require "
+                                 "closed,manifold,no-self-intersections,components==1 --stats " + q(d / "ci.json"));
+  EXPECT_EQ(in.code, 2) << in.output;  // the sheet beside the cube is open
+  EXPECT_NE(in.output.find("--inward needs a closed solid"), std::string::npos) << in.output;
+  const auto cube = d.file("cube.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                                       "f 1 4 3\nf 1 3 2\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\n"
+                                       "f 3 8 7\nf 4 1 5\nf 4 5 8\n");
+  const CliRun ci = octomesh_cli("mesh " + q(cube) + " -o " + q(d / "ci.obj") +
+                                 " --resolution 16 --offset 0.1abs --inward -q --check --require "
+                                 "closed,manifold,no-self-intersections,components==1 --stats " + q(d / "ci.json"));
+  EXPECT_EQ(ci.code, 0) << ci.output;
+  const auto cs = nlohmann::json::parse(std::ifstream(d / "ci.json"));
+  EXPECT_TRUE(cs["offset"]["inward"].get<bool>());
+  EXPECT_EQ(cs["output"]["triangles"].get<int>(), 12);
+  EXPECT_EQ(cs["output"]["vertices"].get<int>(), 8);
+  EXPECT_EQ(octomesh_cli("mesh " + q(plane) + " -o " + q(d / "pi.ply") + " --offset 1 --inward").code, 2);
+  EXPECT_FALSE(std::filesystem::exists(d / "pi.ply"));
+  EXPECT_EQ(octomesh_cli("mesh " + q(cube) + " -o " + q(d / "ci2.obj") + " --inward").code, 1);
 }
 
 TEST(Cli, SameBytesForAnyThreadCount) {

@@ -340,6 +340,241 @@ TEST(Offset, AClosedCubeBecomesOneRoundedCube) {
   }
 }
 
+// A closed solid's inner offset (--inward) keeps the points farther than D from its
+// surface: a cube's is the smaller cube, its edges and corners sharp (DC's QEF on the exact
+// normals), every vertex at distance D inside; a hollow box's is two surfaces (the wall
+// thinned from both sides); a part thinner than 2D has none, and open input is refused.
+TEST(Offset, InwardGivesAClosedSolidsInnerOffsetWithSharpEdges) {
+  const double h = 1.0 / 32;
+  {
+    const TriangleMesh cube = test::make_box({0, 0, 0}, {1, 1, 1});
+    MeshOptions o;
+    o.frame.resolution = 32;
+    o.offset = 3;
+    o.offset_inward = true;
+    const MeshResult r = mesh(cube, o);
+    const double D = 3 * h;
+    EXPECT_TRUE(r.stats["offset"]["inward"].get<bool>());
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed);
+    EXPECT_TRUE(c.manifold);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(c.degenerate_faces, 0u);
+    EXPECT_NEAR(test::volume(r.mesh), std::pow(1 - 2 * D, 3), 1e-6);
+    for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+      const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
+      // Inside the cube, at distance D from its nearest face.
+      const double inside = std::min(p.minCoeff(), 1 - p.maxCoeff());
+      EXPECT_NEAR(inside, D, 1e-6 * h) << v;
+    }
+  }
+  {
+    const double w = 0.25, D = 0.05;
+    MeshOptions o;
+    o.frame.resolution = 32;
+    o.offset_absolute = D;
+    o.offset_inward = true;
+    const MeshResult r = mesh(hollow_box(w), o);
+    const test::Topology t = test::topology(r.mesh);
+    EXPECT_TRUE(t.closed_manifold());
+    EXPECT_EQ(t.euler(), 4);
+    EXPECT_EQ(check_mesh(r.mesh).self_intersecting_pairs, 0u);
+    // The outer cube shrunk by D, less the cavity's Minkowski sum with a ball of radius D
+    // (rounded: a concave side of the solid).
+    const double pi = 3.14159265358979323846, a = 1 - 2 * w;
+    EXPECT_NEAR(test::volume(r.mesh),
+                std::pow(1 - 2 * D, 3) - (a * a * a + 6 * a * a * D + 3 * pi * a * D * D + 4.0 / 3 * pi * D * D * D),
+                2e-3);
+    // No point of the wall is farther than 0.159 from its surface (at its corners, where
+    // t = sqrt(3) (w - t)): nothing is left, and the run says so.
+    o.offset_absolute = 0.17;
+    try {
+      mesh(hollow_box(w), o);
+      ADD_FAILURE() << "an empty inner offset was meshed";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
+      EXPECT_NE(std::string(e.what()).find("inner offset is empty"), std::string::npos) << e.what();
+    }
+  }
+  TriangleMesh sheet;
+  sheet.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  sheet.tri = {0, 1, 2, 0, 2, 3};
+  MeshOptions o;
+  o.frame.resolution = 32;
+  o.offset = 1;
+  o.offset_inward = true;
+  try {
+    mesh(sheet, o);
+    ADD_FAILURE() << "the inner offset of an open sheet was meshed";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::invalid_input);
+    EXPECT_NE(std::string(e.what()).find("closed solid"), std::string::npos) << e.what();
+  }
+  o.offset = 0;
+  EXPECT_THROW(mesh(sheet, o), Error);  // --inward without --offset
+}
+
+// Every kind of input that bounds no solid, or not only a solid, at D = 1 and 2 cells:
+// open curved sheets, one triangle, a polyline-like strip of slivers, a soup of disjoint
+// triangles, a self-intersecting part (two boxes through each other) and an open CAD part
+// with holes (the bracket with its top and a patch of its side cut away). Each offset is
+// closed, 2-manifold and free of intersecting pairs; every output vertex lies within D of
+// the input give or take a cell (exact distances); every input vertex and centroid is
+// inside the output (its exact winding number) and within D + 1 cell of it.
+TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
+  // Each input, and for one that encloses parts of itself, which points it encloses.
+  struct Input {
+    const char* name;
+    TriangleMesh mesh;
+    std::function<bool(const Vec3&)> enclosed;
+    /// 1 / sin(a / 2) for the sharpest concave crease a the input has (1: none): there
+    /// the exact offset itself lies that many D from the crease.
+    double crease = 1;
+  };
+  std::vector<Input> inputs;
+  {
+    // Two curved sheets: half a cylinder and a saddle beside it.
+    TriangleMesh sheets;
+    const int n = 16;
+    for (int part = 0; part < 2; ++part)
+      for (int i = 0; i <= n; ++i)
+        for (int j = 0; j <= n; ++j) {
+          const double u = static_cast<double>(i) / n, v = static_cast<double>(j) / n;
+          if (part == 0) {
+            const double a = 3.14159265358979 * u;
+            sheets.xyz.insert(sheets.xyz.end(), {0.4 * std::cos(a), 0.4 * std::sin(a), v});
+          } else {
+            sheets.xyz.insert(sheets.xyz.end(), {0.8 + 0.8 * u, 0.8 * v - 0.4, 0.5 + 0.3 * (u - 0.5) * (v - 0.5)});
+          }
+        }
+    for (int part = 0; part < 2; ++part) {
+      const std::uint32_t base = part * (n + 1) * (n + 1);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          const std::uint32_t a = base + i * (n + 1) + j, b = a + n + 1;
+          sheets.tri.insert(sheets.tri.end(), {a, b, b + 1, a, b + 1, a + 1});
+        }
+    }
+    inputs.push_back({"open sheets", sheets});
+  }
+  {
+    TriangleMesh one;
+    one.xyz = {0, 0, 0, 1, 0.2, 0, 0.3, 0.9, 0.4};
+    one.tri = {0, 1, 2};
+    inputs.push_back({"one triangle", one});
+  }
+  {
+    // A helix as a strip of slivers a millionth wide.
+    TriangleMesh strip;
+    const int n = 60;
+    for (int i = 0; i <= n; ++i) {
+      const double a = 0.15 * i;
+      const Vec3 p(0.5 * std::cos(a), 0.5 * std::sin(a), 0.02 * i);
+      strip.xyz.insert(strip.xyz.end(), {p.x(), p.y(), p.z(), p.x(), p.y(), p.z() + 1e-6});
+    }
+    for (std::uint32_t i = 0; i < n; ++i)
+      strip.tri.insert(strip.tri.end(), {2 * i, 2 * i + 2, 2 * i + 1, 2 * i + 1, 2 * i + 2, 2 * i + 3});
+    inputs.push_back({"strip of slivers", strip});
+  }
+  {
+    TriangleMesh soup;
+    soup.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 3, 0, 0, 4, 0, 1, 3, 1, 0.5, 0, 3, 0, 1, 3, 1, 2, 3, 2};
+    soup.tri = {0, 1, 2, 3, 4, 5, 6, 7, 8};
+    inputs.push_back({"soup", soup});
+  }
+  {
+    const Vec3 a0(0, 0, 0), a1(1, 0.6, 0.4), b0(0.3, 0.2, -0.2), b1(0.7, 1.0, 0.3);
+    auto strictly = [](const Vec3& p, const Vec3& lo, const Vec3& hi) {
+      return (p.array() > lo.array() + 1e-9).all() && (p.array() < hi.array() - 1e-9).all();
+    };
+    inputs.push_back({"self-intersecting part", test::joined(test::make_box(a0, a1), test::make_box(b0, b1)),
+                      [=](const Vec3& p) { return strictly(p, a0, a1) || strictly(p, b0, b1); }, std::sqrt(2.0)});
+  }
+  {
+    // The bracket, open: its top slab of triangles and a ball's worth of its side gone.
+    const TriangleMesh bracket = test::model("bracket.stl");
+    const Bounds b = bounds_of(bracket);
+    const Vec3 lo(b.lo[0], b.lo[1], b.lo[2]), hi(b.hi[0], b.hi[1], b.hi[2]);
+    const Vec3 ball = lo + Vec3(0.5, 0.0, 0.5).cwiseProduct(hi - lo);
+    TriangleMesh open = bracket;
+    open.tri.clear();
+    for (std::size_t t = 0; t < bracket.triangle_count(); ++t) {
+      Vec3 c = Vec3::Zero();
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t v = bracket.tri[3 * t + k];
+        c += Vec3(bracket.xyz[3 * v], bracket.xyz[3 * v + 1], bracket.xyz[3 * v + 2]) / 3;
+      }
+      if (c.z() > hi.z() - 0.05 * (hi.z() - lo.z())) continue;
+      if ((c - ball).norm() < 0.2 * b.longest_side()) continue;
+      open.tri.insert(open.tri.end(), bracket.tri.begin() + 3 * t, bracket.tri.begin() + 3 * t + 3);
+    }
+    ASSERT_LT(open.triangle_count(), bracket.triangle_count());
+    TriangleMesh oriented = open;
+    ASSERT_GT(orient_shells(oriented).open_edges, 0u);
+    inputs.push_back({"open CAD part with holes", open});
+  }
+  for (const auto& [name, input, enclosed, crease] : inputs)
+    for (const double cells : {1.0, 2.0}) {
+      SCOPED_TRACE(std::string(name) + ", D = " + std::to_string(cells) + " cells");
+      MeshOptions o;
+      o.frame.resolution = 40;
+      o.offset = cells;
+      const MeshResult r = mesh(input, o);
+      const double h = r.cell, D = cells * h;
+      const MeshCheck c = check_mesh(r.mesh);
+      EXPECT_TRUE(c.closed) << c.boundary_edges;
+      EXPECT_TRUE(c.manifold);
+      EXPECT_EQ(c.self_intersecting_pairs, 0u);
+      EXPECT_EQ(c.degenerate_faces, 0u);
+      auto point = [](const TriangleMesh& m, std::uint32_t v) {
+        return Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]);
+      };
+      // Every output vertex D from the input, give or take a cell (Embree's point query,
+      // in double).
+      const Scene in_scene(input, Vec3::Zero());
+      std::size_t off = 0;
+      for (std::uint32_t v = 0; v < r.mesh.vertex_count(); ++v) {
+        const double dist = in_scene.distance_within(point(r.mesh, v), D + 2 * h);
+        off += !(dist >= D - h && dist <= D + h);
+      }
+      EXPECT_EQ(off, 0u) << "of " << r.mesh.vertex_count() << " vertices";
+      // Every input vertex and centroid inside the output.
+      const WindingNumber w(r.mesh, Vec3::Zero());
+      std::size_t outside = 0;
+      for (std::size_t t = 0; t < input.triangle_count(); ++t) {
+        Vec3 centroid = Vec3::Zero();
+        for (int k = 0; k < 3; ++k) {
+          const Vec3 p = point(input, input.tri[3 * t + k]);
+          centroid += p / 3;
+          outside += std::abs(w.exact(p) - 1) > 1e-6;
+        }
+        outside += std::abs(w.exact(centroid) - 1) > 1e-6;
+      }
+      EXPECT_EQ(outside, 0u);
+      // Every point of the input within D + 1 cell of the output (sampled a quarter cell
+      // apart; D / sin(a / 2) + 1 cell where the input has a concave crease of angle a),
+      // but for those the input encloses by another of its parts: inside the offset's
+      // envelope, not on it.
+      const Scene out_scene(r.mesh, Vec3::Zero());
+      std::size_t far = 0, samples = 0;
+      for (std::size_t t = 0; t < input.triangle_count(); ++t) {
+        const Vec3 a = point(input, input.tri[3 * t]), b = point(input, input.tri[3 * t + 1]),
+                   c = point(input, input.tri[3 * t + 2]);
+        const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+        const int n = std::max(1, static_cast<int>(std::ceil(longest / (h / 4))));
+        for (int i = 0; i <= n; ++i)
+          for (int j = 0; i + j <= n; ++j) {
+            const Vec3 p = a + (b - a) * (double(i) / n) + (c - a) * (double(j) / n);
+            if (enclosed && enclosed(p)) continue;
+            ++samples;
+            far += !out_scene.any_within(p, crease * D + h);
+          }
+      }
+      EXPECT_EQ(far, 0u) << "of " << samples << " samples";
+    }
+}
+
 // Whatever the input: one triangle, three disjoint ones (a soup), a degenerate one (three
 // points on a line: its offset is a capsule), two crossing triangles. Closed, 2-manifold,
 // no pairs, a component per part; absolute distances as cells.

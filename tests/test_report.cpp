@@ -158,7 +158,10 @@ TEST(Page, EmbedsImagesTablesAndCharts) {
         {"requirements", {{{"requirement", "closed"}, {"passed", true}, {"value", true}},
                           {{"requirement", "no-self-intersections"}, {"passed", false}, {"value", 3}}}}}},
       {"stats", {{"seconds", {{"read", 0.5}, {"contour", 1.5}, {"total", 2.0}}},
-                 {"octree", {{"leaves_per_level", {0, 0, 8, 40}}}}}}};
+                 {"octree", {{"leaves_per_level", {0, 0, 8, 40}}}},
+                 {"input", {{"holes", {{"loops", 3}, {"filled", 2}, {"added_triangles", 17},
+                                       {"sheets_left_out", {{"parts", 4}, {"triangles", 321}, {"area_fraction", 0.25}}}}}}},
+                 {"coverage", {{"lost_distance_cells", 1.0}, {"lost_places", 2}, {"max_distance_cells", 3.5}}}}}};
   const report::Figure f{"view one", report::encode_png(Image{2, 2, std::vector<std::uint8_t>(12, 50)})};
   const std::string page = report::html_page(data, {f}, {f, f});
   EXPECT_EQ(page.rfind("<!DOCTYPE html>", 0), 0u);
@@ -175,6 +178,18 @@ TEST(Page, EmbedsImagesTablesAndCharts) {
   EXPECT_NE(page.find("Octree leaves per level"), std::string::npos);
   EXPECT_NE(page.find("Time per stage"), std::string::npos);
   EXPECT_NE(page.find("Triangle angles"), std::string::npos);
+  // What was left out and lost, with its numbers.
+  EXPECT_NE(page.find("Kept and lost"), std::string::npos);
+  EXPECT_NE(page.find("2 of 3, 17 triangles added"), std::string::npos);
+  EXPECT_NE(page.find("4 parts, 321 triangles, 25% of the input's area"), std::string::npos);
+  EXPECT_NE(page.find("2 (up to 3.5 cells)"), std::string::npos);
+  EXPECT_EQ(page.find("meshed: the"), std::string::npos);  // no offset
+  {
+    nlohmann::ordered_json off = data;
+    off["stats"]["offset"] = {{"distance", 0.25}, {"distance_cells", 2.0}, {"inward", true}};
+    const std::string p2 = report::html_page(off, {}, {});
+    EXPECT_NE(p2.find("meshed: the inner offset, at distance</td><td class=\"v\">0.25 (2 cells)"), std::string::npos);
+  }
   // Nothing fetched from elsewhere: no external scripts, styles or images.
   EXPECT_EQ(page.find("http://"), std::string::npos);
   EXPECT_EQ(page.find("https://"), std::string::npos);

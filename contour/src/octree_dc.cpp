@@ -68,11 +68,25 @@ class OctreeContourer {
 
 /// Where a vertex goes when its triangles intersect others: the input's closest point to
 /// its mass point (the mean of its crossings, inside its leaf), if that lies in the leaf's
-/// box, else the mass point itself.
-Vec3 repair_place(const Octree& tree, const Frame& frame, const Scene& scene, std::uint32_t id, const Node& leaf) {
+/// box, else the mass point itself. When the surface is the input's offset at distance
+/// `offset` (> 0), the offset's point instead: from the input's closest point out through
+/// the mass point, `offset` from it.
+Vec3 repair_place(const Octree& tree, const Frame& frame, const Scene& scene, std::uint32_t id, const Node& leaf,
+                  double offset) {
   const Vec3 mass = tree.vertex_qefs()[id].mass_point();
   const Box box = node_box(frame, tree.origin(leaf), tree.size(leaf));
   Vec3 closest;
+  if (offset > 0) {
+    if (scene.closest_within(mass - scene.centre(), offset + (box.hi - box.lo).norm(), closest)) {
+      const Vec3 out = mass - scene.centre() - closest;
+      const double n = out.norm();
+      if (n > 0) {
+        const Vec3 q = closest + scene.centre() + out * (offset / n);
+        if (box.contains(q)) return q;
+      }
+    }
+    return mass;
+  }
   if (scene.closest_within(mass - scene.centre(), (box.hi - box.lo).norm(), closest) &&
       box.contains(closest + scene.centre()))
     return closest + scene.centre();
@@ -350,7 +364,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       rs.intersecting_pairs = pairs.size();
       if (round == 0) rs.first_pairs = pairs.size();
       auto movable = [&](std::uint32_t id, const Octree::Node& l) {
-        return tree.vertex_positions()[id] != repair_place(tree, frame, scene, id, l);
+        return tree.vertex_positions()[id] != repair_place(tree, frame, scene, id, l, options.offset);
       };
       for (const auto& [f, g] : pairs) {
         // 1. A vertex of a leaf of one or two cells that its QEF put on the leaf's box
@@ -416,7 +430,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       rs.nonmanifold_vertices = bad.size();
       for (const std::uint32_t v : bad)
         if (top_down && leaf[v].level >= cell_level &&
-            tree.vertex_positions()[ids[v]] != repair_place(tree, frame, scene, ids[v], leaf[v])) {
+            tree.vertex_positions()[ids[v]] != repair_place(tree, frame, scene, ids[v], leaf[v], options.offset)) {
           // Below the cell (a top-down tree's) the vertex moves first: the children of
           // such a leaf would mostly clamp their vertices to the same place again.
           to_move.push_back(ids[v]);
@@ -431,7 +445,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     // Moves first: vertex ids change when leaves split (the places of kept leaves stay).
     std::sort(to_move.begin(), to_move.end());
     to_move.erase(std::unique(to_move.begin(), to_move.end()), to_move.end());
-    for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, frame, scene, id, tree.leaf_of_vertex(id)));
+    for (const std::uint32_t id : to_move) tree.move_vertex(id, repair_place(tree, frame, scene, id, tree.leaf_of_vertex(id), options.offset));
     rs.moved_vertices += to_move.size();
     std::sort(to_centre.begin(), to_centre.end());
     to_centre.erase(std::unique(to_centre.begin(), to_centre.end()), to_centre.end());

@@ -757,6 +757,8 @@ void validate(const MeshOptions& o) {
   check_number(o.lost_distance, "--lost-distance", 0, 1e300);
   check_number(o.offset, "--offset", 0, 1 << 20);
   check_number(o.offset_absolute, "--offset", 0, 1e300);
+  if (o.offset_inward && !(o.offset > 0 || o.offset_absolute > 0))
+    throw Error(ErrorKind::invalid_options, "--inward needs --offset D (the distance inward)");
   check_number(o.finest, "--finest", 1e-3, 1);
   check_number(o.tolerance, "--tolerance", 1e-6, 1e6);
   check_number(o.tolerance_absolute, "--tolerance", 0, 1e300);
@@ -844,7 +846,9 @@ std::size_t drop_inward_components(TriangleMesh& m) {
 
 /// The input's outer offset (MeshOptions::offset): exact Hermite data of the points within
 /// the distance of its triangles (offset_hermite), then adaptive DC with the repair rounds'
-/// intersection removal (no error rounds: the input is not the surface meshed).
+/// intersection removal (no error rounds: the input is not the surface meshed). With
+/// MeshOptions::offset_inward, a closed solid's inner offset: its points farther than the
+/// distance from its surface.
 void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result) {
   if (options.method != Method::dc || options.uniform || !options.mesh_lines[0].empty() || options.level_set_band > 0 ||
       options.max_depth > 0)
@@ -857,10 +861,13 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   const Bounds b = bounds_of(input);
   const double h = target_spacing(b, options);
   const double distance = options.offset_absolute > 0 ? options.offset_absolute : options.offset * h;
+  const bool inward = options.offset_inward;
   MeshOptions o = options;
-  // The frame holds the offset, and a cell beyond it.
-  o.frame.padding += static_cast<int>(std::ceil(distance / h)) + 1;
+  // The frame holds the offset, and a cell beyond it (the inner offset lies inside the
+  // input's).
+  if (!inward) o.frame.padding += static_cast<int>(std::ceil(distance / h)) + 1;
   o.refine.max_error = 0;
+  o.refine.offset = distance;
   const Frame frame = make_frame(input, o);
   // Before any of it: the intervals (two copies), the crossings of about twice the
   // input's area (the offset's two sides of a sheet) and what follows sampling.
@@ -880,7 +887,11 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   // the cavity is never sampled nor contoured.
   TriangleMesh oriented = input;
   std::unique_ptr<WindingNumber> winding;
-  if (orient_shells(oriented).open_edges == 0) {
+  const std::size_t open_edges = orient_shells(oriented).open_edges;
+  if (inward && open_edges > 0)
+    throw Error(ErrorKind::invalid_input, "--inward needs a closed solid: the input has " +
+                                              std::to_string(open_edges) + " open edges (its outer offset has none)");
+  if (open_edges == 0) {
     orient_outward(oriented);
     // Its midpoints lie at least the distance from the surface, where the winding number
     // of a closed part is near 0 or 1: a coarse expansion (1.2 radii) tells them apart.
@@ -890,18 +901,27 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   OffsetStats os;
   std::function<bool(const Vec3&)> enclosed;
   if (winding) enclosed = [&](const Vec3& p) { return (*winding)(p - frame.centre()) >= 0.5; };
-  const HermiteGrid grid = offset_hermite(input, frame, distance, &os, enclosed);
-  if (!grid.any_inside()) throw Error(ErrorKind::invalid_input, no_solid);
+  const HermiteGrid grid = offset_hermite(input, frame, distance, &os, enclosed, inward);
+  if (!grid.any_inside()) {
+    if (!inward) throw Error(ErrorKind::invalid_input, no_solid);
+    char what[200];
+    std::snprintf(what, sizeof what,
+                  "the inner offset is empty: no grid vertex of the solid lies farther than %.6g (%.3g cells) from "
+                  "its surface",
+                  distance, distance / frame.min_spacing());
+    throw Error(ErrorKind::invalid_input, what);
+  }
   result.stats["input"] = {{"triangles", input.triangle_count()}, {"vertices", input.vertex_count()}};
   result.stats["offset"] = {{"distance", distance}, {"distance_cells", distance / frame.min_spacing()},
                             {"intervals", os.intervals}, {"input_closed", winding != nullptr},
-                            {"gaps_filled", os.gaps_filled}};
+                            {"inward", inward}, {"gaps_filled", os.gaps_filled}};
   contour(grid, &scene, o, run, result);
   // The envelope: components that face inward (negative volume: the inner side of a
   // closed part's shell, a cavity of the offset) are dropped, so the output encloses the
   // input and everything it encloses, as a wrap does.
+  // The inner offset keeps them all: a hollow part's cavity has one too.
   TriangleMesh& out = result.mesh;
-  const std::size_t cavities = drop_inward_components(out);
+  const std::size_t cavities = inward ? 0 : drop_inward_components(out);
   result.stats["output"]["vertices"] = out.vertex_count();
   result.stats["output"]["triangles"] = out.triangle_count();
   result.stats["offset"]["cavities_filled"] = cavities;

@@ -218,6 +218,7 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("sources", o.sources);
   get("offset", o.offset);
   get("offset_absolute", o.offset_absolute);
+  get("inward", o.offset_inward);
   get("deflection", o.cad.deflection);
   get("deflection_absolute", o.cad.deflection_absolute);
   get("cad_angle", o.cad.angle);

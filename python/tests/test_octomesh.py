@@ -329,3 +329,20 @@ def test_offset_of_an_open_sheet_is_a_closed_solid_about_it():
     v = np.asarray(r.vertices)
     nearest = np.stack([np.clip(v[:, 0], 0, 1), np.clip(v[:, 1], 0, 1), np.zeros(len(v))], axis=1)
     assert np.all(np.abs(np.linalg.norm(v - nearest, axis=1) - 2 * h) <= h)
+
+
+def test_inward_offset_of_a_cube_is_the_smaller_cube():
+    # The inner offset keeps the points farther than D from the surface: a cube's is the
+    # cube shrunk by D on every side, its edges and corners sharp.
+    v = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], dtype=float)
+    f = np.array([[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
+                  [1, 3, 7], [1, 7, 5], [3, 2, 6], [3, 6, 7], [2, 0, 4], [2, 4, 6]])
+    r = octomesh.mesh(v, f, resolution=16, offset_absolute=0.1, inward=True, check=True)
+    assert r.stats["offset"]["inward"]
+    mesh = r.stats["check"]["mesh"]
+    assert mesh["closed"] and mesh["manifold"] and mesh["components"] == 1
+    out = np.asarray(r.vertices)
+    inside = np.minimum(out.min(axis=1), 1 - out.max(axis=1))
+    assert np.allclose(inside, 0.1, atol=1e-9)
+    with pytest.raises(octomesh.OptionsError):
+        octomesh.mesh(v, f, resolution=16, inward=True)

@@ -275,6 +275,57 @@ std::string html_page(const Json& data, const std::vector<Figure>& input_views, 
   page += "<div class=\"cols\"><section><h2>Settings</h2>" + table(settings, "setting", "value") +
           "</section><section><h2>Metrics</h2>" + table(metrics, "metric", "value") + "</section></div>";
 
+  // What the run changed about the input, and what the output could not keep: open sheets
+  // left out, holes patched, faces flipped, the offset meshed instead, places of the input
+  // farther than the lost distance from the output.
+  {
+    std::vector<Row> rows;
+    const Json& in = stats.contains("input") ? stats["input"] : Json::object();
+    auto at = [](const Json& j, const char* key) -> const Json& {
+      static const Json none;
+      return j.is_object() && j.contains(key) ? j[key] : none;
+    };
+    auto number = [&](const Json& j, const char* key) { return at(j, key).is_number() ? at(j, key).get<double>() : 0.0; };
+    const Json& orient = at(in, "orientation");
+    if (number(orient, "faces_flipped") > 0)
+      rows.push_back({"faces flipped to agree with their neighbours", text_of(orient["faces_flipped"]), "warn"});
+    const Json& holes = at(in, "holes");
+    if (number(holes, "loops") > 0)
+      rows.push_back({"holes patched (of the loops of boundary edges)",
+                      text_of(holes["filled"]) + " of " + text_of(holes["loops"]) + ", " +
+                          text_of(holes["added_triangles"]) + " triangles added",
+                      number(holes, "filled") < number(holes, "loops") ? "warn" : ""});
+    const Json& sheets = at(holes, "sheets_left_out");
+    if (number(sheets, "parts") > 0)
+      rows.push_back({"open sheets left out (they bound no solid)",
+                      text_of(sheets["parts"]) + " parts, " + text_of(sheets["triangles"]) + " triangles, " +
+                          num(100 * number(sheets, "area_fraction"), "%.3g") + "% of the input's area",
+                      "fail"});
+    const Json& offset = at(stats, "offset");
+    if (offset.is_object()) {
+      const bool inward = at(offset, "inward").is_boolean() && offset["inward"].get<bool>();
+      rows.push_back({inward ? "meshed: the inner offset, at distance" : "meshed: the outer offset, at distance",
+                      num(number(offset, "distance")) + " (" + num(number(offset, "distance_cells"), "%.3g") + " cells)",
+                      ""});
+      if (number(offset, "cavities_filled") > 0)
+        rows.push_back({"inward-facing components dropped (cavities of the offset)", text_of(offset["cavities_filled"]), ""});
+    }
+    const Json& coverage = at(stats, "coverage");
+    if (coverage.is_object()) {
+      const double lost = number(coverage, "lost_places");
+      rows.push_back({"places of the input farther than " + num(number(coverage, "lost_distance_cells"), "%.3g") +
+                          " cells from the output",
+                      lost > 0 ? text_of(coverage["lost_places"]) + " (up to " +
+                                     num(number(coverage, "max_distance_cells"), "%.3g") + " cells)"
+                               : std::string("none"),
+                      lost > 0 ? "fail" : "pass"});
+    }
+    if (!rows.empty())
+      page += "<section><h2>Kept and lost</h2><p>What the run changed about the input, and what the output could not "
+              "keep (stats: input.orientation, input.holes, offset, coverage).</p>" +
+              table(rows, "what", "") + "</section>";
+  }
+
   // Images.
   if (!input_views.empty() || !output_views.empty()) {
     page += "<section><h2>Input and output</h2>";

@@ -81,8 +81,9 @@ double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double di
 }
 
 HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats,
-                           const std::function<bool(const Vec3&)>& enclosed) {
+                           const std::function<bool(const Vec3&)>& enclosed, bool inward) {
   if (!(distance > 0) || !std::isfinite(distance)) throw GridError("an offset needs a distance > 0");
+  if (inward && !enclosed) throw GridError("an inner offset needs to know which points are enclosed");
   const std::size_t nt = mesh.triangle_count();
   const Vec3 origin = frame.centre();
   const double d = frame.perturbation();
@@ -199,7 +200,10 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       p[au] = pu[u] + d - origin[au];
       p[av] = pv[v] + d - origin[av];
       p[axis] = s;
+      // Out of the region: away from the closest point (the outer offset), towards it
+      // (the inner one).
       Vec3 n = p - tris[iv.tri].closest(p);
+      if (inward) n = -n;
       if (n.norm() > 0) n.normalize();
       else n = Vec3::Unit(axis) * -sign;
       // Not on a grid vertex (x_i + d): the edges own their ends exclusively.
@@ -225,6 +229,21 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         }
         merged.push_back({start, end});
         i = j;
+      }
+      if (inward) {
+        // The inner offset: the enclosed gaps, entered at the end of the stretch before
+        // and left at the start of the one after.
+        for (std::size_t m = 1; m < merged.size(); ++m) {
+          Vec3 p;
+          p[au] = pu[line % nu] + d;
+          p[av] = pv[line / nu] + d;
+          p[axis] = 0.5 * (merged[m - 1].second.x1 + merged[m].first.x0) + origin[axis];
+          if (!enclosed(p)) continue;
+          crossing(merged[m - 1].second, merged[m - 1].second.x1, 1);
+          crossing(merged[m].first, merged[m].first.x0, -1);
+          ++gaps_filled;
+        }
+        continue;
       }
       if (enclosed && merged.size() > 1) {
         std::size_t k = 0;

@@ -78,6 +78,11 @@ struct DcRefineOptions {
   /// that closes a hole (the winding number about 1/2 there). Such a point is far from
   /// the input by nature and does not count against max_error.
   std::function<bool(const Vec3&)> on_closure;
+  /// > 0: the surface contoured is the input's offset at this distance (absolute), not the
+  /// input: a vertex moved to remove an intersection goes to the offset's point nearest
+  /// its mass point (from the input's closest point, out through the mass point to this
+  /// distance), not onto the input.
+  double offset = 0;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves

@@ -103,6 +103,9 @@ struct MeshOptions {
   /// parts), in cells; offset_absolute > 0: in the model's units instead. Adaptive DC only.
   double offset = 0;
   double offset_absolute = 0;
+  /// With offset: the inner offset of a closed solid instead (its points farther than the
+  /// distance from its surface; parts thinner than twice the distance vanish).
+  bool offset_inward = false;
   /// CAD input (mesh_cad): the tessellation that stands in for the B-rep.
   struct Cad {
     /// Largest distance of a tessellation triangle from its face, in cells (deflection_absolute

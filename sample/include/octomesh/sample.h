@@ -578,6 +578,7 @@ std::size_t line_array_bytes(const Frame& frame);
 struct OffsetStats {
   std::size_t intervals = 0;    ///< (triangle, grid line) pairs within the distance
   std::size_t gaps_filled = 0;  ///< gaps on lines between two intervals, joined as enclosed
+                                ///< (inward: the enclosed gaps, the inner offset's stretches)
 };
 /// Hermite data of the outer offset of the triangles: the points within `distance` of
 /// any of them (absolute, > 0), whatever they are (sheets, soups, open or self-intersecting
@@ -590,8 +591,11 @@ struct OffsetStats {
 /// thread count. With `enclosed` (a point in absolute coordinates), a gap on a line between
 /// two stretches within the distance whose middle it says is enclosed is filled: the
 /// offset's cavities (the inside of a closed part farther than the distance from it) go.
+/// With `inward` (and `enclosed`, which it needs), the inner offset instead: the points
+/// that `enclosed` holds farther than the distance from every triangle, its crossings the
+/// ends of the enclosed gaps, each normal towards its triangle's closest point.
 HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats = nullptr,
-                           const std::function<bool(const Vec3&)>& enclosed = {});
+                           const std::function<bool(const Vec3&)>& enclosed = {}, bool inward = false);
 /// The (triangle, grid line) pairs offset_hermite looks at (lines within the distance of
 /// each triangle's bounds): an upper bound of its intervals, for the memory it will need.
 double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance);
