@@ -381,11 +381,21 @@ TEST(Offset, InwardGivesAClosedSolidsInnerOffsetWithSharpEdges) {
     EXPECT_EQ(t.euler(), 4);
     EXPECT_EQ(check_mesh(r.mesh).self_intersecting_pairs, 0u);
     // The outer cube shrunk by D, less the cavity's Minkowski sum with a ball of radius D
-    // (rounded: a concave side of the solid).
+    // (rounded: a concave side of the solid), within the rounded area (12 quarter
+    // cylinders and 8 eighths of a sphere) times a quarter cell: the triangles are chords
+    // of the rounds between vertices on them.
     const double pi = 3.14159265358979323846, a = 1 - 2 * w;
+    const double rounded = 12 * a * pi / 2 * D + 4 * pi * D * D;
     EXPECT_NEAR(test::volume(r.mesh),
                 std::pow(1 - 2 * D, 3) - (a * a * a + 6 * a * a * D + 3 * pi * a * D * D + 4.0 / 3 * pi * D * D * D),
-                2e-3);
+                rounded * h / 4);
+    // Every vertex on the inner offset: D from the nearer of the two surfaces.
+    for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+      const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
+      const double outer = std::min(p.minCoeff(), 1 - p.maxCoeff());
+      const double cavity = (Vec3::Constant(w) - p).cwiseMax(p - Vec3::Constant(1 - w)).cwiseMax(0.0).norm();
+      EXPECT_NEAR(std::min(outer, cavity), D, 1e-9) << v;
+    }
     // No point of the wall is farther than 0.159 from its surface (at its corners, where
     // t = sqrt(3) (w - t)): nothing is left, and the run says so.
     o.offset_absolute = 0.17;

@@ -77,14 +77,10 @@ Vec3 repair_place(const Octree& tree, const Frame& frame, const Scene& scene, st
   const Box box = node_box(frame, tree.origin(leaf), tree.size(leaf));
   Vec3 closest;
   if (offset > 0) {
-    if (scene.closest_within(mass - scene.centre(), offset + (box.hi - box.lo).norm(), closest)) {
-      const Vec3 out = mass - scene.centre() - closest;
-      const double n = out.norm();
-      if (n > 0) {
-        const Vec3 q = closest + scene.centre() + out * (offset / n);
-        if (box.contains(q)) return q;
-      }
-    }
+    Vec3 on;
+    if (scene.onto_offset(mass - scene.centre(), offset, offset + (box.hi - box.lo).norm(), on) &&
+        box.contains(on + scene.centre()))
+      return on + scene.centre();
     return mass;
   }
   if (scene.closest_within(mass - scene.centre(), (box.hi - box.lo).norm(), closest) &&

@@ -882,6 +882,14 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
                          what);
   }
   const Scene scene(input, frame.centre());
+  // The QEF of an offset's tangent planes puts a vertex beyond its round parts (up to 0.4
+  // cells where a sheet's edge is rounded at one cell): each leaf vertex goes onto the
+  // offset (a crease's vertex is on it already), where that stays in its leaf.
+  o.octree.place = [&scene, distance](const Vec3& p, const Box& box) {
+    Vec3 on;
+    if (!scene.onto_offset(p - scene.centre(), distance, distance + (box.hi - box.lo).norm(), on)) return p;
+    return Vec3((on + scene.centre()).cwiseMax(box.lo).cwiseMin(box.hi));
+  };
   // A closed input's shell has a cavity (the inside farther than the distance): where the
   // input is closed, a gap on a line inside it (winding number 1/2 or more) is filled, so
   // the cavity is never sampled nor contoured.

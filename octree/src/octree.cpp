@@ -556,7 +556,7 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
           for (std::uint8_t e : mc.polygons[comp]) grid.accumulate_cube_edge(origin, e, qef, nsum);
         }
         const QefSolution sol = qef.solve(box, options.qef);
-        positions_[first + comp] = sol.point;
+        positions_[first + comp] = options.place ? options.place(sol.point, box) : sol.point;
         normals_[first + comp] = nsum.norm() > 0 ? Vec3(nsum.normalized()) : Vec3::Zero();
         errors_[first + comp] = sol.error;
         qefs_[first + comp] = qef;

@@ -252,6 +252,16 @@ bool Scene::closest_within(const Vec3& p, double radius, Vec3& closest) const {
   return q.found;
 }
 
+bool Scene::onto_offset(const Vec3& p, double distance, double radius, Vec3& on) const {
+  Vec3 closest;
+  if (!closest_within(p, radius, closest)) return false;
+  const Vec3 out = p - closest;
+  const double n = out.norm();
+  if (!(n > 1e-12 * distance)) return false;  // on the input: no way out
+  on = closest + out * (distance / n);
+  return true;
+}
+
 std::uint32_t Scene::nearest_index(const Vec3& p, double radius) const {
   NearestQuery q{this, p, radius * radius};
   point_query(impl_->scene, p, radius, nearest_lowest, &q);

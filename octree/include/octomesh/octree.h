@@ -63,6 +63,10 @@ struct OctreeOptions {
   /// would add if every candidate became a leaf (and the lines grew in proportion); it may
   /// throw to stop the build before the memory is taken (the pipeline's memory limit).
   std::function<void(double bytes)> memory_check;
+  /// When given: where a leaf's vertex goes, from its QEF point and its leaf's box (an
+  /// offset's vertices go onto the offset, which the QEF of its tangent planes overshoots on
+  /// its round parts). Called in parallel, for every new leaf.
+  std::function<Vec3(const Vec3& point, const Box& box)> place;
 };
 
 /// A linear octree over the grid frame in integer index space: level 0 is the root,

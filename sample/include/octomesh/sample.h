@@ -113,6 +113,10 @@ class Scene {
   double distance_within(const Vec3& local_point, double radius) const;
   /// The closest point of the input (local coordinates) when within `radius`.
   bool closest_within(const Vec3& local_point, double radius, Vec3& closest) const;
+  /// The input's offset at `distance` seen from a point (local coordinates): from the
+  /// input's closest point (within `radius`) out through the point to `distance` from it,
+  /// into `on`; false when no input is within the radius or the point lies on it.
+  bool onto_offset(const Vec3& local_point, double distance, double radius, Vec3& on) const;
   /// The input triangle nearest to the point (local coordinates) within `radius`, the
   /// lowest index among equally near ones (so the answer does not depend on the BVH's
   /// traversal); Scene::none when no triangle is within it.
