@@ -306,3 +306,82 @@ TEST(LazySampling, PiecesInABoxHaveTheAreaOfTheSurfaceInIt) {
   EXPECT_TRUE(lazy.holds_input({0, 6, 6}, 2, scratch));
   EXPECT_FALSE(lazy.holds_input({6, 6, 6}, 2, scratch));  // inside the cube, no face
 }
+
+namespace octomesh {
+namespace {
+
+// The offset's crossings are exact: every one lies at the distance from the nearest
+// triangle (brute force, in double) to 1e-9 of it, its normal points from that triangle's
+// closest point, and the point halfway between two crossings of a line that enter and
+// leave is within the distance. Random triangles, slivers, a segment and a point, which
+// meet every piece of a triangle's offset (prism, edge cylinders, corner balls), from
+// every axis.
+TEST(Sampling, OffsetCrossingsLieExactlyAtTheDistance) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  TriangleMesh m;
+  auto add = [&](const Vec3& a, const Vec3& b, const Vec3& c) {
+    const auto base = static_cast<std::uint32_t>(m.vertex_count());
+    for (const Vec3& p : {a, b, c}) m.xyz.insert(m.xyz.end(), {p.x(), p.y(), p.z()});
+    m.tri.insert(m.tri.end(), {base, base + 1, base + 2});
+  };
+  for (int i = 0; i < 12; ++i) {
+    const Vec3 a(u(rng), u(rng), u(rng)), b = a + 0.4 * Vec3(u(rng), u(rng), u(rng)), c = a + 0.4 * Vec3(u(rng), u(rng), u(rng));
+    add(a, b, c);
+  }
+  add(Vec3(0, 0, 0), Vec3(0.5, 0.1, 0), Vec3(0.25, 0.05 + 1e-7, 1e-7));  // a sliver
+  add(Vec3(-0.5, 0.5, 0.5), Vec3(0, 0.6, 0.5), Vec3(0.5, 0.7, 0.5));     // a segment (no area)
+  add(Vec3(0.7, -0.7, 0.1), Vec3(0.7, -0.7, 0.1), Vec3(0.7, -0.7, 0.1)); // a point
+  FrameOptions fo{48, 0, 4};
+  const Frame frame = Frame::uniform(bounds_of(m), fo);
+  const double D = 1.5 * frame.min_spacing();
+  const HermiteGrid grid = offset_hermite(m, frame, D);
+  auto nearest = [&](const Vec3& p, Vec3& at) {
+    double best = 1e300;
+    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+      Vec3 c[3];
+      for (int k = 0; k < 3; ++k) c[k] = Vec3(&m.xyz[3 * m.tri[3 * t + k]]);
+      Vec3 q;
+      if ((c[1] - c[0]).cross(c[2] - c[0]).squaredNorm() > 1e-24) {
+        q = closest_point_on_triangle(p, c[0], c[1], c[2]);
+      } else {  // no area: the nearest of its edges' points
+        q = c[0];
+        for (int k = 0; k < 3; ++k) {
+          const Vec3 e = c[(k + 1) % 3] - c[k];
+          const double l2 = e.squaredNorm();
+          const Vec3 r = l2 > 0 ? Vec3(c[k] + std::clamp((p - c[k]).dot(e) / l2, 0.0, 1.0) * e) : c[k];
+          if ((r - p).squaredNorm() < (q - p).squaredNorm()) q = r;
+        }
+      }
+      if ((q - p).norm() < best) best = (q - p).norm(), at = q;
+    }
+    return best;
+  };
+  std::size_t crossings = 0, midpoints = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    for (std::uint32_t i = 0; i < frame.plane_count(au); ++i)
+      for (std::uint32_t j = 0; j < frame.plane_count(av); ++j) {
+        const auto line = grid.line(axis, i, j);
+        for (std::size_t k = 0; k < line.size(); ++k) {
+          const Vec3 p = grid.point(axis, i, j, line[k]);
+          Vec3 at;
+          EXPECT_NEAR(nearest(p, at), D, 1e-9 * D);
+          const Vec3 n(line[k].n[0], line[k].n[1], line[k].n[2]);
+          EXPECT_GT(n.dot((p - at).normalized()), 1 - 1e-5);
+          ++crossings;
+          if (k + 1 < line.size() && line[k].sign > 0) {
+            Vec3 q = p;
+            q[axis] = 0.5 * (line[k].t + line[k + 1].t);
+            EXPECT_LT(nearest(q, at), D);
+            ++midpoints;
+          }
+        }
+      }
+  }
+  EXPECT_GT(crossings, 1000u);
+  EXPECT_GT(midpoints, 500u);
+}
+
+}  // namespace
+}  // namespace octomesh

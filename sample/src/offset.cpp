@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <vector>
 
 #include "octomesh/sample.h"
@@ -44,6 +45,88 @@ struct Tri {
   }
   double distance(const Vec3& p) const { return (closest(p) - p).norm(); }
 };
+
+/// Where s stays within [lo, hi] given c0 + s c1 >= 0 (a half-space along the line).
+void clip(double c0, double c1, double& lo, double& hi) {
+  if (c1 > 0) lo = std::max(lo, -c0 / c1);
+  else if (c1 < 0) hi = std::min(hi, -c0 / c1);
+  else if (c0 < 0) lo = 1, hi = 0;  // parallel and outside
+}
+
+/// Where k2 s^2 + 2 k1 s + k0 < 0 (k2 > 0), into [lo, hi]; false when nowhere. The roots
+/// in the stable form (no cancellation between -k1 and the root of the discriminant).
+bool below_zero(double k2, double k1, double k0, double& lo, double& hi) {
+  const double disc = k1 * k1 - k2 * k0;
+  if (!(disc > 0)) return false;
+  const double q = -(k1 + std::copysign(std::sqrt(disc), k1));
+  double r0 = q / k2, r1 = q != 0 ? k0 / q : -r0;
+  if (r0 > r1) std::swap(r0, r1);
+  lo = r0, hi = r1;
+  return true;
+}
+
+/// The points of the line p + s e_axis (p[axis] = 0) within `distance` of the triangle, in
+/// closed form: the distance's sublevel set is the triangle's Minkowski sum with a ball,
+/// the union of the prism over the triangle (its plane +- the distance), the cylinders about
+/// its edges and the balls about its corners; it is convex, so the line meets it in one
+/// interval, from the least start to the greatest end of the pieces' intervals (each
+/// a quadratic or linear inequality in s). False when the line misses it.
+bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, double& s0, double& s1) {
+  const double d2 = distance * distance;
+  double best0 = std::numeric_limits<double>::infinity(), best1 = -best0;
+  auto add = [&](double lo, double hi) {
+    if (!(lo < hi)) return;
+    best0 = std::min(best0, lo);
+    best1 = std::max(best1, hi);
+  };
+  const Vec3 e = Vec3::Unit(axis);
+  const Vec3* v[3] = {&x.a, &x.b, &x.c};
+  for (int i = 0; i < 3; ++i) {
+    // The ball about a corner: (s - v_axis)^2 + r^2 < D^2, r the line's distance to it.
+    const Vec3 q = p - *v[i];
+    const double r2 = q.squaredNorm() - q[axis] * q[axis];
+    if (r2 < d2) {
+      const double h = std::sqrt(d2 - r2);
+      add((*v[i])[axis] - h, (*v[i])[axis] + h);
+    }
+    // The cylinder about the edge u -> w, between the planes through its ends.
+    const Vec3& u = *v[i];
+    const Vec3& w = *v[(i + 1) % 3];
+    const Vec3 edge = w - u;
+    const double len = edge.norm();
+    if (!(len > 0)) continue;
+    const Vec3 t = edge / len;
+    const Vec3 A = e - e.dot(t) * t, B = q - q.dot(t) * t;  // q = p - u
+    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+    const double aa = A.squaredNorm();
+    if (aa > 1e-30) {
+      if (!below_zero(aa, A.dot(B), B.squaredNorm() - d2, lo, hi)) continue;
+    } else if (!(B.squaredNorm() < d2)) {
+      continue;  // along the edge, farther than the distance
+    }
+    clip(q.dot(t), e.dot(t), lo, hi);        // (x - u) . t >= 0
+    clip(len - q.dot(t), -e.dot(t), lo, hi);  // (x - u) . t <= len
+    add(lo, hi);
+  }
+  if (!x.flat) {
+    // The prism: within the distance of the plane, over the triangle.
+    Vec3 n = (x.b - x.a).cross(x.c - x.a);
+    n.normalize();
+    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+    const double h = n.dot(p - x.a), dn = n[axis];
+    clip(distance - h, -dn, lo, hi);  // n . (x - a) <= D
+    clip(distance + h, dn, lo, hi);   // n . (x - a) >= -D
+    for (int i = 0; i < 3 && lo < hi; ++i) {
+      const Vec3& u = *v[i];
+      const Vec3 m = n.cross(*v[(i + 1) % 3] - u);  // in the plane, into the triangle
+      clip(m.dot(p - u), m[axis], lo, hi);
+    }
+    add(lo, hi);
+  }
+  if (!(best0 < best1)) return false;
+  s0 = best0, s1 = best1;
+  return true;
+}
 
 /// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
 /// axis: indices [first, second) of `planes`.
@@ -132,51 +215,9 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
                 if (!(shadow < distance * distance)) continue;
               }
             }
-            auto f = [&](double s) {
-              p[axis] = s;
-              return x.distance(p);
-            };
-            // The distance along the line is convex; its least value lies over the
-            // triangle's own extent along the axis. Golden-section search for a point
-            // within the distance (stopping at the first: the interval holds it), else the
-            // least value.
-            constexpr double g = 0.6180339887498949;
-            double a = lo[axis], b = hi[axis];
-            double m1 = b - g * (b - a), m2 = a + g * (b - a), f1 = f(m1), f2 = f(m2);
-            for (int i = 0; i < 80 && b - a > 0 && f1 >= distance && f2 >= distance; ++i) {
-              if (f1 <= f2) {
-                b = m2, m2 = m1, f2 = f1, m1 = b - g * (b - a), f1 = f(m1);
-              } else {
-                a = m1, m1 = m2, f1 = f2, m2 = a + g * (b - a), f2 = f(m2);
-              }
-            }
-            const double xm = f1 <= f2 ? m1 : m2, fm = std::min(f1, f2);
-            if (!(fm < distance)) continue;
-            // Both ends by bisection: at the bounds less the distance the line is at least
-            // that far.
-            // Where the distance passes D between a point within it and one beyond it:
-            // regula falsi with the Illinois step (superlinear on the smooth distance),
-            // kept to its bracket, until the bracket is 1e-12 of the distance wide.
-            auto root = [&](double inside, double outside) {
-              double fi = f(inside) - distance, fo = f(outside) - distance;
-              int side = 0;
-              for (int i = 0; i < 100 && std::abs(outside - inside) > 1e-12 * distance; ++i) {
-                double x = (inside * fo - outside * fi) / (fo - fi);
-                if (!(std::min(inside, outside) < x && x < std::max(inside, outside))) x = 0.5 * (inside + outside);
-                const double fx = f(x) - distance;
-                if (fx < 0) {
-                  inside = x, fi = fx;
-                  if (side == -1) fo *= 0.5;
-                  side = -1;
-                } else {
-                  outside = x, fo = fx;
-                  if (side == 1) fi *= 0.5;
-                  side = 1;
-                }
-              }
-              return 0.5 * (inside + outside);
-            };
-            const double x0 = root(xm, lo[axis] - 2 * distance), x1 = root(xm, hi[axis] + 2 * distance);
+            p[axis] = 0;
+            double x0, x1;
+            if (!line_interval(x, p, axis, distance, x0, x1)) continue;
             out.push_back({static_cast<std::uint64_t>(u) + nu * static_cast<std::uint64_t>(v), x0, x1,
                            static_cast<std::uint32_t>(t)});
           }

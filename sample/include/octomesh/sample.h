@@ -588,8 +588,9 @@ struct OffsetStats {
 /// any of them (absolute, > 0), whatever they are (sheets, soups, open or self-intersecting
 /// parts, degenerate faces: a segment or a point has its own offset). Exact on every grid
 /// line: the points of a line within the distance of one triangle form an interval (the
-/// distance to a convex set is convex along the line), found by golden-section search and
-/// bisection in double; the line's crossings are the ends of the union of its intervals,
+/// distance to a convex set is convex along the line), in closed form in double (the
+/// triangle's prism, edge cylinders and corner balls); the line's crossings are the ends
+/// of the union of its intervals,
 /// each with the unit normal from its triangle's closest point, away from it. The frame
 /// must hold the offset (its padding at least the distance). Parallel; the same for any
 /// thread count. With `enclosed` (a point in absolute coordinates), a gap on a line between
