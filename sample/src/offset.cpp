@@ -128,6 +128,51 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
   return true;
 }
 
+/// The row y of a plane (coordinates x, y) within `distance` of a triangle there (a
+/// triangle's shadow across an axis): its points x in [x0, x1], the union of the triangle's
+/// own, its edges' strips (between the lines through their ends) and its corners' discs, as
+/// line_interval does in space. False when the row misses it.
+bool row_range(const Eigen::Vector2d (&c)[3], double y, double distance, double& x0, double& x1) {
+  const double d2 = distance * distance;
+  double best0 = std::numeric_limits<double>::infinity(), best1 = -best0;
+  auto add = [&](double lo, double hi) {
+    if (!(lo < hi)) return;
+    best0 = std::min(best0, lo);
+    best1 = std::max(best1, hi);
+  };
+  // A point of the row is (x, y): each constraint below is c0 + x c1 >= 0.
+  const double twice_area = (c[1] - c[0]).x() * (c[2] - c[0]).y() - (c[1] - c[0]).y() * (c[2] - c[0]).x();
+  double tlo = -std::numeric_limits<double>::infinity(), thi = -tlo;
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector2d& u = c[i];
+    const Eigen::Vector2d& w = c[(i + 1) % 3];
+    if (std::abs(y - u.y()) < distance) {
+      const double h = std::sqrt(d2 - (y - u.y()) * (y - u.y()));
+      add(u.x() - h, u.x() + h);
+    }
+    const Eigen::Vector2d e = w - u;
+    const double len = e.norm();
+    // Inside the triangle: left of every edge (counter-clockwise), or right of every one.
+    const Eigen::Vector2d left(-e.y(), e.x());
+    const double side = twice_area > 0 ? 1 : -1;
+    clip(side * left.y() * (y - u.y()) - side * left.x() * u.x(), side * left.x(), tlo, thi);
+    if (!(len > 0)) continue;
+    const Eigen::Vector2d t = e / len, n(-t.y(), t.x());
+    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+    // |n . (p - u)| <= D and 0 <= t . (p - u) <= len, with p - u = (x - u.x, y - u.y).
+    const double ny = n.y() * (y - u.y()) - n.x() * u.x(), ty = t.y() * (y - u.y()) - t.x() * u.x();
+    clip(distance - ny, -n.x(), lo, hi);
+    clip(distance + ny, n.x(), lo, hi);
+    clip(ty, t.x(), lo, hi);
+    clip(len - ty, -t.x(), lo, hi);
+    add(lo, hi);
+  }
+  if (twice_area != 0) add(tlo, thi);
+  if (!(best0 < best1)) return false;
+  x0 = best0, x1 = best1;
+  return true;
+}
+
 /// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
 /// axis: indices [first, second) of `planes`.
 std::pair<std::size_t, std::size_t> lines_between(const std::vector<double>& planes, double lo, double hi, double d) {
@@ -195,32 +240,26 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         // The lines within the distance of the bounds.
         const auto [u0, u1] = lines_between(pu, lo[au] - distance + origin[au], hi[au] + distance + origin[au], d);
         const auto [v0, v1] = lines_between(pv, lo[av] - distance + origin[av], hi[av] + distance + origin[av], d);
-        for (std::size_t v = v0; v < v1; ++v)
-          for (std::size_t u = u0; u < u1; ++u) {
+        // The triangle's shadow across the axis: a line is at least as far from the
+        // triangle as its point is from the shadow, so per row of lines only those within
+        // the distance of the shadow are looked at.
+        const Eigen::Vector2d shadow[3] = {{x.a[au], x.a[av]}, {x.b[au], x.b[av]}, {x.c[au], x.c[av]}};
+        for (std::size_t v = v0; v < v1; ++v) {
+          const double y = pv[v] + d - origin[av];
+          double r0, r1;
+          if (!row_range(shadow, y, distance, r0, r1)) continue;
+          const auto [first, last] = lines_between(pu, r0 + origin[au], r1 + origin[au], d);
+          for (std::size_t u = std::max(first, u0); u < std::min(last + 1, u1); ++u) {
             Vec3 p;
             p[au] = pu[u] + d - origin[au];
-            p[av] = pv[v] + d - origin[av];
-            // The line is at least as far from the triangle as its point is from the
-            // triangle's shadow across the axis (the plane of the other two axes).
-            {
-              Vec3 q = p, sa = x.a, sb = x.b, sc = x.c;
-              q[axis] = sa[axis] = sb[axis] = sc[axis] = 0;
-              const double e1 = (q - sa).cross(sb - sa)[axis], e2 = (q - sb).cross(sc - sb)[axis],
-                           e3 = (q - sc).cross(sa - sc)[axis];
-              const bool over = (e1 >= 0 && e2 >= 0 && e3 >= 0) || (e1 <= 0 && e2 <= 0 && e3 <= 0);
-              if (!over) {
-                double shadow = (closest_on_segment(q, sa, sb) - q).squaredNorm();
-                shadow = std::min(shadow, (closest_on_segment(q, sb, sc) - q).squaredNorm());
-                shadow = std::min(shadow, (closest_on_segment(q, sc, sa) - q).squaredNorm());
-                if (!(shadow < distance * distance)) continue;
-              }
-            }
+            p[av] = y;
             p[axis] = 0;
             double x0, x1;
             if (!line_interval(x, p, axis, distance, x0, x1)) continue;
             out.push_back({static_cast<std::uint64_t>(u) + nu * static_cast<std::uint64_t>(v), x0, x1,
                            static_cast<std::uint32_t>(t)});
           }
+        }
       }
     });
     std::vector<Interval> all;
@@ -233,9 +272,12 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       return p.line != q.line ? p.line < q.line : p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri;
     });
     // The union per line: each merged interval's ends are crossings, entering at its start
-    // and leaving at its end, the normal away from the triangle that ends it.
+    // and leaving at its end, the normal away from the triangle that ends it. In blocks of
+    // lines, in parallel (the winding number at the gaps is most of the time on a closed
+    // part), joined in line order.
     const auto& pa = frame.planes(axis);
-    auto crossing = [&](const Interval& iv, double s, std::int8_t sign) {
+    auto crossing = [&](std::vector<std::pair<std::uint64_t, Crossing>>& out, const Interval& iv, double s,
+                        std::int8_t sign) {
       Vec3 p;
       const std::uint64_t u = iv.line % nu, v = iv.line / nu;
       p[au] = pu[u] + d - origin[au];
@@ -252,62 +294,79 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       const auto it = std::lower_bound(pa.begin(), pa.end(), t - d);
       if (it != pa.end() && std::abs(*it + d - t) < 1e-3 * d) t = *it + d + 1e-3 * d;
       Crossing c{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
-      crossings[axis].push_back({iv.line, c});
+      out.push_back({iv.line, c});
     };
-    // Per line: the merged intervals; a gap between two of them that `enclosed` says is
-    // enclosed joins them (no crossings at its ends).
-    std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
-    for (std::size_t i = 0; i < all.size();) {
-      const std::uint64_t line = all[i].line;
-      merged.clear();
-      while (i < all.size() && all[i].line == line) {
-        const Interval start = all[i];
-        Interval end = all[i];
-        std::size_t j = i + 1;
-        while (j < all.size() && all[j].line == line && all[j].x0 <= end.x1) {
-          if (all[j].x1 > end.x1) end = all[j];
-          ++j;
-        }
-        merged.push_back({start, end});
-        i = j;
-      }
-      if (inward) {
-        // The inner offset: the enclosed gaps, entered at the end of the stretch before
-        // and left at the start of the one after.
-        for (std::size_t m = 1; m < merged.size(); ++m) {
-          Vec3 p;
-          p[au] = pu[line % nu] + d;
-          p[av] = pv[line / nu] + d;
-          p[axis] = 0.5 * (merged[m - 1].second.x1 + merged[m].first.x0) + origin[axis];
-          if (!enclosed(p)) continue;
-          crossing(merged[m - 1].second, merged[m - 1].second.x1, 1);
-          crossing(merged[m].first, merged[m].first.x0, -1);
-          ++gaps_filled;
-        }
-        continue;
-      }
-      if (enclosed && merged.size() > 1) {
-        std::size_t k = 0;
-        for (std::size_t m = 1; m < merged.size(); ++m) {
-          Vec3 p;
-          p[au] = pu[line % nu] + d;
-          p[av] = pv[line / nu] + d;
-          p[axis] = 0.5 * (merged[k].second.x1 + merged[m].first.x0) + origin[axis];
-          if (enclosed(p)) {
-            merged[k].second = merged[m].second;
-            ++gaps_filled;
-          } else {
-            merged[++k] = merged[m];
+    std::vector<std::size_t> starts;  // where each line's intervals start in `all`
+    for (std::size_t i = 0; i < all.size(); ++i)
+      if (i == 0 || all[i].line != all[i - 1].line) starts.push_back(i);
+    starts.push_back(all.size());
+    const std::size_t lines = starts.size() - 1, block = 512, blocks = (lines + block - 1) / block;
+    std::vector<std::vector<std::pair<std::uint64_t, Crossing>>> parts(blocks);
+    std::vector<std::size_t> gaps(blocks, 0);
+    tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
+      auto& out = parts[b];
+      // Per line: the merged intervals; a gap between two of them that `enclosed` says is
+      // enclosed joins them (no crossings at its ends).
+      std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
+      for (std::size_t l = b * block; l < std::min(lines, (b + 1) * block); ++l) {
+        const std::uint64_t line = all[starts[l]].line;
+        merged.clear();
+        for (std::size_t i = starts[l]; i < starts[l + 1];) {
+          const Interval start = all[i];
+          Interval end = all[i];
+          std::size_t j = i + 1;
+          while (j < starts[l + 1] && all[j].x0 <= end.x1) {
+            if (all[j].x1 > end.x1) end = all[j];
+            ++j;
           }
+          merged.push_back({start, end});
+          i = j;
         }
-        merged.resize(k + 1);
+        auto middle = [&](double a, double b) {
+          Vec3 p;
+          p[au] = pu[line % nu] + d;
+          p[av] = pv[line / nu] + d;
+          p[axis] = 0.5 * (a + b) + origin[axis];
+          return p;
+        };
+        if (inward) {
+          // The inner offset: the enclosed gaps, entered at the end of the stretch before
+          // and left at the start of the one after.
+          for (std::size_t m = 1; m < merged.size(); ++m) {
+            if (!enclosed(middle(merged[m - 1].second.x1, merged[m].first.x0))) continue;
+            crossing(out, merged[m - 1].second, merged[m - 1].second.x1, 1);
+            crossing(out, merged[m].first, merged[m].first.x0, -1);
+            ++gaps[b];
+          }
+          continue;
+        }
+        if (enclosed && merged.size() > 1) {
+          std::size_t k = 0;
+          for (std::size_t m = 1; m < merged.size(); ++m) {
+            if (enclosed(middle(merged[k].second.x1, merged[m].first.x0))) {
+              merged[k].second = merged[m].second;
+              ++gaps[b];
+            } else {
+              merged[++k] = merged[m];
+            }
+          }
+          merged.resize(k + 1);
+        }
+        // Beyond the grid's first or last plane the line's ends are outside anyway (the
+        // frame's padding holds the offset).
+        for (const auto& [start, end] : merged) {
+          crossing(out, start, start.x0, 1);
+          crossing(out, end, end.x1, -1);
+        }
       }
-      // Beyond the grid's first or last plane the line's ends are outside anyway (the
-      // frame's padding holds the offset).
-      for (const auto& [start, end] : merged) {
-        crossing(start, start.x0, 1);
-        crossing(end, end.x1, -1);
-      }
+    });
+    std::size_t total = 0;
+    for (const auto& part : parts) total += part.size();
+    crossings[axis].reserve(total);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      crossings[axis].insert(crossings[axis].end(), parts[b].begin(), parts[b].end());
+      std::vector<std::pair<std::uint64_t, Crossing>>().swap(parts[b]);
+      gaps_filled += gaps[b];
     }
   }
   if (stats) {
