@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <set>
@@ -295,10 +296,24 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
   const std::string text((std::istreambuf_iterator<char>(page)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("coloured by the B-rep face"), std::string::npos);
   EXPECT_NE(text.find("exact B-rep"), std::string::npos);  // the check measured against it
-  // --offset is refused on CAD input (exit 1), not ignored.
+  // --offset on CAD input: the tessellation's offset, a rounded box about the part, closed,
+  // 2-manifold, without intersecting pairs; every vertex 2 cells from the box, give or take
+  // one (the box [0, 10]^3, cell 10/16), and no face tags (its triangles lie on no face).
   const auto off = dir / "off.ply";
-  EXPECT_NE(std::system((bin + " mesh " + in.string() + " -o " + off.string() + " --offset 1 -q 2>/dev/null").c_str()), 0);
-  EXPECT_FALSE(std::filesystem::exists(off));
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + off.string() +
+                         " --resolution 16 --offset 2 -q --check --require closed,manifold,no-self-intersections,"
+                         "components==1")
+                            .c_str()),
+            0);
+  const ReadResult rounded = read_mesh(off);
+  const double h = 10.0 / 16;
+  for (std::size_t v = 0; v < rounded.mesh.vertex_count(); ++v) {
+    const Vec3 p(rounded.mesh.xyz[3 * v], rounded.mesh.xyz[3 * v + 1], rounded.mesh.xyz[3 * v + 2]);
+    EXPECT_NEAR((p - p.cwiseMax(Vec3::Zero()).cwiseMin(Vec3::Constant(10))).norm(), 2 * h, h) << v;
+  }
+  std::ifstream off_ply(off, std::ios::binary);
+  const std::string off_text((std::istreambuf_iterator<char>(off_ply)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(off_text.find("cad_face"), std::string::npos);
   // A file that is not a B-rep: exit 2, no output.
   const auto bad = dir.file("bad.step", "not step\n");
   const auto out = dir / "bad.ply";

@@ -953,12 +953,9 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
 
 MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const RunHooks& hooks) {
   validate(options);
-  if (options.offset > 0 || options.offset_absolute > 0)
-    throw Error(ErrorKind::invalid_options,
-                "--offset is not available for CAD input yet: tessellate the part (e.g. octomesh mesh part.step "
-                "--resolution N -o part.ply) and mesh the offset of that");
+  const bool offset = options.offset > 0 || options.offset_absolute > 0;
   MeshOptions o = options;
-  o.sources = true;
+  o.sources = !offset;  // an offset's triangles lie on no face
   MeshResult result;
   Run run(hooks);
   in_arena(o.threads, [&] {
@@ -984,15 +981,29 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     detail::check_memory(limit, bytes, "the tessellation");
     o.memory_limit = std::max(1.0, static_cast<double>(limit) - bytes);  // 0 would mean "the default"
 
-    const CadSurface exact(model, t);
-    mesh_soup(t.mesh, o, run, result, &exact);
-    result.stats["tessellation"] = {{"deflection", to.deflection},
+    const Json tessellation = {{"deflection", to.deflection},
                                     {"deflection_cells", to.deflection / h},
                                     {"angle_degrees", o.cad.angle},
                                     {"triangles", t.mesh.triangle_count()},
                                     {"vertices", t.mesh.vertex_count()},
                                     {"faces_without_triangles", t.faces_without_triangles},
                                     {"bytes", bytes}};
+    if (offset) {
+      // The offset of the tessellation (its deflection well inside a cell): every point
+      // within the distance of the part, whatever its faces bound.
+      mesh_offset(t.mesh, o, run, result);
+      result.stats["tessellation"] = tessellation;
+      result.stats["input"]["cad"] = {{"format", model.format()},
+                                      {"unit", model.unit()},
+                                      {"coordinates_unit", model.coordinates_unit()},
+                                      {"bodies", model.bodies().size()},
+                                      {"faces", model.face_count()}};
+      result.tessellation = std::move(t.mesh);
+      return;
+    }
+    const CadSurface exact(model, t);
+    mesh_soup(t.mesh, o, run, result, &exact);
+    result.stats["tessellation"] = tessellation;
     // Faces and bodies of the output triangles, and how much of the output each holds.
     const std::size_t nf = model.face_count(), nb = model.bodies().size();
     const TriangleMesh& out = result.mesh;
