@@ -242,7 +242,9 @@ int run_mesh(MeshArgs& args) {
   octomesh::MeshResult result = naming_the_input(args.input, [&] {
     return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks)
            : cad     ? octomesh::mesh_cad(*cad, o, hooks)
-                     : octomesh::mesh(in.mesh, o, hooks);
+           : args.report.empty()
+               ? octomesh::mesh(std::move(in.mesh), o, hooks)  // nothing after needs it: no copy
+               : octomesh::mesh(in.mesh, o, hooks);
   });
   // CAD input: the tessellation is the input the report shows and the checks measured.
   if (result.tessellation) in.mesh = std::move(*result.tessellation);

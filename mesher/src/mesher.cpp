@@ -283,17 +283,18 @@ void check_arrays(const TriangleMesh& input) {
       throw Error(ErrorKind::invalid_input, "vertex " + std::to_string(i / 3) + " has a non-finite or huge coordinate");
 }
 
-Prepared prepare(const TriangleMesh& input, const MeshOptions& o) {
+/// `input` by value: a caller that gives its mesh up (mesh(TriangleMesh&&)) saves a copy.
+Prepared prepare(TriangleMesh input, const MeshOptions& o) {
   check_arrays(input);
   Prepared p;
-  p.mesh = input;
-  p.cleaned.triangles_read = input.triangle_count();
+  const std::size_t read = input.triangle_count();
+  p.mesh = std::move(input);
+  p.cleaned.triangles_read = read;
   detail::clean_triangles(p.mesh, p.cleaned, &p.kept);
   if (p.mesh.tri.empty())
-    throw Error(ErrorKind::invalid_input, input.tri.empty() ? std::string("the mesh holds no triangles")
-                                                            : "no valid triangle: all " +
-                                                                  std::to_string(input.triangle_count()) +
-                                                                  " triangles are degenerate or duplicates");
+    throw Error(ErrorKind::invalid_input, read == 0 ? std::string("the mesh holds no triangles")
+                                                    : "no valid triangle: all " + std::to_string(read) +
+                                                          " triangles are degenerate or duplicates");
   // Each shell consistent with most of its faces, and the whole facing outward.
   p.orientation = orient_shells(p.mesh);
   if (p.orientation.open_edges > 0 && o.fill_holes) {
@@ -770,10 +771,10 @@ void validate(const MeshOptions& o) {
 namespace {
 
 /// mesh() within its arena and run.
-void mesh_soup(const TriangleMesh& input, const MeshOptions& options, Run& run, MeshResult& result,
+void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshResult& result,
                const ExactSurface* exact = nullptr) {
     run.stage("prepare");
-    auto prepared = std::make_unique<Prepared>(prepare(input, options));
+    auto prepared = std::make_unique<Prepared>(prepare(std::move(input), options));
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
                              {"vertices", prepared->mesh.vertex_count()},
                              {"degenerate_dropped", prepared->cleaned.degenerate_dropped},
@@ -948,6 +949,16 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
     else
       mesh_soup(input, options, run, result);
   });
+  return result;
+}
+
+MeshResult mesh(TriangleMesh&& input, const MeshOptions& options, const RunHooks& hooks) {
+  if (options.offset > 0 || options.offset_absolute > 0) return mesh(static_cast<const TriangleMesh&>(input), options, hooks);
+  validate(options);
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] { mesh_soup(std::move(input), options, run, result); });
+  input = TriangleMesh{};
   return result;
 }
 

@@ -321,7 +321,7 @@ PYBIND11_MODULE(_octomesh, m) {
         const octomesh::MeshOptions options = options_of(kw);
         octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
         octomesh::MeshResult r = run_released<octomesh::MeshResult>(
-            [&](const octomesh::RunHooks& hooks) { return octomesh::mesh(input, options, hooks); }, progress);
+            [&](const octomesh::RunHooks& hooks) { return octomesh::mesh(std::move(input), options, hooks); }, progress);
         return result_of(std::move(r));
       },
       py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("progress"));

@@ -157,19 +157,21 @@ Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre
                                        std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))) + ")");
   rtcSetDeviceErrorFunction(impl_->device, on_error, &impl_->error);
   impl_->scene = rtcNewScene(impl_->device);
-  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION);
+  rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION | RTC_SCENE_FLAG_COMPACT);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
   RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
   const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   auto* v = static_cast<float*>(
       rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), nv));
-  auto* t = static_cast<unsigned*>(
-      rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), nt));
+  // The indices are the mesh's own (the scene keeps a reference to it): shared, not
+  // copied (16 MB on 1.3M triangles).
+  static_assert(sizeof(unsigned) == sizeof(std::uint32_t));
+  rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.tri.data(), 0,
+                             3 * sizeof(unsigned), nt);
   impl_->check("allocating buffers");
-  if (!v || !t) throw SceneError("Embree: cannot allocate geometry buffers");
+  if (!v) throw SceneError("Embree: cannot allocate geometry buffers");
   for (std::size_t i = 0; i < nv; ++i)
     for (int a = 0; a < 3; ++a) v[3 * i + a] = static_cast<float>(mesh.xyz[3 * i + a] - centre[a]);
-  for (std::size_t i = 0; i < 3 * nt; ++i) t[i] = mesh.tri[i];
   rtcCommitGeometry(geom);
   rtcAttachGeometry(impl_->scene, geom);
   rtcReleaseGeometry(geom);

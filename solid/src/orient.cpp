@@ -40,9 +40,12 @@ OrientStats orient_shells(TriangleMesh& mesh) {
   // Half-edges grouped by their undirected edge: the faces around each edge. A counting
   // sort by the lower vertex, then each vertex's few half-edges by (upper vertex, face):
   // linear in the input, and parallel (1.3M triangles: 0.9 s with std::sort before).
+  // A half-edge: its upper vertex, and its face with whether the face runs lo -> hi in
+  // the lowest bit (8 bytes: 31 MB for 1.3M triangles, not 47).
   struct HalfEdge {
-    std::uint32_t hi, face;
-    bool forward;  // the face runs lo -> hi
+    std::uint32_t hi, face_forward;
+    std::uint32_t face() const { return face_forward >> 1; }
+    bool forward() const { return face_forward & 1; }
   };
   const std::size_t nv = mesh.vertex_count();
   std::vector<std::uint32_t> start(nv + 1, 0);
@@ -57,50 +60,43 @@ OrientStats orient_shells(TriangleMesh& mesh) {
     for (std::uint32_t t = 0; t < nt; ++t)
       for (int c = 0; c < 3; ++c) {
         const std::uint32_t a = mesh.tri[3 * t + c], b = mesh.tri[3 * t + (c + 1) % 3];
-        he[fill[std::min(a, b)]++] = {std::max(a, b), t, a < b};
+        he[fill[std::min(a, b)]++] = {std::max(a, b), t << 1 | static_cast<std::uint32_t>(a < b)};
       }
   }
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t v = r.begin(); v != r.end(); ++v)
       std::sort(he.begin() + start[v], he.begin() + start[v + 1], [](const HalfEdge& x, const HalfEdge& y) {
-        return x.hi != y.hi ? x.hi < y.hi : x.face < y.face;
+        return x.hi != y.hi ? x.hi < y.hi : x.face_forward < y.face_forward;
       });
   });
   // Faces joined across manifold edges (exactly two faces): the neighbour, and whether
-  // the two run the edge the same way (then one of them is flipped relative to the other).
-  // At most three per face, in order of the neighbour.
-  struct Link {
-    std::uint32_t other;
-    bool same_direction;
-  };
-  std::vector<std::array<Link, 3>> around(nt);
+  // the two run the edge the same way (then one of them is flipped relative to the other),
+  // in the lowest bit. At most three per face, sorted by the neighbour.
+  auto other = [](std::uint32_t link) { return link >> 1; };
+  auto same_direction = [](std::uint32_t link) { return (link & 1) != 0; };
+  std::vector<std::array<std::uint32_t, 3>> around(nt);
   std::vector<std::uint8_t> count(nt, 0);
   for (std::size_t v = 0; v < nv; ++v)
     for (std::size_t a = start[v]; a < start[v + 1];) {
       std::size_t b = a + 1;
       while (b < start[v + 1] && he[b].hi == he[a].hi) ++b;
       stats.open_edges += (b - a) % 2;
-      const std::uint32_t f = he[a].face, g = b - a == 2 ? he[a + 1].face : f;
+      const std::uint32_t f = he[a].face(), g = b - a == 2 ? he[a + 1].face() : f;
       // A face has three edges, so a face's count cannot pass 3 unless an edge repeats
       // within it (a, b, a: dropped as degenerate by the readers).
       if (b - a == 2 && f != g && count[f] < 3 && count[g] < 3) {
-        const bool same = he[a].forward == he[a + 1].forward;
-        around[f][count[f]++] = {g, same};
-        around[g][count[g]++] = {f, same};
+        const std::uint32_t same = he[a].forward() == he[a + 1].forward();
+        around[f][count[f]++] = g << 1 | same;
+        around[g][count[g]++] = f << 1 | same;
       }
       a = b;
     }
   std::vector<HalfEdge>().swap(he);
-  std::vector<std::uint32_t> first(nt + 1, 0);
-  std::vector<std::pair<std::uint32_t, Link>> links;
-  links.reserve(3 * nt);
-  for (std::uint32_t t = 0; t < nt; ++t) {
+  std::vector<std::uint32_t>().swap(start);
+  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
     std::sort(around[t].begin(), around[t].begin() + count[t],
-              [](const Link& x, const Link& y) { return x.other < y.other; });
-    for (int k = 0; k < count[t]; ++k) links.push_back({t, around[t][k]});
-    first[t + 1] = first[t] + count[t];
-  }
-  std::vector<std::array<Link, 3>>().swap(around);
+              [&](std::uint32_t x, std::uint32_t y) { return other(x) < other(y); });
+  });
 
   // Breadth-first over each shell from its lowest face: relative flip bits.
   constexpr std::uint8_t unseen = 2;
@@ -114,13 +110,13 @@ OrientStats orient_shells(TriangleMesh& mesh) {
     bool conflict = false;
     for (std::size_t q = 0; q < queue.size(); ++q) {
       const std::uint32_t f = queue[q];
-      for (std::uint32_t l = first[f]; l < first[f + 1]; ++l) {
-        const Link& link = links[l].second;
-        const std::uint8_t want = flip[f] ^ static_cast<std::uint8_t>(link.same_direction);
-        if (flip[link.other] == unseen) {
-          flip[link.other] = want;
-          queue.push_back(link.other);
-        } else if (flip[link.other] != want) {
+      for (int k = 0; k < count[f]; ++k) {
+        const std::uint32_t link = around[f][k], g = other(link);
+        const std::uint8_t want = flip[f] ^ static_cast<std::uint8_t>(same_direction(link));
+        if (flip[g] == unseen) {
+          flip[g] = want;
+          queue.push_back(g);
+        } else if (flip[g] != want) {
           conflict = true;  // a Moebius-like shell: no consistent orientation exists
         }
       }

@@ -153,6 +153,9 @@ struct MeshResult {
 /// then the run the options describe. Throws Error: invalid_input (no triangle, or a
 /// surface that encloses no solid), invalid_options, resource_limit, cancelled, internal.
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
+/// The same, taking the caller's mesh over instead of copying it (31 MB on 1.3M
+/// triangles); `input` is left empty.
+MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
 /// Meshes a B-rep (CadModel, cad/): tessellated (stage "tessellate") at options.cad's
 /// deflection, then meshed as mesh() meshes a soup, every output triangle tagged with its
