@@ -53,6 +53,22 @@ void clip(double c0, double c1, double& lo, double& hi) {
   else if (c0 < 0) lo = 1, hi = 0;  // parallel and outside
 }
 
+/// The smallest interval holding those added (the non-empty ones): a convex set's
+/// intersection with a line, from its pieces'.
+struct Hull {
+  double lo = std::numeric_limits<double>::infinity(), hi = -std::numeric_limits<double>::infinity();
+  void add(double a, double b) {
+    if (!(a < b)) return;
+    lo = std::min(lo, a);
+    hi = std::max(hi, b);
+  }
+  bool get(double& a, double& b) const {
+    if (!(lo < hi)) return false;
+    a = lo, b = hi;
+    return true;
+  }
+};
+
 /// Where k2 s^2 + 2 k1 s + k0 < 0 (k2 > 0), into [lo, hi]; false when nowhere. The roots
 /// in the stable form (no cancellation between -k1 and the root of the discriminant).
 bool below_zero(double k2, double k1, double k0, double& lo, double& hi) {
@@ -73,12 +89,8 @@ bool below_zero(double k2, double k1, double k0, double& lo, double& hi) {
 /// a quadratic or linear inequality in s). False when the line misses it.
 bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, double& s0, double& s1) {
   const double d2 = distance * distance;
-  double best0 = std::numeric_limits<double>::infinity(), best1 = -best0;
-  auto add = [&](double lo, double hi) {
-    if (!(lo < hi)) return;
-    best0 = std::min(best0, lo);
-    best1 = std::max(best1, hi);
-  };
+  Hull hull;
+  auto add = [&](double lo, double hi) { hull.add(lo, hi); };
   const Vec3 e = Vec3::Unit(axis);
   const Vec3* v[3] = {&x.a, &x.b, &x.c};
   for (int i = 0; i < 3; ++i) {
@@ -123,9 +135,7 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
     }
     add(lo, hi);
   }
-  if (!(best0 < best1)) return false;
-  s0 = best0, s1 = best1;
-  return true;
+  return hull.get(s0, s1);
 }
 
 /// The row y of a plane (coordinates x, y) within `distance` of a triangle there (a
@@ -134,12 +144,8 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
 /// line_interval does in space. False when the row misses it.
 bool row_range(const Eigen::Vector2d (&c)[3], double y, double distance, double& x0, double& x1) {
   const double d2 = distance * distance;
-  double best0 = std::numeric_limits<double>::infinity(), best1 = -best0;
-  auto add = [&](double lo, double hi) {
-    if (!(lo < hi)) return;
-    best0 = std::min(best0, lo);
-    best1 = std::max(best1, hi);
-  };
+  Hull hull;
+  auto add = [&](double lo, double hi) { hull.add(lo, hi); };
   // A point of the row is (x, y): each constraint below is c0 + x c1 >= 0.
   const double twice_area = (c[1] - c[0]).x() * (c[2] - c[0]).y() - (c[1] - c[0]).y() * (c[2] - c[0]).x();
   double tlo = -std::numeric_limits<double>::infinity(), thi = -tlo;
@@ -168,9 +174,7 @@ bool row_range(const Eigen::Vector2d (&c)[3], double y, double distance, double&
     add(lo, hi);
   }
   if (twice_area != 0) add(tlo, thi);
-  if (!(best0 < best1)) return false;
-  x0 = best0, x1 = best1;
-  return true;
+  return hull.get(x0, x1);
 }
 
 /// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
