@@ -552,13 +552,10 @@ TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
       // Every input vertex and centroid inside the output.
       const WindingNumber w(r.mesh, Vec3::Zero());
       std::size_t outside = 0;
+      for (std::uint32_t v = 0; v < input.vertex_count(); ++v) outside += std::abs(w.exact(point(input, v)) - 1) > 1e-6;
       for (std::size_t t = 0; t < input.triangle_count(); ++t) {
-        Vec3 centroid = Vec3::Zero();
-        for (int k = 0; k < 3; ++k) {
-          const Vec3 p = point(input, input.tri[3 * t + k]);
-          centroid += p / 3;
-          outside += std::abs(w.exact(p) - 1) > 1e-6;
-        }
+        const Vec3 centroid =
+            (point(input, input.tri[3 * t]) + point(input, input.tri[3 * t + 1]) + point(input, input.tri[3 * t + 2])) / 3;
         outside += std::abs(w.exact(centroid) - 1) > 1e-6;
       }
       EXPECT_EQ(outside, 0u);
