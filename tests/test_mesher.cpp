@@ -276,6 +276,18 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
   }
 }
 
+/// An offset's guarantees as a user's tools see them: closed, 2-manifold after welding
+/// vertices by position, no intersecting pairs (exact predicates), and its components when
+/// given. The check, for what a test asserts beyond that.
+MeshCheck expect_closed_solid(const TriangleMesh& m, std::optional<std::size_t> components = std::nullopt) {
+  const MeshCheck c = check_mesh(m);
+  EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  EXPECT_TRUE(c.manifold);
+  if (components) EXPECT_EQ(c.components, *components);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  return c;
+}
+
 // The outer offset of a square sheet is a rounded slab: every output vertex within a cell
 // of distance D from the square (exact distances), the square inside the output and
 // within D plus a cell of it; closed, 2-manifold, one component, no intersecting pairs.
@@ -291,12 +303,7 @@ TEST(Offset, ASquareSheetBecomesARoundedSlabAtTheDistance) {
     o.offset = cells;
     const MeshResult r = mesh(sheet, o);
     EXPECT_NEAR(r.stats["offset"]["distance"].get<double>(), cells * h, 1e-15);
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed);
-    EXPECT_TRUE(c.manifold);
-    EXPECT_EQ(c.components, 1u);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
-    EXPECT_EQ(c.degenerate_faces, 0u);
+    EXPECT_EQ(expect_closed_solid(r.mesh, 1).degenerate_faces, 0u);
     double worst = 0;
     for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
       const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
@@ -326,11 +333,7 @@ TEST(Offset, AClosedCubeBecomesOneRoundedCube) {
   const double h = 1.0 / 32, D = 3 * h;
   EXPECT_TRUE(r.stats["offset"]["input_closed"].get<bool>());
   EXPECT_GT(r.stats["offset"]["gaps_filled"].get<std::size_t>(), 0u);
-  const MeshCheck c = check_mesh(r.mesh);
-  EXPECT_TRUE(c.closed);
-  EXPECT_TRUE(c.manifold);
-  EXPECT_EQ(c.components, 1u);
-  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  expect_closed_solid(r.mesh, 1);
   const double pi = 3.14159265358979323846;
   EXPECT_NEAR(test::volume(r.mesh), 1 + 6 * D + 3 * pi * D * D + 4.0 / 3 * pi * D * D * D, 0.01);
   for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
@@ -355,12 +358,7 @@ TEST(Offset, InwardGivesAClosedSolidsInnerOffsetWithSharpEdges) {
     const MeshResult r = mesh(cube, o);
     const double D = 3 * h;
     EXPECT_TRUE(r.stats["offset"]["inward"].get<bool>());
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed);
-    EXPECT_TRUE(c.manifold);
-    EXPECT_EQ(c.components, 1u);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
-    EXPECT_EQ(c.degenerate_faces, 0u);
+    EXPECT_EQ(expect_closed_solid(r.mesh, 1).degenerate_faces, 0u);
     EXPECT_NEAR(test::volume(r.mesh), std::pow(1 - 2 * D, 3), 1e-6);
     for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
       const Vec3 p(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]);
@@ -532,11 +530,7 @@ TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
       o.offset = cells;
       const MeshResult r = mesh(input, o);
       const double h = r.cell, D = cells * h;
-      const MeshCheck c = check_mesh(r.mesh);
-      EXPECT_TRUE(c.closed) << c.boundary_edges;
-      EXPECT_TRUE(c.manifold);
-      EXPECT_EQ(c.self_intersecting_pairs, 0u);
-      EXPECT_EQ(c.degenerate_faces, 0u);
+      EXPECT_EQ(expect_closed_solid(r.mesh).degenerate_faces, 0u);
       auto point = [](const TriangleMesh& m, std::uint32_t v) {
         return Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]);
       };
@@ -608,11 +602,7 @@ TEST(Offset, SoupsDegenerateAndCrossingTrianglesHaveClosedOffsets) {
     o.offset_absolute = 1.5 * h;
     const MeshResult r = mesh(k.mesh, o);
     EXPECT_NEAR(r.stats["offset"]["distance_cells"].get<double>(), 1.5, 1e-9);
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed);
-    EXPECT_TRUE(c.manifold);
-    EXPECT_EQ(c.components, k.components);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    expect_closed_solid(r.mesh, k.components);
     DistanceOptions d;
     d.sample_spacing = h / 4;
     const DistanceReport dr = measure_distance(r.mesh, k.mesh, d);
@@ -631,11 +621,7 @@ TEST(Offset, SoupsDegenerateAndCrossingTrianglesHaveClosedOffsets) {
     o.offset = 2;
     capsule = mesh(seg, o);
   }
-  const MeshCheck c = check_mesh(capsule.mesh);
-  EXPECT_TRUE(c.closed);
-  EXPECT_TRUE(c.manifold);
-  EXPECT_EQ(c.components, 1u);
-  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  expect_closed_solid(capsule.mesh, 1);
   const double h = 1.0 / 40;
   for (std::size_t v = 0; v < capsule.mesh.vertex_count(); ++v) {
     const Vec3 p(capsule.mesh.xyz[3 * v], capsule.mesh.xyz[3 * v + 1], capsule.mesh.xyz[3 * v + 2]);

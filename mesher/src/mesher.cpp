@@ -939,7 +939,12 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
 
 }  // namespace
 
-MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
+namespace {
+
+/// mesh() for a mesh the caller keeps (const&) or gives up (&&: the soup path moves it in,
+/// with no copy).
+template <class Input>
+MeshResult mesh_input(Input&& input, const MeshOptions& options, const RunHooks& hooks) {
   validate(options);
   MeshResult result;
   Run run(hooks);
@@ -947,19 +952,28 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
     if (options.offset > 0 || options.offset_absolute > 0)
       mesh_offset(input, options, run, result);
     else
-      mesh_soup(input, options, run, result);
+      mesh_soup(std::forward<Input>(input), options, run, result);
   });
   return result;
 }
 
+/// What the stats say of a B-rep input, whatever is meshed of it.
+Json cad_input_json(const CadModel& model) {
+  return {{"format", model.format()},
+          {"unit", model.unit()},
+          {"coordinates_unit", model.coordinates_unit()},
+          {"bodies", model.bodies().size()},
+          {"faces", model.face_count()}};
+}
+
+}  // namespace
+
+MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const RunHooks& hooks) {
+  return mesh_input(input, options, hooks);
+}
+
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options, const RunHooks& hooks) {
-  if (options.offset > 0 || options.offset_absolute > 0) return mesh(static_cast<const TriangleMesh&>(input), options, hooks);
-  validate(options);
-  MeshResult result;
-  Run run(hooks);
-  in_arena(options.threads, [&] { mesh_soup(std::move(input), options, run, result); });
-  input = TriangleMesh{};
-  return result;
+  return mesh_input(std::move(input), options, hooks);
 }
 
 MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const RunHooks& hooks) {
@@ -1004,11 +1018,7 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
       // within the distance of the part, whatever its faces bound.
       mesh_offset(t.mesh, o, run, result);
       result.stats["tessellation"] = tessellation;
-      result.stats["input"]["cad"] = {{"format", model.format()},
-                                      {"unit", model.unit()},
-                                      {"coordinates_unit", model.coordinates_unit()},
-                                      {"bodies", model.bodies().size()},
-                                      {"faces", model.face_count()}};
+      result.stats["input"]["cad"] = cad_input_json(model);
       result.tessellation = std::move(t.mesh);
       return;
     }
@@ -1059,14 +1069,9 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     }
     const CadSewing& sewing = model.sewing();
     Json& cad = result.stats["input"]["cad"];
-    cad = {{"format", model.format()},
-           {"unit", model.unit()},
-           {"coordinates_unit", model.coordinates_unit()},
-           {"bodies", nb},
-           {"faces", nf},
-           {"sewing",
-            {{"faces", sewing.faces}, {"bodies", sewing.bodies}, {"free_edges", sewing.free_edges},
-             {"tolerance", sewing.tolerance}}}};
+    cad = cad_input_json(model);
+    cad["sewing"] = {{"faces", sewing.faces}, {"bodies", sewing.bodies}, {"free_edges", sewing.free_edges},
+                     {"tolerance", sewing.tolerance}};
     result.stats["sources"]["untagged"] = untagged;
     result.stats["sources"]["faces_without_output"] = faces_without_output;
     result.stats["sources"]["bodies"] = bodies;

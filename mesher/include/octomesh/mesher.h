@@ -154,7 +154,8 @@ struct MeshResult {
 /// surface that encloses no solid), invalid_options, resource_limit, cancelled, internal.
 MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 /// The same, taking the caller's mesh over instead of copying it (31 MB on 1.3M
-/// triangles); `input` is left empty.
+/// triangles); `input` is left in a valid but unspecified state (an offset reads it as it
+/// is).
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
 /// Meshes a B-rep (CadModel, cad/): tessellated (stage "tessellate") at options.cad's
