@@ -21,8 +21,9 @@ struct CliRun {
   std::string output;  // stdout and stderr
 };
 
-CliRun octomesh_cli(const std::string& args) {
-  const std::string cmd = std::string(OCTOMESH_BINARY) + " " + args + " 2>&1";
+/// The CLI with `env` ("NAME=value ", or empty) before it in the shell.
+CliRun octomesh_cli_env(const std::string& env, const std::string& args) {
+  const std::string cmd = env + std::string(OCTOMESH_BINARY) + " " + args + " 2>&1";
   CliRun r{-1, ""};
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -32,6 +33,8 @@ CliRun octomesh_cli(const std::string& args) {
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
 }
+
+CliRun octomesh_cli(const std::string& args) { return octomesh_cli_env("", args); }
 
 std::string q(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
 
@@ -443,6 +446,18 @@ TEST(Cli, VdbExportAndLevelSetInput) {
   r = octomesh_cli("vdb " + q(d / "missing.stl") + " -o " + q(d / "x.vdb"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_FALSE(std::filesystem::exists(d / "x.vdb"));
+  // OpenVDB lives in a module loaded on first use: where it cannot be loaded, a level set
+  // is an internal error that says so, with no output; meshing without one still works.
+  const std::string gone = "OCTOMESH_VDB_MODULE=" + q(d / "gone.so") + " ";
+  r = octomesh_cli_env(gone, "vdb " + sphere + " -o " + q(d / "x.vdb") + " --resolution 32");
+  EXPECT_EQ(r.code, 5) << r.output;
+  EXPECT_NE(r.output.find("level sets (OpenVDB) are not available: cannot load"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "x.vdb"));
+  r = octomesh_cli_env(gone, "mesh " + sphere + " -o " + q(d / "x.obj") + " --resolution 32 --vdb " + q(d / "x.vdb"));
+  EXPECT_EQ(r.code, 5) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "x.obj"));
+  EXPECT_FALSE(std::filesystem::exists(d / "x.vdb"));
+  EXPECT_EQ(octomesh_cli_env(gone, "mesh " + sphere + " -o " + q(d / "x.obj") + " --resolution 32 -q").code, 0);
 }
 
 namespace {
@@ -595,8 +610,9 @@ TEST(Cli, HostileFilesGiveTheirExitCodeAndMessageAndNoOutput) {
 TEST(Cli, MemoryLimitStopsARunBeforeItAllocates) {
   TempDir d;
   const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
-  // 0.02 GB: the bracket at N = 256 needs more (predicted from its surface area).
-  for (const std::string& cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 256 --memory-limit 0.02",
+  // The bracket at N = 2048 needs 28 MB, more than 0.015 GB (predicted from its tree); its
+  // level set at N = 256 more than 0.02 GB (predicted from its surface area).
+  for (const std::string& cmd : {"mesh " + bracket + " -o " + q(d / "b.obj") + " --resolution 2048 --memory-limit 0.015",
                                 "vdb " + bracket + " -o " + q(d / "b.vdb") + " --resolution 256 --memory-limit 0.02",
                                 // far beyond this machine for the grid of lines: refused by the default
                                 // limit, not killed

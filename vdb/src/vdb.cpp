@@ -12,19 +12,40 @@
 #include <mutex>
 #include <unistd.h>
 
-#include "octomesh/vdb.h"
+#include "vdb_backend.h"
 
 namespace octomesh {
 
 using openvdb::Coord;
 using openvdb::FloatGrid;
 
-struct LevelSet::Impl {
-  FloatGrid::Ptr grid;
-};
-
-
 namespace {
+
+/// A level set's grid, and what LevelSet does on it.
+class OpenVdbLevelSet final : public detail::LevelSetBackend {
+ public:
+  explicit OpenVdbLevelSet(FloatGrid::Ptr grid) : grid_(std::move(grid)) {}
+  void write(const std::filesystem::path& path) const override;
+  double voxel_size() const override { return grid_->voxelSize()[0]; }
+  std::array<double, 3> origin() const override {
+    const openvdb::Vec3d o = grid_->indexToWorld(openvdb::Vec3d(0, 0, 0));
+    return {o[0], o[1], o[2]};
+  }
+  double background() const override { return grid_->background(); }
+  std::string name() const override { return grid_->getName(); }
+  bool is_level_set() const override { return grid_->getGridClass() == openvdb::GRID_LEVEL_SET; }
+  std::size_t active_voxels() const override { return grid_->activeVoxelCount(); }
+  std::size_t memory_bytes() const override { return grid_->memUsage(); }
+  float value(int i, int j, int k, bool* active) const override;
+  void for_each_active(const std::function<void(int, int, int, float)>& f) const override;
+  void active_bounds(std::array<int, 3>& lo, std::array<int, 3>& hi) const override;
+  std::array<double, 3> gradient(int i, int j, int k) const override;
+  TriangleMesh volume_to_mesh(double adaptivity) const override;
+  HermiteGrid hermite() const override;
+
+ private:
+  FloatGrid::Ptr grid_;
+};
 
 void init_openvdb() {
   static std::once_flag once;
@@ -37,14 +58,7 @@ openvdb::math::Transform::Ptr transform_of(const Frame& frame) {
   return t;
 }
 
-}  // namespace
-
-LevelSet::LevelSet() : impl_(new Impl) {}
-LevelSet::~LevelSet() = default;
-LevelSet::LevelSet(LevelSet&&) noexcept = default;
-LevelSet& LevelSet::operator=(LevelSet&&) noexcept = default;
-
-LevelSet LevelSet::from_mesh(const Scene& scene, const HermiteGrid& grid, const LevelSetOptions& options,
+std::unique_ptr<detail::LevelSetBackend> from_mesh(const Scene& scene, const HermiteGrid& grid, const LevelSetOptions& options,
                              LevelSetStats* stats) {
   init_openvdb();
   const Frame& frame = grid.frame();
@@ -120,8 +134,6 @@ LevelSet LevelSet::from_mesh(const Scene& scene, const HermiteGrid& grid, const 
   openvdb::tools::pruneInactive(out->tree());
   openvdb::tools::signedFloodFill(out->tree());
   openvdb::tools::pruneLevelSet(out->tree());
-  LevelSet ls;
-  ls.impl_->grid = out;
   if (stats) {
     stats->candidates = candidates;
     stats->active_voxels = active;
@@ -129,10 +141,10 @@ LevelSet LevelSet::from_mesh(const Scene& scene, const HermiteGrid& grid, const 
     stats->uncertain_sign = uncertain;
     stats->bytes = out->memUsage();
   }
-  return ls;
+  return std::make_unique<OpenVdbLevelSet>(out);
 }
 
-LevelSet LevelSet::openvdb_mesh_to_level_set(const TriangleMesh& mesh, const Frame& frame, double band) {
+std::unique_ptr<detail::LevelSetBackend> mesh_to_level_set(const TriangleMesh& mesh, const Frame& frame, double band) {
   init_openvdb();
   const auto xform = transform_of(frame);
   std::vector<openvdb::Vec3s> points(mesh.vertex_count());
@@ -143,12 +155,11 @@ LevelSet LevelSet::openvdb_mesh_to_level_set(const TriangleMesh& mesh, const Fra
   }
   std::vector<openvdb::Vec3I> tris(mesh.triangle_count());
   for (std::size_t t = 0; t < tris.size(); ++t) tris[t] = openvdb::Vec3I(mesh.tri[3 * t], mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]);
-  LevelSet ls;
-  ls.impl_->grid = openvdb::tools::meshToLevelSet<FloatGrid>(*xform, points, tris, static_cast<float>(band));
-  return ls;
+  return std::make_unique<OpenVdbLevelSet>(
+      openvdb::tools::meshToLevelSet<FloatGrid>(*xform, points, tris, static_cast<float>(band)));
 }
 
-LevelSet LevelSet::read(const std::filesystem::path& path) {
+std::unique_ptr<detail::LevelSetBackend> read(const std::filesystem::path& path) {
   init_openvdb();
   try {
     openvdb::io::File file(path.string());
@@ -166,22 +177,20 @@ LevelSet LevelSet::read(const std::filesystem::path& path) {
     if (!found->transform().isLinear() || !found->transform().hasUniformScale())
       throw VdbError(path.string() + ": the level set's transform is not a uniform linear scale",
                      ErrorKind::invalid_input);
-    LevelSet ls;
-    ls.impl_->grid = openvdb::gridPtrCast<FloatGrid>(found);
-    return ls;
+    return std::make_unique<OpenVdbLevelSet>(openvdb::gridPtrCast<FloatGrid>(found));
   } catch (const openvdb::Exception& e) {
     throw VdbError(path.string() + ": " + e.what(), ErrorKind::invalid_input);
   }
 }
 
-void LevelSet::write(const std::filesystem::path& path) const {
+void OpenVdbLevelSet::write(const std::filesystem::path& path) const {
   init_openvdb();
   const std::filesystem::path tmp =
       (path.has_parent_path() ? path.parent_path() : std::filesystem::path(".")) /
       ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()));
   try {
     openvdb::io::File file(tmp.string());
-    file.write({impl_->grid});
+    file.write({grid_});
     file.close();
     std::filesystem::rename(tmp, path);
   } catch (const std::exception& e) {
@@ -191,26 +200,15 @@ void LevelSet::write(const std::filesystem::path& path) const {
   }
 }
 
-double LevelSet::voxel_size() const { return impl_->grid->voxelSize()[0]; }
-std::array<double, 3> LevelSet::origin() const {
-  const openvdb::Vec3d o = impl_->grid->indexToWorld(openvdb::Vec3d(0, 0, 0));
-  return {o[0], o[1], o[2]};
-}
-double LevelSet::background() const { return impl_->grid->background(); }
-std::string LevelSet::name() const { return impl_->grid->getName(); }
-bool LevelSet::is_level_set() const { return impl_->grid->getGridClass() == openvdb::GRID_LEVEL_SET; }
-std::size_t LevelSet::active_voxels() const { return impl_->grid->activeVoxelCount(); }
-std::size_t LevelSet::memory_bytes() const { return impl_->grid->memUsage(); }
-
-float LevelSet::value(int i, int j, int k, bool* active) const {
-  const auto acc = impl_->grid->getConstAccessor();
+float OpenVdbLevelSet::value(int i, int j, int k, bool* active) const {
+  const auto acc = grid_->getConstAccessor();
   const Coord c(i, j, k);
   if (active) *active = acc.isValueOn(c);
   return acc.getValue(c);
 }
 
-void LevelSet::for_each_active(const std::function<void(int, int, int, float)>& f) const {
-  for (auto it = impl_->grid->cbeginValueOn(); it; ++it) {
+void OpenVdbLevelSet::for_each_active(const std::function<void(int, int, int, float)>& f) const {
+  for (auto it = grid_->cbeginValueOn(); it; ++it) {
     if (it.isVoxelValue()) {
       const Coord c = it.getCoord();
       f(c.x(), c.y(), c.z(), *it);
@@ -222,16 +220,16 @@ void LevelSet::for_each_active(const std::function<void(int, int, int, float)>& 
   }
 }
 
-void LevelSet::active_bounds(std::array<int, 3>& lo, std::array<int, 3>& hi) const {
-  const openvdb::CoordBBox b = impl_->grid->evalActiveVoxelBoundingBox();
+void OpenVdbLevelSet::active_bounds(std::array<int, 3>& lo, std::array<int, 3>& hi) const {
+  const openvdb::CoordBBox b = grid_->evalActiveVoxelBoundingBox();
   for (int a = 0; a < 3; ++a) {
     lo[a] = b.min()[a];
     hi[a] = b.max()[a];
   }
 }
 
-std::array<double, 3> LevelSet::gradient(int i, int j, int k) const {
-  const auto acc = impl_->grid->getConstAccessor();
+std::array<double, 3> OpenVdbLevelSet::gradient(int i, int j, int k) const {
+  const auto acc = grid_->getConstAccessor();
   const double h = voxel_size();
   std::array<double, 3> g{};
   for (int a = 0; a < 3; ++a) {
@@ -243,11 +241,11 @@ std::array<double, 3> LevelSet::gradient(int i, int j, int k) const {
   return g;
 }
 
-TriangleMesh openvdb_volume_to_mesh(const LevelSet& ls, double adaptivity) {
+TriangleMesh OpenVdbLevelSet::volume_to_mesh(double adaptivity) const {
   std::vector<openvdb::Vec3s> points;
   std::vector<openvdb::Vec3I> triangles;
   std::vector<openvdb::Vec4I> quads;
-  openvdb::tools::volumeToMesh(*ls.impl_->grid, points, triangles, quads, 0.0, adaptivity);
+  openvdb::tools::volumeToMesh(*grid_, points, triangles, quads, 0.0, adaptivity);
   TriangleMesh m;
   m.xyz.reserve(3 * points.size());
   for (const auto& p : points) m.xyz.insert(m.xyz.end(), {double(p[0]), double(p[1]), double(p[2])});
@@ -257,13 +255,13 @@ TriangleMesh openvdb_volume_to_mesh(const LevelSet& ls, double adaptivity) {
   return m;
 }
 
-HermiteGrid hermite_from_level_set(const LevelSet& ls) {
-  if (ls.active_voxels() == 0) throw VdbError("the level set has no active voxels", ErrorKind::invalid_input);
+HermiteGrid OpenVdbLevelSet::hermite() const {
+  if (active_voxels() == 0) throw VdbError("the level set has no active voxels", ErrorKind::invalid_input);
   std::array<int, 3> lo{}, hi{};
-  ls.active_bounds(lo, hi);
+  active_bounds(lo, hi);
   // Planes at the voxels, one voxel of outside padding beyond the band on every side.
-  const double h = ls.voxel_size();
-  const auto o = ls.origin();
+  const double h = voxel_size();
+  const auto o = origin();
   std::array<std::vector<double>, 3> planes;
   Bounds inner;
   for (int a = 0; a < 3; ++a) {
@@ -277,7 +275,7 @@ HermiteGrid hermite_from_level_set(const LevelSet& ls) {
   // lower is not). Inside: value <= 0. One accessor per thread, over the tree's leaves.
   using Pairs = std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3>;
   tbb::enumerable_thread_specific<Pairs> per_thread;
-  const FloatGrid& g = *ls.impl_->grid;
+  const FloatGrid& g = *grid_;
   openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(g.tree());
   leaves.foreach([&](const openvdb::FloatTree::LeafNodeType& leaf, std::size_t) {
     auto acc = g.getConstAccessor();
@@ -330,4 +328,10 @@ HermiteGrid hermite_from_level_set(const LevelSet& ls) {
   return hermite_from_crossings(frame, std::move(crossings));
 }
 
+}  // namespace
 }  // namespace octomesh
+
+extern "C" const octomesh::detail::VdbModule* octomesh_vdb_module() {
+  static const octomesh::detail::VdbModule module{octomesh::from_mesh, octomesh::mesh_to_level_set, octomesh::read};
+  return &module;
+}

@@ -1,5 +1,6 @@
 // OpenVDB level sets: the input as a narrow band of exact signed distances, signed by the
-// mesher's own inside/outside classification. OpenVDB stays inside this library.
+// mesher's own inside/outside classification. OpenVDB stays inside this library, in a
+// module it loads the first time a level set is made, read or written.
 #pragma once
 
 #include <array>
@@ -15,6 +16,10 @@
 #include "octomesh/octree.h"
 
 namespace octomesh {
+
+namespace detail {
+class LevelSetBackend;
+}
 
 /// A level set cannot be read, written or made (ErrorKind::output by default: a file
 /// that cannot be written; reading a level set as input throws ErrorKind::invalid_input).
@@ -79,6 +84,9 @@ class LevelSet {
   friend TriangleMesh openvdb_volume_to_mesh(const LevelSet&, double);
   friend HermiteGrid hermite_from_level_set(const LevelSet&);
   struct Impl;
+  static LevelSet of(std::unique_ptr<detail::LevelSetBackend> backend);
+  /// The OpenVDB side (in the module vdb/ loads on first use); throws on an empty level set.
+  const detail::LevelSetBackend& backend() const;
   std::unique_ptr<Impl> impl_;
 };
 
