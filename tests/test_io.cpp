@@ -3,6 +3,8 @@
 #include <cstring>
 
 #include "octomesh/io.h"
+#include "mesh_checks.h"
+#include "shapes.h"
 #include "test_support.h"
 
 using octomesh::InputError;
@@ -203,6 +205,49 @@ TEST(Read, DropsAndCountsDegenerateAndDuplicateTriangles) {
   EXPECT_EQ(r.stats.duplicates_dropped, 2u);
   EXPECT_EQ(r.mesh.triangle_count(), 2u);
   EXPECT_EQ(r.mesh.vertex_count(), 4u);  // vertex 3 is no longer used
+}
+
+// A closed box with caps (zero-area triangles of three distinct corners) along one edge:
+// each is removed and its neighbour across the long edge split at the middle corner, so
+// the surface stays closed and 2-manifold (dropped alone, they left slits).
+TEST(Clean, CapsInAClosedSurfaceAreResolvedNotLeftAsSlits) {
+  using namespace octomesh;
+  for (const int points : {1, 2, 3}) {
+    TriangleMesh m = test::make_box({0, 0, 0}, {1, 1, 1});
+    // Triangle (0, 4, 6): its edge 0 -> 4 gets `points` corners c1 ... on it, the caps on the
+    // other side between it and the triangle across it (4 -> 0).
+    m.tri.erase(m.tri.begin(), m.tri.begin() + 3);
+    std::vector<std::uint32_t> edge{0};
+    for (int k = 1; k <= points; ++k) {
+      const double f = double(k) / (points + 1);
+      edge.push_back(static_cast<std::uint32_t>(m.vertex_count()));
+      m.xyz.insert(m.xyz.end(), {0.0, 0.0, f});  // vertex 0 is (0,0,0), vertex 4 is (0,0,1)
+    }
+    edge.push_back(4);
+    for (std::size_t k = 0; k + 1 < edge.size(); ++k) m.tri.insert(m.tri.end(), {edge[k], edge[k + 1], 6u});
+    // The fan of caps from corner 0: (0, 4, c_last), (0, c_last, c_last-1), ...
+    for (std::size_t k = edge.size() - 1; k >= 2; --k) m.tri.insert(m.tri.end(), {0u, edge[k], edge[k - 1]});
+    ASSERT_TRUE(test::topology(m).closed_manifold()) << points;  // by index, caps and all
+    ReadStats stats;
+    std::vector<std::uint32_t> kept;
+    const std::size_t before = m.triangle_count();
+    detail::clean_triangles(m, stats, &kept);
+    EXPECT_EQ(stats.degenerate_dropped, std::size_t(points)) << points;
+    EXPECT_EQ(stats.caps_resolved, std::size_t(points)) << points;
+    EXPECT_EQ(m.triangle_count(), before) << points;  // each cap gone, one triangle more for it
+    EXPECT_EQ(kept.size(), m.triangle_count());
+    const test::Topology t = test::topology(m);
+    EXPECT_TRUE(t.closed_manifold()) << points;
+    EXPECT_EQ(t.euler(), 2) << points;
+    double area = 0;
+    for (std::size_t f = 0; f < m.triangle_count(); ++f) {
+      const Vec3 a(&m.xyz[3 * m.tri[3 * f]]), b(&m.xyz[3 * m.tri[3 * f + 1]]), c(&m.xyz[3 * m.tri[3 * f + 2]]);
+      const double ar = 0.5 * (b - a).cross(c - a).norm();
+      EXPECT_GT(ar, 1e-3) << points;
+      area += ar;
+    }
+    EXPECT_NEAR(area, 6.0, 1e-12) << points;
+  }
 }
 
 TEST(Read, UnknownExtensionAndMissingFile) {

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <numeric>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -52,6 +53,90 @@ bool zero_area(const TriangleMesh& m, std::uint32_t a, std::uint32_t b, std::uin
 
 }  // namespace
 
+/// Caps (three distinct corners on one line) resolved where the surface stays closed: a
+/// cap (a, b, c) whose middle corner c lies on its long edge a -> b is dropped and the one
+/// triangle across that edge, (b, a, d), is split at c into (b, c, d) and (c, a, d), the
+/// same point set. Dropped alone, a cap leaves a slit, and the slits of caps that meet
+/// (BRepMesh's fans of caps around a cone's apex or along a degenerate face) tangle the
+/// boundary loops that hole filling traces. Passes repeat while they resolve some (a cap
+/// whose neighbour is a cap waits for it); the caps left are dropped as before.
+/// `origin` holds each triangle's index before (the appended halves their neighbour's).
+/// Returns how many caps were resolved.
+std::size_t resolve_caps(TriangleMesh& mesh, std::vector<std::uint8_t>& fate, std::vector<std::uint32_t>& origin,
+                         std::uint8_t keep, std::uint8_t degenerate) {
+  std::vector<std::uint32_t> caps;
+  for (std::size_t t = 0; t < fate.size(); ++t) {
+    const std::uint32_t a = mesh.tri[3 * t], b = mesh.tri[3 * t + 1], c = mesh.tri[3 * t + 2];
+    if (fate[t] == degenerate && a != b && b != c && a != c) caps.push_back(static_cast<std::uint32_t>(t));
+  }
+  auto length2 = [&](std::uint32_t p, std::uint32_t q) {
+    double l = 0;
+    for (int k = 0; k < 3; ++k) l += (mesh.xyz[3 * q + k] - mesh.xyz[3 * p + k]) * (mesh.xyz[3 * q + k] - mesh.xyz[3 * p + k]);
+    return l;
+  };
+  auto key = [](std::uint32_t p, std::uint32_t q) { return std::uint64_t(p) << 32 | q; };
+  constexpr std::uint32_t none = std::numeric_limits<std::uint32_t>::max(), twice = none - 1;
+  std::size_t resolved = 0;
+  // Unresolved caps, by triangle: their edges are owners too (a cap's neighbour may be a
+  // cap, which it waits for).
+  std::vector<std::uint8_t> open_cap(fate.size(), 0);
+  for (const std::uint32_t t : caps) open_cap[t] = 1;
+  for (int pass = 0; pass < 8 && !caps.empty(); ++pass) {
+    // Each cap's long edge a -> b (rotated to the front) and the owners of b -> a.
+    std::unordered_map<std::uint64_t, std::uint32_t> owner;
+    for (const std::uint32_t t : caps) {
+      std::uint32_t* v = &mesh.tri[3 * t];
+      const double l0 = length2(v[0], v[1]), l1 = length2(v[1], v[2]), l2 = length2(v[2], v[0]);
+      if (l1 > l0 && l1 >= l2) std::rotate(v, v + 1, v + 3);
+      else if (l2 > l0 && l2 > l1) std::rotate(v, v + 2, v + 3);
+      owner.emplace(key(v[1], v[0]), none);
+    }
+    for (std::size_t t = 0; t < fate.size(); ++t) {
+      if (fate[t] != keep && !open_cap[t]) continue;
+      for (int k = 0; k < 3; ++k) {
+        const auto it = owner.find(key(mesh.tri[3 * t + k], mesh.tri[3 * t + (k + 1) % 3]));
+        if (it != owner.end()) it->second = it->second == none ? static_cast<std::uint32_t>(t) : twice;
+      }
+    }
+    const std::size_t before = resolved;
+    std::vector<std::uint32_t> waiting;
+    std::unordered_set<std::uint32_t> split;  // neighbours split in this pass
+    for (const std::uint32_t t : caps) {
+      const std::uint32_t a = mesh.tri[3 * t], b = mesh.tri[3 * t + 1], c = mesh.tri[3 * t + 2];
+      const std::uint32_t n = owner.at(key(b, a));
+      // An open edge or an edge of three or more faces: the cap is dropped.
+      if (n == none || n == twice) continue;
+      // The neighbour is a cap (resolved in this pass or not) or was split in this pass:
+      // the next pass sees it anew.
+      if (fate[n] != keep || split.count(n)) {
+        waiting.push_back(t);
+        continue;
+      }
+      std::uint32_t* w = &mesh.tri[3 * n];
+      while (w[0] != b) std::rotate(w, w + 1, w + 3);  // (b, a, d)
+      const std::uint32_t d = w[2];
+      if (d == c) continue;
+      split.insert(n);
+      open_cap[t] = 0;
+      w[1] = c;  // (b, c, d)
+      mesh.tri.insert(mesh.tri.end(), {c, a, d});
+      origin.push_back(origin[n]);
+      fate.push_back(keep);
+      open_cap.push_back(0);
+      for (const std::size_t h : {std::size_t(n), fate.size() - 1})
+        if (zero_area(mesh, mesh.tri[3 * h], mesh.tri[3 * h + 1], mesh.tri[3 * h + 2])) {
+          fate[h] = degenerate;
+          open_cap[h] = 1;
+          waiting.push_back(static_cast<std::uint32_t>(h));
+        }
+      ++resolved;
+    }
+    if (resolved == before) break;  // no progress
+    caps = std::move(waiting);
+  }
+  return resolved;
+}
+
 void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint32_t>* kept) {
   // Each triangle's sorted corners; the first of equal keys is kept (a sort of the keys
   // with their indices finds the others: 1.3M triangles in 0.15 s, against 0.7 s through
@@ -79,9 +164,15 @@ void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint
     first = i;
   }
   std::vector<std::pair<std::array<std::uint32_t, 3>, std::uint32_t>>().swap(keys);
+  std::vector<std::uint32_t> origin;
+  if (std::find(fate.begin(), fate.end(), degenerate) != fate.end()) {
+    origin.resize(nt);
+    std::iota(origin.begin(), origin.end(), 0u);
+    stats.caps_resolved += resolve_caps(mesh, fate, origin, keep, degenerate);
+  }
   std::size_t out = 0;
   if (kept) kept->clear();
-  for (std::size_t t = 0; t < nt; ++t) {
+  for (std::size_t t = 0; t < fate.size(); ++t) {
     if (fate[t] == degenerate) {
       ++stats.degenerate_dropped;
       continue;
@@ -91,7 +182,7 @@ void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint
       continue;
     }
     for (int c = 0; c < 3; ++c) mesh.tri[out++] = mesh.tri[3 * t + c];
-    if (kept) kept->push_back(static_cast<std::uint32_t>(t));
+    if (kept) kept->push_back(origin.empty() ? static_cast<std::uint32_t>(t) : origin[t]);
   }
   mesh.tri.resize(out);
   // Drop vertices no triangle uses, so bounds and outputs see only the surface.

@@ -778,6 +778,7 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
                              {"vertices", prepared->mesh.vertex_count()},
                              {"degenerate_dropped", prepared->cleaned.degenerate_dropped},
+                             {"caps_resolved", prepared->cleaned.caps_resolved},
                              {"duplicates_dropped", prepared->cleaned.duplicates_dropped},
                              {"orientation", orientation_json(prepared->orientation)}};
     if (prepared->orientation.open_edges > 0)

@@ -43,6 +43,9 @@ struct ReadStats {
   std::size_t faces_read = 0;            ///< polygons in the file (before fan triangulation)
   std::size_t triangles_read = 0;        ///< triangles after fan triangulation
   std::size_t degenerate_dropped = 0;    ///< repeated vertex or zero area
+  /// Of those, caps (three corners on a line) removed with their neighbour across the long
+  /// edge split at the middle corner, so the surface stays closed there.
+  std::size_t caps_resolved = 0;
   std::size_t duplicates_dropped = 0;    ///< same three vertices as an earlier triangle
   std::size_t vertices_welded = 0;       ///< STL: vertices merged by equal position
 };
@@ -90,8 +93,11 @@ void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, con
 void write_file(const std::filesystem::path& path, std::string_view contents);
 
 namespace detail {
-/// Removes degenerate and duplicate triangles and unused vertices, counting them; the
-/// order of the rest is kept, and `kept` (when given) gets each one's index before.
+/// Removes degenerate and duplicate triangles and unused vertices, counting them; a cap
+/// (three distinct corners on a line) in a closed surface goes with its neighbour across
+/// the long edge split at the middle corner (ReadStats::caps_resolved), so no slit is left.
+/// The order of the rest is kept, the second halves of split neighbours after them, and
+/// `kept` (when given) gets each one's index before (a half: its neighbour's).
 void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint32_t>* kept = nullptr);
 }  // namespace detail
 
