@@ -485,6 +485,13 @@ TEST(FillHoles, OpenSheetsAreToldFromSolidsWithHoles) {
   EXPECT_EQ(u.sheet_parts, 0u);
   EXPECT_EQ(u.unfilled_edges, 4u);
   EXPECT_EQ(std::count(in_sheet.begin(), in_sheet.end(), 1), 0);
+  // A sheet whose patch would cross: its loop counts as a sheet's, not as a crossing.
+  TriangleMesh bent = sheet;
+  const HoleStats v = fill_holes(bent, crossing, &in_sheet);
+  EXPECT_EQ(v.loops, 1u);
+  EXPECT_EQ(v.sheets, 1u);
+  EXPECT_EQ(v.crossing, 0u);
+  EXPECT_EQ(v.sheet_parts, 1u);
 }
 
 // A solid with an open sheet beside it: the sheet is left out and counted, the solid meshed

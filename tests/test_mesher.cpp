@@ -464,13 +464,13 @@ TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
           sheets.tri.insert(sheets.tri.end(), {a, b, b + 1, a, b + 1, a + 1});
         }
     }
-    inputs.push_back({"open sheets", sheets});
+    inputs.push_back({"open sheets", sheets, {}});
   }
   {
     TriangleMesh one;
     one.xyz = {0, 0, 0, 1, 0.2, 0, 0.3, 0.9, 0.4};
     one.tri = {0, 1, 2};
-    inputs.push_back({"one triangle", one});
+    inputs.push_back({"one triangle", one, {}});
   }
   {
     // A helix as a strip of slivers a millionth wide.
@@ -483,13 +483,13 @@ TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
     }
     for (std::uint32_t i = 0; i < n; ++i)
       strip.tri.insert(strip.tri.end(), {2 * i, 2 * i + 2, 2 * i + 1, 2 * i + 1, 2 * i + 2, 2 * i + 3});
-    inputs.push_back({"strip of slivers", strip});
+    inputs.push_back({"strip of slivers", strip, {}});
   }
   {
     TriangleMesh soup;
     soup.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 3, 0, 0, 4, 0, 1, 3, 1, 0.5, 0, 3, 0, 1, 3, 1, 2, 3, 2};
     soup.tri = {0, 1, 2, 3, 4, 5, 6, 7, 8};
-    inputs.push_back({"soup", soup});
+    inputs.push_back({"soup", soup, {}});
   }
   {
     const Vec3 a0(0, 0, 0), a1(1, 0.6, 0.4), b0(0.3, 0.2, -0.2), b1(0.7, 1.0, 0.3);
@@ -520,7 +520,7 @@ TEST(Offset, EveryKindOfInputAtOneAndTwoCells) {
     ASSERT_LT(open.triangle_count(), bracket.triangle_count());
     TriangleMesh oriented = open;
     ASSERT_GT(orient_shells(oriented).open_edges, 0u);
-    inputs.push_back({"open CAD part with holes", open});
+    inputs.push_back({"open CAD part with holes", open, {}});
   }
   for (const auto& [name, input, enclosed, crease] : inputs)
     for (const double cells : {1.0, 2.0}) {

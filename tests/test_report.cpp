@@ -159,7 +159,8 @@ TEST(Page, EmbedsImagesTablesAndCharts) {
                           {{"requirement", "no-self-intersections"}, {"passed", false}, {"value", 3}}}}}},
       {"stats", {{"seconds", {{"read", 0.5}, {"contour", 1.5}, {"total", 2.0}}},
                  {"octree", {{"leaves_per_level", {0, 0, 8, 40}}}},
-                 {"input", {{"holes", {{"loops", 3}, {"filled", 2}, {"added_triangles", 17},
+                 {"input", {{"holes", {{"loops", 5}, {"filled", 2}, {"added_triangles", 17}, {"slits", 1},
+                                       {"unfilled", {{"sheets", 1}}},
                                        {"sheets_left_out", {{"parts", 4}, {"triangles", 321}, {"area_fraction", 0.25}}}}}}},
                  {"coverage", {{"lost_distance_cells", 1.0}, {"lost_places", 2}, {"max_distance_cells", 3.5}}}}}};
   const report::Figure f{"view one", report::encode_png(Image{2, 2, std::vector<std::uint8_t>(12, 50)})};
@@ -180,7 +181,8 @@ TEST(Page, EmbedsImagesTablesAndCharts) {
   EXPECT_NE(page.find("Triangle angles"), std::string::npos);
   // What was left out and lost, with its numbers.
   EXPECT_NE(page.find("Kept and lost"), std::string::npos);
-  EXPECT_NE(page.find("2 of 3, 17 triangles added"), std::string::npos);
+  EXPECT_NE(page.find("2 of 3, 17 triangles added"), std::string::npos);  // 5 loops, a slit and a sheet's
+  EXPECT_NE(page.find("1 of open sheets, 1 slits (of zero area)"), std::string::npos);
   EXPECT_NE(page.find("4 parts, 321 triangles, 25% of the input's area"), std::string::npos);
   EXPECT_NE(page.find("2 (up to 3.5 cells)"), std::string::npos);
   EXPECT_EQ(page.find("meshed: the"), std::string::npos);  // no offset

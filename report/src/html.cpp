@@ -290,11 +290,19 @@ std::string html_page(const Json& data, const std::vector<Figure>& input_views, 
     if (number(orient, "faces_flipped") > 0)
       rows.push_back({"faces flipped to agree with their neighbours", text_of(orient["faces_flipped"]), "warn"});
     const Json& holes = at(in, "holes");
-    if (number(holes, "loops") > 0)
-      rows.push_back({"holes patched (of the loops of boundary edges)",
-                      text_of(holes["filled"]) + " of " + text_of(holes["loops"]) + ", " +
+    // The loops of boundary edges: holes, the slits of dropped zero-area faces (closed as
+    // they are) and the loops of open sheets (no hole of a solid).
+    const double sheet_loops = number(at(holes, "unfilled"), "sheets"), slits = number(holes, "slits");
+    const double hole_loops = number(holes, "loops") - sheet_loops - slits;
+    if (hole_loops > 0)
+      rows.push_back({"holes patched (loops of boundary edges, not counting slits and open sheets)",
+                      text_of(holes["filled"]) + " of " + num(hole_loops, "%.0f") + ", " +
                           text_of(holes["added_triangles"]) + " triangles added",
-                      number(holes, "filled") < number(holes, "loops") ? "warn" : ""});
+                      number(holes, "filled") < hole_loops ? "warn" : ""});
+    if (sheet_loops > 0 || slits > 0)
+      rows.push_back({"loops left as they are", num(sheet_loops, "%.0f") + " of open sheets, " + num(slits, "%.0f") +
+                                                    " slits (of zero area)",
+                      ""});
     const Json& sheets = at(holes, "sheets_left_out");
     if (number(sheets, "parts") > 0)
       rows.push_back({"open sheets left out (they bound no solid)",

@@ -340,10 +340,12 @@ HoleStats fill_holes(TriangleMesh& input, const HoleOptions& options, std::vecto
       ++stats.sheet_triangles;
       if (in_sheet) (*in_sheet)[t] = 1;
     }
+  // A sheet's loops are a sheet's, whatever else kept them open (a patch that would cross
+  // the sheet, a tangled loop): the part bounds no solid.
   for (std::size_t i = 0; i < loops.size(); ++i)
     if (why[i] != Why::slit && sheet[root[loops[i].vertices[0]]]) {
       stats.sheet_edges += loops[i].vertices.size();
-      if (why[i] == Why::filled) why[i] = Why::sheet;
+      why[i] = Why::sheet;
     }
   for (std::size_t i = 0; i < loops.size(); ++i) {
     if (why[i] == Why::filled) {
