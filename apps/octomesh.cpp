@@ -343,6 +343,23 @@ int run_mesh(MeshArgs& args) {
                  h["filled_edges"].get<std::size_t>(), h["filled_area"].get<double>(),
                  h["unfilled_edges"].get<std::size_t>());
   }
+  // Solids of an assembly fused into their union (said unless quiet), or meshed as they
+  // are where the union failed (said even when quiet).
+  if (stats["input"].contains("cad") && stats["input"]["cad"].contains("fusion") &&
+      stats["input"]["cad"]["fusion"]["solids"].get<std::size_t>() > 0) {
+    const Json& fu = stats["input"]["cad"]["fusion"];
+    if (fu["failed"].get<bool>())
+      std::fprintf(stderr,
+                   "octomesh: warning: %s: the union of its %zu touching solids failed (%s): they are meshed as they "
+                   "are, and where they meet the output may not be 2-manifold (stats: input.cad.fusion)\n",
+                   args.input.c_str(), fu["solids"].get<std::size_t>(), fu["message"].get<std::string>().c_str());
+    else if (!args.quiet)
+      std::fprintf(stderr,
+                   "octomesh: note: %s: %zu solids that touch or overlap were fused into their union (%zu faces -> "
+                   "%zu: where they meet is inside it); each face left keeps its body (stats: input.cad.fusion)\n",
+                   args.input.c_str(), fu["solids"].get<std::size_t>(), fu["faces_before"].get<std::size_t>(),
+                   fu["faces_after"].get<std::size_t>());
+  }
   // Parts left out as open sheets: lost input, said even when quiet.
   if (stats["input"].contains("holes") && stats["input"]["holes"].contains("sheets_left_out") &&
       stats["input"]["holes"]["sheets_left_out"]["parts"].get<std::size_t>() > 0) {

@@ -13,7 +13,7 @@ if(OCTOMESH_CAD AND OpenCASCADE_FOUND)
   target_include_directories(octomesh_cad_occt PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_include_directories(octomesh_cad_occt SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
   target_link_libraries(octomesh_cad_occt PRIVATE octomesh::io octomesh::verify TKXDESTEP TKXDEIGES TKSTEP TKIGES
-                        TKXSBase TKXCAF TKLCAF TKCAF TKCDF TKMesh TKShHealing TKBRep TKTopAlgo TKGeomAlgo TKGeomBase
+                        TKXSBase TKXCAF TKLCAF TKCAF TKCDF TKMesh TKBO TKBool TKShHealing TKBRep TKTopAlgo TKGeomAlgo TKGeomBase
                         TKG3d TKG2d TKMath TKernel TBB::tbb)
   add_library(octomesh_cad src/cad_common.cpp src/cad_front.cpp)
   target_compile_definitions(octomesh_cad PRIVATE OCTOMESH_CAD_MODULE_PATH="$<TARGET_FILE:octomesh_cad_occt>")

@@ -6,6 +6,8 @@
 #include <BRepPrimAPI_MakeBox.hxx>
 #include <BRepPrimAPI_MakeCylinder.hxx>
 #include <BRepTools.hxx>
+#include <BRep_Builder.hxx>
+#include <TopoDS_Compound.hxx>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -113,6 +115,66 @@ TEST(Cad, ABoxMadeWithOcctIsMeshedExactlyAndEveryTriangleIsTaggedWithTheFaceItLi
   EXPECT_EQ(planes, (std::set<std::pair<int, long>>{{0, 1}, {0, 11}, {1, 2}, {1, 22}, {2, 3}, {2, 33}}));
   EXPECT_EQ(r.stats["input"]["cad"]["format"], "brep");
   EXPECT_EQ(r.stats["input"]["cad"]["faces"], 6);
+}
+
+// An assembly: two boxes that overlap (10^3 and 10 x 10 x 10 moved by 5 along x) and one
+// apart. The two are fused into their union (their faces inside it go), the third is kept
+// as it is: the output is two closed, 2-manifold solids of the right volume, and every
+// triangle's body is the box whose face it lies on.
+TEST(Cad, TouchingSolidsOfAnAssemblyAreFusedIntoTheirUnion) {
+  test::TempDir dir;
+  const auto path = dir / "assembly.brep";
+  TopoDS_Compound c;
+  BRep_Builder builder;
+  builder.MakeCompound(c);
+  builder.Add(c, BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 10, 10, 10).Shape());
+  builder.Add(c, BRepPrimAPI_MakeBox(gp_Pnt(5, 3, 2), 10, 10, 10).Shape());
+  builder.Add(c, BRepPrimAPI_MakeBox(gp_Pnt(30, 0, 0), 4, 4, 4).Shape());
+  ASSERT_TRUE(BRepTools::Write(c, path.c_str()));
+  const CadModel model = CadModel::read(path);
+  ASSERT_EQ(model.bodies().size(), 3u);
+  EXPECT_EQ(model.fusion().solids, 2u);
+  EXPECT_FALSE(model.fusion().failed);
+  EXPECT_EQ(model.fusion().faces_before, 12u);
+  // Of the union's faces, those of each box: the outside of the overlap.
+  double area[3] = {0, 0, 0};
+  for (std::size_t f = 0; f < model.face_count(); ++f) area[model.body_of_face(f)] += model.face_area(f);
+  // The overlap is [5, 10] x [3, 10] x [2, 10]: box 0 loses the parts of its faces x = 10,
+  // y = 10 and z = 10 inside box 1 (7 x 8, 5 x 8 and 5 x 7), box 1 those of x = 5, y = 3
+  // and z = 2 inside box 0 (the same).
+  const double overlap_faces = 7 * 8 + 5 * 8 + 5 * 7;
+  EXPECT_NEAR(area[0], 600 - overlap_faces, 1e-6);
+  EXPECT_NEAR(area[1], 600 - overlap_faces, 1e-6);
+  EXPECT_NEAR(area[2], 96, 1e-6);
+  EXPECT_EQ(model.bodies()[2].faces, 6u);
+
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult r = mesh_cad(model, o);
+  const MeshCheck check = check_mesh(r.mesh);
+  EXPECT_TRUE(check.closed);
+  EXPECT_TRUE(check.manifold);
+  EXPECT_EQ(check.self_intersecting_pairs, 0u);
+  EXPECT_EQ(check.components, 2u);
+  // The union's volume, 1000 + 1000 - 5 x 7 x 8, and the third box's 64.
+  double volume = 0;
+  for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
+    const auto a = vertex(r.mesh, t, 0), b = vertex(r.mesh, t, 1), d = vertex(r.mesh, t, 2);
+    volume += (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0]) + a[2] * (b[0] * d[1] - b[1] * d[0])) / 6;
+  }
+  EXPECT_NEAR(volume, 2000 - 280 + 64, 1e-6);
+  expect_counts_add_up(r, model.face_count());
+  for (std::size_t t = 0; t < r.mesh.triangle_count(); ++t) {
+    ASSERT_NE(r.source_body[t], MeshResult::no_source) << t;
+    const auto p = centroid(r.mesh, t);
+    const bool in0 = p[0] <= 10 + 1e-9 && p[1] <= 10 + 1e-9 && p[2] <= 10 + 1e-9 && p[0] < 20;
+    const bool in1 = p[0] >= 5 - 1e-9 && p[1] >= 3 - 1e-9 && p[2] >= 2 - 1e-9 && p[0] < 20;
+    const std::uint32_t body = r.source_body[t];
+    if (p[0] > 20) EXPECT_EQ(body, 2u) << t;
+    else if (in0 && !in1) EXPECT_EQ(body, 0u) << t;
+    else if (in1 && !in0) EXPECT_EQ(body, 1u) << t;
+  }
+  EXPECT_EQ(r.stats["input"]["cad"]["fusion"]["solids"], 2);
 }
 
 TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {

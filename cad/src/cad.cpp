@@ -7,6 +7,7 @@
 #include <tbb/parallel_for.h>
 
 #include <BRepAdaptor_Curve.hxx>
+#include <BRepAlgoAPI_Fuse.hxx>
 #include <BRepAdaptor_Surface.hxx>
 #include <BRepBndLib.hxx>
 #include <BRepBuilderAPI_Sewing.hxx>
@@ -78,6 +79,7 @@ struct OcctImpl {
   TopoDS_Compound shape;  // every body, located
   double resolution = 0;  // the file's own tolerance (IGES), 0: none
   CadSewing sewing;
+  CadFusion fusion;
   Bounds bounds;
 };
 
@@ -294,6 +296,96 @@ void sew_open_bodies(OcctImpl& m, double diagonal) {
   m.sewing.bodies = m.bodies.size() - first_sewn;
 }
 
+/// Solids whose boxes touch or overlap (an assembly's parts: where they meet, their
+/// tessellations would share faces or cross, which no one solid has) are fused into their
+/// union (BRepAlgoAPI_Fuse, in parallel), which is then meshed: the faces where they meet
+/// lie inside it and go, what is left of a face keeps its body. Solids apart from all
+/// others are kept as they are, as are shells and faces. A failed union leaves the solids
+/// as they were (CadFusion::failed, and why).
+void fuse_touching_solids(OcctImpl& m, double diagonal) {
+  std::vector<std::size_t> solids;
+  std::vector<Bnd_Box> boxes;
+  for (std::size_t b = 0; b < m.bodies.size(); ++b)
+    if (m.bodies[b].kind == CadBody::Kind::solid) {
+      solids.push_back(b);
+      Bnd_Box box;
+      BRepBndLib::Add(m.body_shapes[b], box);
+      box.Enlarge(1e-6 * diagonal);
+      boxes.push_back(box);
+    }
+  std::vector<std::size_t> touching;
+  for (std::size_t i = 0; i < solids.size(); ++i)
+    for (std::size_t j = 0; j < solids.size(); ++j)
+      if (i != j && !boxes[i].IsOut(boxes[j])) {
+        touching.push_back(solids[i]);
+        break;
+      }
+  if (touching.size() < 2) return;
+  std::vector<char> fused(m.bodies.size(), 0);
+  for (std::size_t b : touching) fused[b] = 1;
+  TopTools_ListOfShape arguments, tools;
+  for (std::size_t k = 0; k < touching.size(); ++k) (k == 0 ? arguments : tools).Append(m.body_shapes[touching[k]]);
+  BRepAlgoAPI_Fuse fuse;
+  fuse.SetArguments(arguments);
+  fuse.SetTools(tools);
+  fuse.SetRunParallel(true);
+  fuse.SetNonDestructive(true);
+  fuse.Build();
+  m.fusion.solids = touching.size();
+  if (!fuse.IsDone() || fuse.HasErrors() || fuse.Shape().IsNull()) {
+    m.fusion.failed = true;
+    m.fusion.message = "BRepAlgoAPI_Fuse reported errors";
+    return;
+  }
+  const TopoDS_Shape result = fuse.Shape();
+  // Each of the union's faces, and the body of the face it comes from.
+  TopTools_DataMapOfShapeInteger body_of;
+  std::size_t changed = 0;
+  for (std::size_t f = 0; f < m.faces.size(); ++f) {
+    if (!fused[m.face_body[f]]) continue;
+    ++m.fusion.faces_before;
+    const TopoDS_Face& face = m.faces[f];
+    if (fuse.IsDeleted(face)) {
+      ++changed;
+      continue;
+    }
+    const TopTools_ListOfShape& images = fuse.Modified(face);
+    if (images.IsEmpty()) body_of.Bind(face, static_cast<Standard_Integer>(m.face_body[f]));
+    changed += !images.IsEmpty();
+    for (const TopoDS_Shape& image : images) body_of.Bind(image, static_cast<Standard_Integer>(m.face_body[f]));
+  }
+  if (changed == 0) {  // the boxes met, the solids did not: kept as they are
+    m.fusion = CadFusion{};
+    return;
+  }
+  // The faces again: the bodies not fused as they were, then the union's, in its order.
+  std::vector<TopoDS_Face> faces;
+  std::vector<std::uint32_t> face_body;
+  for (std::size_t f = 0; f < m.faces.size(); ++f)
+    if (!fused[m.face_body[f]]) faces.push_back(m.faces[f]), face_body.push_back(m.face_body[f]);
+  for (std::size_t b : touching) m.bodies[b].faces = 0;
+  TopTools_IndexedMapOfShape seen;
+  for (TopExp_Explorer e(result, TopAbs_FACE); e.More(); e.Next()) {
+    if (seen.Contains(e.Current())) continue;
+    seen.Add(e.Current());
+    const Standard_Integer* body = body_of.Seek(e.Current());
+    const std::uint32_t b = body ? static_cast<std::uint32_t>(*body) : static_cast<std::uint32_t>(touching.front());
+    faces.push_back(TopoDS::Face(e.Current()));
+    face_body.push_back(b);
+    ++m.bodies[b].faces;
+    ++m.fusion.faces_after;
+  }
+  m.faces = std::move(faces);
+  m.face_body = std::move(face_body);
+  TopoDS_Compound shape;
+  BRep_Builder builder;
+  builder.MakeCompound(shape);
+  for (std::size_t b = 0; b < m.bodies.size(); ++b)
+    if (!fused[b]) builder.Add(shape, m.body_shapes[b]);
+  builder.Add(shape, result);
+  m.shape = shape;
+}
+
 }  // namespace
 
 /// The B-rep and what works on it, behind the front's CadModel (cad_front.cpp).
@@ -337,6 +429,14 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     sew_open_bodies(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
   } catch (const Standard_Failure& e) {
     throw InputError(path, 0, std::string("OpenCASCADE failed sewing its faces: ") + e.GetMessageString());
+  }
+  try {
+    Bnd_Box rough;
+    BRepBndLib::Add(m->shape, rough);
+    fuse_touching_solids(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
+  } catch (const Standard_Failure& e) {
+    m->fusion.failed = true;
+    m->fusion.message = std::string("OpenCASCADE failed: ") + e.GetMessageString();
   }
   // Face areas (parallel: each face is its own geometry).
   m->face_area.assign(m->faces.size(), 0.0);
@@ -738,5 +838,6 @@ extern "C" void octomesh_cad_read(const std::filesystem::path& path, octomesh::C
   out.face_area = m.face_area;
   out.bounds = m.bounds;
   out.sewing = m.sewing;
+  out.fusion = m.fusion;
   out.backend = std::move(b);
 }

@@ -35,6 +35,7 @@ struct CadModel::Impl {
   std::vector<double> face_area;
   Bounds bounds;
   CadSewing sewing;
+  CadFusion fusion;
   std::unique_ptr<detail::CadBackend> backend;
 };
 

@@ -62,6 +62,7 @@ std::size_t CadModel::body_of_face(std::size_t face) const { return impl_->face_
 double CadModel::face_area(std::size_t face) const { return impl_->face_area.at(face); }
 Bounds CadModel::bounds() const { return impl_->bounds; }
 const CadSewing& CadModel::sewing() const { return impl_->sewing; }
+const CadFusion& CadModel::fusion() const { return impl_->fusion; }
 Tessellation CadModel::tessellate(const TessellationOptions& options) const {
   return impl_->backend->tessellate(options);
 }

@@ -35,6 +35,7 @@ std::size_t CadModel::body_of_face(std::size_t) const { unavailable(); }
 double CadModel::face_area(std::size_t) const { unavailable(); }
 Bounds CadModel::bounds() const { unavailable(); }
 const CadSewing& CadModel::sewing() const { unavailable(); }
+const CadFusion& CadModel::fusion() const { unavailable(); }
 Tessellation CadModel::tessellate(const TessellationOptions&) const { unavailable(); }
 
 struct CadSurface::Impl {};

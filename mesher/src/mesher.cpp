@@ -1073,6 +1073,10 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     cad = cad_input_json(model);
     cad["sewing"] = {{"faces", sewing.faces}, {"bodies", sewing.bodies}, {"free_edges", sewing.free_edges},
                      {"tolerance", sewing.tolerance}};
+    const CadFusion& fusion = model.fusion();
+    cad["fusion"] = {{"solids", fusion.solids}, {"faces_before", fusion.faces_before},
+                     {"faces_after", fusion.faces_after}, {"failed", fusion.failed}};
+    if (fusion.failed) cad["fusion"]["message"] = fusion.message;
     result.stats["sources"]["untagged"] = untagged;
     result.stats["sources"]["faces_without_output"] = faces_without_output;
     result.stats["sources"]["bodies"] = bodies;

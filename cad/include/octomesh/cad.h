@@ -50,6 +50,16 @@ struct CadSewing {
   double tolerance = 0;
 };
 
+/// Solids that touch or overlap, fused into their union before tessellating (the faces
+/// where they meet lie inside it and go; what is left of a face keeps its body).
+struct CadFusion {
+  std::size_t solids = 0;          ///< solids that went into the union (0: none fused)
+  std::size_t faces_before = 0;    ///< their faces before it
+  std::size_t faces_after = 0;     ///< the union's faces
+  bool failed = false;             ///< OpenCASCADE's union failed: the solids kept as they were
+  std::string message;             ///< why, when it failed
+};
+
 struct TessellationOptions {
   /// Largest distance of a triangle from its face (absolute, in the model's
   /// coordinates); must be > 0.
@@ -101,6 +111,7 @@ class CadModel {
   /// The face's area (exact, from its surface).
   double face_area(std::size_t face) const;
   const CadSewing& sewing() const;
+  const CadFusion& fusion() const;
   /// Bounding box of the B-rep (tight: from the faces' geometry, not control
   /// points).
   Bounds bounds() const;
