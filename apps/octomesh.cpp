@@ -82,7 +82,7 @@ struct MeshArgs {
   std::string input, output, mesh_lines, stats_file, method = "dc", progress = "auto";
   octomesh::MeshOptions options;  // filled by the parser, except what needs a file (mesh lines)
   bool check = false;
-  std::string report, vdb;
+  std::string report, vdb, tessellation;
   double band = 3;
   std::vector<std::string> require;
   double memory_limit_gb = 0;  // 0: 80% of the machine's (or the cgroup's) memory
@@ -177,7 +177,7 @@ bool same_file(const std::string& a, const std::string& b) {
 }
 
 int run_mesh(MeshArgs& args) {
-  for (const std::string& out : {args.output, args.stats_file, args.vdb, args.report,
+  for (const std::string& out : {args.output, args.stats_file, args.vdb, args.report, args.tessellation,
                                  args.report.empty() ? std::string() : octomesh::app::json_path_for(args.report)})
     if (!out.empty() && same_file(args.input, out)) {
       std::fprintf(stderr, "octomesh: the output %s is the input file; refusing to overwrite it\n", out.c_str());
@@ -196,6 +196,20 @@ int run_mesh(MeshArgs& args) {
   // Requirements and options are checked before any work, so a typo costs nothing.
   const bool vdb_input = std::filesystem::path(args.input).extension() == ".vdb";
   const bool cad_input = octomesh::is_cad_path(args.input);
+  if (!args.tessellation.empty()) {
+    if (!cad_input) {
+      std::fprintf(stderr, "octomesh: --tessellation writes a CAD input's tessellation; %s is not a CAD file\n",
+                   args.input.c_str());
+      return usage;
+    }
+    try {
+      octomesh::format_of(args.tessellation);
+    } catch (const octomesh::InputError&) {
+      std::fprintf(stderr, "octomesh: %s: unknown format for the tessellation (use .obj, .ply, .stl or .off)\n",
+                   args.tessellation.c_str());
+      return usage;
+    }
+  }
   const auto requirements = octomesh::parse_requirements(args.require, !vdb_input, true);
   octomesh::MeshOptions& o = args.options;
   o.method = args.method == "dmc" ? octomesh::Method::dmc : args.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
@@ -260,6 +274,11 @@ int run_mesh(MeshArgs& args) {
   }
   printer.report("write", 0, 1);
   const std::optional<octomesh::FaceData> tags = face_data(result, cad ? &*cad : nullptr);
+  // The tessellation first: a failure there leaves the output as it was too.
+  if (!args.tessellation.empty()) {
+    octomesh::write_mesh(args.tessellation, in.mesh);
+    stats["tessellation"]["file"] = args.tessellation;
+  }
   octomesh::write_mesh(args.output, result.mesh, tags ? &*tags : nullptr);
   const double write_seconds = lap();
   printer.report("write", 1, 1);
@@ -690,6 +709,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(1.0, 64.0));
   mesh->add_option("--report", m.report, "write an HTML report (and its JSON beside it); implies --check");
+  mesh->add_option("--tessellation", m.tessellation,
+                   "CAD input: also write the tessellation that was meshed (.obj, .ply, .stl or .off)");
   mesh->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
   mesh->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
       ->delimiter(',');

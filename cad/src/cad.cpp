@@ -438,8 +438,11 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     m->fusion.failed = true;
     m->fusion.message = std::string("OpenCASCADE failed: ") + e.GetMessageString();
   }
-  // Face areas (parallel: each face is its own geometry).
+  // Face areas and the faces' tight boxes, in parallel: each face is its own geometry (the
+  // tight box of a B-spline face is an optimisation over its surface: 0.65 s for the
+  // shape of step/linkrods.step at once).
   m->face_area.assign(m->faces.size(), 0.0);
+  std::vector<Bnd_Box> face_box(m->faces.size());
   tbb::parallel_for(std::size_t(0), m->faces.size(), [&](std::size_t f) {
     try {
       GProp_GProps props;
@@ -448,9 +451,15 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     } catch (const Standard_Failure&) {
       m->face_area[f] = std::numeric_limits<double>::quiet_NaN();
     }
+    try {
+      BRepBndLib::AddOptimal(m->faces[f], face_box[f], false, false);
+    } catch (const Standard_Failure&) {
+      face_box[f].SetVoid();
+      BRepBndLib::Add(m->faces[f], face_box[f]);  // from the control points
+    }
   });
   Bnd_Box box;
-  BRepBndLib::AddOptimal(m->shape, box, false, false);
+  for (const Bnd_Box& b : face_box) box.Add(b);
   if (box.IsVoid()) throw InputError(path, 0, "the file's faces have no extent");
   double x0, y0, z0, x1, y1, z1;
   box.Get(x0, y0, z0, x1, y1, z1);
