@@ -348,6 +348,22 @@ TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {
     if (line.rfind("g ", 0) == 0) groups.insert(line.substr(2));
   EXPECT_EQ(groups.size(), 6u);
   EXPECT_EQ(groups.count("solid_1:face_0"), 1u);
+  // --tessellation writes what was meshed: the box's 12 triangles, closed, on its faces;
+  // on a mesh input it is a usage error.
+  const auto tess = dir / "tess.stl";
+  ASSERT_EQ(std::system((bin + " mesh " + in.string() + " -o " + ply.string() + " --resolution 16 -q --tessellation " +
+                         tess.string())
+                            .c_str()),
+            0);
+  const TriangleMesh t = read_mesh(tess).mesh;
+  EXPECT_EQ(t.triangle_count(), 12u);
+  expect_clean_solid(t, 2);
+  const auto none = dir / "none.stl";
+  EXPECT_NE(std::system((bin + " mesh " + tess.string() + " -o " + obj.string() + " -q --tessellation " + none.string() +
+                         " 2>/dev/null")
+                            .c_str()),
+            0);
+  EXPECT_FALSE(std::filesystem::exists(none));
   // The report shows the output coloured by B-rep face.
   const auto html = dir / "box.html";
   ASSERT_EQ(std::system(
