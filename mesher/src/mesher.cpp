@@ -870,6 +870,9 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   if (!inward) o.frame.padding += static_cast<int>(std::ceil(distance / h)) + 1;
   o.refine.max_error = 0;
   o.refine.offset = distance;
+  // One accuracy knob, as for the input itself: the leaves follow the offset within the
+  // tolerance (their tangent planes within half of it from their vertices).
+  o.octree.tolerance = 0.5 * (options.tolerance_absolute > 0 ? options.tolerance_absolute : options.tolerance * h);
   const Frame frame = make_frame(input, o);
   // Before any of it: the intervals (two copies), the crossings of about twice the
   // input's area (the offset's two sides of a sheet) and what follows sampling.

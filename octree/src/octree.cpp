@@ -356,8 +356,17 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options) {
     // With a vertex per leaf it stands for the whole leaf: a sheet that only clips the node (its
     // fit leaves the box) would give the leaf's air the surface's state and bridge its
     // neighbours through it.
-    const bool one_sheet = safe && !((closed.cone.half > max_half && rms > tol) || rms > max_rms) &&
-                           !(per_leaf && sol.on_boundary);
+    bool fits = !((closed.cone.half > max_half && rms > tol) || rms > max_rms);
+    if (options.tolerance > 0 && safe) {
+      // The tolerance rule (an offset's): every crossing's tangent plane within the
+      // tolerance of the vertex the leaf will have.
+      const Vec3 v = options.place ? options.place(sol.point, box) : sol.point;
+      fits = true;
+      grid.for_each_crossing(origin, {origin[0] + s, origin[1] + s, origin[2] + s}, [&](const Vec3& x, const Vec3& nn) {
+        fits = fits && std::abs(nn.dot(v - x)) <= options.tolerance;
+      });
+    }
+    const bool one_sheet = safe && fits && !(per_leaf && sol.on_boundary);
     if (!one_sheet) {
       if (!per_leaf) return sum;
       seen.clear();

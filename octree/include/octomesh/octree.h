@@ -46,7 +46,10 @@ struct OctreeOptions {
   /// small hole or step the feature's depth, on a crease or corner zero: the leaf's
   /// triangles stay near the input where one vertex can follow it, and a feature of any
   /// size splits the nodes around it. 0: max_residual_cells target cells. (angle, error
-  /// and max_residual_cells are the bottom-up build's rule.)
+  /// and max_residual_cells are the bottom-up build's rule.) Bottom-up, when > 0 (an
+  /// offset's Hermite data, exact on the offset): it replaces that rule; a node merges when
+  /// every crossing's tangent plane in its closed box passes within this distance of the
+  /// vertex it would have (after `place`).
   double tolerance = 0;
   /// Top-down: refining below the target cell for what the corners cannot see may add at
   /// most this many nodes per node at the target cell's level; a level that would exceed
