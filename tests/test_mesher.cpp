@@ -321,6 +321,40 @@ TEST(Offset, ASquareSheetBecomesARoundedSlabAtTheDistance) {
   }
 }
 
+// An offset follows --tolerance as a mesh does: the offset of a tiny triangle is a ball of
+// radius D, its vertices on the ball and its triangles' centroids within the tolerance
+// inside it (a chord's depth); a looser tolerance takes fewer triangles.
+TEST(Offset, TheTolerancePlacesTheOffsetWithinItOfTheExactOffset) {
+  TriangleMesh dot;
+  dot.xyz = {0, 0, 0, 1e-6, 0, 0, 0, 1e-6, 0};
+  dot.tri = {0, 1, 2};
+  const double h = 0.05, D = 0.5;  // ten cells
+  std::size_t triangles[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    const double t = k == 0 ? 0.1 : 0.5;  // in cells
+    SCOPED_TRACE(t);
+    MeshOptions o;
+    o.frame.voxel_size = h;
+    o.offset_absolute = D;
+    o.tolerance = t;
+    const MeshResult r = mesh(dot, o);
+    expect_closed_solid(r.mesh, 1);
+    triangles[k] = r.mesh.triangle_count();
+    const Vec3 c(1e-6 / 3, 1e-6 / 3, 0);
+    double vertex_off = 0, deepest = 0;
+    for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v)
+      vertex_off = std::max(vertex_off, std::abs((Vec3(&r.mesh.xyz[3 * v]) - c).norm() - D));
+    for (std::size_t f = 0; f < r.mesh.triangle_count(); ++f) {
+      Vec3 m = Vec3::Zero();
+      for (int j = 0; j < 3; ++j) m += Vec3(&r.mesh.xyz[3 * r.mesh.tri[3 * f + j]]) / 3;
+      deepest = std::max(deepest, D - (m - c).norm());
+    }
+    EXPECT_LE(vertex_off, 1e-3 * h);  // on the ball, to the dot's size
+    EXPECT_LE(deepest, t * h);
+  }
+  EXPECT_LT(triangles[1], triangles[0]);
+}
+
 // A closed cube's offset is the rounded cube about it, one surface: the shell's inside is
 // filled before contouring. Its volume is the Minkowski sum's, a^3 + 6 a^2 D + 3 pi a D^2 +
 // 4/3 pi D^3, and every vertex lies within a cell of distance D from the cube.
