@@ -177,6 +177,26 @@ TEST(Cad, TouchingSolidsOfAnAssemblyAreFusedIntoTheirUnion) {
   EXPECT_EQ(r.stats["input"]["cad"]["fusion"]["solids"], 2);
 }
 
+// The tessellation's size is predicted before BRepMesh runs (for the memory check): on a
+// box and a cylinder, at deflections over two orders of magnitude, within 2x of the count
+// (and the count grows as the deflection shrinks, as the prediction does).
+TEST(Cad, TheTessellationsSizeIsPredictedFromTheFaces) {
+  test::TempDir dir;
+  const auto box = dir / "box.brep";
+  ASSERT_TRUE(BRepTools::Write(BRepPrimAPI_MakeBox(10, 20, 30).Shape(), box.c_str()));
+  const CadModel b = CadModel::read(box);
+  const CadModel c = cylinder(dir, 5, 12);
+  for (const CadModel* model : {&b, &c})
+    for (const double d : {0.5, 0.05, 0.005}) {
+      TessellationOptions o;
+      o.deflection = d;
+      const double predicted = static_cast<double>(model->predict_triangles(o));
+      const double actual = static_cast<double>(model->tessellate(o).mesh.triangle_count());
+      EXPECT_GE(predicted, 0.5 * actual) << d << ": " << actual;
+      EXPECT_LE(predicted, 2.0 * actual) << d << ": " << actual;
+    }
+}
+
 TEST(Cad, ACylinderMadeWithOcctIsTaggedByItsNearestFace) {
   test::TempDir dir;
   const double R = 5, H = 12;

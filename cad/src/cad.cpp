@@ -12,6 +12,7 @@
 #include <BRepBndLib.hxx>
 #include <BRepBuilderAPI_Sewing.hxx>
 #include <BRepGProp.hxx>
+#include <BRepLProp_SLProps.hxx>
 #include <BRepMesh_IncrementalMesh.hxx>
 #include <BRepTools.hxx>
 #include <BRepTopAdaptor_FClass2d.hxx>
@@ -393,6 +394,7 @@ class OcctBackend final : public detail::CadBackend {
  public:
   OcctImpl m;
   Tessellation tessellate(const TessellationOptions& o) const override;
+  std::size_t predict_triangles(const TessellationOptions& o) const override;
   std::unique_ptr<ExactSurface> surface(const Tessellation& t) const override;
 };
 
@@ -470,6 +472,73 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
                        "infinite surface?)");
   m->bounds = Bounds{{x0, y0, z0}, {x1, y1, z1}};
   return backend;
+}
+
+std::size_t OcctBackend::predict_triangles(const TessellationOptions& o) const {
+  // The length of a triangle's side where the deflection and the angle allow it on a
+  // curvature k: a chord of sagitta d has length sqrt(8 d / k); a side turning by the angle,
+  // angle / k.
+  auto side = [&](double k) {
+    return k > 0 ? std::min(std::sqrt(8 * o.deflection / k), o.angle / k) : std::numeric_limits<double>::infinity();
+  };
+  std::vector<double> count(m.faces.size(), 0.0);
+  tbb::parallel_for(std::size_t(0), m.faces.size(), [&](std::size_t f) {
+    const TopoDS_Face& face = m.faces[f];
+    try {
+      // The face's curvature on a 5 x 5 grid of its parameter box: each sample stands for
+      // a 25th of its area, tessellated at the side its largest principal curvature allows.
+      // Cylinders and cones are strips along their straight lines: the side across them is
+      // their extent.
+      BRepAdaptor_Surface surface(face);
+      Standard_Real u0, u1, v0, v1;
+      BRepTools::UVBounds(face, u0, u1, v0, v1);
+      double inside = 0, k_face = 0;
+      const GeomAbs_SurfaceType type = surface.GetType();
+      const bool ruled = type == GeomAbs_Cylinder || type == GeomAbs_Cone;
+      Bnd_Box box;
+      BRepBndLib::Add(face, box);
+      const double extent = box.IsVoid() ? 0 : std::sqrt(box.SquareExtent());
+      if (type != GeomAbs_Plane) {
+        BRepLProp_SLProps props(surface, 2, 1e-9);
+        for (int i = 0; i < 5; ++i)
+          for (int j = 0; j < 5; ++j) {
+            props.SetParameters(u0 + (u1 - u0) * (i + 0.5) / 5, v0 + (v1 - v0) * (j + 0.5) / 5);
+            if (!props.IsCurvatureDefined()) continue;
+            const double k = std::max(std::abs(props.MaxCurvature()), std::abs(props.MinCurvature()));
+            k_face = std::max(k_face, k);
+            const double l = side(k);
+            if (!std::isfinite(l)) continue;
+            // sqrt(3)/4 l^2 each, or l by the extent for two along a strip
+            inside += ruled ? 2 * m.face_area[f] / 25 / (l * std::max(extent, l)) : m.face_area[f] / 25 / (0.433 * l * l);
+          }
+      }
+      const double L = side(k_face);
+      // Its edges' segments, each at its curve's curvature (at its middle) or the face's.
+      double boundary = 0;
+      for (TopExp_Explorer e(face, TopAbs_EDGE); e.More(); e.Next()) {
+        const TopoDS_Edge& edge = TopoDS::Edge(e.Current());
+        if (BRep_Tool::Degenerated(edge)) continue;
+        BRepAdaptor_Curve curve(edge);
+        const double length = GCPnts_AbscissaPoint::Length(curve);
+        double ke = 0;
+        if (curve.GetType() != GeomAbs_Line) {
+          gp_Pnt p;
+          gp_Vec d1, d2;
+          curve.D2(0.5 * (curve.FirstParameter() + curve.LastParameter()), p, d1, d2);
+          const double speed = d1.Magnitude();
+          if (speed > 0) ke = d1.Crossed(d2).Magnitude() / (speed * speed * speed);
+        }
+        boundary += std::max(1.0, std::ceil(length / std::min(L, side(ke))));
+      }
+      // A flat face is a fan of its boundary.
+      count[f] = inside + boundary;
+    } catch (const Standard_Failure&) {
+      count[f] = 0;
+    }
+  });
+  double total = 0;
+  for (const double c : count) total += std::isfinite(c) ? c : 0;
+  return static_cast<std::size_t>(total);
 }
 
 Tessellation OcctBackend::tessellate(const TessellationOptions& o) const {

@@ -20,6 +20,7 @@ class CadBackend {
  public:
   virtual ~CadBackend() = default;
   virtual Tessellation tessellate(const TessellationOptions& options) const = 0;
+  virtual std::size_t predict_triangles(const TessellationOptions& options) const = 0;
   /// CadSurface's distances, samples and sharp edges (the tessellation must outlive it).
   virtual std::unique_ptr<ExactSurface> surface(const Tessellation& tessellation) const = 0;
 };

@@ -63,6 +63,9 @@ double CadModel::face_area(std::size_t face) const { return impl_->face_area.at(
 Bounds CadModel::bounds() const { return impl_->bounds; }
 const CadSewing& CadModel::sewing() const { return impl_->sewing; }
 const CadFusion& CadModel::fusion() const { return impl_->fusion; }
+std::size_t CadModel::predict_triangles(const TessellationOptions& options) const {
+  return impl_->backend->predict_triangles(options);
+}
 Tessellation CadModel::tessellate(const TessellationOptions& options) const {
   return impl_->backend->tessellate(options);
 }

@@ -37,6 +37,7 @@ Bounds CadModel::bounds() const { unavailable(); }
 const CadSewing& CadModel::sewing() const { unavailable(); }
 const CadFusion& CadModel::fusion() const { unavailable(); }
 Tessellation CadModel::tessellate(const TessellationOptions&) const { unavailable(); }
+std::size_t CadModel::predict_triangles(const TessellationOptions&) const { unavailable(); }
 
 struct CadSurface::Impl {};
 CadSurface::CadSurface(const CadModel&, const Tessellation&) { unavailable(); }

@@ -1000,6 +1000,16 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     to.deflection = o.cad.deflection_absolute > 0 ? o.cad.deflection_absolute : o.cad.deflection * h;
     to.angle = o.cad.angle * M_PI / 180;
     to.parallel = o.threads != 1;
+    // Before BRepMesh runs: its triangles as predicted from the faces, each with its
+    // vertex (about half a vertex per triangle), parameters and face tag, and twice that
+    // for BRepMesh's own structures while it works.
+    const std::size_t predicted = model.predict_triangles(to);
+    constexpr double tessellation_bytes_per_triangle = 3 * 4 + 1.5 * 8 * 3 / 3 + 6 * 8 + 4;
+    {
+      char what[120];
+      std::snprintf(what, sizeof what, "the tessellation (about %zu triangles, predicted from the faces)", predicted);
+      detail::check_memory(memory_limit(o), 3 * tessellation_bytes_per_triangle * static_cast<double>(predicted), what);
+    }
     Tessellation t = model.tessellate(to);
     if (t.mesh.tri.empty())
       throw InputError(model.path(), 0, "no face of the model could be tessellated (" + std::to_string(t.faces_without_triangles) + " faces)");
@@ -1014,6 +1024,7 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
                                     {"deflection_cells", to.deflection / h},
                                     {"angle_degrees", o.cad.angle},
                                     {"triangles", t.mesh.triangle_count()},
+                                    {"predicted_triangles", predicted},
                                     {"vertices", t.mesh.vertex_count()},
                                     {"faces_without_triangles", t.faces_without_triangles},
                                     {"bytes", bytes}};

@@ -119,6 +119,12 @@ class CadModel {
   /// Tessellates every face (BRepMesh, replacing any triangulation the file
   /// held). Not thread-safe against another tessellate() of the same model.
   Tessellation tessellate(const TessellationOptions& options) const;
+  /// About how many triangles tessellate() makes with these options, without tessellating
+  /// (for the memory check before it): from each face's area and its curvature on a grid of
+  /// its parameters (cylinders and cones as strips), and its edges' lengths and curvatures.
+  /// On OpenCASCADE's sample parts at N = 256 and 1024: 0.5-2.2x the count on most, 0.15x
+  /// on the screw, 4.9x on the table.
+  std::size_t predict_triangles(const TessellationOptions& options) const;
 
   struct Impl;
 
