@@ -675,8 +675,9 @@ int main(int argc, char** argv) {
           [&m](const std::string& text) {
             cells_or_absolute("--tolerance", text, m.options.tolerance, m.options.tolerance_absolute);
           },
-          "top-down: the Hausdorff distance the output may have, in cells (default 0.5), or in the model's units "
-          "with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's planes pass within half of it")
+          "top-down and --offset: the Hausdorff distance the output may have, in cells (default 0.5), or in the "
+          "model's units with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's (the offset's) "
+          "planes pass within half of it")
       ->type_name("T");
   mesh->add_option_function<std::string>(
           "--offset",

@@ -68,8 +68,10 @@ struct MeshOptions {
   /// Top-down: the Hausdorff distance the output may have, in cells (tolerance_absolute > 0:
   /// in the model's units instead). A node is a leaf once every input piece's plane passes
   /// within half of it of the leaf's vertex, and the contouring's rounds split leaves whose
-  /// triangles stray farther than it (refine.max_error = 0 turns those off). The
-  /// bottom-up build keeps its own rule (octree.angle, octree.error, refine.max_error).
+  /// triangles stray farther than it (refine.max_error = 0 turns those off). An offset's
+  /// leaves follow it too (the offset's tangent planes within half of it). The
+  /// bottom-up build of a mesh keeps its own rule (octree.angle, octree.error,
+  /// refine.max_error).
   double tolerance = 0.5;
   double tolerance_absolute = 0;
   /// Open input: close each simple loop of boundary edges with a patch of the input's own
