@@ -425,17 +425,18 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     throw InputError(path, 0, std::string("OpenCASCADE failed reading it: ") + e.GetMessageString());
   }
   if (m->faces.empty()) throw InputError(path, 0, "the file holds no face (no solid, shell or surface to mesh)");
+  // The model's size, from its control points, for the sewing's and the fusion's tolerances.
+  double diagonal = 0;
   try {
     Bnd_Box rough;
     BRepBndLib::Add(m->shape, rough);
-    sew_open_bodies(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
+    diagonal = rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent());
+    sew_open_bodies(*m, diagonal);
   } catch (const Standard_Failure& e) {
     throw InputError(path, 0, std::string("OpenCASCADE failed sewing its faces: ") + e.GetMessageString());
   }
   try {
-    Bnd_Box rough;
-    BRepBndLib::Add(m->shape, rough);
-    fuse_touching_solids(*m, rough.IsVoid() ? 0.0 : std::sqrt(rough.SquareExtent()));
+    fuse_touching_solids(*m, diagonal);
   } catch (const Standard_Failure& e) {
     m->fusion.failed = true;
     m->fusion.message = std::string("OpenCASCADE failed: ") + e.GetMessageString();
@@ -495,9 +496,12 @@ std::size_t OcctBackend::predict_triangles(const TessellationOptions& o) const {
       double inside = 0, k_face = 0;
       const GeomAbs_SurfaceType type = surface.GetType();
       const bool ruled = type == GeomAbs_Cylinder || type == GeomAbs_Cone;
-      Bnd_Box box;
-      BRepBndLib::Add(face, box);
-      const double extent = box.IsVoid() ? 0 : std::sqrt(box.SquareExtent());
+      double extent = 0;
+      if (ruled) {
+        Bnd_Box box;
+        BRepBndLib::Add(face, box);
+        extent = box.IsVoid() ? 0 : std::sqrt(box.SquareExtent());
+      }
       if (type != GeomAbs_Plane) {
         BRepLProp_SLProps props(surface, 2, 1e-9);
         for (int i = 0; i < 5; ++i)

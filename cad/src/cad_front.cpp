@@ -1,9 +1,8 @@
 // CadModel and CadSurface in a build with OpenCASCADE: the work is done by the module
 // that links it (cad.cpp), loaded on first use.
-#include <dlfcn.h>
-
 #include <mutex>
 
+#include "octomesh/module.h"
 #include "cad_backend.h"
 #include "octomesh/io.h"
 
@@ -19,16 +18,8 @@ ReadFn module_read(std::string* why) {
   static ReadFn read = nullptr;
   static std::string error;
   std::call_once(once, [] {
-    const char* env = std::getenv("OCTOMESH_CAD_MODULE");
-    const std::string file = env && *env ? env : OCTOMESH_CAD_MODULE_PATH;
-    void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (!handle) {
-      const char* e = dlerror();
-      error = "cannot load " + file + (e ? std::string(": ") + e : std::string());
-      return;
-    }
-    read = reinterpret_cast<ReadFn>(dlsym(handle, "octomesh_cad_read"));
-    if (!read) error = file + " has no octomesh_cad_read";
+    read = reinterpret_cast<ReadFn>(
+        detail::module_symbol("OCTOMESH_CAD_MODULE", OCTOMESH_CAD_MODULE_PATH, "octomesh_cad_read", error));
   });
   if (!read && why) *why = error;
   return read;

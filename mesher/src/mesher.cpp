@@ -1004,7 +1004,10 @@ MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const Run
     // vertex (about half a vertex per triangle), parameters and face tag, and twice that
     // for BRepMesh's own structures while it works.
     const std::size_t predicted = model.predict_triangles(to);
-    constexpr double tessellation_bytes_per_triangle = 3 * 4 + 1.5 * 8 * 3 / 3 + 6 * 8 + 4;
+    constexpr double tessellation_bytes_per_triangle = 3 * sizeof(std::uint32_t)       // corners
+                                                       + 0.5 * 3 * sizeof(double)      // half a vertex
+                                                       + 6 * sizeof(double)            // parameters
+                                                       + sizeof(std::uint32_t);        // face tag
     {
       char what[120];
       std::snprintf(what, sizeof what, "the tessellation (about %zu triangles, predicted from the faces)", predicted);

@@ -1,10 +1,8 @@
 // LevelSet and its free functions: the work is done by the module that links OpenVDB
 // (vdb.cpp), loaded on first use.
-#include <dlfcn.h>
-
-#include <cstdlib>
 #include <mutex>
 
+#include "octomesh/module.h"
 #include "vdb_backend.h"
 
 namespace octomesh {
@@ -17,21 +15,10 @@ const detail::VdbModule& vdb_module() {
   static const detail::VdbModule* module = nullptr;
   static std::string error;
   std::call_once(once, [] {
-    const char* env = std::getenv("OCTOMESH_VDB_MODULE");
-    const std::string file = env && *env ? env : OCTOMESH_VDB_MODULE_PATH;
-    void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (!handle) {
-      const char* e = dlerror();
-      error = "cannot load " + file + (e ? std::string(": ") + e : std::string());
-      return;
-    }
     using EntryFn = const detail::VdbModule* (*)();
-    const auto entry = reinterpret_cast<EntryFn>(dlsym(handle, "octomesh_vdb_module"));
-    if (!entry) {
-      error = file + " has no octomesh_vdb_module";
-      return;
-    }
-    module = entry();
+    const auto entry = reinterpret_cast<EntryFn>(
+        detail::module_symbol("OCTOMESH_VDB_MODULE", OCTOMESH_VDB_MODULE_PATH, "octomesh_vdb_module", error));
+    if (entry) module = entry();
   });
   if (!module) throw VdbError("level sets (OpenVDB) are not available: " + error, ErrorKind::internal);
   return *module;
