@@ -677,8 +677,12 @@ TEST(Cli, LostPartsAreReportedOnStderrEvenWhenQuiet) {
   const CliRun fine = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 -q");
   EXPECT_EQ(fine.code, 0);
   EXPECT_EQ(fine.output, "");
-  // Vertices at one position (DMC's): said too.
-  const CliRun dmc = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 --method dmc -q");
+  // DMC's output used to hold vertices at one position (said on stderr); its repair now
+  // moves them apart, and the stats count none.
+  const CliRun dmc = octomesh_cli("mesh " + rocket + " -o " + q(d / "r.obj") + " --resolution 128 --method dmc -q --stats " +
+                                  q(d / "s.json"));
   EXPECT_EQ(dmc.code, 0);
-  EXPECT_NE(dmc.output.find("output vertices lie at the position of another"), std::string::npos) << dmc.output;
+  EXPECT_EQ(dmc.output.find("output vertices lie at the position of another"), std::string::npos) << dmc.output;
+  std::ifstream f(d / "s.json");
+  EXPECT_EQ(nlohmann::json::parse(f)["output"]["coincident_vertices"], 0) << dmc.output;
 }

@@ -10,6 +10,7 @@
 #include "box_checks.h"
 #include "collapse.h"
 #include "mesh_checks.h"
+#include "octomesh/check.h"
 #include "octomesh/contour.h"
 #include "octomesh/solid.h"
 #include "shapes.h"
@@ -234,6 +235,47 @@ TEST_P(DmcModels, IsClosedTwoManifoldWithTheRightTopologyAndVolume) {
   test::expect_closed_surface(m, c.euler, signed_volume(s.mesh), c.volume_tolerance);
 }
 
+/// The repair as the mesher runs it: verify/'s exact tests.
+RepairOptions exact_repair() {
+  RepairOptions r;
+  r.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  r.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
+    return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
+  };
+  return r;
+}
+
+// As a user's tools judge it: welded by position (check_mesh), the same closed 2-manifold
+// with the input's Euler characteristic, no vertex at another's position, no degenerate
+// face, and the exact test's intersecting pairs cut to none on the models whose folds the
+// local operations undo (the rest: bench/dmc-set, a handful left on smooth models).
+TEST_P(DmcModels, RepairedIsATwoManifoldByPositionWithoutIntersections) {
+  const DmcCase c = GetParam();
+  const auto s = sampled(c);
+  DmcOptions o;
+  o.repair = exact_repair();
+  DmcStats st;
+  const Octree tree = build_dmc_octree(s.grid, *s.scene, {}, o, &st);
+  const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene, o, &st);
+  const MeshCheck k = check_mesh(m);
+  EXPECT_TRUE(k.closed && k.manifold && k.oriented) << k.nonmanifold_edges << " " << k.nonmanifold_vertices;
+  EXPECT_EQ(k.nonmanifold_vertices, 0u);
+  EXPECT_EQ(k.welded_vertices, 0u);
+  EXPECT_EQ(k.degenerate_faces, 0u);
+  EXPECT_EQ(k.euler, c.euler);
+  EXPECT_EQ(k.self_intersecting_pairs, st.repair.pairs);
+  EXPECT_LE(st.repair.pairs, st.repair.first_pairs);
+  const std::string name = c.file;
+  const bool some_left = (name == "sphere.stl" && c.resolution == 101) || (name == "torus.stl" && c.resolution == 128) ||
+                         (name == "nested_spheres.stl" && c.resolution == 128);  // 2, 8 and 2 pairs left
+  if (!some_left) {
+    EXPECT_EQ(k.self_intersecting_pairs, 0u) << "of " << st.repair.first_pairs << " before the repair";
+  }
+  std::printf("%s at %d: %zu pairs -> %zu\n", c.file, c.resolution, st.repair.first_pairs, st.repair.pairs);
+}
+
 INSTANTIATE_TEST_SUITE_P(Models, DmcModels,
                          ::testing::Values(DmcCase{"cube.stl", 50, 2, 0.01}, DmcCase{"sphere.stl", 64, 2, 0.03},
                                            DmcCase{"sphere.stl", 101, 2, 0.03}, DmcCase{"torus.stl", 64, 0, 0.03},
@@ -444,4 +486,70 @@ TEST(ManifoldRepair, ShortEdgesCollapseAndTheSurfaceStaysClosed) {
   EXPECT_TRUE(t.closed_manifold());
   EXPECT_EQ(t.euler(), 2);
   EXPECT_NEAR(test::volume(m), 1.0, 1e-6);
+}
+
+namespace {
+
+double distance_to_sphere(const TriangleMesh& m, std::size_t v, const Vec3& c, double r) {
+  const auto p = m.vertex(v);
+  return std::abs((Vec3(p[0], p[1], p[2]) - c).norm() - r);
+}
+
+}  // namespace
+
+TEST(RepairSurface, AFoldedFanIsUnfoldedAndTheSurfaceStaysClosed) {
+  // A sphere with one vertex pushed past its neighbour: its fan folds over the triangles
+  // beyond it.
+  TriangleMesh m = test::make_sphere(Vec3::Zero(), 1, 24, 12);
+  const std::uint32_t v = 1 + 5 * 24 + 7, w = v + 1;  // row 6, columns 7 and 8
+  Vec3 pv(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]), pw(m.xyz[3 * w], m.xyz[3 * w + 1], m.xyz[3 * w + 2]);
+  const Vec3 q = (pv + 1.6 * (pw - pv)).normalized();
+  for (int a = 0; a < 3; ++a) m.xyz[3 * v + a] = q[a];
+  const RepairOptions o = exact_repair();
+  ASSERT_GT(o.intersections(m, std::vector<std::uint8_t>(m.triangle_count(), 1)).size(), 0u);
+  RepairStats st;
+  repair_surface(m, o, &st);
+  const MeshCheck k = check_mesh(m);
+  EXPECT_GT(st.first_pairs, 0u);
+  EXPECT_EQ(st.pairs, 0u);
+  EXPECT_EQ(k.self_intersecting_pairs, 0u);
+  EXPECT_TRUE(k.closed && k.manifold && k.oriented);
+  EXPECT_EQ(k.euler, 2);
+  // Points only move onto vertices or towards their neighbours: all stay near the sphere
+  // (a chord of this sphere lies within 0.035 of it).
+  for (std::size_t u = 0; u < m.vertex_count(); ++u) EXPECT_LT(distance_to_sphere(m, u, Vec3::Zero(), 1), 0.035);
+}
+
+TEST(RepairSurface, SpheresTouchingAtAPointAreApartByPosition) {
+  // Two spheres whose poles meet, one vertex each at the same point: welded by position a
+  // non-manifold vertex; repaired, two closed spheres apart.
+  const TriangleMesh a = test::make_sphere(Vec3::Zero(), 1);
+  TriangleMesh b = test::make_sphere(Vec3(0, 0, 2), 1);
+  const std::size_t south = b.vertex_count() - 1;  // exactly a's north pole (sin(pi) is not 0)
+  b.xyz[3 * south] = b.xyz[3 * south + 1] = 0;
+  b.xyz[3 * south + 2] = 1;
+  TriangleMesh m = test::joined(a, b);
+  CheckOptions topology_only;
+  topology_only.self_intersections = false;
+  const MeshCheck before = check_mesh(m, topology_only);
+  ASSERT_EQ(before.welded_vertices, 1u);
+  RepairStats st;
+  repair_surface(m, exact_repair(), &st);
+  EXPECT_EQ(st.separated, 2u);
+  const MeshCheck k = check_mesh(m);
+  EXPECT_EQ(k.welded_vertices, 0u);
+  EXPECT_EQ(k.nonmanifold_vertices, 0u);
+  EXPECT_TRUE(k.closed && k.manifold && k.oriented);
+  EXPECT_EQ(k.components, 2u);
+  EXPECT_EQ(k.euler, 4);
+  EXPECT_EQ(k.self_intersecting_pairs, 0u);
+  // The two poles moved into their own spheres, by a small fraction of an edge.
+  double gap = 1e300;
+  for (std::size_t u = 0; u < m.vertex_count(); ++u)
+    for (std::size_t t = u + 1; t < m.vertex_count(); ++t) {
+      const auto p = m.vertex(u), r = m.vertex(t);
+      gap = std::min(gap, std::hypot(p[0] - r[0], p[1] - r[1], p[2] - r[2]));
+    }
+  EXPECT_GT(gap, 0);
+  EXPECT_LT(gap, 0.01);
 }

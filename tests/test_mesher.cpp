@@ -734,19 +734,19 @@ namespace {
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
   MeshOptions o;
   o.frame.resolution = 128;
-  o.method = Method::dmc;  // DMC leaves vertices at one position under two indices (issue 19)
+  // DMC used to leave vertices at one position under two indices (issue 19); its repair
+  // now moves them apart, so the output is the same 2-manifold welded by position.
   CheckOptions topology_only;
   topology_only.self_intersections = false;
-  const MeshResult dmc = mesh(test::model("bracket.stl"), o);
-  const std::size_t coincident = dmc.stats["output"]["coincident_vertices"].get<std::size_t>();
-  EXPECT_GT(coincident, 0u);
-  EXPECT_EQ(coincident, check_mesh(dmc.mesh, topology_only).welded_vertices);
-  o.method = Method::dc;
-  const MeshResult dc = mesh(test::model("bracket.stl"), o);
-  EXPECT_EQ(dc.stats["output"]["coincident_vertices"].get<std::size_t>(), 0u);
-  const MeshCheck c = check_mesh(dc.mesh, topology_only);
-  EXPECT_EQ(c.welded_vertices, 0u);
-  EXPECT_TRUE(c.manifold && c.closed);
+  for (Method m : {Method::dmc, Method::dc}) {
+    o.method = m;
+    const MeshResult r = mesh(test::model("bracket.stl"), o);
+    const std::size_t coincident = r.stats["output"]["coincident_vertices"].get<std::size_t>();
+    const MeshCheck c = check_mesh(r.mesh, topology_only);
+    EXPECT_EQ(coincident, c.welded_vertices);
+    EXPECT_EQ(coincident, 0u);
+    EXPECT_TRUE(c.manifold && c.closed);
+  }
 }
 
 }  // namespace

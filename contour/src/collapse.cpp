@@ -273,8 +273,8 @@ std::size_t split_nonmanifold(TriangleMesh& mesh) {
     }
     i = j;
   }
-  if (!any) return 0;
-  // One vertex per fan.
+  (void)any;
+  // One vertex per fan (also where only vertices are shared: two fans by position).
   std::size_t copies = 0;
   for (std::uint32_t v = 0; v < around.size(); ++v) {
     const auto ts = around[v];

@@ -695,6 +695,15 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
   // keep them apart as touching sheets, and drop what comes off as a flat bubble.
   const std::size_t split = detail::split_nonmanifold(mesh);
   if (split) cs.tiny_components += detail::collapse_short_edges(mesh, 0, 8 * h, options.near * h).tiny_components;
+  // As a user's tools see it: welded by position, no touching sheets, no intersecting pair.
+  RepairOptions ro = options.repair;
+  // Operations keep the surface within half of max_error (or half a cell) of the input,
+  // at the sampled points of the triangles they make.
+  const double tol = 0.5 * (options.max_error > 0 ? options.max_error : 1.0) * h;
+  if (!ro.near) ro.near = [&field, tol](const Vec3& q) { return field.distance_within(q, tol) <= tol; };
+  if (ro.bubble_size <= 0) ro.bubble_size = 8 * h, ro.bubble_thickness = options.near * h;
+  RepairStats rs;
+  repair_surface(mesh, ro, &rs);
   if (stats) {
     stats->dual_vertices = stats->on_surface = stats->snapped = stats->unresolved = 0;
     stats->dual_cells = corners.size();
@@ -716,6 +725,7 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     stats->split_vertices = split;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
+    stats->repair = rs;
   }
   return mesh;
 }

@@ -383,6 +383,14 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     DmcStats ds;
     DmcOptions dmc = o.dmc;
     dmc.tick = run.tick();
+    if (o.fix_intersections) {
+      dmc.repair.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+        return self_intersecting_pairs(m, &only);
+      };
+      dmc.repair.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
+        return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
+      };
+    }
     Octree tree = o.method == Method::dmc ? build_dmc_octree(grid, *scene, oo, dmc, &ds) : build_octree(grid, oo);
     octree_stats = {{"depth", tree.depth()},
                     {"nodes", tree.node_count()},
@@ -407,7 +415,19 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
                    {"split_vertices", ds.split_vertices},
                    {"refinement_rounds", ds.refinement_rounds},
                    {"conflicting_edges", ds.conflicting_edges},
-                   {"far_cells", ds.far_cells}};
+                   {"far_cells", ds.far_cells},
+                   {"repair",
+                    {{"split_vertices", ds.repair.split_vertices},
+                     {"separated_vertices", ds.repair.separated},
+                     {"bubbles", ds.repair.bubbles},
+                     {"first_intersecting_pairs", ds.repair.first_pairs},
+                     {"first_degenerate", ds.repair.first_degenerate},
+                     {"intersecting_pairs", ds.repair.pairs},
+                     {"degenerate", ds.repair.degenerate},
+                     {"collapses", ds.repair.collapses},
+                     {"flips", ds.repair.flips},
+                     {"moves", ds.repair.moves},
+                     {"rounds", ds.repair.rounds}}}};
     } else {
       // A level set as input has no triangles to measure the error against.
       DcRefineStats rs;

@@ -324,6 +324,10 @@ std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const T
   return intersecting_pairs(m, degenerate, only, quick_reject);
 }
 
+bool collinear(const std::array<double, 3>& a, const std::array<double, 3>& b, const std::array<double, 3>& c) {
+  return CGAL::collinear(Point(a[0], a[1], a[2]), Point(b[0], b[1], b[2]), Point(c[0], c[1], c[2]));
+}
+
 namespace {
 
 /// The soup with every vertex index replaced by the lowest index at the same position.

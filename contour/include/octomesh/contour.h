@@ -110,6 +110,52 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
                                   const OctreeOptions& octree_options, const DcRefineOptions& options = {},
                                   ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 
+/// The pairs of triangles of a mesh that meet other than at what they share, of those with
+/// at least one flagged triangle (verify/'s exact test, handed in: CGAL stays there).
+using IntersectionTest =
+    std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>;
+
+struct RepairOptions {
+  IntersectionTest intersections;  ///< without it, only the welding and the separation below
+  /// Exact: whether three points lie on a line (verify/'s test; without it, a zero cross
+  /// product in doubles).
+  std::function<bool(const Vec3&, const Vec3&, const Vec3&)> collinear;
+  double max_move = 0;  ///< absolute: no operation moves a vertex farther (0: no limit)
+  /// Whether the surface may pass through a point (close enough to the input): every
+  /// triangle an operation makes is tested at its centroid and edge midpoints.
+  std::function<bool(const Vec3&)> near;
+  int max_rounds = 8;
+  /// Copies of a vertex where sheets touched move this fraction of the way to the mean of
+  /// their own neighbours.
+  double separation = 0.01;
+  /// Absolute: closed components at most bubble_size across and at most bubble_thickness
+  /// thick on average (twice the volume over the area) are removed after the separation
+  /// (0: none).
+  double bubble_size = 0, bubble_thickness = 0;
+};
+struct RepairStats {
+  std::size_t split_vertices = 0;    ///< vertex copies where sheets touched (an edge of 3+ triangles, a vertex of 2+ fans)
+  std::size_t separated = 0;         ///< vertices at a position shared with another, moved apart
+  std::size_t bubbles = 0;           ///< flat bubbles removed after that
+  std::size_t first_pairs = 0;       ///< intersecting pairs before the repair
+  std::size_t first_degenerate = 0;  ///< degenerate triangles before it
+  std::size_t pairs = 0;             ///< intersecting pairs left
+  std::size_t degenerate = 0;        ///< degenerate triangles left
+  std::size_t collapses = 0, flips = 0, moves = 0;
+  int rounds = 0;
+};
+/// Makes a closed, oriented surface what a user's tools check: splits the vertices and
+/// edges where sheets touch, moves every vertex that shares its position with another a
+/// little way into its own fan (so it is the same 2-manifold welded by position), removes
+/// flat bubbles, then removes intersecting pairs and degenerate
+/// triangles round after round by local operations: an edge of a defect collapsed onto one
+/// of its ends (the link condition kept) or flipped, else a vertex of it moved towards the
+/// mean of its neighbours; each kept only when its triangles are non-degenerate, pass the
+/// near test and meet fewer triangles around them than before (the exact test), so the
+/// pairs only decrease. No vertex moves farther than max_move.
+/// Serial, deterministic.
+void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStats* stats = nullptr);
+
 struct DmcOptions {
   /// Fractions of the finest spacing. A dual vertex within `near` of the input lies on the
   /// surface and counts as inside (the solid is closed), so the QEF points of the leaves
@@ -128,6 +174,10 @@ struct DmcOptions {
   /// solid: at 4, DMC's topology was right on every model in models/ and fandisk at N = 256;
   /// at 8 or more the rocket, the bracket and fandisk got handles (bench/RESULTS.md).
   int max_leaf_cells = 4;
+  /// With repair.intersections: the surface is repaired (repair_surface) at the end, its
+  /// moves bounded by max_error; without, only welded, split where sheets touch and the
+  /// copies moved apart.
+  RepairOptions repair;
   /// build_dmc_octree: called once per refinement round (done = rounds so far, total =
   /// max_rounds + 1), where a cancel stops it.
   Tick tick;
@@ -149,6 +199,7 @@ struct DmcStats {
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
   std::size_t far_cells = 0;           ///< dual cells with a triangle farther than max_error (last round)
+  RepairStats repair;                  ///< the repair at the end
 };
 
 /// A cell of the octree's dual grid: corner c is the leaf on side c of the octree vertex

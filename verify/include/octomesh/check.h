@@ -66,4 +66,7 @@ std::vector<std::pair<std::size_t, std::size_t>> self_intersecting_pairs(const T
                                                                        const std::vector<std::uint8_t>* only = nullptr,
                                                                        bool quick_reject = true);
 
+/// Whether three points lie on one line (exact predicate): a degenerate triangle.
+bool collinear(const std::array<double, 3>& a, const std::array<double, 3>& b, const std::array<double, 3>& c);
+
 }  // namespace octomesh
