@@ -408,6 +408,14 @@ int run_mesh(MeshArgs& args) {
                    "(stats: octree.refinement.intersecting_pairs)\n",
                    args.output.c_str(), pairs, r["rounds"].get<int>());
   }
+  if (stats.contains("dmc") && stats["dmc"]["repair"]["intersections_checked"].get<bool>()) {
+    const std::size_t pairs = stats["dmc"]["repair"]["intersecting_pairs"].get<std::size_t>();
+    if (pairs > 0)
+      std::fprintf(stderr,
+                   "octomesh: warning: %s: %zu pairs of output triangles still intersect after the repair "
+                   "(stats: dmc.repair.intersecting_pairs)\n",
+                   args.output.c_str(), pairs);
+  }
   if (!args.quiet) {
     const Json& t = stats["seconds"];
     const Json& sm = stats["sampling"];

@@ -249,9 +249,11 @@ RepairOptions exact_repair() {
 
 // As a user's tools judge it: welded by position (check_mesh), the same closed 2-manifold
 // with the input's Euler characteristic, no vertex at another's position, no degenerate
-// face, and the exact test's intersecting pairs cut to none on the models whose folds the
-// local operations undo (the rest: bench/dmc-set, a handful left on smooth models).
-TEST_P(DmcModels, RepairedIsATwoManifoldByPositionWithoutIntersections) {
+// face, and no intersecting pair left by the exact test (bench/dmc-set has the larger
+// cases, where a handful are left on smooth models).
+class DmcRepaired : public ::testing::TestWithParam<DmcCase> {};
+
+TEST_P(DmcRepaired, IsATwoManifoldByPositionWithoutIntersections) {
   const DmcCase c = GetParam();
   const auto s = sampled(c);
   DmcOptions o;
@@ -265,16 +267,23 @@ TEST_P(DmcModels, RepairedIsATwoManifoldByPositionWithoutIntersections) {
   EXPECT_EQ(k.welded_vertices, 0u);
   EXPECT_EQ(k.degenerate_faces, 0u);
   EXPECT_EQ(k.euler, c.euler);
-  EXPECT_EQ(k.self_intersecting_pairs, st.repair.pairs);
-  EXPECT_LE(st.repair.pairs, st.repair.first_pairs);
-  const std::string name = c.file;
-  const bool some_left = (name == "sphere.stl" && c.resolution == 101) || (name == "torus.stl" && c.resolution == 128) ||
-                         (name == "nested_spheres.stl" && c.resolution == 128);  // 2, 8 and 2 pairs left
-  if (!some_left) {
-    EXPECT_EQ(k.self_intersecting_pairs, 0u) << "of " << st.repair.first_pairs << " before the repair";
-  }
+  EXPECT_EQ(k.self_intersecting_pairs, 0u) << "of " << st.repair.first_pairs << " before the repair";
+  EXPECT_EQ(st.repair.pairs, 0u);
+  EXPECT_NEAR(test::volume(m), signed_volume(s.mesh), c.volume_tolerance * signed_volume(s.mesh));
   std::printf("%s at %d: %zu pairs -> %zu\n", c.file, c.resolution, st.repair.first_pairs, st.repair.pairs);
 }
+
+INSTANTIATE_TEST_SUITE_P(Models, DmcRepaired,
+                         ::testing::Values(DmcCase{"cube.stl", 50, 2, 0.01}, DmcCase{"sphere.stl", 64, 2, 0.03},
+                                           DmcCase{"torus.stl", 64, 0, 0.03},
+                                           DmcCase{"nested_spheres.stl", 64, 4, 0.05},
+                                           DmcCase{"bracket.stl", 64, -4, 0.03}, DmcCase{"rocket.stl", 128, 2, 0.03},
+                                           DmcCase{"thin_room.stl", 128, 4, 0.3}),
+                         [](const auto& info) {
+                           std::string n = info.param.file;
+                           n = n.substr(0, n.find('.'));
+                           return n + "_" + std::to_string(info.param.resolution);
+                         });
 
 INSTANTIATE_TEST_SUITE_P(Models, DmcModels,
                          ::testing::Values(DmcCase{"cube.stl", 50, 2, 0.01}, DmcCase{"sphere.stl", 64, 2, 0.03},

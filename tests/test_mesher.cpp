@@ -848,3 +848,29 @@ TEST(Mesher, DeepTopDownRunsCostWhatTheirOutputCosts) {
 
 }  // namespace
 }  // namespace octomesh
+
+namespace octomesh {
+namespace {
+
+// DC's refinement rounds remove its intersections by splitting leaves and moving
+// vertices; what they leave (here all of it: no rounds) the local repair removes, and the
+// stats say how many were left to it.
+TEST(Mesher, IntersectionsTheRoundsLeaveAreRepairedLocally) {
+  MeshOptions o;
+  o.frame.resolution = 128;
+  o.build = MeshOptions::Build::bottom_up;
+  o.refine.max_rounds = 0;
+  const MeshResult r = mesh(test::model("rocket.stl"), o);
+  const Json& rf = r.stats["octree"]["refinement"];
+  EXPECT_GT(rf["repair"]["pairs_after_rounds"].get<std::size_t>(), 0u) << rf.dump();
+  EXPECT_EQ(rf["intersecting_pairs"].get<std::size_t>(), 0u) << rf.dump();
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_TRUE(c.closed && c.manifold && c.oriented);
+  EXPECT_EQ(c.welded_vertices, 0u);
+  EXPECT_EQ(c.euler, 2);
+  EXPECT_EQ(c.components, 1u);
+}
+
+}  // namespace
+}  // namespace octomesh

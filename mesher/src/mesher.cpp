@@ -216,6 +216,31 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
   return refine;
 }
 
+/// What DC's rounds left of its intersections, removed by local operations
+/// (repair_surface) whose new triangles stay within `tol` of the surface contoured (the
+/// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
+/// Returns the repair's stats.
+Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs) {
+  if (rs.intersecting_pairs == 0) return {{"pairs_after_rounds", 0}};
+  RepairOptions ro;
+  ro.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  ro.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
+    return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
+  };
+  ro.near = [&scene, offset, tol](const Vec3& q) {
+    const double d = scene.distance_within(q - scene.centre(), offset + tol);
+    return d <= offset + tol && d >= offset - tol;
+  };
+  RepairStats st;
+  repair_surface(out, ro, &st);
+  const Json j = {{"pairs_after_rounds", rs.intersecting_pairs}, {"collapses", st.collapses}, {"flips", st.flips},
+                  {"moves", st.moves}, {"separated_vertices", st.separated}, {"bubbles", st.bubbles}};
+  rs.intersecting_pairs = st.pairs;
+  return j;
+}
+
 /// The stats' "output": what the contouring made.
 Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, const ContourStats& cs) {
   return {{"method", method_name(o.method)},
@@ -417,7 +442,8 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
                    {"conflicting_edges", ds.conflicting_edges},
                    {"far_cells", ds.far_cells},
                    {"repair",
-                    {{"split_vertices", ds.repair.split_vertices},
+                    {{"intersections_checked", bool(dmc.repair.intersections)},
+                     {"split_vertices", ds.repair.split_vertices},
                      {"separated_vertices", ds.repair.separated},
                      {"bubbles", ds.repair.bubbles},
                      {"first_intersecting_pairs", ds.repair.first_pairs},
@@ -433,6 +459,10 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
       DcRefineStats rs;
       const DcRefineOptions refine = refine_options(o, run);
       out = scene ? refined_dual_contour(tree, grid, *scene, oo, refine, &cs, &rs) : dual_contour(tree, grid, &cs);
+      Json repaired;
+      if (scene && refine.intersections)
+        repaired = repair_left_pairs(out, *scene, refine.offset,
+                                     (refine.max_error > 0 ? refine.max_error : 0.5) * frame.min_spacing(), rs);
       tree.release_decisions();
       octree_stats["leaves_per_level"] = tree.leaves_per_level();
       octree_stats["refinement"] = {{"max_error_cells", scene ? o.refine.max_error : 0.0},
@@ -443,7 +473,8 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
                                     {"intersections_checked", scene && refine.intersections},
                                     {"intersecting_pairs", rs.intersecting_pairs},
                                     {"first_intersecting_pairs", rs.first_pairs},
-                                    {"moved_vertices", rs.moved_vertices}};
+                                    {"moved_vertices", rs.moved_vertices},
+                                    {"repair", repaired}};
     }
   }
   const SamplingStats& ss = grid.stats();
@@ -703,6 +734,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+  const Json repaired = refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs) : Json();
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();
@@ -715,7 +747,8 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                                 {"intersecting_pairs", rs.intersecting_pairs},
                                 {"first_intersecting_pairs", rs.first_pairs},
                                 {"moved_vertices", rs.moved_vertices},
-                                {"nonmanifold_vertices", rs.nonmanifold_vertices}};
+                                {"nonmanifold_vertices", rs.nonmanifold_vertices},
+                                {"repair", repaired}};
   const SamplingStats ss = grid.stats();
   Json& stats = result.stats;
   stats["grid"] = grid_json(frame);
