@@ -7,6 +7,7 @@
 #include <mutex>
 #include <thread>
 
+#include "box_checks.h"
 #include "mesh_checks.h"
 #include "octomesh/check.h"
 #include "octomesh/mesher.h"
@@ -661,6 +662,37 @@ TEST(Offset, SoupsDegenerateAndCrossingTrianglesHaveClosedOffsets) {
     const Vec3 p(capsule.mesh.xyz[3 * v], capsule.mesh.xyz[3 * v + 1], capsule.mesh.xyz[3 * v + 2]);
     const Vec3 q(std::clamp(p.x(), 0.0, 1.0), 0, 0);
     EXPECT_NEAR((p - q).norm(), 2 * h, h) << v;
+  }
+}
+
+// What DC loses DMC keeps, with its default options: the boxes with walls of 1/4, 1/10
+// and 1/20 of a cell at N = 64 come out as two closed sheets (Euler 4), 2-manifold welded by
+// position, without intersecting pairs, every vertex within a cell of the input and the
+// input within a cell of the output.
+TEST(Mesher, DmcKeepsWallsATwentiethOfACellThick) {
+  const double h = 1.0 / 64;
+  MeshOptions o;
+  o.frame.resolution = 64;
+  o.method = Method::dmc;
+  for (const double f : {0.25, 0.1, 0.05}) {
+    const double w = f * h;
+    const MeshResult r = mesh(hollow_box(w), o);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed && c.manifold && c.oriented) << f;
+    EXPECT_EQ(c.welded_vertices, 0u) << f;
+    EXPECT_EQ(c.components, 2u) << f;
+    EXPECT_EQ(c.euler, 4) << f;
+    EXPECT_EQ(c.self_intersecting_pairs, 0u) << f;
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u) << f;
+    EXPECT_LE(r.stats["coverage"]["max_distance_cells"].get<double>(), 1.0) << f;
+    double worst = 0;
+    for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+      const auto p = r.mesh.vertex(v);
+      const Vec3 q(p[0], p[1], p[2]);
+      worst = std::max(worst, std::min(test::distance_to_box_surface(q, Vec3::Zero(), Vec3::Ones()),
+                                       test::distance_to_box_surface(q, Vec3::Constant(w), Vec3::Constant(1 - w))));
+    }
+    EXPECT_LT(worst, h) << f;
   }
 }
 
