@@ -1,7 +1,8 @@
 // Local repair of a closed triangle surface as a user's tools judge it: welded by
 // position, 2-manifold, no degenerate triangle, no pair of triangles that meet other than
-// at what they share. Edge collapses onto an existing vertex and edge flips, each one
-// kept only when the exact test finds nothing new around it.
+// at what they share. Edge collapses onto an existing vertex, edge flips and vertex moves
+// towards their neighbours, each kept only when the exact test finds fewer pairs around
+// it than before.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -17,19 +18,6 @@ namespace {
 
 using Tri = std::array<std::uint32_t, 3>;
 constexpr std::uint32_t none = 0xFFFFFFFFu;
-
-/// Drops the vertices no triangle uses, the others keeping their order.
-void compact(TriangleMesh& m) {
-  const std::size_t nv = m.vertex_count();
-  std::vector<std::uint32_t> index(nv, none);
-  for (std::uint32_t v : m.tri) index[v] = 0;
-  std::vector<double> xyz;
-  std::uint32_t n = 0;
-  for (std::uint32_t v = 0; v < nv; ++v)
-    if (index[v] == 0) index[v] = n++, xyz.insert(xyz.end(), {m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]});
-  m.xyz = std::move(xyz);
-  for (std::uint32_t& v : m.tri) v = index[v];
-}
 
 /// The surface being repaired: positions, triangles (dead ones kept as holes in the
 /// numbering), the triangles at each vertex and a hash grid of triangle boxes.
@@ -48,7 +36,6 @@ class Surface {
     for (std::uint32_t t = 0; t < t_.size(); ++t) index(t);
   }
 
-  std::size_t size() const { return t_.size(); }
   bool alive(std::uint32_t t) const { return alive_[t] != 0; }
   const Tri& tri(std::uint32_t t) const { return t_[t]; }
   const Vec3& pos(std::uint32_t v) const { return p_[v]; }
@@ -317,46 +304,6 @@ std::size_t separate_copies(TriangleMesh& m, double fraction) {
   return moved;
 }
 
-/// Removes the closed components at most `size` across (box diagonal) whose mean
-/// thickness (twice the volume over the area) is at most `thickness`: flat bubbles left
-/// where touching sheets were pulled apart. Returns how many.
-std::size_t remove_bubbles(TriangleMesh& m, double size, double thickness) {
-  const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
-  std::vector<std::uint32_t> parent(nv);
-  std::iota(parent.begin(), parent.end(), 0u);
-  auto find = [&](std::uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  for (std::size_t t = 0; t < nt; ++t)
-    for (int k = 1; k < 3; ++k) parent[find(m.tri[3 * t + k])] = find(m.tri[3 * t]);
-  struct Part {
-    double volume = 0, area = 0;
-    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  };
-  std::unordered_map<std::uint32_t, Part> parts;
-  auto at = [&](std::uint32_t v) { return Vec3(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
-  for (std::size_t t = 0; t < nt; ++t) {
-    Part& p = parts[find(m.tri[3 * t])];
-    const Vec3 a = at(m.tri[3 * t]), b = at(m.tri[3 * t + 1]), c = at(m.tri[3 * t + 2]);
-    p.volume += a.dot(b.cross(c)) / 6;
-    p.area += 0.5 * (b - a).cross(c - a).norm();
-    for (const Vec3& q : {a, b, c}) p.lo = p.lo.cwiseMin(q), p.hi = p.hi.cwiseMax(q);
-  }
-  std::size_t removed = 0;
-  std::vector<std::uint8_t> drop_root(nv, 0);
-  for (const auto& [root, p] : parts)
-    if (parts.size() > 1 && (p.hi - p.lo).norm() <= size && 2 * std::abs(p.volume) <= thickness * p.area)
-      drop_root[root] = 1, ++removed;
-  if (removed == 0) return 0;
-  std::vector<std::uint32_t> tri;
-  for (std::size_t t = 0; t < nt; ++t)
-    if (!drop_root[find(m.tri[3 * t])]) tri.insert(tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
-  m.tri = std::move(tri);
-  compact(m);
-  return removed;
-}
-
 }  // namespace
 
 void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStats* stats) {
@@ -367,7 +314,8 @@ void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStat
   // by index.
   st.split_vertices = detail::split_nonmanifold(mesh);
   st.separated = separate_copies(mesh, options.separation);
-  if (options.bubble_size > 0) st.bubbles = remove_bubbles(mesh, options.bubble_size, options.bubble_thickness);
+  if (options.bubble_size > 0)  // (no edge is 0 long after the separation: only the bubbles go)
+    st.bubbles = detail::collapse_short_edges(mesh, 0, options.bubble_size, options.bubble_thickness).tiny_components;
   if (!options.intersections) {
     if (stats) *stats = st;
     return;
