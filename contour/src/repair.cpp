@@ -192,12 +192,19 @@ class Surface {
     for (const Tri& x : tris)
       for (std::uint32_t v : x) lo = lo.cwiseMin(p_[v]), hi = hi.cwiseMax(p_[v]);
     near_.clear();
-    for_cells(lo, hi, [&](std::uint64_t key) {
-      const auto it = grid_.find(key);
-      if (it == grid_.end()) return;
-      for (std::uint32_t t : it->second)
-        if (alive_[t] && std::find(skip.begin(), skip.end(), t) == skip.end()) near_.push_back(t);
-    });
+    auto consider = [&](std::uint32_t t) {
+      if (alive_[t] && std::find(skip.begin(), skip.end(), t) == skip.end()) near_.push_back(t);
+    };
+    if (small(lo, hi)) {
+      for_cells(lo, hi, [&](std::uint64_t key) {
+        const auto it = grid_.find(key);
+        if (it != grid_.end())
+          for (std::uint32_t t : it->second) consider(t);
+      });
+      for (std::uint32_t t : big_) consider(t);
+    } else {  // a box over more cells than triangles are worth: every triangle
+      for (std::uint32_t t = 0; t < t_.size(); ++t) consider(t);
+    }
     std::sort(near_.begin(), near_.end());
     near_.erase(std::unique(near_.begin(), near_.end()), near_.end());
     TriangleMesh sub;
@@ -239,6 +246,18 @@ class Surface {
   }
   void kill(std::uint32_t t) { alive_[t] = 0; }
 
+  /// Whether a box spans few enough hash cells to go through them (at most 4096, and
+  /// coordinates that fit the cells' integers); bigger triangles are listed apart.
+  bool small(const Vec3& lo, const Vec3& hi) const {
+    double count = 1;
+    for (int k = 0; k < 3; ++k) {
+      const double a = std::floor(lo[k] / cell_), b = std::floor(hi[k] / cell_);
+      if (!(std::abs(a) < 1e15 && std::abs(b) < 1e15)) return false;
+      count *= b - a + 1;
+    }
+    return count <= 4096;
+  }
+
   template <class F>
   void for_cells(const Vec3& lo, const Vec3& hi, F&& f) const {
     std::int64_t a[3], b[3];
@@ -252,7 +271,10 @@ class Surface {
   void index(std::uint32_t t) {
     const Tri& x = t_[t];
     const Vec3 lo = p_[x[0]].cwiseMin(p_[x[1]]).cwiseMin(p_[x[2]]), hi = p_[x[0]].cwiseMax(p_[x[1]]).cwiseMax(p_[x[2]]);
-    for_cells(lo, hi, [&](std::uint64_t key) { grid_[key].push_back(t); });
+    if (small(lo, hi))
+      for_cells(lo, hi, [&](std::uint64_t key) { grid_[key].push_back(t); });
+    else
+      big_.push_back(t);
   }
 
   const RepairOptions& options_;
@@ -261,6 +283,7 @@ class Surface {
   std::vector<std::uint8_t> alive_;
   std::vector<std::vector<std::uint32_t>> at_;
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> grid_;
+  std::vector<std::uint32_t> big_;  // triangles over too many cells, tested with every query
   double cell_ = 1;
   std::vector<std::uint32_t> near_, ra_, rb_, common_;
   std::unordered_map<std::uint32_t, std::uint32_t> local_;
