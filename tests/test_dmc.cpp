@@ -542,6 +542,7 @@ TEST(RepairSurface, SpheresTouchingAtAPointAreApartByPosition) {
   topology_only.self_intersections = false;
   const MeshCheck before = check_mesh(m, topology_only);
   ASSERT_EQ(before.welded_vertices, 1u);
+  ASSERT_EQ(before.nonmanifold_vertices, 1u);
   RepairStats st;
   repair_surface(m, exact_repair(), &st);
   EXPECT_EQ(st.separated, 2u);
