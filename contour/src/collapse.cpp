@@ -166,7 +166,6 @@ std::size_t split_nonmanifold(TriangleMesh& mesh) {
   // across[3 t + k]: the triangle on the other side of tri t's edge k (none when unpaired).
   constexpr std::uint32_t none = 0xFFFFFFFFu;
   std::vector<std::uint32_t> across(3 * nt, none);
-  bool any = false;
   std::vector<std::vector<std::uint32_t>> around(mesh.vertex_count());
   for (std::size_t t = 0; t < nt; ++t)
     for (int k = 0; k < 3; ++k) around[mesh.tri[3 * t + k]].push_back(static_cast<std::uint32_t>(t));
@@ -208,7 +207,6 @@ std::size_t split_nonmanifold(TriangleMesh& mesh) {
       across[3 * sides[i].tri + sides[i].k] = sides[i + 1].tri;
       across[3 * sides[i + 1].tri + sides[i + 1].k] = sides[i].tri;
     } else if (j - i > 2) {
-      any = true;
       const Vec3 a = vertex_of(mesh, sides[i].lo), b = vertex_of(mesh, sides[i].hi);
       const Vec3 axis = (b - a).normalized();
       const Vec3 e1 = axis.unitOrthogonal(), e2 = axis.cross(e1);
@@ -273,7 +271,6 @@ std::size_t split_nonmanifold(TriangleMesh& mesh) {
     }
     i = j;
   }
-  (void)any;
   // One vertex per fan (also where only vertices are shared: two fans by position).
   std::size_t copies = 0;
   for (std::uint32_t v = 0; v < around.size(); ++v) {

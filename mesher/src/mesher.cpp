@@ -216,12 +216,8 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
   return refine;
 }
 
-/// What DC's rounds left of its intersections, removed by local operations
-/// (repair_surface) whose new triangles stay within `tol` of the surface contoured (the
-/// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
-/// Returns the repair's stats.
-Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs) {
-  if (rs.intersecting_pairs == 0) return {{"pairs_after_rounds", 0}};
+/// The repair's exact tests (verify/): intersecting pairs and collinear corners.
+RepairOptions exact_repair_options() {
   RepairOptions ro;
   ro.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
     return self_intersecting_pairs(m, &only);
@@ -229,6 +225,16 @@ Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, dou
   ro.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
     return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
   };
+  return ro;
+}
+
+/// What DC's rounds left of its intersections, removed by local operations
+/// (repair_surface) whose new triangles stay within `tol` of the surface contoured (the
+/// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
+/// Returns the repair's stats.
+Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs) {
+  if (rs.intersecting_pairs == 0) return {{"pairs_after_rounds", 0}};
+  RepairOptions ro = exact_repair_options();
   ro.near = [&scene, offset, tol](const Vec3& q) {
     const double d = scene.distance_within(q - scene.centre(), offset + tol);
     return d <= offset + tol && d >= offset - tol;
@@ -408,13 +414,10 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     DmcStats ds;
     DmcOptions dmc = o.dmc;
     dmc.tick = run.tick();
-    if (o.fix_intersections) {
-      dmc.repair.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-        return self_intersecting_pairs(m, &only);
-      };
-      dmc.repair.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
-        return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
-      };
+    if (o.fix_intersections) {  // the exact tests; the rest of o.dmc.repair as asked
+      const RepairOptions exact = exact_repair_options();
+      dmc.repair.intersections = exact.intersections;
+      dmc.repair.collinear = exact.collinear;
     }
     Octree tree = o.method == Method::dmc ? build_dmc_octree(grid, *scene, oo, dmc, &ds) : build_octree(grid, oo);
     octree_stats = {{"depth", tree.depth()},
