@@ -76,7 +76,8 @@ class Surface {
     const std::size_t after = pairs_with(made, gone);
     std::vector<Tri> old;
     for (std::uint32_t t : gone) old.push_back(t_[t]);
-    if (after > 0 && after >= pairs_with(old, gone)) return false;
+    const std::size_t before = pairs_with(old, gone);
+    if (after > 0 && (plateau_ && collapsing_ ? after > before : after >= before)) return false;
     for (std::uint32_t t : gone) kill(t);
     for (const Tri& x : made) index(add(x));
     return true;
@@ -124,7 +125,10 @@ class Surface {
     std::set_intersection(ra_.begin(), ra_.end(), rb_.begin(), rb_.end(), std::back_inserter(common_));
     std::sort(opposite.begin(), opposite.end());
     if (common_ != opposite) return false;  // the link condition
-    return replace(gone, made);
+    collapsing_ = true;
+    const bool done = replace(gone, made);
+    collapsing_ = false;
+    return done;
   }
 
   /// Moves vertex v to q (not farther than max_move), its triangles as they are.
@@ -151,6 +155,10 @@ class Surface {
     for (std::uint32_t t : fan) index(t);  // the old cells still list it: harmless, boxes are tested
     return true;
   }
+
+  /// Stuck rounds: a collapse may also keep the count of pairs around it (it removes two
+  /// triangles, so this ends), for folds that only two operations together undo.
+  void set_plateau(bool on) { plateau_ = on; }
 
   /// v's neighbours (a copy).
   std::vector<std::uint32_t> neighbours(std::uint32_t v) {
@@ -284,6 +292,7 @@ class Surface {
   std::vector<std::vector<std::uint32_t>> at_;
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> grid_;
   std::vector<std::uint32_t> big_;  // triangles over too many cells, tested with every query
+  bool plateau_ = false, collapsing_ = false;
   double cell_ = 1;
   std::vector<std::uint32_t> near_, ra_, rb_, common_;
   std::unordered_map<std::uint32_t, std::uint32_t> local_;
@@ -345,6 +354,7 @@ void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStat
   }
   Surface s(mesh, options);
   std::vector<std::uint32_t> index_of;
+  bool stuck = false;  // the last round changed nothing: this one may go across a plateau
   for (int round = 0;; ++round) {
     index_of.clear();
     const TriangleMesh m = s.mesh(&index_of);
@@ -359,6 +369,7 @@ void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStat
     st.degenerate = degenerate;
     st.rounds = round;
     if (defects.empty() || round >= options.max_rounds) break;
+    s.set_plateau(stuck);
     std::size_t changed = 0;
     for (const auto& d : defects) {
       if (std::any_of(d.begin(), d.end(), [&](std::uint32_t t) { return !s.alive(t); })) continue;  // mended already
@@ -411,7 +422,8 @@ void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStat
       }
       changed += done;
     }
-    if (changed == 0) break;
+    if (changed == 0 && stuck) break;
+    stuck = changed == 0;
   }
   mesh = s.mesh();
   if (stats) *stats = st;

@@ -124,7 +124,7 @@ struct RepairOptions {
   /// Whether the surface may pass through a point (close enough to the input): every
   /// triangle an operation makes is tested at its centroid and edge midpoints.
   std::function<bool(const Vec3&)> near;
-  int max_rounds = 8;
+  int max_rounds = 16;
   /// Copies of a vertex where sheets touched move this fraction of the way to the mean of
   /// their own neighbours.
   double separation = 0.01;
@@ -151,9 +151,10 @@ struct RepairStats {
 /// triangles round after round by local operations: an edge of a defect collapsed onto one
 /// of its ends (the link condition kept) or flipped, else a vertex of it moved towards the
 /// mean of its neighbours; each kept only when its triangles are non-degenerate, pass the
-/// near test and meet fewer triangles around them than before (the exact test), so the
-/// pairs only decrease. No vertex moves farther than max_move.
-/// Serial, deterministic.
+/// near test and meet fewer triangles around them than before (the exact test). In a
+/// round after one that changed nothing, a collapse may also keep that count (it removes
+/// two triangles, so this ends): some folds come undone only by two operations together.
+/// The pairs never increase. No vertex moves farther than max_move. Serial, deterministic.
 void repair_surface(TriangleMesh& mesh, const RepairOptions& options, RepairStats* stats = nullptr);
 
 struct DmcOptions {
