@@ -12,6 +12,7 @@
 #include "mesh_checks.h"
 #include "octomesh/check.h"
 #include "octomesh/contour.h"
+#include "octomesh/mesher.h"
 #include "octomesh/solid.h"
 #include "shapes.h"
 
@@ -235,29 +236,17 @@ TEST_P(DmcModels, IsClosedTwoManifoldWithTheRightTopologyAndVolume) {
   test::expect_closed_surface(m, c.euler, signed_volume(s.mesh), c.volume_tolerance);
 }
 
-/// The repair as the mesher runs it: verify/'s exact tests.
-RepairOptions exact_repair() {
-  RepairOptions r;
-  r.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-    return self_intersecting_pairs(m, &only);
-  };
-  r.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
-    return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
-  };
-  return r;
-}
-
 // As a user's tools judge it: welded by position (check_mesh), the same closed 2-manifold
 // with the input's Euler characteristic, no vertex at another's position, no degenerate
 // face, and no intersecting pair left by the exact test (bench/dmc-set has the larger
-// cases, where a handful are left on smooth models).
+// cases: at N = 512 a few are left on smooth models).
 class DmcRepaired : public ::testing::TestWithParam<DmcCase> {};
 
 TEST_P(DmcRepaired, IsATwoManifoldByPositionWithoutIntersections) {
   const DmcCase c = GetParam();
   const auto s = sampled(c);
   DmcOptions o;
-  o.repair = exact_repair();
+  o.repair = exact_repair_options();
   DmcStats st;
   const Octree tree = build_dmc_octree(s.grid, *s.scene, {}, o, &st);
   const TriangleMesh m = dual_marching_cubes(tree, s.grid, *s.scene, o, &st);
@@ -514,7 +503,7 @@ TEST(RepairSurface, AFoldedFanIsUnfoldedAndTheSurfaceStaysClosed) {
   Vec3 pv(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]), pw(m.xyz[3 * w], m.xyz[3 * w + 1], m.xyz[3 * w + 2]);
   const Vec3 q = (pv + 1.6 * (pw - pv)).normalized();
   for (int a = 0; a < 3; ++a) m.xyz[3 * v + a] = q[a];
-  const RepairOptions o = exact_repair();
+  const RepairOptions o = exact_repair_options();
   ASSERT_GT(o.intersections(m, std::vector<std::uint8_t>(m.triangle_count(), 1)).size(), 0u);
   RepairStats st;
   repair_surface(m, o, &st);
@@ -544,7 +533,7 @@ TEST(RepairSurface, SpheresTouchingAtAPointAreApartByPosition) {
   ASSERT_EQ(before.welded_vertices, 1u);
   ASSERT_EQ(before.nonmanifold_vertices, 1u);
   RepairStats st;
-  repair_surface(m, exact_repair(), &st);
+  repair_surface(m, exact_repair_options(), &st);
   EXPECT_EQ(st.separated, 2u);
   const MeshCheck k = check_mesh(m);
   EXPECT_EQ(k.welded_vertices, 0u);

@@ -209,23 +209,8 @@ std::size_t coincident_vertices(const TriangleMesh& m) {
 DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
   DcRefineOptions refine = o.refine;
   refine.tick = run.tick();
-  if (o.fix_intersections)
-    refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-      return self_intersecting_pairs(m, &only);
-    };
+  if (o.fix_intersections) refine.intersections = exact_repair_options().intersections;
   return refine;
-}
-
-/// The repair's exact tests (verify/): intersecting pairs and collinear corners.
-RepairOptions exact_repair_options() {
-  RepairOptions ro;
-  ro.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-    return self_intersecting_pairs(m, &only);
-  };
-  ro.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
-    return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
-  };
-  return ro;
 }
 
 /// What DC's rounds left of its intersections, removed by local operations
@@ -334,9 +319,7 @@ Prepared prepare(TriangleMesh input, const MeshOptions& o) {
     // quarter cell on average once closed is a sheet, not a solid with holes.
     HoleOptions ho;
     ho.min_thickness = target_spacing(bounds_of(p.mesh), o) / 4;
-    ho.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
-      return self_intersecting_pairs(m, &only);
-    };
+    ho.intersections = exact_repair_options().intersections;
     TriangleMesh closed = p.mesh;
     std::vector<std::uint8_t> in_sheet;
     p.holes = fill_holes(closed, ho, &in_sheet);
@@ -1230,6 +1213,17 @@ LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, 
                      {"peak_memory_mb", peak_memory_mb()}};
   });
   return std::move(*result);
+}
+
+RepairOptions exact_repair_options() {
+  RepairOptions ro;
+  ro.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  ro.collinear = [](const Vec3& a, const Vec3& b, const Vec3& c) {
+    return collinear({a[0], a[1], a[2]}, {b[0], b[1], b[2]}, {c[0], c[1], c[2]});
+  };
+  return ro;
 }
 
 }  // namespace octomesh

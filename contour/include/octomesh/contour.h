@@ -50,6 +50,11 @@ TriangleMesh dual_contour(const Octree& tree, const HermiteGrid& grid, ContourSt
 TriangleMesh dual_contour(const Octree& tree, const LazyHermite& grid, ContourStats* stats = nullptr,
                           std::vector<std::uint32_t>* tree_vertex = nullptr);
 
+/// The pairs of triangles of a mesh that meet other than at what they share, of those with
+/// at least one flagged triangle (verify/'s exact test, handed in: CGAL stays there).
+using IntersectionTest =
+    std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>;
+
 struct DcRefineOptions {
   /// In finest cells: a coarse leaf splits while a triangle at its vertex lies farther
   /// than this from the input somewhere (sampled about a cell apart); 0 turns it off.
@@ -64,8 +69,7 @@ struct DcRefineOptions {
   /// point); failing that, the coarse leaves at the six vertices split; failing that (grid
   /// cells only), all six vertices move so. Rounds go on until no pair is left, nothing
   /// more can change or max_rounds is reached.
-  std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>
-      intersections;
+  IntersectionTest intersections;
   /// From this round on, a coarse leaf at an intersection splits down to the grid level,
   /// not one level: splitting makes new pairs with the leaves around, and one level at a
   /// time still left pairs on the pinion at N = 256 after 8 rounds (this way: 5 rounds,
@@ -110,13 +114,8 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
                                   const OctreeOptions& octree_options, const DcRefineOptions& options = {},
                                   ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 
-/// The pairs of triangles of a mesh that meet other than at what they share, of those with
-/// at least one flagged triangle (verify/'s exact test, handed in: CGAL stays there).
-using IntersectionTest =
-    std::function<std::vector<std::pair<std::size_t, std::size_t>>(const TriangleMesh&, const std::vector<std::uint8_t>&)>;
-
 struct RepairOptions {
-  IntersectionTest intersections;  ///< without it, only the welding and the separation below
+  IntersectionTest intersections;  ///< without it, only the split, the separation and the bubbles below
   /// Exact: whether three points lie on a line (verify/'s test; without it, a zero cross
   /// product in doubles).
   std::function<bool(const Vec3&, const Vec3&, const Vec3&)> collinear;

@@ -160,6 +160,10 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, cons
 /// is).
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
+/// The options of repair_surface with verify/'s exact tests (CGAL): intersecting pairs of
+/// triangles and collinear corners. What the mesher repairs DMC and DC with.
+RepairOptions exact_repair_options();
+
 /// Meshes a B-rep (CadModel, cad/): tessellated (stage "tessellate") at options.cad's
 /// deflection, then meshed as mesh() meshes a soup, every output triangle tagged with its
 /// B-rep face and body (source_face, source_body; stats "input.cad" and "sources").
