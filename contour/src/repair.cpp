@@ -137,16 +137,20 @@ class Surface {
     const std::vector<std::uint32_t> fan = around(v);
     std::vector<Tri> tris;
     for (std::uint32_t t : fan) tris.push_back(t_[t]);
-    const std::size_t before = pairs_with(tris, fan);
     const Vec3 was = p_[v];
     p_[v] = q;
     bool ok = true;
-    for (const Tri& x : tris) {
-      ok = ok && !degenerate(p_[x[0]], p_[x[1]], p_[x[2]]) && near_input(x);
-    }
+    for (const Tri& x : tris) ok = ok && !degenerate(p_[x[0]], p_[x[1]], p_[x[2]]) && near_input(x);
+    // The costly counts only for a move that passes the cheap tests; the count before
+    // only when the one after is not 0.
     if (ok) {
       const std::size_t after = pairs_with(tris, fan);
-      ok = after == 0 || after < before;
+      if (after > 0) {
+        p_[v] = was;
+        const std::size_t before = pairs_with(tris, fan);
+        p_[v] = q;
+        ok = after < before;
+      }
     }
     if (!ok) {
       p_[v] = was;
