@@ -145,11 +145,13 @@ TEST(Fandisk, DualMarchingCubesAt256IsClosedManifoldAndSharp) {
   const double h = s.frame.min_spacing();
   const DistanceReport d = measure_distance(m, s.mesh, DistanceOptions{h / 4, 30});
   print_distance("fandisk DMC N=256", m, d, h);
-  EXPECT_LE(d.feature_mean, 0.1 * h);  // the sharp edges survive
-  EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 10);
-  // Leaves whose triangles stray more than a cell split (DmcOptions::max_error); 1.32
-  // cells are left where the input's edges run between dual vertices (2.57 without).
-  EXPECT_LE(d.hausdorff, 1.6 * h);
+  // The sharp edges survive: crease vertices the polygons passed by join the surface
+  // (0.053 cells on average before, a chamfer along creases parallel to an axis).
+  EXPECT_LE(d.feature_mean, 0.05 * h);
+  // Leaves whose triangles stray more than half a cell split (DmcOptions::max_error; at a
+  // cell, 30.1K triangles instead of 33.6K, 1.32 cells from the input; 2.57 without).
+  EXPECT_LE(m.triangle_count(), dual_contour(s.grid).triangle_count() / 8);
+  EXPECT_LE(d.hausdorff, h);
 }
 
 // The bracket (models/, no download needed): bolt holes through plates 8 units thick,

@@ -8,6 +8,9 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <tuple>
+#include <unordered_map>
+#include <unordered_set>
 
 #include "collapse.h"
 #include "dual_traversal.h"
@@ -190,6 +193,12 @@ class DualField {
   double distance(const Vec3& p) const { return distance_within(p, near_); }
   /// Distance to the input when within r, +infinity otherwise.
   double distance_within(const Vec3& p, double r) const { return scene_.distance_within(p - scene_.centre(), r); }
+
+  /// The normal of the input triangle nearest to p within r (zero when none is).
+  Vec3 input_normal(const Vec3& p, double r) const {
+    const std::uint32_t t = scene_.nearest_index(p - scene_.centre(), r);
+    return t == Scene::none ? Vec3::Zero() : scene_.normal(t);
+  }
 
   std::vector<Node> leaves;  // by octree vertex index (one vertex per leaf)
   std::vector<Vec3> pos;
@@ -473,11 +482,13 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
   int round = 0;
   // The builds of every round report as the round they are in (and stop there when cancelled).
   if (dmc.tick) options.tick = [&](std::size_t, std::size_t) { dmc.tick(round, dmc.max_rounds + 1); };
+  std::size_t best = std::numeric_limits<std::size_t>::max();
+  int idle = 0;  // rounds since the defects last fell below the best
   for (;; ++round) {
     if (dmc.tick) dmc.tick(round, dmc.max_rounds + 1);
     options.split = split;
     Octree tree = build_octree(grid, options);
-    std::size_t bad = 0;
+    std::size_t bad = 0, far_cells = 0;
     // One dual field for both checks: the leaves' states cost a distance query and
     // segment rays each.
     DualField field(tree, grid, scene, dmc);
@@ -486,6 +497,7 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
       DmcStats contoured;
       std::vector<std::uint64_t> far;
       contour_dmc(field, tree, grid, dmc, &contoured, &far);
+      far_cells = contoured.far_cells;
       if (stats) stats->far_cells = contoured.far_cells;
       std::vector<std::uint64_t> both;
       std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
@@ -495,7 +507,14 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
       stats->refinement_rounds = round;
       stats->conflicting_edges = bad;
     }
-    if (more.empty() || round >= dmc.max_rounds) return tree;
+    // The defects left: dual edges that disagree with the input and cells that stray from
+    // it. Splitting makes new leaves and so new places to disagree; once two rounds in a
+    // row leave no fewer defects than the best round so far, what is left is a tail that
+    // splitting moves about rather than removes.
+    const std::size_t defects = bad + far_cells;
+    if (defects < best) best = defects, idle = 0;
+    else ++idle;
+    if (more.empty() || round >= dmc.max_rounds || idle >= 2) return tree;
     std::vector<std::uint64_t> merged;
     std::set_union(split.begin(), split.end(), more.begin(), more.end(), std::back_inserter(merged));
     split = std::move(merged);
@@ -503,6 +522,160 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
 }
 
 namespace {
+
+/// Dual vertices on the input that the surface passes by: a crease's vertex whose every
+/// dual neighbour along an edge is on the same side (its faces' vertices are on the surface
+/// too), where the marching-cubes polygons cut straight from one face's vertex to the
+/// other's, a chamfer up to a cell wide along the crease. Each point of `points` farther
+/// than `gap` from the triangles within `radius[i]` that face the way of `normals[i]`
+/// (the input's there; not a sheet across a thin wall) joins the surface where it is
+/// nearest to it, by the first of these that keeps every changed triangle's normal on
+/// the side of the one it came from, with area: the nearest triangle split in three at
+/// the point, or its nearest edge split (both triangles of the edge in two), or its
+/// nearest vertex moved onto the point. The surface stays a 2-manifold with its
+/// orientation. Serial, in the order of the points. Returns the points joined.
+std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& points, const std::vector<Vec3>& normals,
+                                 const std::vector<double>& radius, double gap) {
+  const TriangleMesh before = mesh;
+  const Bounds box = bounds_of(before);
+  const Vec3 centre(0.5 * (box.lo[0] + box.hi[0]), 0.5 * (box.lo[1] + box.hi[1]), 0.5 * (box.lo[2] + box.hi[2]));
+  const Scene scene(before, centre);
+  std::unordered_map<std::uint64_t, std::uint32_t> by_edge;  // directed edge -> triangle
+  std::unordered_set<std::uint64_t> shared;                  // directed edges of two triangles or more
+  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
+  auto tri_size = [&] { return static_cast<std::uint32_t>(mesh.tri.size() / 3); };
+  std::vector<std::vector<std::uint32_t>> at(mesh.xyz.size() / 3);  // triangles at each vertex
+  for (std::uint32_t t = 0; t < tri_size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::uint64_t e = key(mesh.tri[3 * t + k], mesh.tri[3 * t + (k + 1) % 3]);
+      if (!by_edge.emplace(e, t).second) shared.insert(e);
+      at[mesh.tri[3 * t + k]].push_back(t);
+    }
+  std::vector<std::uint32_t> child(tri_size(), none);  // the triangles split off from each one
+  auto vertex = [&](std::uint32_t v) { return Vec3(mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]); };
+  auto normal = [&](const Vec3& a, const Vec3& b, const Vec3& c) { return Vec3((b - a).cross(c - a)); };
+  auto corner = [&](std::uint32_t t, int k) { return mesh.tri[3 * t + k]; };
+  // Whether a triangle (q, r, s) made from one with normal n keeps its side and has area.
+  auto keeps = [&](const Vec3& q, const Vec3& r, const Vec3& s, const Vec3& n) {
+    const Vec3 m = normal(q, r, s);
+    return m.dot(n) > 0 && m.squaredNorm() > 1e-12 * n.squaredNorm();
+  };
+  auto set_tri = [&](std::uint32_t t, std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    for (int k = 0; k < 3; ++k) by_edge.erase(key(corner(t, k), corner(t, (k + 1) % 3)));
+    for (int k = 0; k < 3; ++k) {
+      auto& v = at[corner(t, k)];
+      v.erase(std::find(v.begin(), v.end(), t));
+    }
+    mesh.tri[3 * t] = a, mesh.tri[3 * t + 1] = b, mesh.tri[3 * t + 2] = c;
+    by_edge[key(a, b)] = t, by_edge[key(b, c)] = t, by_edge[key(c, a)] = t;
+    at[a].push_back(t), at[b].push_back(t), at[c].push_back(t);
+  };
+  auto add_tri = [&](std::uint32_t from, std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+    const std::uint32_t n = tri_size();
+    mesh.tri.insert(mesh.tri.end(), {a, b, c});
+    by_edge[key(a, b)] = n, by_edge[key(b, c)] = n, by_edge[key(c, a)] = n;
+    at[a].push_back(n), at[b].push_back(n), at[c].push_back(n);
+    child.push_back(child[from]);
+    child[from] = n;
+  };
+  auto add_vertex = [&](const Vec3& p) {
+    mesh.xyz.insert(mesh.xyz.end(), {p[0], p[1], p[2]});
+    at.emplace_back();
+    return static_cast<std::uint32_t>(at.size() - 1);
+  };
+  auto third = [&](std::uint32_t t, std::uint32_t a, std::uint32_t b) {
+    for (int k = 0; k < 3; ++k)
+      if (corner(t, k) != a && corner(t, k) != b) return corner(t, k);
+    return none;
+  };
+  // The edge (a, b) of triangle t1 split at p, with its twin; false when it cannot be.
+  auto split_edge = [&](std::uint32_t a, std::uint32_t b, const Vec3& p) {
+    if (shared.count(key(a, b)) || shared.count(key(b, a))) return false;
+    const auto i1 = by_edge.find(key(a, b)), i2 = by_edge.find(key(b, a));
+    if (i1 == by_edge.end() || i2 == by_edge.end()) return false;
+    const std::uint32_t t1 = i1->second, t2 = i2->second, x = third(t1, a, b), y = third(t2, a, b);
+    if (x == none || y == none || x == y) return false;
+    const Vec3 pa = vertex(a), pb = vertex(b), px = vertex(x), py = vertex(y);
+    const Vec3 n1 = normal(pa, pb, px), n2 = normal(pb, pa, py);
+    if (!keeps(pa, p, px, n1) || !keeps(p, pb, px, n1) || !keeps(pb, p, py, n2) || !keeps(p, pa, py, n2)) return false;
+    const std::uint32_t w = add_vertex(p);
+    set_tri(t1, a, w, x), add_tri(t1, w, b, x);
+    set_tri(t2, b, w, y), add_tri(t2, w, a, y);
+    return true;
+  };
+  auto split_tri = [&](std::uint32_t t, const Vec3& p) {
+    const std::uint32_t a = corner(t, 0), b = corner(t, 1), c = corner(t, 2);
+    const Vec3 pa = vertex(a), pb = vertex(b), pc = vertex(c), n = normal(pa, pb, pc);
+    if (!keeps(pa, pb, p, n) || !keeps(pb, pc, p, n) || !keeps(pc, pa, p, n)) return false;
+    const std::uint32_t w = add_vertex(p);
+    set_tri(t, a, b, w), add_tri(t, b, c, w), add_tri(t, c, a, w);
+    return true;
+  };
+  auto move_vertex = [&](std::uint32_t v, const Vec3& p) {
+    for (std::uint32_t t : at[v]) {
+      Vec3 q[3];
+      for (int k = 0; k < 3; ++k) q[k] = vertex(corner(t, k));
+      const Vec3 n = normal(q[0], q[1], q[2]);
+      for (int k = 0; k < 3; ++k)
+        if (corner(t, k) == v) q[k] = p;
+      if (!keeps(q[0], q[1], q[2], n)) return false;
+    }
+    for (int a = 0; a < 3; ++a) mesh.xyz[3 * v + a] = p[a];
+    return true;
+  };
+  std::size_t joined = 0;
+  std::vector<std::uint32_t> near, tris;
+  struct Option {
+    double d;
+    std::uint32_t t;
+    int kind;  // 0 inside the triangle, 1 on edge (a, b), 2 at vertex a
+    std::uint32_t a, b;
+  };
+  std::vector<Option> options;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec3& p = points[i];
+    near.clear();
+    tris.clear();
+    scene.triangles_near(p - centre, radius[i], near);
+    for (std::uint32_t t : near)
+      for (std::uint32_t u = t; u != none; u = child[u])
+        if (normal(vertex(corner(u, 0)), vertex(corner(u, 1)), vertex(corner(u, 2))).dot(normals[i]) > 0) tris.push_back(u);
+    options.clear();
+    double dmin = std::numeric_limits<double>::infinity();
+    for (std::uint32_t t : tris) {
+      const std::uint32_t id[3] = {corner(t, 0), corner(t, 1), corner(t, 2)};
+      const Vec3 q[3] = {vertex(id[0]), vertex(id[1]), vertex(id[2])};
+      const Vec3 x = closest_point_on_triangle(p, q[0], q[1], q[2]);
+      const double d = (x - p).norm();
+      if (d > radius[i]) continue;  // the BVH's answer is a superset: the same triangles whatever its shape
+      dmin = std::min(dmin, d);
+      // Where the nearest point is: a corner, an edge or the inside.
+      int kind = 0;
+      std::uint32_t a = none, b = none;
+      const double eps = 1e-9 * (q[1] - q[0]).norm();
+      for (int k = 0; k < 3 && kind == 0; ++k)
+        if ((x - q[k]).norm() <= eps) kind = 2, a = id[k];
+      for (int k = 0; k < 3 && kind == 0; ++k) {
+        const Vec3 e = q[(k + 1) % 3] - q[k];
+        if ((x - q[k]).cross(e).norm() <= eps * e.norm()) kind = 1, a = id[k], b = id[(k + 1) % 3];
+      }
+      options.push_back({d, t, kind, a, b});
+    }
+    if (!(dmin > gap)) continue;
+    std::sort(options.begin(), options.end(), [](const Option& x, const Option& y) {
+      return x.d != y.d ? x.d < y.d : (x.t != y.t ? x.t < y.t : x.kind < y.kind);
+    });
+    for (std::size_t k = 0; k < options.size() && k < 4; ++k) {
+      const Option& o = options[k];
+      const bool done = o.kind == 0 ? split_tri(o.t, p) : o.kind == 1 ? split_edge(o.a, o.b, p) : move_vertex(o.a, p);
+      if (done) {
+        ++joined;
+        break;
+      }
+    }
+  }
+  return joined;
+}
 
 /// Dual Marching Cubes on a tree's dual field; with `far`, only the leaves to split for
 /// the triangles that stray farther than options.max_error from the input (keys as
@@ -680,12 +853,32 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     for (int a = 0; a < 3; ++a) mesh.xyz[3 * i + a] = crossing[i][a];
   std::size_t dropped = 0;
   mesh.tri.reserve(tri.size());
+  std::vector<std::uint32_t> kept(tri.size() / 3, none);  // index in mesh.tri
   for (std::size_t f = 0; f < tri.size() / 3; ++f) {
     if (tri[3 * f] == none) {
       ++dropped;
       continue;
     }
+    kept[f] = static_cast<std::uint32_t>(mesh.tri.size() / 3);
     mesh.tri.insert(mesh.tri.end(), {tri[3 * f], tri[3 * f + 1], tri[3 * f + 2]});
+  }
+  // Dual vertices on the input that the polygons of their cells pass by (a crease whose
+  // faces' vertices are on the surface too): inserted into the nearest edge.
+  std::size_t joined = 0;
+  {
+    const std::size_t nv = field.leaves.size();
+    const double on = 0.05 * h, gap = 0.1 * h;
+    std::vector<Vec3> points, normals;
+    std::vector<double> radius;
+    for (std::size_t v = 0; v < nv; ++v) {
+      if (!field.near_surface[v] || !(field.distance_within(pos[v], on) <= on)) continue;
+      const Vec3 n = field.input_normal(pos[v], on);
+      if (n.isZero()) continue;
+      points.push_back(pos[v]);
+      normals.push_back(n);
+      radius.push_back(std::max(2.0, 1.5 * tree.size(field.leaves[v])) * h);
+    }
+    joined = insert_passed_points(mesh, points, normals, radius, gap);
   }
   // Flat bubbles a few cells across are what is left where samples on the surface ended
   // up on either side of it; nothing thinner than the near distance is resolved anyway.
@@ -699,7 +892,7 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
   RepairOptions ro = options.repair;
   // Operations keep the surface within half of max_error (or half a cell) of the input,
   // at the sampled points of the triangles they make.
-  const double tol = 0.5 * (options.max_error > 0 ? options.max_error : 1.0) * h;
+  const double tol = 0.5 * h;
   if (!ro.near) ro.near = [&field, tol](const Vec3& q) { return field.distance_within(q, tol) <= tol; };
   if (ro.bubble_size <= 0) ro.bubble_size = 8 * h, ro.bubble_thickness = options.near * h;
   RepairStats rs;
@@ -723,6 +916,7 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     stats->flipped = flipped;
     stats->collapsed_edges = cs.collapsed;
     stats->split_vertices = split;
+    stats->joined_vertices = joined;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
     stats->repair = rs;

@@ -168,7 +168,7 @@ struct DmcOptions {
   int max_rounds = 12;
   /// build_dmc_octree also splits the leaves of dual cells with a triangle farther than
   /// this from the input (finest cells; 0: off).
-  double max_error = 1.0;
+  double max_error = 0.5;
   /// build_dmc_octree keeps leaves at most this many finest cells wide (a power of two; 0:
   /// no limit). Bigger leaves let a dual vertex on the surface stand for too much air or
   /// solid: at 4, DMC's topology was right on every model in models/ and fandisk at N = 256;
@@ -196,6 +196,7 @@ struct DmcStats {
   std::size_t collapsed_edges = 0;     ///< edges within the snap distance collapsed (link condition kept)
   std::size_t tiny_components = 0;     ///< closed components within the snap distance, removed
   std::size_t split_vertices = 0;      ///< vertex copies keeping touching sheets apart (2-manifold)
+  std::size_t joined_vertices = 0;     ///< dual vertices on the input (creases) the polygons passed by, joined to the surface
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
   std::size_t far_cells = 0;           ///< dual cells with a triangle farther than max_error (last round)
@@ -227,7 +228,9 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
 /// The octree for Dual Marching Cubes: build_octree in its dmc mode, then, round after
 /// round, the leaves dmc_conflicts names are split (OctreeOptions::split), and so are the
 /// coarsest leaves of the dual cells with a triangle farther than DmcOptions::max_error
-/// from the input, until none is left or max_rounds is reached.
+/// from the input, until none is left, max_rounds is reached, or two rounds in a row leave
+/// no fewer defects (disagreeing dual edges and straying cells) than the best round so far
+/// (the splits then move a tail of them about instead of removing it).
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
@@ -236,7 +239,10 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
 /// for empty nodes), inside or outside by a segment ray to a grid vertex of their leaf
 /// (or on the input within the snap distance: inside); Marching Cubes with our table on
 /// every dual cell, the crossing on each dual edge found by a segment ray between its two
-/// dual vertices and shared by every cell on that edge. Thin walls survive: a leaf cut by
+/// dual vertices and shared by every cell on that edge.
+/// Dual vertices on the input that the polygons pass by (a crease whose faces' vertices
+/// count as the same side) join the surface: the triangle, edge or vertex nearest to them
+/// is split or moved onto them, so sharp edges are kept. Thin walls survive: a leaf cut by
 /// both sides of a wall has its vertex inside the wall. Parallel and deterministic.
 TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
                                  const DmcOptions& options = {}, DmcStats* stats = nullptr);
