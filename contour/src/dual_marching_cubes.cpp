@@ -483,38 +483,38 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
   // The builds of every round report as the round they are in (and stop there when cancelled).
   if (dmc.tick) options.tick = [&](std::size_t, std::size_t) { dmc.tick(round, dmc.max_rounds + 1); };
   std::size_t best = std::numeric_limits<std::size_t>::max();
-  int idle = 0;  // rounds since the defects last fell below the best
+  int idle = 0;  // rounds since the straying cells last fell below the best
   for (;; ++round) {
     if (dmc.tick) dmc.tick(round, dmc.max_rounds + 1);
     options.split = split;
     Octree tree = build_octree(grid, options);
-    std::size_t bad = 0, far_cells = 0;
+    std::size_t bad = 0;
     // One dual field for both checks: the leaves' states cost a distance query and
     // segment rays each.
     DualField field(tree, grid, scene, dmc);
     std::vector<std::uint64_t> more = conflicts_in(field, tree, &bad);
-    if (dmc.max_error > 0) {
+    // Cells that stray from the input split while that lowers their count: once two rounds
+    // in a row leave no fewer than the best round so far, what is left is a tail that
+    // splitting moves about rather than removes (splits make new leaves and new places to
+    // stray), and only the conflicts, which decide the topology, still split.
+    if (dmc.max_error > 0 && idle < 2) {
       DmcStats contoured;
       std::vector<std::uint64_t> far;
       contour_dmc(field, tree, grid, dmc, &contoured, &far);
-      far_cells = contoured.far_cells;
       if (stats) stats->far_cells = contoured.far_cells;
-      std::vector<std::uint64_t> both;
-      std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
-      more = std::move(both);
+      if (contoured.far_cells < best) best = contoured.far_cells, idle = 0;
+      else ++idle;
+      if (idle < 2) {
+        std::vector<std::uint64_t> both;
+        std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
+        more = std::move(both);
+      }
     }
     if (stats) {
       stats->refinement_rounds = round;
       stats->conflicting_edges = bad;
     }
-    // The defects left: dual edges that disagree with the input and cells that stray from
-    // it. Splitting makes new leaves and so new places to disagree; once two rounds in a
-    // row leave no fewer defects than the best round so far, what is left is a tail that
-    // splitting moves about rather than removes.
-    const std::size_t defects = bad + far_cells;
-    if (defects < best) best = defects, idle = 0;
-    else ++idle;
-    if (more.empty() || round >= dmc.max_rounds || idle >= 2) return tree;
+    if (more.empty() || round >= dmc.max_rounds) return tree;
     std::vector<std::uint64_t> merged;
     std::set_union(split.begin(), split.end(), more.begin(), more.end(), std::back_inserter(merged));
     split = std::move(merged);
@@ -530,16 +530,30 @@ namespace {
 /// than `gap` from the triangles within `radius[i]` that face the way of `normals[i]`
 /// (the input's there; not a sheet across a thin wall) joins the surface where it is
 /// nearest to it, by the first of these that keeps every changed triangle's normal on
-/// the side of the one it came from, with area: the nearest triangle split in three at
+/// the side of the one it came from and a twentieth of its area at least: the nearest triangle split in three at
 /// the point, or its nearest edge split (both triangles of the edge in two), or its
 /// nearest vertex moved onto the point. The surface stays a 2-manifold with its
 /// orientation. Serial, in the order of the points. Returns the points joined.
+/// Points with skip[i] set are left out; owner receives, for each triangle, the point
+/// whose joining changed it last (-1: none), origin the triangle of the mesh before it
+/// came from.
 std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& points, const std::vector<Vec3>& normals,
-                                 const std::vector<double>& radius, double gap) {
+                                 const std::vector<double>& radius, double gap, const std::vector<std::uint8_t>& skip,
+                                 std::vector<std::int32_t>& owner, std::vector<std::uint32_t>& origin) {
+  owner.assign(mesh.tri.size() / 3, -1);
+  origin.resize(mesh.tri.size() / 3);
+  for (std::size_t t = 0; t < origin.size(); ++t) origin[t] = static_cast<std::uint32_t>(t);
+  std::int32_t current = -1;
   const TriangleMesh before = mesh;
   const Bounds box = bounds_of(before);
   const Vec3 centre(0.5 * (box.lo[0] + box.hi[0]), 0.5 * (box.lo[1] + box.hi[1]), 0.5 * (box.lo[2] + box.hi[2]));
   const Scene scene(before, centre);
+  // Most points are on the surface already (within gap of a triangle facing their way):
+  // found in parallel on the mesh as it was, before the serial joins.
+  std::vector<std::uint8_t> on(points.size(), 0);
+  tbb::parallel_for(std::size_t(0), points.size(), [&](std::size_t i) {
+    on[i] = skip[i] || scene.any_facing_within(points[i] - centre, gap, normals[i]);
+  });
   std::unordered_map<std::uint64_t, std::uint32_t> by_edge;  // directed edge -> triangle
   std::unordered_set<std::uint64_t> shared;                  // directed edges of two triangles or more
   auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
@@ -555,10 +569,11 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
   auto vertex = [&](std::uint32_t v) { return Vec3(mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]); };
   auto normal = [&](const Vec3& a, const Vec3& b, const Vec3& c) { return Vec3((b - a).cross(c - a)); };
   auto corner = [&](std::uint32_t t, int k) { return mesh.tri[3 * t + k]; };
-  // Whether a triangle (q, r, s) made from one with normal n keeps its side and has area.
+  // Whether a triangle (q, r, s) made from one with normal n keeps its side and is no
+  // sliver: a twentieth of the area at least (a point near an edge goes onto the edge).
   auto keeps = [&](const Vec3& q, const Vec3& r, const Vec3& s, const Vec3& n) {
     const Vec3 m = normal(q, r, s);
-    return m.dot(n) > 0 && m.squaredNorm() > 1e-12 * n.squaredNorm();
+    return m.dot(n) > 0 && m.squaredNorm() >= 0.0025 * n.squaredNorm();
   };
   auto set_tri = [&](std::uint32_t t, std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     for (int k = 0; k < 3; ++k) by_edge.erase(key(corner(t, k), corner(t, (k + 1) % 3)));
@@ -567,12 +582,15 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
       v.erase(std::find(v.begin(), v.end(), t));
     }
     mesh.tri[3 * t] = a, mesh.tri[3 * t + 1] = b, mesh.tri[3 * t + 2] = c;
+    owner[t] = current;
     by_edge[key(a, b)] = t, by_edge[key(b, c)] = t, by_edge[key(c, a)] = t;
     at[a].push_back(t), at[b].push_back(t), at[c].push_back(t);
   };
   auto add_tri = [&](std::uint32_t from, std::uint32_t a, std::uint32_t b, std::uint32_t c) {
     const std::uint32_t n = tri_size();
     mesh.tri.insert(mesh.tri.end(), {a, b, c});
+    owner.push_back(current);
+    origin.push_back(origin[from]);
     by_edge[key(a, b)] = n, by_edge[key(b, c)] = n, by_edge[key(c, a)] = n;
     at[a].push_back(n), at[b].push_back(n), at[c].push_back(n);
     child.push_back(child[from]);
@@ -621,6 +639,7 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
       if (!keeps(q[0], q[1], q[2], n)) return false;
     }
     for (int a = 0; a < 3; ++a) mesh.xyz[3 * v + a] = p[a];
+    for (std::uint32_t t : at[v]) owner[t] = current;
     return true;
   };
   std::size_t joined = 0;
@@ -633,7 +652,9 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
   };
   std::vector<Option> options;
   for (std::size_t i = 0; i < points.size(); ++i) {
+    if (on[i]) continue;
     const Vec3& p = points[i];
+    current = static_cast<std::int32_t>(i);
     near.clear();
     tris.clear();
     scene.triangles_near(p - centre, radius[i], near);
@@ -864,7 +885,7 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
   }
   // Dual vertices on the input that the polygons of their cells pass by (a crease whose
   // faces' vertices are on the surface too): inserted into the nearest edge.
-  std::size_t joined = 0;
+  std::size_t joined = 0, join_skipped = 0;
   {
     const std::size_t nv = field.leaves.size();
     const double on = 0.05 * h, gap = 0.1 * h;
@@ -878,7 +899,37 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
       normals.push_back(n);
       radius.push_back(std::max(2.0, 1.5 * tree.size(field.leaves[v])) * h);
     }
-    joined = insert_passed_points(mesh, points, normals, radius, gap);
+    // A join whose triangles meet others they did not meet before (a point pulled through
+    // a sheet nearby, by the exact test when the repair has it) is left out and the joins
+    // made again, once; the repair takes what is left.
+    std::vector<std::uint8_t> skip(points.size(), 0);
+    const TriangleMesh before = mesh;
+    for (int pass = 0;; ++pass) {
+      TriangleMesh m = before;
+      std::vector<std::int32_t> owner;
+      std::vector<std::uint32_t> origin;
+      joined = insert_passed_points(m, points, normals, radius, gap, skip, owner, origin);
+      bool again = false;
+      if (options.repair.intersections && joined > 0 && pass == 0) {
+        // New pairs only: the mesh before has pairs of its own, which the repair takes.
+        std::vector<std::uint8_t> flag(owner.size()), flag_before(before.triangle_count(), 0);
+        for (std::size_t t = 0; t < owner.size(); ++t)
+          if (owner[t] >= 0) flag[t] = 1, flag_before[origin[t]] = 1;
+        std::unordered_set<std::uint64_t> old_pairs;
+        for (const auto& [i, j] : options.repair.intersections(before, flag_before))
+          old_pairs.insert((std::uint64_t(std::min(i, j)) << 32) | std::max(i, j));
+        for (const auto& [i, j] : options.repair.intersections(m, flag)) {
+          const std::size_t oi = origin[i], oj = origin[j];
+          if (oi == oj || old_pairs.count((std::uint64_t(std::min(oi, oj)) << 32) | std::max(oi, oj))) continue;
+          for (const std::size_t t : {i, j})
+            if (owner[t] >= 0 && !skip[owner[t]]) skip[owner[t]] = 1, again = true, ++join_skipped;
+        }
+      }
+      if (!again) {
+        mesh = std::move(m);
+        break;
+      }
+    }
   }
   // Flat bubbles a few cells across are what is left where samples on the surface ended
   // up on either side of it; nothing thinner than the near distance is resolved anyway.
@@ -917,6 +968,7 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     stats->collapsed_edges = cs.collapsed;
     stats->split_vertices = split;
     stats->joined_vertices = joined;
+    stats->join_skipped = join_skipped;
     stats->tiny_components = cs.tiny_components;
     stats->forced_diagonals = forced.combine(std::plus<>());
     stats->repair = rs;

@@ -197,6 +197,7 @@ struct DmcStats {
   std::size_t tiny_components = 0;     ///< closed components within the snap distance, removed
   std::size_t split_vertices = 0;      ///< vertex copies keeping touching sheets apart (2-manifold)
   std::size_t joined_vertices = 0;     ///< dual vertices on the input (creases) the polygons passed by, joined to the surface
+  std::size_t join_skipped = 0;        ///< joins left out because their triangles met others
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
   std::size_t far_cells = 0;           ///< dual cells with a triangle farther than max_error (last round)
@@ -228,9 +229,10 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
 /// The octree for Dual Marching Cubes: build_octree in its dmc mode, then, round after
 /// round, the leaves dmc_conflicts names are split (OctreeOptions::split), and so are the
 /// coarsest leaves of the dual cells with a triangle farther than DmcOptions::max_error
-/// from the input, until none is left, max_rounds is reached, or two rounds in a row leave
-/// no fewer defects (disagreeing dual edges and straying cells) than the best round so far
-/// (the splits then move a tail of them about instead of removing it).
+/// from the input, until none is left or max_rounds is reached. The straying cells stop
+/// splitting once two rounds in a row leave no fewer of them than the best round so far
+/// (the splits then move a tail of them about instead of removing it); the conflicts,
+/// which decide the topology, go on.
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
