@@ -375,7 +375,8 @@ TEST(Dmc, ThinRoomSurvivesWhereDualContouringLosesItsWalls) {
 
 // A coarse leaf's vertex can stand for too much: on the bracket at N = 256 triangles cut
 // across the air by two cells. Leaves of dual cells with a triangle farther than
-// DmcOptions::max_error (a cell) from the input split until none is left.
+// DmcOptions::max_error (here a cell, then the default half a cell) from the input split
+// until none is left (at a cell) or no round lowers their count.
 TEST(Dmc, LeavesWhoseTrianglesStrayFromTheInputSplit) {
   const auto s = test::sample(test::model("bracket.stl"), FrameOptions{256, 0, 1});
   const double h = s.frame.min_spacing();
