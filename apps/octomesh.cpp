@@ -345,11 +345,12 @@ int run_mesh(MeshArgs& args) {
     std::fprintf(stderr,
                  "octomesh: warning: %s: %zu place%s of the input lie%s farther than %g cell%s from the output "
                  "(the farthest %s%.2f cells, at %.6g %.6g %.6g): parts thinner than a cell or lost walls; a finer "
-                 "--resolution or --method dmc may keep them (stats: coverage)\n",
+                 "--resolution%s may keep them (stats: coverage)\n",
                  args.input.c_str(), c["lost_places"].get<std::size_t>(), c["lost_places"].get<std::size_t>() == 1 ? "" : "s",
                  c["lost_places"].get<std::size_t>() == 1 ? "s" : "", o.lost_distance, o.lost_distance == 1 ? "" : "s",
                  c["places"][0]["at_least"].get<bool>() ? "at least " : "", c["max_distance_cells"].get<double>(),
-                 at[0].get<double>(), at[1].get<double>(), at[2].get<double>());
+                 at[0].get<double>(), at[1].get<double>(), at[2].get<double>(),
+                 o.method == octomesh::Method::dmc ? "" : " or --method dmc");
   }
   // Surface the output has where the input has none, said unless quiet.
   if (!args.quiet && stats["input"].contains("holes") && stats["input"]["holes"]["filled"].get<std::size_t>() > 0) {
