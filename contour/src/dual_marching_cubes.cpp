@@ -579,7 +579,7 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
     for (int k = 0; k < 3; ++k) by_edge.erase(key(corner(t, k), corner(t, (k + 1) % 3)));
     for (int k = 0; k < 3; ++k) {
       auto& v = at[corner(t, k)];
-      v.erase(std::find(v.begin(), v.end(), t));
+      if (const auto it = std::find(v.begin(), v.end(), t); it != v.end()) v.erase(it);
     }
     mesh.tri[3 * t] = a, mesh.tri[3 * t + 1] = b, mesh.tri[3 * t + 2] = c;
     owner[t] = current;
