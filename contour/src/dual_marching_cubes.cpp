@@ -8,7 +8,6 @@
 #include <bit>
 #include <cmath>
 #include <limits>
-#include <tuple>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -534,26 +533,18 @@ namespace {
 /// the point, or its nearest edge split (both triangles of the edge in two), or its
 /// nearest vertex moved onto the point. The surface stays a 2-manifold with its
 /// orientation. Serial, in the order of the points. Returns the points joined.
-/// Points with skip[i] set are left out; owner receives, for each triangle, the point
-/// whose joining changed it last (-1: none), origin the triangle of the mesh before it
-/// came from.
-std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& points, const std::vector<Vec3>& normals,
-                                 const std::vector<double>& radius, double gap, const std::vector<std::uint8_t>& skip,
-                                 std::vector<std::int32_t>& owner, std::vector<std::uint32_t>& origin) {
+/// `scene` is over the mesh as it is when called (its triangles, searched by index), and
+/// points with `left_out[i]` set are not joined (those already on it, and those left out
+/// by the caller); owner receives, for each triangle, the point whose joining changed it
+/// last (-1: none), origin the triangle of the mesh before that it came from.
+std::size_t insert_passed_points(TriangleMesh& mesh, const Scene& scene, const std::vector<Vec3>& points,
+                                 const std::vector<Vec3>& normals, const std::vector<double>& radius, double gap,
+                                 const std::vector<std::uint8_t>& left_out, std::vector<std::int32_t>& owner,
+                                 std::vector<std::uint32_t>& origin) {
   owner.assign(mesh.tri.size() / 3, -1);
   origin.resize(mesh.tri.size() / 3);
   for (std::size_t t = 0; t < origin.size(); ++t) origin[t] = static_cast<std::uint32_t>(t);
   std::int32_t current = -1;
-  const TriangleMesh before = mesh;
-  const Bounds box = bounds_of(before);
-  const Vec3 centre(0.5 * (box.lo[0] + box.hi[0]), 0.5 * (box.lo[1] + box.hi[1]), 0.5 * (box.lo[2] + box.hi[2]));
-  const Scene scene(before, centre);
-  // Most points are on the surface already (within gap of a triangle facing their way):
-  // found in parallel on the mesh as it was, before the serial joins.
-  std::vector<std::uint8_t> on(points.size(), 0);
-  tbb::parallel_for(std::size_t(0), points.size(), [&](std::size_t i) {
-    on[i] = skip[i] || scene.any_facing_within(points[i] - centre, gap, normals[i]);
-  });
   std::unordered_map<std::uint64_t, std::uint32_t> by_edge;  // directed edge -> triangle
   std::unordered_set<std::uint64_t> shared;                  // directed edges of two triangles or more
   auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
@@ -652,12 +643,12 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const std::vector<Vec3>& po
   };
   std::vector<Option> options;
   for (std::size_t i = 0; i < points.size(); ++i) {
-    if (on[i]) continue;
+    if (left_out[i]) continue;
     const Vec3& p = points[i];
     current = static_cast<std::int32_t>(i);
     near.clear();
     tris.clear();
-    scene.triangles_near(p - centre, radius[i], near);
+    scene.triangles_near(p - scene.centre(), radius[i], near);
     for (std::uint32_t t : near)
       for (std::uint32_t u = t; u != none; u = child[u])
         if (normal(vertex(corner(u, 0)), vertex(corner(u, 1)), vertex(corner(u, 2))).dot(normals[i]) > 0) tris.push_back(u);
@@ -874,17 +865,15 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     for (int a = 0; a < 3; ++a) mesh.xyz[3 * i + a] = crossing[i][a];
   std::size_t dropped = 0;
   mesh.tri.reserve(tri.size());
-  std::vector<std::uint32_t> kept(tri.size() / 3, none);  // index in mesh.tri
   for (std::size_t f = 0; f < tri.size() / 3; ++f) {
     if (tri[3 * f] == none) {
       ++dropped;
       continue;
     }
-    kept[f] = static_cast<std::uint32_t>(mesh.tri.size() / 3);
     mesh.tri.insert(mesh.tri.end(), {tri[3 * f], tri[3 * f + 1], tri[3 * f + 2]});
   }
   // Dual vertices on the input that the polygons of their cells pass by (a crease whose
-  // faces' vertices are on the surface too): inserted into the nearest edge.
+  // faces' vertices are on the surface too) join the surface (insert_passed_points).
   std::size_t joined = 0, join_skipped = 0;
   {
     const std::size_t nv = field.leaves.size();
@@ -902,13 +891,21 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
     // A join whose triangles meet others they did not meet before (a point pulled through
     // a sheet nearby, by the exact test when the repair has it) is left out and the joins
     // made again, once; the repair takes what is left.
-    std::vector<std::uint8_t> skip(points.size(), 0);
+    // Most points are on the surface already (within gap of a triangle facing their way):
+    // found in parallel, once for both passes, before the serial joins.
     const TriangleMesh before = mesh;
+    const Bounds box = bounds_of(before);
+    const Scene scene(before, Vec3(0.5 * (box.lo[0] + box.hi[0]), 0.5 * (box.lo[1] + box.hi[1]),
+                                   0.5 * (box.lo[2] + box.hi[2])));
+    std::vector<std::uint8_t> skip(points.size(), 0);
+    tbb::parallel_for(std::size_t(0), points.size(), [&](std::size_t i) {
+      skip[i] = scene.any_facing_within(points[i] - scene.centre(), gap, normals[i]);
+    });
     for (int pass = 0;; ++pass) {
       TriangleMesh m = before;
       std::vector<std::int32_t> owner;
       std::vector<std::uint32_t> origin;
-      joined = insert_passed_points(m, points, normals, radius, gap, skip, owner, origin);
+      joined = insert_passed_points(m, scene, points, normals, radius, gap, skip, owner, origin);
       bool again = false;
       if (options.repair.intersections && joined > 0 && pass == 0) {
         // New pairs only: the mesh before has pairs of its own, which the repair takes.
@@ -941,8 +938,8 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
   if (split) cs.tiny_components += detail::collapse_short_edges(mesh, 0, 8 * h, options.near * h).tiny_components;
   // As a user's tools see it: welded by position, no touching sheets, no intersecting pair.
   RepairOptions ro = options.repair;
-  // Operations keep the surface within half of max_error (or half a cell) of the input,
-  // at the sampled points of the triangles they make.
+  // Operations keep the surface within half a cell of the input, at the sampled points of
+  // the triangles they make.
   const double tol = 0.5 * h;
   if (!ro.near) ro.near = [&field, tol](const Vec3& q) { return field.distance_within(q, tol) <= tol; };
   if (ro.bubble_size <= 0) ro.bubble_size = 8 * h, ro.bubble_thickness = options.near * h;
