@@ -696,6 +696,43 @@ TEST(Mesher, DmcKeepsWallsATwentiethOfACellThick) {
   }
 }
 
+// DMC on the octree built top-down (`--build top-down`, no cap on the leaves): the leaves
+// follow the tolerance as DC's do, so a cube is its 12 triangles and the parts come out
+// with fewer triangles than the bottom-up build's, with the same guarantees: closed,
+// 2-manifold welded by position, the input's Euler characteristic, no intersecting pairs,
+// within a cell of the input both ways.
+TEST(Mesher, DmcOnTheTopDownOctreeFollowsTheTolerance) {
+  struct Case {
+    const char* file;
+    int resolution;
+    int euler;
+  };
+  for (const Case c : {Case{"cube.stl", 128, 2}, Case{"bracket.stl", 64, -4}, Case{"sphere.stl", 64, 2},
+                       Case{"rocket.stl", 128, 2}}) {
+    const TriangleMesh input = test::model(c.file);
+    MeshOptions o;
+    o.frame.resolution = c.resolution;
+    o.method = Method::dmc;
+    const MeshResult bottom_up = mesh(input, o);
+    o.build = MeshOptions::Build::top_down;
+    o.dmc.max_leaf_cells = 0;
+    const MeshResult r = mesh(input, o);
+    EXPECT_EQ(r.stats["octree"]["build"]["method"], "top-down") << c.file;
+    const MeshCheck k = check_mesh(r.mesh);
+    EXPECT_TRUE(k.closed && k.manifold && k.oriented) << c.file;
+    EXPECT_EQ(k.welded_vertices, 0u) << c.file;
+    EXPECT_EQ(k.degenerate_faces, 0u) << c.file;
+    EXPECT_EQ(k.euler, c.euler) << c.file;
+    EXPECT_EQ(k.self_intersecting_pairs, 0u) << c.file;
+    EXPECT_LT(r.mesh.triangle_count(), bottom_up.mesh.triangle_count()) << c.file;
+    if (std::string(c.file) == "cube.stl") EXPECT_LE(r.mesh.triangle_count(), 100u);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    const DistanceReport dr = measure_distance(r.mesh, input, d);
+    EXPECT_LT(dr.hausdorff, r.cell) << c.file;
+  }
+}
+
 TEST(Mesher, PartsTheOutputLostAreReported) {
   const double h = 1.0 / 64;
   MeshOptions o;

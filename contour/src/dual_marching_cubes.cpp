@@ -5,6 +5,8 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -29,17 +31,19 @@ constexpr std::uint32_t none = 0xFFFFFFFFu;
 
 enum State : std::uint8_t { outside = 0, inside = 1, on_surface = 2 };
 
-struct CellCollector;
-using Traversal = detail::DualTraversal<CellCollector>;
+struct AllCells;
+/// For the traversal's static helpers (nodes beyond the root), whatever it visits.
+using Traversal = detail::DualTraversal<AllCells>;
 
 /// Collects the dual cells with corners both inside and outside (or, for the conflict
 /// check, every cell with a non-empty leaf among its corners).
+template <class Grid>
 struct CellCollector {
   static constexpr bool edges = false;
   static constexpr bool vertices = true;
 
   const Octree& tree;
-  const HermiteGrid& grid;
+  const Grid& grid;
   const std::vector<std::uint8_t>& leaf_state;  // by octree vertex index
   bool with_leaf;  // keep cells with a non-empty leaf instead of mixed cells
   std::vector<std::array<std::uint64_t, 8>> cells;
@@ -164,10 +168,12 @@ std::vector<DualCell> dual_cells(const Octree& tree) {
 namespace {
 
 /// The dual vertices of an octree: positions and inside/outside states, and the dual
-/// cells as corner indices into them.
+/// cells as corner indices into them. Grid: HermiteGrid (every line cast) or LazyHermite
+/// (a top-down tree's lines, cast as asked).
+template <class Grid>
 class DualField {
  public:
-  DualField(const Octree& tree, const HermiteGrid& grid, const Scene& scene, const DmcOptions& options)
+  DualField(const Octree& tree, const Grid& grid, const Scene& scene, const DmcOptions& options)
       : tree_(tree),
         grid_(grid),
         scene_(scene),
@@ -181,8 +187,8 @@ class DualField {
   /// Collects the cells (mixed ones, or all with a non-empty leaf) and numbers the empty
   /// nodes among their corners after the octree's vertices.
   void collect(bool with_leaf) {
-    CellCollector collector{tree_, grid_, state, with_leaf, {}};
-    Traversal(tree_, collector).run_with_boundary();
+    CellCollector<Grid> collector{tree_, grid_, state, with_leaf, {}};
+    detail::DualTraversal<CellCollector<Grid>>(tree_, collector).run_with_boundary();
     resolve(collector.cells);
   }
 
@@ -381,7 +387,7 @@ class DualField {
   }
 
   const Octree& tree_;
-  const HermiteGrid& grid_;
+  const Grid& grid_;
   const Scene& scene_;
   const Frame& frame_;
   double near_, snap_;
@@ -393,7 +399,8 @@ std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
 }
 
 /// dmc_conflicts on a tree's dual field (its leaves' states are left as they are).
-std::vector<std::uint64_t> conflicts_in(DualField& field, const Octree& tree, std::size_t* conflicting_edges) {
+template <class Grid>
+std::vector<std::uint64_t> conflicts_in(DualField<Grid>& field, const Octree& tree, std::size_t* conflicting_edges) {
   field.collect(true);
   // Every edge of those cells between two distinct dual vertices, one a leaf's, and every
   // face and body diagonal whose ends agree (the surface must not bulge into a cell whose
@@ -458,19 +465,23 @@ std::vector<std::uint64_t> conflicts_in(DualField& field, const Octree& tree, st
   return split;
 }
 
-TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid& grid, const DmcOptions& options,
+template <class Grid>
+TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid& grid, const DmcOptions& options,
                          DmcStats* stats, std::vector<std::uint64_t>* far);
 
 }  // namespace
 
 std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
                                          const DmcOptions& options, std::size_t* conflicting_edges) {
-  DualField field(tree, grid, scene, options);
+  DualField<HermiteGrid> field(tree, grid, scene, options);
   return conflicts_in(field, tree, conflicting_edges);
 }
 
-Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
-                        const DmcOptions& dmc, DmcStats* stats) {
+namespace {
+
+template <class Grid>
+Octree build_dmc_tree(const Grid& grid, const Scene& scene, OctreeOptions options, const DmcOptions& dmc,
+                      DmcStats* stats) {
   options.leaf_vertices = OctreeOptions::LeafVertices::per_leaf;
   if (dmc.max_leaf_cells > 0) {
     int levels = 0;
@@ -490,7 +501,7 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     std::size_t bad = 0;
     // One dual field for both checks: the leaves' states cost a distance query and
     // segment rays each.
-    DualField field(tree, grid, scene, dmc);
+    DualField<Grid> field(tree, grid, scene, dmc);
     std::vector<std::uint64_t> more = conflicts_in(field, tree, &bad);
     // Cells that stray from the input split while that lowers their count: once two rounds
     // in a row leave no fewer than the best round so far, what is left is a tail that
@@ -501,6 +512,7 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
       std::vector<std::uint64_t> far;
       contour_dmc(field, tree, grid, dmc, &contoured, &far);
       if (stats) stats->far_cells = contoured.far_cells;
+      if (std::getenv("DMC_DEBUG")) std::fprintf(stderr, "round %d conflicts %zu far %zu split %zu leaves %zu\n", round, bad, contoured.far_cells, far.size(), tree.leaves().size());
       if (contoured.far_cells < best) best = contoured.far_cells, idle = 0;
       else ++idle;
       if (idle < 2) {
@@ -518,6 +530,18 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
     std::set_union(split.begin(), split.end(), more.begin(), more.end(), std::back_inserter(merged));
     split = std::move(merged);
   }
+}
+
+}  // namespace
+
+Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options, const DmcOptions& dmc,
+                        DmcStats* stats) {
+  return build_dmc_tree(grid, scene, std::move(options), dmc, stats);
+}
+
+Octree build_dmc_octree(const LazyHermite& grid, const Scene& scene, OctreeOptions options, const DmcOptions& dmc,
+                        DmcStats* stats) {
+  return build_dmc_tree(grid, scene, std::move(options), dmc, stats);
 }
 
 namespace {
@@ -692,7 +716,8 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const Scene& scene, const s
 /// Dual Marching Cubes on a tree's dual field; with `far`, only the leaves to split for
 /// the triangles that stray farther than options.max_error from the input (keys as
 /// Octree::key; sorted, unique; stats->far_cells) and an empty mesh.
-TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid& grid, const DmcOptions& options,
+template <class Grid>
+TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid& grid, const DmcOptions& options,
                          DmcStats* stats, std::vector<std::uint64_t>* far) {
   const double h = grid.frame().min_spacing();
   const double snap = options.snap * h;
@@ -977,7 +1002,13 @@ TriangleMesh contour_dmc(DualField& field, const Octree& tree, const HermiteGrid
 
 TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
                                  const DmcOptions& options, DmcStats* stats) {
-  DualField field(tree, grid, scene, options);
+  DualField<HermiteGrid> field(tree, grid, scene, options);
+  return contour_dmc(field, tree, grid, options, stats, nullptr);
+}
+
+TriangleMesh dual_marching_cubes(const Octree& tree, const LazyHermite& grid, const Scene& scene,
+                                 const DmcOptions& options, DmcStats* stats) {
+  DualField<LazyHermite> field(tree, grid, scene, options);
   return contour_dmc(field, tree, grid, options, stats, nullptr);
 }
 

@@ -376,6 +376,51 @@ Frame make_frame(const TriangleMesh& mesh, const MeshOptions& o) {
 }
 
 /// Octree, contouring and the stats of everything after sampling.
+/// DMC's options as the run asks for them: its progress, and the exact tests for the
+/// repair when intersections are fixed (the rest of o.dmc.repair as asked).
+DmcOptions dmc_options(const MeshOptions& o, Run& run) {
+  DmcOptions dmc = o.dmc;
+  dmc.tick = run.tick();
+  if (o.fix_intersections) {
+    const RepairOptions exact = exact_repair_options();
+    dmc.repair.intersections = exact.intersections;
+    dmc.repair.collinear = exact.collinear;
+  }
+  return dmc;
+}
+
+Json dmc_json(const DmcStats& ds, const DmcOptions& dmc) {
+  return {{"dual_cells", ds.dual_cells},
+               {"dual_vertices", ds.dual_vertices},
+               {"on_surface", ds.on_surface},
+               {"dual_edges", ds.dual_edges},
+               {"snapped", ds.snapped},
+               {"unresolved", ds.unresolved},
+               {"degenerate_dropped", ds.degenerate_dropped},
+               {"forced_diagonals", ds.forced_diagonals},
+               {"collapsed_edges", ds.collapsed_edges},
+               {"tiny_components", ds.tiny_components},
+               {"split_vertices", ds.split_vertices},
+               {"joined_vertices", ds.joined_vertices},
+               {"join_skipped", ds.join_skipped},
+               {"refinement_rounds", ds.refinement_rounds},
+               {"conflicting_edges", ds.conflicting_edges},
+               {"far_cells", ds.far_cells},
+               {"repair",
+                {{"intersections_checked", bool(dmc.repair.intersections)},
+                 {"split_vertices", ds.repair.split_vertices},
+                 {"separated_vertices", ds.repair.separated},
+                 {"bubbles", ds.repair.bubbles},
+                 {"first_intersecting_pairs", ds.repair.first_pairs},
+                 {"first_degenerate", ds.repair.first_degenerate},
+                 {"intersecting_pairs", ds.repair.pairs},
+                 {"degenerate", ds.repair.degenerate},
+                 {"collapses", ds.repair.collapses},
+                 {"flips", ds.repair.flips},
+                 {"moves", ds.repair.moves},
+                 {"rounds", ds.repair.rounds}}}};
+}
+
 void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, Run& run, MeshResult& result) {
   const Frame& frame = grid.frame();
   ContourStats cs;
@@ -395,13 +440,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     oo.tick = run.tick();
     if (o.uniform) oo.min_depth = octree_depth(frame);  // every leaf at the grid level
     DmcStats ds;
-    DmcOptions dmc = o.dmc;
-    dmc.tick = run.tick();
-    if (o.fix_intersections) {  // the exact tests; the rest of o.dmc.repair as asked
-      const RepairOptions exact = exact_repair_options();
-      dmc.repair.intersections = exact.intersections;
-      dmc.repair.collinear = exact.collinear;
-    }
+    const DmcOptions dmc = dmc_options(o, run);
     Octree tree = o.method == Method::dmc ? build_dmc_octree(grid, *scene, oo, dmc, &ds) : build_octree(grid, oo);
     octree_stats = {{"depth", tree.depth()},
                     {"nodes", tree.node_count()},
@@ -413,35 +452,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
     run.stage("contour");
     if (o.method == Method::dmc) {
       out = dual_marching_cubes(tree, grid, *scene, dmc, &ds);
-      dmc_stats = {{"dual_cells", ds.dual_cells},
-                   {"dual_vertices", ds.dual_vertices},
-                   {"on_surface", ds.on_surface},
-                   {"dual_edges", ds.dual_edges},
-                   {"snapped", ds.snapped},
-                   {"unresolved", ds.unresolved},
-                   {"degenerate_dropped", ds.degenerate_dropped},
-                   {"forced_diagonals", ds.forced_diagonals},
-                   {"collapsed_edges", ds.collapsed_edges},
-                   {"tiny_components", ds.tiny_components},
-                   {"split_vertices", ds.split_vertices},
-                   {"joined_vertices", ds.joined_vertices},
-                   {"join_skipped", ds.join_skipped},
-                   {"refinement_rounds", ds.refinement_rounds},
-                   {"conflicting_edges", ds.conflicting_edges},
-                   {"far_cells", ds.far_cells},
-                   {"repair",
-                    {{"intersections_checked", bool(dmc.repair.intersections)},
-                     {"split_vertices", ds.repair.split_vertices},
-                     {"separated_vertices", ds.repair.separated},
-                     {"bubbles", ds.repair.bubbles},
-                     {"first_intersecting_pairs", ds.repair.first_pairs},
-                     {"first_degenerate", ds.repair.first_degenerate},
-                     {"intersecting_pairs", ds.repair.pairs},
-                     {"degenerate", ds.repair.degenerate},
-                     {"collapses", ds.repair.collapses},
-                     {"flips", ds.repair.flips},
-                     {"moves", ds.repair.moves},
-                     {"rounds", ds.repair.rounds}}}};
+      dmc_stats = dmc_json(ds, dmc);
     } else {
       // A level set as input has no triangles to measure the error against.
       DcRefineStats rs;
@@ -642,7 +653,9 @@ SampledInput sample_input(std::unique_ptr<Prepared> in, const MeshOptions& o, Ru
 /// builds it top-down.
 const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
   if (o.build == MeshOptions::Build::bottom_up) return "asked for (--build bottom-up)";
-  if (o.method != Method::dc) return "the method is not dc";
+  if (o.method == Method::mc) return "the method is mc";
+  if (o.method == Method::dmc && o.build != MeshOptions::Build::top_down)
+    return "dmc (--build top-down builds its octree top-down, not yet the default)";
   if (o.uniform) return "a uniform run";
   if (!o.mesh_lines[0].empty()) return "mesh lines";
   if (o.level_set_band > 0) return "a level set is made on the grid";
@@ -651,14 +664,16 @@ const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
   return nullptr;
 }
 
-/// Adaptive DC with the octree built top-down: the grid is 2^fine times finer than the
-/// target cell, and only the lines the nodes ask for are cast.
+/// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
+/// are cast. DC's grid is 2^fine times finer than the target cell (what is thinner than
+/// a cell refines below it); DMC's is the target cell (its leaves keep thinner walls).
 void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result) {
   const TriangleMesh& solid = in.solid();
   const Bounds bounds = bounds_of(solid);
   const double h = target_spacing(bounds, o);
+  const bool dmc = o.method == Method::dmc;
   int fine = 0;
-  while (fine < 10 && std::ldexp(1.0, -(fine + 1)) >= o.finest * (1 - 1e-9)) ++fine;
+  while (!dmc && fine < 10 && std::ldexp(1.0, -(fine + 1)) >= o.finest * (1 - 1e-9)) ++fine;
   // The octree's keys hold 19 levels (Octree::key): fewer fine levels where the grid would
   // outgrow 2^19 cells per axis, and a resolution beyond it is refused.
   auto fits = [&](int f) {
@@ -695,7 +710,9 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   oo.tolerance = tolerance / 2;
   const std::size_t limit = memory_limit(o);
   oo.memory_check = [limit](double bytes) { detail::check_memory(limit, bytes, "the octree's next level and its lines"); };
-  Octree tree = build_octree(grid, oo);
+  DmcStats ds;
+  const DmcOptions dmc_opt = dmc_options(o, run);
+  Octree tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : build_octree(grid, oo);
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
                        {"leaves_per_level", tree.leaves_per_level()},
@@ -716,6 +733,29 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                        "the octree and the lines it cast");
   run.stage("contour");
   ContourStats cs;
+  Json& stats = result.stats;
+  auto grid_stats = [&] {  // after contouring, which casts lines too
+    const SamplingStats ss = grid.stats();
+    stats["grid"] = grid_json(frame);
+    stats["grid"]["target_cells"] = {frame.cells(0) >> fine, frame.cells(1) >> fine, frame.cells(2) >> fine};
+    stats["grid"]["cell"] = h;
+    stats["sampling"] = sampling_json(ss, grid.memory_bytes());
+    stats["sampling"]["lines_cast"] = grid.line_count();
+    stats["sampling"]["vertex_signs"] = {{"by_winding_number", ss.vertices_by_winding}};
+  };
+  if (dmc) {
+    TriangleMesh out = dual_marching_cubes(tree, grid, scene, dmc_opt, &ds);
+    if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+    tree.release_decisions();
+    octree_stats["leaves"] = tree.leaves().size();
+    grid_stats();
+    stats["octree"] = octree_stats;
+    stats["output"] = output_json(o, true, out, cs);
+    stats["dmc"] = dmc_json(ds, dmc_opt);
+    result.mesh = std::move(out);
+    result.cell = h;
+    return;
+  }
   DcRefineStats rs;
   DcRefineOptions refine = refine_options(o, run);
   if (refine.max_error > 0) refine.max_error = tolerance / h;
@@ -737,14 +777,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                                 {"moved_vertices", rs.moved_vertices},
                                 {"nonmanifold_vertices", rs.nonmanifold_vertices},
                                 {"repair", repaired}};
-  const SamplingStats ss = grid.stats();
-  Json& stats = result.stats;
-  stats["grid"] = grid_json(frame);
-  stats["grid"]["target_cells"] = {frame.cells(0) >> fine, frame.cells(1) >> fine, frame.cells(2) >> fine};
-  stats["grid"]["cell"] = h;
-  stats["sampling"] = sampling_json(ss, grid.memory_bytes());
-  stats["sampling"]["lines_cast"] = grid.line_count();
-  stats["sampling"]["vertex_signs"] = {{"by_winding_number", ss.vertices_by_winding}};
+  grid_stats();
   stats["octree"] = octree_stats;
   stats["output"] = output_json(o, true, out, cs);
   result.mesh = std::move(out);

@@ -235,6 +235,10 @@ std::vector<std::uint64_t> dmc_conflicts(const Octree& tree, const HermiteGrid& 
 /// which decide the topology, go on.
 Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptions options,
                         const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
+/// The same on a tree built top-down (build_octree on a LazyHermite): each round builds it
+/// again from the root with the leaves to split, casting only the lines the nodes ask for.
+Octree build_dmc_octree(const LazyHermite& grid, const Scene& scene, OctreeOptions options,
+                        const DmcOptions& dmc = {}, DmcStats* stats = nullptr);
 
 /// Dual Marching Cubes (Schaefer & Warren 2004) on an octree built with
 /// OctreeOptions::LeafVertices::per_leaf. Dual vertices are the leaves' QEF points (node centres
@@ -247,6 +251,8 @@ Octree build_dmc_octree(const HermiteGrid& grid, const Scene& scene, OctreeOptio
 /// is split or moved onto them, so sharp edges are kept. Thin walls survive: a leaf cut by
 /// both sides of a wall has its vertex inside the wall. Parallel and deterministic.
 TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
+                                 const DmcOptions& options = {}, DmcStats* stats = nullptr);
+TriangleMesh dual_marching_cubes(const Octree& tree, const LazyHermite& grid, const Scene& scene,
                                  const DmcOptions& options = {}, DmcStats* stats = nullptr);
 
 namespace detail {

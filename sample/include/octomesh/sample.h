@@ -406,21 +406,25 @@ class HermiteGrid {
   std::shared_ptr<const WindingNumber> winding_;
 };
 
-template <class F>
-void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
-                                    F&& f) const {
-  const double d = frame_.perturbation();
+namespace detail {
+/// Calls f(point, normal) for every crossing on the grid edges in the closed box lo..hi
+/// (grid vertex indices) of a grid with lines (HermiteGrid, LazyHermite).
+template <class G, class F>
+void for_each_crossing_of(const G& grid, const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
+                          F&& f) {
+  const Frame& frame = grid.frame();
+  const double d = frame.perturbation();
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-    if (lo[axis] >= frame_.cells(axis)) continue;
+    if (lo[axis] >= frame.cells(axis)) continue;
     // Edge (i, i+1) holds the crossings with x_i + d < t <= x_{i+1} + d.
-    const double from = frame_.plane(axis, lo[axis]) + d;
-    const double to = frame_.plane(axis, hi[axis] < frame_.cells(axis) ? hi[axis] : frame_.cells(axis)) + d;
-    const std::uint32_t u_end = hi[au] < frame_.plane_count(au) ? hi[au] : frame_.plane_count(au) - 1;
-    const std::uint32_t v_end = hi[av] < frame_.plane_count(av) ? hi[av] : frame_.plane_count(av) - 1;
+    const double from = frame.plane(axis, lo[axis]) + d;
+    const double to = frame.plane(axis, hi[axis] < frame.cells(axis) ? hi[axis] : frame.cells(axis)) + d;
+    const std::uint32_t u_end = hi[au] < frame.plane_count(au) ? hi[au] : frame.plane_count(au) - 1;
+    const std::uint32_t v_end = hi[av] < frame.plane_count(av) ? hi[av] : frame.plane_count(av) - 1;
     for (std::uint32_t v = lo[av]; v <= v_end; ++v)
       for (std::uint32_t u = lo[au]; u <= u_end; ++u) {
-        const std::span<const Crossing> all = line(axis, u, v);
+        const std::span<const Crossing> all = grid.line(axis, u, v);
         if (all.empty() || all.back().t <= from) continue;
         std::size_t a = 0, b = all.size();
         while (a < b) {  // first crossing with t > from
@@ -428,9 +432,16 @@ void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, cons
           if (all[m].t > from) b = m; else a = m + 1;
         }
         for (std::size_t c = a; c < all.size() && all[c].t <= to; ++c)
-          f(point(axis, u, v, all[c]), Vec3(all[c].n[0], all[c].n[1], all[c].n[2]));
+          f(grid.point(axis, u, v, all[c]), Vec3(all[c].n[0], all[c].n[1], all[c].n[2]));
       }
   }
+}
+}  // namespace detail
+
+template <class F>
+void HermiteGrid::for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi,
+                                    F&& f) const {
+  detail::for_each_crossing_of(*this, lo, hi, std::forward<F>(f));
 }
 
 /// A piece of an input triangle inside a box: its centroid, unit normal and area.
@@ -477,6 +488,12 @@ class LazyHermite {
   bool inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
   bool inside_or_outer(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
     return i < frame_.plane_count(0) && j < frame_.plane_count(1) && k < frame_.plane_count(2) && inside(i, j, k);
+  }
+  /// Calls f(point, normal) for every crossing on the grid edges in the closed box lo..hi
+  /// (casting the lines it needs), as HermiteGrid::for_each_crossing.
+  template <class F>
+  void for_each_crossing(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& hi, F&& f) const {
+    detail::for_each_crossing_of(*this, lo, hi, std::forward<F>(f));
   }
   int corner_case(const std::array<std::uint32_t, 3>& o, std::uint32_t s = 1) const {
     return detail::corner_case_of(*this, o, s);
