@@ -5,8 +5,6 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -193,6 +191,7 @@ class DualField {
   }
 
   Segments& segments() { return segments_.local(); }
+  const Scene& scene() const { return scene_; }
   double near() const { return near_; }
   /// Distance to the input when within the near distance, +infinity otherwise.
   double distance(const Vec3& p) const { return distance_within(p, near_); }
@@ -467,7 +466,7 @@ std::vector<std::uint64_t> conflicts_in(DualField<Grid>& field, const Octree& tr
 
 template <class Grid>
 TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid& grid, const DmcOptions& options,
-                         DmcStats* stats, std::vector<std::uint64_t>* far);
+                         DmcStats* stats, std::vector<std::uint64_t>* far, std::vector<std::uint64_t>* uncovered);
 
 }  // namespace
 
@@ -494,6 +493,7 @@ Octree build_dmc_tree(const Grid& grid, const Scene& scene, OctreeOptions option
   if (dmc.tick) options.tick = [&](std::size_t, std::size_t) { dmc.tick(round, dmc.max_rounds + 1); };
   std::size_t best = std::numeric_limits<std::size_t>::max();
   int idle = 0;  // rounds since the straying cells last fell below the best
+  bool uncovered_left = false;
   for (;; ++round) {
     if (dmc.tick) dmc.tick(round, dmc.max_rounds + 1);
     options.split = split;
@@ -507,19 +507,26 @@ Octree build_dmc_tree(const Grid& grid, const Scene& scene, OctreeOptions option
     // in a row leave no fewer than the best round so far, what is left is a tail that
     // splitting moves about rather than removes (splits make new leaves and new places to
     // stray), and only the conflicts, which decide the topology, still split.
-    if (dmc.max_error > 0 && idle < 2) {
+    // Input the triangles leave uncovered splits until none is left (its nodes go down to
+    // leaves of 4 cells at once, so this ends).
+    if (dmc.max_error > 0 && (idle < 2 || uncovered_left)) {
       DmcStats contoured;
-      std::vector<std::uint64_t> far;
-      contour_dmc(field, tree, grid, dmc, &contoured, &far);
-      if (stats) stats->far_cells = contoured.far_cells;
-      if (std::getenv("DMC_DEBUG")) std::fprintf(stderr, "round %d conflicts %zu far %zu split %zu leaves %zu\n", round, bad, contoured.far_cells, far.size(), tree.leaves().size());
-      if (contoured.far_cells < best) best = contoured.far_cells, idle = 0;
-      else ++idle;
+      std::vector<std::uint64_t> far, uncovered;
+      contour_dmc(field, tree, grid, dmc, &contoured, &far, &uncovered);
+      if (stats) stats->far_cells = contoured.far_cells, stats->uncovered_nodes = uncovered.size();
       if (idle < 2) {
-        std::vector<std::uint64_t> both;
-        std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
-        more = std::move(both);
+        if (contoured.far_cells < best) best = contoured.far_cells, idle = 0;
+        else ++idle;
       }
+      if (idle >= 2) far.clear();
+      // Nodes already split stay in the list; only new ones count as left.
+      std::vector<std::uint64_t> fresh;
+      std::set_difference(uncovered.begin(), uncovered.end(), split.begin(), split.end(), std::back_inserter(fresh));
+      uncovered_left = !fresh.empty();
+      std::vector<std::uint64_t> both, all;
+      std::set_union(more.begin(), more.end(), far.begin(), far.end(), std::back_inserter(both));
+      std::set_union(both.begin(), both.end(), fresh.begin(), fresh.end(), std::back_inserter(all));
+      more = std::move(all);
     }
     if (stats) {
       stats->refinement_rounds = round;
@@ -713,12 +720,90 @@ std::size_t insert_passed_points(TriangleMesh& mesh, const Scene& scene, const s
   return joined;
 }
 
+/// The leaf whose box holds p (a coarse leaf stands for its octants), and in g the grid
+/// cell that holds it.
+Node leaf_at(const Octree& tree, const Frame& frame, const Vec3& p, Index3& g) {
+  for (int a = 0; a < 3; ++a) {
+    const auto& planes = frame.planes(a);
+    const std::size_t i = static_cast<std::size_t>(std::upper_bound(planes.begin(), planes.end(), p[a]) - planes.begin());
+    g[a] = static_cast<std::uint32_t>(std::clamp<std::size_t>(i, 1, frame.cells(a)) - 1);
+  }
+  Node n = tree.root();
+  while (!tree.is_leaf(n)) {
+    const Index3 o = tree.origin(n);
+    const std::uint32_t half = tree.size(n) / 2;
+    int octant = 0;
+    for (int a = 0; a < 3; ++a)
+      if (g[a] >= o[a] + half) octant |= 1 << a;
+    n = tree.child(n, octant);
+  }
+  return n;
+}
+
+/// Keys of the nodes to split for the input samples (every input vertex, and points about
+/// a cell apart on every input triangle) with no triangle of the soup (positions `xyz`,
+/// triangles `tri`, `none` entries skipped) facing their way within `tol`, in leaves
+/// wider than 4 cells: that leaf, and below it the nodes holding the sample down to leaves of
+/// 4 cells (a leaf far too coarse for the surface there gets there in one round, not one
+/// level a round). Sorted, unique.
+std::vector<std::uint64_t> uncovered_leaves(const Scene& input, const Octree& tree, const Frame& frame,
+                                            const std::vector<Vec3>& xyz, const std::vector<std::uint32_t>& tri,
+                                            double tol) {
+  std::vector<std::uint64_t> keys;
+  // Only leaves wider than 4 cells are looked at: finer ones are the far test's.
+  const int D = tree.depth();
+  const std::vector<std::size_t> per_level = tree.leaves_per_level();
+  bool coarse = false;
+  for (int l = 0; l <= D - 3 && l < static_cast<int>(per_level.size()); ++l) coarse = coarse || per_level[l] > 0;
+  if (!coarse) return keys;
+  TriangleMesh soup;
+  soup.xyz.reserve(3 * xyz.size());
+  for (const Vec3& p : xyz) soup.xyz.insert(soup.xyz.end(), {p[0], p[1], p[2]});
+  for (std::size_t f = 0; 3 * f < tri.size(); ++f)
+    if (tri[3 * f] != none) soup.tri.insert(soup.tri.end(), {tri[3 * f], tri[3 * f + 1], tri[3 * f + 2]});
+  if (soup.tri.empty()) return keys;
+  const Scene out(soup, input.centre());
+  const TriangleMesh& in = input.mesh();
+  const double h = frame.min_spacing();
+  tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
+  tbb::parallel_for(std::size_t(0), in.triangle_count(), [&](std::size_t t) {
+    const auto tt = static_cast<std::uint32_t>(t);
+    const Vec3 a = input.local_vertex(tt, 0), b = input.local_vertex(tt, 1), c = input.local_vertex(tt, 2);
+    const Vec3 n = input.normal(tt);
+    if (!(n.squaredNorm() > 0)) return;
+    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+    const int k = std::max(1, static_cast<int>(std::ceil(longest / h)));
+    for (int i = 0; i <= k; ++i)
+      for (int j = 0; i + j <= k; ++j) {
+        const Vec3 q = a + (double(i) / k) * (b - a) + (double(j) / k) * (c - a);
+        Index3 g;
+        const Node leaf = leaf_at(tree, frame, q + input.centre(), g);
+        if (leaf.index == Octree::empty || leaf.level > D - 3) continue;
+        if (out.any_facing_within(q, tol, n)) continue;
+        std::uint64_t code = leaf.code;
+        for (int l = leaf.level;; ++l) {
+          found.local().push_back((std::uint64_t(l) << 58) | code);
+          if (l + 1 > D - 3) break;
+          int octant = 0;
+          for (int a = 0; a < 3; ++a)
+            if ((g[a] >> (D - l - 1)) & 1u) octant |= 1 << a;
+          code = code << 3 | static_cast<std::uint64_t>(octant);
+        }
+      }
+  });
+  for (const auto& f : found) keys.insert(keys.end(), f.begin(), f.end());
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  return keys;
+}
+
 /// Dual Marching Cubes on a tree's dual field; with `far`, only the leaves to split for
 /// the triangles that stray farther than options.max_error from the input (keys as
-/// Octree::key; sorted, unique; stats->far_cells) and an empty mesh.
+/// Octree::key; sorted, unique; stats->far_cells) and, in `uncovered`, the nodes to split
+/// for the input they pass farther than that from (uncovered_leaves), and an empty mesh.
 template <class Grid>
 TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid& grid, const DmcOptions& options,
-                         DmcStats* stats, std::vector<std::uint64_t>* far) {
+                         DmcStats* stats, std::vector<std::uint64_t>* far, std::vector<std::uint64_t>* uncovered) {
   const double h = grid.frame().min_spacing();
   const double snap = options.snap * h;
   field.collect(false);
@@ -877,6 +962,10 @@ TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid&
       for (std::uint32_t v : corners[c])
         if (v < nv && field.leaves[v].level == lo) far->push_back(tree.key(field.leaves[v]));
     }
+    // And the other way: input the triangles pass farther than that from (a face the
+    // polygons of a coarse dual cell cut across or left out), sampled a cell apart on
+    // every input triangle; the leaf holding such a sample splits.
+    if (uncovered) *uncovered = uncovered_leaves(field.scene(), tree, grid.frame(), crossing, tri, tol);
     std::sort(far->begin(), far->end());
     far->erase(std::unique(far->begin(), far->end()), far->end());
     if (stats) stats->far_cells = far_cells;
@@ -1003,13 +1092,13 @@ TriangleMesh contour_dmc(DualField<Grid>& field, const Octree& tree, const Grid&
 TriangleMesh dual_marching_cubes(const Octree& tree, const HermiteGrid& grid, const Scene& scene,
                                  const DmcOptions& options, DmcStats* stats) {
   DualField<HermiteGrid> field(tree, grid, scene, options);
-  return contour_dmc(field, tree, grid, options, stats, nullptr);
+  return contour_dmc(field, tree, grid, options, stats, nullptr, nullptr);
 }
 
 TriangleMesh dual_marching_cubes(const Octree& tree, const LazyHermite& grid, const Scene& scene,
                                  const DmcOptions& options, DmcStats* stats) {
   DualField<LazyHermite> field(tree, grid, scene, options);
-  return contour_dmc(field, tree, grid, options, stats, nullptr);
+  return contour_dmc(field, tree, grid, options, stats, nullptr, nullptr);
 }
 
 }  // namespace octomesh

@@ -406,6 +406,7 @@ Json dmc_json(const DmcStats& ds, const DmcOptions& dmc) {
                {"refinement_rounds", ds.refinement_rounds},
                {"conflicting_edges", ds.conflicting_edges},
                {"far_cells", ds.far_cells},
+               {"uncovered_nodes", ds.uncovered_nodes},
                {"repair",
                 {{"intersections_checked", bool(dmc.repair.intersections)},
                  {"split_vertices", ds.repair.split_vertices},

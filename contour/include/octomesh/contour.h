@@ -201,6 +201,7 @@ struct DmcStats {
   int refinement_rounds = 0;           ///< build_dmc_octree: rounds that split conflicting leaves
   std::size_t conflicting_edges = 0;   ///< build_dmc_octree: dual edges still inconsistent at the end
   std::size_t far_cells = 0;           ///< dual cells with a triangle farther than max_error (last round)
+  std::size_t uncovered_nodes = 0;     ///< nodes split for input the triangles passed farther than that from (last round)
   RepairStats repair;                  ///< the repair at the end
 };
 
