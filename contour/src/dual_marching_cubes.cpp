@@ -8,6 +8,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -302,25 +303,39 @@ class DualField {
     return winding;
   }
 
-  /// Whether the crossings in the leaf's closed box face opposite ways (a wall or a slot
+  /// Calls f(normal) for the surface in the leaf's closed box: the crossings on its grid
+  /// edges (every line is cast), or the pieces of the input triangles in it (a top-down
+  /// tree: its coarse leaves' boxes hold lines nobody cast, and the pieces are exact).
+  template <class F>
+  void for_each_normal(const Index3& o, std::uint32_t s, F&& f) const {
+    if constexpr (std::is_same_v<Grid, LazyHermite>) {
+      thread_local std::vector<SurfacePiece> pieces;
+      thread_local std::vector<std::uint32_t> scratch;
+      grid_.pieces(o, s, pieces, scratch);
+      for (const SurfacePiece& piece : pieces) f(piece.normal);
+    } else {
+      grid_.for_each_crossing(o, {o[0] + s, o[1] + s, o[2] + s}, [&](const Vec3&, const Vec3& n) { f(n); });
+    }
+  }
+
+  /// Whether the surface in the leaf's closed box faces opposite ways (a wall or a slot
   /// thinner than the leaf, or a fin), so its QEF point lies between two sheets.
   bool opposite_sheets(const Index3& o, std::uint32_t s) const {
     bool first = true, opposite = false;
     Vec3 ref = Vec3::Zero();
-    grid_.for_each_crossing(o, {o[0] + s, o[1] + s, o[2] + s}, [&](const Vec3&, const Vec3& n) {
+    for_each_normal(o, s, [&](const Vec3& n) {
       if (first) ref = n, first = false;
       opposite = opposite || n.dot(ref) < -0.5;
     });
     return opposite;
   }
 
-  /// Whether the leaf holds a sharp feature: some crossing normal is more than 20 degrees
+  /// Whether the leaf holds a sharp feature: some normal in it is more than 20 degrees
   /// from their mean (a smooth leaf's stay within the octree's angle).
   bool on_crease(std::uint32_t v, const Index3& o, std::uint32_t s) const {
     const Vec3& mean = tree_.vertex_normals()[v];
     bool crease = false;
-    grid_.for_each_crossing(o, {o[0] + s, o[1] + s, o[2] + s},
-                            [&](const Vec3&, const Vec3& n) { crease = crease || n.dot(mean) < std::cos(20 * M_PI / 180); });
+    for_each_normal(o, s, [&](const Vec3& n) { crease = crease || n.dot(mean) < std::cos(20 * M_PI / 180); });
     return crease;
   }
 
@@ -729,12 +744,12 @@ Node leaf_at(const Octree& tree, const Frame& frame, const Vec3& p, Index3& g) {
     g[a] = static_cast<std::uint32_t>(std::clamp<std::size_t>(i, 1, frame.cells(a)) - 1);
   }
   Node n = tree.root();
+  const int D = tree.depth();
   while (!tree.is_leaf(n)) {
-    const Index3 o = tree.origin(n);
-    const std::uint32_t half = tree.size(n) / 2;
+    // The octant of the child holding cell g: bit (D - level - 1) of its index on each axis.
     int octant = 0;
     for (int a = 0; a < 3; ++a)
-      if (g[a] >= o[a] + half) octant |= 1 << a;
+      if ((g[a] >> (D - n.level - 1)) & 1u) octant |= 1 << a;
     n = tree.child(n, octant);
   }
   return n;
