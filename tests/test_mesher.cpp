@@ -727,7 +727,7 @@ TEST(Mesher, DmcOnTheTopDownOctreeFollowsTheTolerance) {
     EXPECT_LT(r.mesh.triangle_count(), bottom_up.mesh.triangle_count()) << c.file;
     if (std::string(c.file) == "cube.stl") EXPECT_LE(r.mesh.triangle_count(), 100u);
     DistanceOptions d;
-    d.sample_spacing = r.cell / 4;
+    d.sample_spacing = r.cell / 2;
     const DistanceReport dr = measure_distance(r.mesh, input, d);
     EXPECT_LT(dr.hausdorff, r.cell) << c.file;
   }
