@@ -239,7 +239,8 @@ def test_keyboard_interrupt_stops_a_run(bracket):
     start = time.monotonic()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        octomesh.mesh(*bracket, resolution=4096)  # several seconds: the signal comes first
+        # DMC at 512: about 3.5 s (DC at 4096 now takes 0.3 s, as long as the timer)
+        octomesh.mesh(*bracket, resolution=512, method="dmc")
     elapsed = time.monotonic() - start
     timer.join()
     assert elapsed < 0.3 + 2.0, elapsed  # measured: about 0.1 s after the signal
@@ -252,8 +253,9 @@ def test_ctrl_c_stops_the_command_line_without_output(tmp_path):
     if not BINARY:
         pytest.skip("OCTOMESH_BINARY is not set (run through ctest)")
     out = tmp_path / "b.ply"
+    # DMC at 512: seconds in the octree's rounds (DC at 4096 is done in 0.3 s, before the signal)
     p = subprocess.Popen([BINARY, "mesh", os.path.join(MODELS, "bracket.stl"), "-o", str(out), "--resolution",
-                          "4096", "--progress", "json"], stderr=subprocess.PIPE, text=True)
+                          "512", "--method", "dmc", "--progress", "json"], stderr=subprocess.PIPE, text=True)
     events = []
     for line in p.stderr:
         events.append(json.loads(line))
@@ -346,3 +348,24 @@ def test_inward_offset_of_a_cube_is_the_smaller_cube():
     assert np.allclose(inside, 0.1, atol=1e-9)
     with pytest.raises(octomesh.OptionsError):
         octomesh.mesh(v, f, resolution=16, inward=True)
+
+
+def test_dmc_on_the_top_down_octree_equals_the_command_line(bracket, tmp_path):
+    # DMC's octree built top-down, without a cap on the leaves: the same mesh as the
+    # command line's, and a closed 2-manifold of the bracket's genus within a cell.
+    options = dict(resolution=64, method="dmc", build="top-down", max_leaf=0)
+    r = octomesh.mesh(*bracket, **options)
+    assert r.stats["octree"]["build"]["method"] == "top-down"
+    out, mine = tmp_path / "b.ply", tmp_path / "mine.ply"
+    cli = run_cli("mesh", os.path.join(MODELS, "bracket.stl"), "-o", out, "--resolution", 64, "--method", "dmc",
+                  "--build", "top-down", "--max-leaf", 0, "-q")
+    assert cli.returncode == 0, cli.stderr
+    # The files, not read back: reading drops near-degenerate slivers (DMC's smallest
+    # angles are near 0), which would renumber the faces.
+    octomesh.write(str(mine), r.vertices, r.faces)
+    assert out.read_bytes() == mine.read_bytes()
+    cell = r.stats["grid"]["cell"]
+    m = octomesh.check(r.vertices, r.faces, ref=bracket, cell=cell)
+    assert m["mesh"]["closed"] and m["mesh"]["manifold"] and m["mesh"]["self_intersecting_pairs"] == 0
+    assert m["mesh"]["euler"] == -4
+    assert m["distance"]["hausdorff"]["cells"] < 1.0
