@@ -375,7 +375,6 @@ Frame make_frame(const TriangleMesh& mesh, const MeshOptions& o) {
   }
 }
 
-/// Octree, contouring and the stats of everything after sampling.
 /// DMC's options as the run asks for them: its progress, and the exact tests for the
 /// repair when intersections are fixed (the rest of o.dmc.repair as asked).
 DmcOptions dmc_options(const MeshOptions& o, Run& run) {
@@ -391,37 +390,38 @@ DmcOptions dmc_options(const MeshOptions& o, Run& run) {
 
 Json dmc_json(const DmcStats& ds, const DmcOptions& dmc) {
   return {{"dual_cells", ds.dual_cells},
-               {"dual_vertices", ds.dual_vertices},
-               {"on_surface", ds.on_surface},
-               {"dual_edges", ds.dual_edges},
-               {"snapped", ds.snapped},
-               {"unresolved", ds.unresolved},
-               {"degenerate_dropped", ds.degenerate_dropped},
-               {"forced_diagonals", ds.forced_diagonals},
-               {"collapsed_edges", ds.collapsed_edges},
-               {"tiny_components", ds.tiny_components},
-               {"split_vertices", ds.split_vertices},
-               {"joined_vertices", ds.joined_vertices},
-               {"join_skipped", ds.join_skipped},
-               {"refinement_rounds", ds.refinement_rounds},
-               {"conflicting_edges", ds.conflicting_edges},
-               {"far_cells", ds.far_cells},
-               {"uncovered_nodes", ds.uncovered_nodes},
-               {"repair",
-                {{"intersections_checked", bool(dmc.repair.intersections)},
-                 {"split_vertices", ds.repair.split_vertices},
-                 {"separated_vertices", ds.repair.separated},
-                 {"bubbles", ds.repair.bubbles},
-                 {"first_intersecting_pairs", ds.repair.first_pairs},
-                 {"first_degenerate", ds.repair.first_degenerate},
-                 {"intersecting_pairs", ds.repair.pairs},
-                 {"degenerate", ds.repair.degenerate},
-                 {"collapses", ds.repair.collapses},
-                 {"flips", ds.repair.flips},
-                 {"moves", ds.repair.moves},
-                 {"rounds", ds.repair.rounds}}}};
+          {"dual_vertices", ds.dual_vertices},
+          {"on_surface", ds.on_surface},
+          {"dual_edges", ds.dual_edges},
+          {"snapped", ds.snapped},
+          {"unresolved", ds.unresolved},
+          {"degenerate_dropped", ds.degenerate_dropped},
+          {"forced_diagonals", ds.forced_diagonals},
+          {"collapsed_edges", ds.collapsed_edges},
+          {"tiny_components", ds.tiny_components},
+          {"split_vertices", ds.split_vertices},
+          {"joined_vertices", ds.joined_vertices},
+          {"join_skipped", ds.join_skipped},
+          {"refinement_rounds", ds.refinement_rounds},
+          {"conflicting_edges", ds.conflicting_edges},
+          {"far_cells", ds.far_cells},
+          {"uncovered_nodes", ds.uncovered_nodes},
+          {"repair",
+           {{"intersections_checked", bool(dmc.repair.intersections)},
+            {"split_vertices", ds.repair.split_vertices},
+            {"separated_vertices", ds.repair.separated},
+            {"bubbles", ds.repair.bubbles},
+            {"first_intersecting_pairs", ds.repair.first_pairs},
+            {"first_degenerate", ds.repair.first_degenerate},
+            {"intersecting_pairs", ds.repair.pairs},
+            {"degenerate", ds.repair.degenerate},
+            {"collapses", ds.repair.collapses},
+            {"flips", ds.repair.flips},
+            {"moves", ds.repair.moves},
+            {"rounds", ds.repair.rounds}}}};
 }
 
+/// Octree, contouring and the stats of everything after sampling.
 void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, Run& run, MeshResult& result) {
   const Frame& frame = grid.frame();
   ContourStats cs;
