@@ -707,8 +707,9 @@ TEST(Mesher, DmcOnTheTopDownOctreeFollowsTheTolerance) {
     int resolution;
     int euler;
   };
-  for (const Case c : {Case{"cube.stl", 128, 2}, Case{"bracket.stl", 64, -4}, Case{"sphere.stl", 64, 2},
-                       Case{"rocket.stl", 128, 2}}) {
+  // Small sizes: the sanitized suite runs this too (the rocket at 128 took 2 minutes there).
+  for (const Case c : {Case{"cube.stl", 64, 2}, Case{"bracket.stl", 48, -4}, Case{"sphere.stl", 48, 2},
+                       Case{"rocket.stl", 64, 2}}) {
     const TriangleMesh input = test::model(c.file);
     MeshOptions o;
     o.frame.resolution = c.resolution;
