@@ -16,6 +16,7 @@
 #include "dual_traversal.h"
 #include "octomesh/contour.h"
 #include "octomesh/solid.h"
+#include "octomesh/surface_samples.h"
 
 namespace octomesh {
 namespace {
@@ -755,8 +756,8 @@ Node leaf_at(const Octree& tree, const Frame& frame, const Vec3& p, Index3& g) {
   return n;
 }
 
-/// Keys of the nodes to split for the input samples (every input vertex, and points about
-/// a cell apart on every input triangle) with no triangle of the soup (positions `xyz`,
+/// Keys of the nodes to split for the input samples (detail::triangle_samples a cell
+/// apart, as the coverage check's) with no triangle of the soup (positions `xyz`,
 /// triangles `tri`, `none` entries skipped) facing their way within `tol`, in leaves
 /// wider than 4 cells: that leaf, and below it the nodes holding the sample down to leaves of
 /// 4 cells (a leaf far too coarse for the surface there gets there in one round, not one
@@ -779,34 +780,34 @@ std::vector<std::uint64_t> uncovered_leaves(const Scene& input, const Octree& tr
   if (soup.tri.empty()) return keys;
   const Scene out(soup, input.centre());
   const TriangleMesh& in = input.mesh();
-  const double h = frame.min_spacing();
-  tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
+  const std::vector<std::uint32_t> owner = detail::sample_owners(in);
+  struct Local {
+    std::vector<Vec3> samples;
+    std::vector<std::uint64_t> keys;
+  };
+  tbb::enumerable_thread_specific<Local> found;
   tbb::parallel_for(std::size_t(0), in.triangle_count(), [&](std::size_t t) {
-    const auto tt = static_cast<std::uint32_t>(t);
-    const Vec3 a = input.local_vertex(tt, 0), b = input.local_vertex(tt, 1), c = input.local_vertex(tt, 2);
-    const Vec3 n = input.normal(tt);
+    const Vec3 n = input.normal(static_cast<std::uint32_t>(t));
     if (!(n.squaredNorm() > 0)) return;
-    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-    const int k = std::max(1, static_cast<int>(std::ceil(longest / h)));
-    for (int i = 0; i <= k; ++i)
-      for (int j = 0; i + j <= k; ++j) {
-        const Vec3 q = a + (double(i) / k) * (b - a) + (double(j) / k) * (c - a);
-        Index3 g;
-        const Node leaf = leaf_at(tree, frame, q + input.centre(), g);
-        if (leaf.index == Octree::empty || leaf.level > D - 3) continue;
-        if (out.any_facing_within(q, tol, n)) continue;
-        std::uint64_t code = leaf.code;
-        for (int l = leaf.level;; ++l) {
-          found.local().push_back((std::uint64_t(l) << 58) | code);
-          if (l + 1 > D - 3) break;
-          int octant = 0;
-          for (int a = 0; a < 3; ++a)
-            if ((g[a] >> (D - l - 1)) & 1u) octant |= 1 << a;
-          code = code << 3 | static_cast<std::uint64_t>(octant);
-        }
+    Local& local = found.local();
+    detail::triangle_samples(in, t, frame.min_spacing(), owner, local.samples);
+    for (const Vec3& p : local.samples) {
+      Index3 g;
+      const Node leaf = leaf_at(tree, frame, p, g);
+      if (leaf.index == Octree::empty || leaf.level > D - 3) continue;
+      if (out.any_facing_within(p - input.centre(), tol, n)) continue;
+      std::uint64_t code = leaf.code;
+      for (int l = leaf.level;; ++l) {
+        local.keys.push_back((std::uint64_t(l) << 58) | code);
+        if (l + 1 > D - 3) break;
+        int octant = 0;
+        for (int a = 0; a < 3; ++a)
+          if ((g[a] >> (D - l - 1)) & 1u) octant |= 1 << a;
+        code = code << 3 | static_cast<std::uint64_t>(octant);
       }
+    }
   });
-  for (const auto& f : found) keys.insert(keys.end(), f.begin(), f.end());
+  for (const auto& f : found) keys.insert(keys.end(), f.keys.begin(), f.keys.end());
   std::sort(keys.begin(), keys.end());
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
   return keys;

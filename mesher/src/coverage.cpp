@@ -1,5 +1,7 @@
 #include "coverage.h"
 
+#include "octomesh/surface_samples.h"
+
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -13,38 +15,6 @@ namespace octomesh::detail {
 namespace {
 
 Vec3 vertex(const TriangleMesh& m, std::uint32_t v) { return {m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]}; }
-
-/// Samples of a triangle at most `spacing` apart: rows parallel to its longest side,
-/// `spacing` apart across it, each sampled `spacing` apart. About area / spacing^2 +
-/// perimeter / spacing points, also on long slivers. A corner is a sample of one triangle
-/// only, the first that uses its vertex (`owner`): on a dense input most samples are
-/// corners, each shared by about six triangles.
-void samples(const TriangleMesh& m, std::size_t t, double spacing, const std::vector<std::uint32_t>& owner,
-             std::vector<Vec3>& out) {
-  out.clear();
-  Vec3 p[3] = {vertex(m, m.tri[3 * t]), vertex(m, m.tri[3 * t + 1]), vertex(m, m.tri[3 * t + 2])};
-  int longest = 0;
-  for (int e = 1; e < 3; ++e)
-    if ((p[(e + 1) % 3] - p[e]).squaredNorm() > (p[(longest + 1) % 3] - p[longest]).squaredNorm()) longest = e;
-  const Vec3 a = p[longest], b = p[(longest + 1) % 3], c = p[(longest + 2) % 3];
-  bool own[3];
-  for (int k = 0; k < 3; ++k) own[k] = owner[m.tri[3 * t + (longest + k) % 3]] == t;  // a, b, c
-  const double side = (b - a).norm(), height = side > 0 ? (b - a).cross(c - a).norm() / side : 0;
-  const int rows = std::max(1, static_cast<int>(std::ceil(height / spacing)));
-  for (int r = 0; r <= rows; ++r) {
-    const double t = double(r) / rows;
-    const Vec3 from = a + (c - a) * t, to = b + (c - b) * t;
-    if (r == rows) {
-      if (own[2]) out.push_back(c);
-      break;
-    }
-    const int k = std::max(1, static_cast<int>(std::ceil(side * (1 - t) / spacing)));
-    for (int i = 0; i <= k; ++i) {
-      if (r == 0 && ((i == 0 && !own[0]) || (i == k && !own[1]))) continue;
-      out.push_back(from + (to - from) * (double(i) / k));
-    }
-  }
-}
 
 struct Parent {
   std::vector<std::size_t> p;
@@ -76,14 +46,12 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
   if (output.tri.empty() || input.tri.empty()) return cov;
   const Scene out(output, centre);
   const std::size_t nt = input.triangle_count();
-  std::vector<std::uint32_t> owner(input.vertex_count(), std::numeric_limits<std::uint32_t>::max());
-  for (std::size_t t = nt; t-- > 0;)
-    for (int c = 0; c < 3; ++c) owner[input.tri[3 * t + c]] = static_cast<std::uint32_t>(t);
+  const std::vector<std::uint32_t> owner = sample_owners(input);
   std::vector<std::size_t> first(nt + 1, 0);
   {
     std::vector<Vec3> scratch;
     for (std::size_t t = 0; t < nt; ++t) {
-      samples(input, t, spacing, owner, scratch);
+      triangle_samples(input, t, spacing, owner, scratch);
       first[t + 1] = first[t] + scratch.size();
     }
   }
@@ -95,7 +63,7 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
     std::vector<Vec3> pts;
     std::uint32_t last = Scene::none;
     for (std::size_t t = b * block; t < std::min(nt, (b + 1) * block); ++t) {
-      samples(input, t, spacing, owner, pts);
+      triangle_samples(input, t, spacing, owner, pts);
       const Vec3 a = vertex(input, input.tri[3 * t]);
       const Vec3 n = (vertex(input, input.tri[3 * t + 1]) - a).cross(vertex(input, input.tri[3 * t + 2]) - a).normalized();
       for (std::size_t i = 0; i < pts.size(); ++i) {
@@ -124,7 +92,7 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
       bool any = false;
       for (std::size_t k = first[t]; k < first[t + 1] && !any; ++k) any = distance[k] > 0;
       if (!any) continue;
-      samples(input, t, spacing, owner, pts);
+      triangle_samples(input, t, spacing, owner, pts);
       for (std::size_t i = 0; i < pts.size(); ++i)
         if (distance[first[t] + i] > 0) {
           lost.push_back(first[t] + i);
