@@ -65,6 +65,53 @@ TEST(Mesher, MatchesTheStagesWiredByHand) {
   EXPECT_TRUE(test::topology(u.mesh).closed_manifold());
 }
 
+TEST(Mesher, RepairRoundsUpdateTheQuadsAsAFullContouringWould) {
+  // Each round of the refinement contours only where leaves split; check_updates compares
+  // that with a full contouring of every round's tree. Both builds, on models whose rounds
+  // split leaves (the bracket at 64, the rocket at 128).
+  DcRefineOptions refine;
+  refine.intersections = [](const TriangleMesh& m, const std::vector<std::uint8_t>& only) {
+    return self_intersecting_pairs(m, &only);
+  };
+  DcRefineOptions checked = refine;
+  checked.check_updates = true;
+  for (const auto& [name, n] : {std::pair<const char*, int>{"bracket.stl", 64}, {"rocket.stl", 128}}) {
+    SCOPED_TRACE(name);
+    const TriangleMesh model = test::model(name);
+    const Bounds b = bounds_of(model);
+    FrameOptions fine;
+    fine.voxel_size = b.longest_side() / n / 16;
+    fine.padding = 16;
+    const Frame frame = Frame::uniform(b, fine);
+    TriangleMesh oriented = model;
+    orient_shells(oriented);
+    const Scene scene(oriented, frame.centre());
+    const LazyHermite lazy(scene, frame);
+    OctreeOptions oo;
+    oo.fine_levels = 4;
+    Octree tree = build_octree(lazy, oo), again = build_octree(lazy, oo);
+    DcRefineStats rs;
+    const TriangleMesh updated = refined_dual_contour(tree, lazy, scene, oo, refine, nullptr, &rs);
+    TriangleMesh full;
+    EXPECT_NO_THROW(full = refined_dual_contour(again, lazy, scene, oo, checked));
+    EXPECT_GE(rs.rounds, 1);
+    EXPECT_GT(rs.split_leaves, 0u);
+    EXPECT_EQ(updated.xyz, full.xyz);
+    EXPECT_EQ(updated.tri, full.tri);
+
+    test::Sampled s = test::sample(model, FrameOptions{n, 0, 1});
+    Octree up = build_octree(s.grid, {}), up_again = build_octree(s.grid, {});
+    DcRefineStats us;
+    const TriangleMesh up_updated = refined_dual_contour(up, s.grid, *s.scene, {}, refine, nullptr, &us);
+    TriangleMesh up_full;
+    EXPECT_NO_THROW(up_full = refined_dual_contour(up_again, s.grid, *s.scene, {}, checked));
+    EXPECT_GE(us.rounds, 1);
+    EXPECT_GT(us.split_leaves, 0u);
+    EXPECT_EQ(up_updated.tri, up_full.tri);
+    EXPECT_TRUE(test::topology(updated).closed_manifold());
+  }
+}
+
 TEST(Mesher, ReportsEveryStageInOrderFromZeroToTotal) {
   std::vector<std::string> stages;
   std::map<std::string, std::pair<std::size_t, std::size_t>> last;

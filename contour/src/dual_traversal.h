@@ -12,6 +12,7 @@
 // on past leaves of different sizes. Positions are grid-vertex indices.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 
@@ -31,9 +32,19 @@ constexpr int quad_dv[4] = {0, 0, 1, 1};
 /// Visitor: `void leaf_edge(const Quad&, int axis)` when `Visitor::edges` is true, and
 /// `void dual_cell(const std::array<Node, 8>&, const Index3& vertex)` when
 /// `Visitor::vertices` is true (corner c of the dual cell is the leaf on side c of the
-/// vertex: x = bit 0, y = bit 1, z = bit 2).
+/// vertex: x = bit 0, y = bit 1, z = bit 2). A visitor with `bool wanted(const Node&)`
+/// restricts the recursion to what touches wanted nodes: a cell, face, edge or vertex
+/// whose nodes are all unwanted is skipped, so only the dual edges and cells that have a
+/// wanted leaf (a leaf is wanted where an ancestor of it is, for the recursion to
+/// reach it) are visited.
 template <class Visitor>
 class DualTraversal {
+  static constexpr bool partial = requires(Visitor& v, const Node& n) { v.wanted(n); };
+  bool wanted(const Node& n) const {
+    if constexpr (partial) return v_.wanted(n);
+    return true;
+  }
+
  public:
   DualTraversal(const Octree& t, Visitor& v) : t_(t), v_(v) {}
 
@@ -107,7 +118,7 @@ class DualTraversal {
   }
 
   void cell(const Node& n, const Index3& o, std::uint32_t s) {
-    if (t_.is_leaf(n)) return;
+    if (t_.is_leaf(n) || !wanted(n)) return;
     const std::uint32_t h = s / 2;
     std::array<Node, 8> c;
     for (int k = 0; k < 8; ++k) c[k] = t_.child(n, k);
@@ -131,7 +142,7 @@ class DualTraversal {
 
   /// n0 lies below n1 along axis a; the face has lowest vertex fo and side fs.
   void face(const Node& n0, const Node& n1, int a, const Index3& fo, std::uint32_t fs) {
-    if (t_.is_leaf(n0) && t_.is_leaf(n1)) return;
+    if ((t_.is_leaf(n0) && t_.is_leaf(n1)) || !(wanted(n0) || wanted(n1))) return;
     const int u = (a + 1) % 3, v = (a + 2) % 3;
     const std::uint32_t h = fs / 2;
     for (int du = 0; du < 2; ++du)
@@ -163,6 +174,7 @@ class DualTraversal {
   /// Four nodes around an edge along a (quadrants as quad_du, quad_dv); the edge starts
   /// at grid vertex eo and is es long.
   void edge(const Quad& q, int a, const Index3& eo, std::uint32_t es) {
+    if (!(wanted(q[0]) || wanted(q[1]) || wanted(q[2]) || wanted(q[3]))) return;
     if (t_.is_leaf(q[0]) && t_.is_leaf(q[1]) && t_.is_leaf(q[2]) && t_.is_leaf(q[3])) {
       if constexpr (Visitor::edges) v_.leaf_edge(q, a);
       return;
@@ -185,6 +197,8 @@ class DualTraversal {
   }
 
   void vertex(const std::array<Node, 8>& star, const Index3& p) {
+    if constexpr (partial)
+      if (std::none_of(star.begin(), star.end(), [&](const Node& n) { return wanted(n); })) return;
     bool all_leaves = true;
     for (const Node& n : star) all_leaves = all_leaves && t_.is_leaf(n);
     if (all_leaves) {

@@ -5,6 +5,8 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "octomesh/contour.h"
@@ -170,16 +172,105 @@ std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m) {
   return out;
 }
 
+using Quads = std::vector<std::array<std::uint32_t, 4>>;
+
+/// Nodes under or above given keys (Octree::key), sorted: the subtrees a round of
+/// refinement replaced. A node is touched when it is one of them, lies below one, or lies
+/// above one (so that the dual recursion reaches what is below).
+class Touched {
+ public:
+  explicit Touched(std::vector<std::uint64_t> keys) : keys_(std::move(keys)) {
+    std::sort(keys_.begin(), keys_.end());
+    keys_.erase(std::unique(keys_.begin(), keys_.end()), keys_.end());
+    for (const std::uint64_t k : keys_) {
+      const int level = static_cast<int>(k >> 58);
+      min_level_ = std::min(min_level_, level);
+      for (int l = 0; l <= level; ++l) above_.push_back(key_at(k, l));
+    }
+    std::sort(above_.begin(), above_.end());
+    above_.erase(std::unique(above_.begin(), above_.end()), above_.end());
+  }
+  bool operator()(const Node& n) const {
+    const std::uint64_t k = (std::uint64_t(n.level) << 58) | n.code;
+    if (std::binary_search(above_.begin(), above_.end(), k)) return true;
+    for (int l = n.level - 1; l >= min_level_; --l)
+      if (std::binary_search(keys_.begin(), keys_.end(), key_at(k, l))) return true;
+    return false;
+  }
+
+ private:
+  /// The key of the ancestor of key k at level l (at most k's level).
+  static std::uint64_t key_at(std::uint64_t k, int l) {
+    const int level = static_cast<int>(k >> 58);
+    const std::uint64_t code = k & ((std::uint64_t(1) << 58) - 1);
+    return (std::uint64_t(l) << 58) | (code >> (3 * (level - l)));
+  }
+  std::vector<std::uint64_t> keys_, above_;
+  int min_level_ = 64;
+};
+
+/// The quads of the minimal edges that have a touched leaf.
 template <class Grid>
-TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* stats,
-                          std::vector<std::uint32_t>* tree_vertex) {
-  std::vector<std::array<std::uint32_t, 4>> quads;
+class PartialContourer : public OctreeContourer<Grid> {
+ public:
+  PartialContourer(const Octree& t, const Grid& g, Quads& quads, const Touched& touched)
+      : OctreeContourer<Grid>(t, g, quads), touched_(touched) {}
+  bool wanted(const Node& n) const { return touched_(n); }
+
+ private:
+  const Touched& touched_;
+};
+
+/// Every quad of the tree (one per minimal edge with a sign change, in the order of the
+/// dual recursion).
+template <class Grid>
+Quads tree_quads(const Octree& tree, const Grid& grid) {
+  Quads quads;
   OctreeContourer<Grid> visitor(tree, grid, quads);
   detail::DualTraversal<OctreeContourer<Grid>>(tree, visitor).run();
+  return quads;
+}
 
+/// The quads of `tree` after split_leaves(keys) made it from the tree whose leaves were
+/// `before` (their first vertices before_first, and the vertex count last), from that
+/// tree's quads: those of edges whose leaves all stay (renumbered), then those of the edges
+/// that have a leaf under a key, found by a dual recursion that visits only what touches
+/// the keys' subtrees. The same set of quads as tree_quads(tree, …), in another order.
+template <class Grid>
+Quads updated_quads(const Octree& tree, const Grid& grid, const std::vector<Node>& before,
+                    const std::vector<std::uint32_t>& before_first, Quads quads, const std::vector<std::uint64_t>& keys) {
+  const Touched touched(keys);
+  // Old vertex ids -> new, for the leaves that stay; none for the touched ones.
+  std::vector<std::uint32_t> to(before_first.back(), Octree::empty);
+  const std::vector<Node> after = tree.leaves();
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < before.size(); ++i) {
+    const std::uint64_t k = tree.key(before[i]);
+    while (j < after.size() && tree.key(after[j]) < k) ++j;
+    if (j == after.size() || tree.key(after[j]) != k || touched(before[i])) continue;
+    const std::uint32_t from = before_first[i], count = before_first[i + 1] - before_first[i];
+    const std::uint32_t first = tree.first_vertex(after[j]);
+    for (std::uint32_t v = 0; v < count; ++v) to[from + v] = first + v;
+  }
+  std::size_t kept = 0;
+  for (auto& q : quads) {
+    bool keep = true;
+    for (std::uint32_t& v : q) keep = keep && (v = to[v]) != Octree::empty;
+    if (keep) quads[kept++] = q;
+  }
+  quads.resize(kept);
+  PartialContourer<Grid> visitor(tree, grid, quads, touched);
+  detail::DualTraversal<PartialContourer<Grid>>(tree, visitor).run();
+  return quads;
+}
+
+/// The mesh of a tree's quads: each split into two triangles (or one, where two of its
+/// corners are one vertex), the vertices numbered in their order of first use.
+/// (h: the grid's spacing, for the quads' split.)
+TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, ContourStats* stats,
+                        std::vector<std::uint32_t>* tree_vertex) {
   const std::vector<Vec3>& pos = tree.vertex_positions();
   const std::vector<Vec3>& nrm = tree.vertex_normals();
-  const double h = grid.frame().min_spacing();
   std::vector<std::uint32_t> tri(6 * quads.size());
   std::vector<std::uint8_t> kind(quads.size());  // 2: quad, 1: triangle, 0: degenerate
   tbb::parallel_for(std::size_t(0), quads.size(), [&](std::size_t i) {
@@ -222,11 +313,23 @@ TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* st
 }
 
 template <class Grid>
+TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* stats,
+                          std::vector<std::uint32_t>* tree_vertex) {
+  return quads_mesh(tree, tree_quads(tree, grid), grid.frame().min_spacing(), stats, tree_vertex);
+}
+
+template <class Grid>
 TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, const OctreeOptions& octree_options,
                          const DcRefineOptions& options, ContourStats* stats, DcRefineStats* refine) {
   DcRefineStats rs;
   std::vector<std::uint32_t> ids;
-  TriangleMesh mesh = contour_tree(tree, grid, stats, &ids);
+  // The rounds update the quads where leaves split (a full contouring per round cost
+  // half of the rounds' time on the pinion at N = 1024); the last mesh is contoured in
+  // full, for the canonical order.
+  Quads quads = tree_quads(tree, grid);
+  const double spacing = grid.frame().min_spacing();
+  TriangleMesh mesh = quads_mesh(tree, quads, spacing, stats, &ids);
+  bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
   const int fine = std::max(0, octree_options.fine_levels);
@@ -464,13 +567,31 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           // at N = 8192: 436 s of repair): at most three levels there.
           levels[i] = static_cast<std::uint8_t>(
               std::clamp(cell_level - static_cast<int>(keys[i] >> 58), 1, top_down ? 3 : 64));
+      const std::vector<Node> before = tree.leaves();
+      std::vector<std::uint32_t> before_first(before.size() + 1);
+      for (std::size_t i = 0; i < before.size(); ++i) before_first[i] = tree.first_vertex(before[i]);
+      before_first.back() = static_cast<std::uint32_t>(tree.vertex_positions().size());
       split = tree.split_leaves(grid, octree_options, keys, levels);
+      if (split) {
+        quads = updated_quads(tree, grid, before, before_first, std::move(quads), keys);
+        updated = true;
+        if (options.check_updates) {
+          Quads full = tree_quads(tree, grid), mine = quads;
+          std::sort(full.begin(), full.end());
+          std::sort(mine.begin(), mine.end());
+          if (mine != full)
+            throw std::logic_error("refined_dual_contour: round " + std::to_string(round) + " updated " +
+                                   std::to_string(mine.size()) + " quads where the tree has " +
+                                   std::to_string(full.size()) + " (or other ones)");
+        }
+      }
     }
     if (split == 0 && to_move.empty() && to_centre.empty()) break;
     rs.split_leaves += split;
     ++rs.rounds;
-    mesh = contour_tree(tree, grid, stats, &ids);
+    mesh = quads_mesh(tree, quads, spacing, stats, &ids);
   }
+  if (updated) mesh = contour_tree(tree, grid, stats, &ids);
   if (refine) *refine = rs;
   return mesh;
 }

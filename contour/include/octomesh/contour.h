@@ -87,6 +87,10 @@ struct DcRefineOptions {
   /// its mass point (from the input's closest point, out through the mass point to this
   /// distance), not onto the input.
   double offset = 0;
+  /// Each round updates the quads of the minimal edges only where leaves split (and
+  /// contours the last tree in full); with this set, it also contours every round in full
+  /// and throws std::logic_error where the two differ (for tests).
+  bool check_updates = false;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves
