@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include "octomesh/octree.h"
 
@@ -49,6 +50,36 @@ class DualTraversal {
   DualTraversal(const Octree& t, Visitor& v) : t_(t), v_(v) {}
 
   void run() { cell(t_.root(), {0, 0, 0}, t_.size(t_.root())); }
+
+  /// One call of the recursion (cell, face or edge), kept to be made later.
+  struct Call {
+    enum Kind : std::uint8_t { cell, face, edge } kind;
+    std::uint8_t axis;       ///< face, edge
+    Quad nodes;              ///< cell: nodes[0]; face: nodes[0] below nodes[1]; edge: all four
+    Index3 origin;
+    std::uint32_t size;
+  };
+  /// The calls that run() makes `depth` levels down its recursion, and the leaf edges it
+  /// meets above them, in the order run() makes them: making them in that order (call)
+  /// visits what run() visits, in its order, so they can be made in parallel, each with
+  /// its own visitor, and their results joined in order. (Edges only: no vertex recursion.)
+  std::vector<Call> calls(int depth) {
+    static_assert(!Visitor::vertices, "calls() records no vertex recursion");
+    std::vector<Call> out;
+    record_ = &out;
+    record_depth_ = depth;
+    depth_ = 0;
+    run();
+    record_ = nullptr;
+    return out;
+  }
+  void call(const Call& c) {
+    switch (c.kind) {
+      case Call::cell: cell(c.nodes[0], c.origin, c.size); break;
+      case Call::face: face(c.nodes[0], c.nodes[1], c.axis, c.origin, c.size); break;
+      case Call::edge: edge(c.nodes, c.axis, c.origin, c.size); break;
+    }
+  }
 
   /// The same, and the root's boundary too: the root is surrounded by 26 outside nodes of
   /// its size (see outside_node), so the dual cells also cover the space between the root's
@@ -117,8 +148,24 @@ class DualTraversal {
     return p;
   }
 
+  /// While calls() records: whether this call is kept instead of made.
+  bool recorded(typename Call::Kind kind, const Quad& nodes, int axis, const Index3& o, std::uint32_t s,
+                bool leaf_edge = false) {
+    if (!record_ || (depth_ < record_depth_ && !leaf_edge)) return false;
+    record_->push_back({kind, static_cast<std::uint8_t>(axis), nodes, o, s});
+    return true;
+  }
+  /// Counts the recursion's depth while calls() records.
+  struct Deeper {
+    explicit Deeper(int& d) : d_(d) { ++d_; }
+    ~Deeper() { --d_; }
+    int& d_;
+  };
+
   void cell(const Node& n, const Index3& o, std::uint32_t s) {
     if (t_.is_leaf(n) || !wanted(n)) return;
+    if (recorded(Call::cell, {n, n, n, n}, 0, o, s)) return;
+    const Deeper deeper(depth_);
     const std::uint32_t h = s / 2;
     std::array<Node, 8> c;
     for (int k = 0; k < 8; ++k) c[k] = t_.child(n, k);
@@ -143,6 +190,8 @@ class DualTraversal {
   /// n0 lies below n1 along axis a; the face has lowest vertex fo and side fs.
   void face(const Node& n0, const Node& n1, int a, const Index3& fo, std::uint32_t fs) {
     if ((t_.is_leaf(n0) && t_.is_leaf(n1)) || !(wanted(n0) || wanted(n1))) return;
+    if (recorded(Call::face, {n0, n1, n1, n1}, a, fo, fs)) return;
+    const Deeper deeper(depth_);
     const int u = (a + 1) % 3, v = (a + 2) % 3;
     const std::uint32_t h = fs / 2;
     for (int du = 0; du < 2; ++du)
@@ -175,10 +224,13 @@ class DualTraversal {
   /// at grid vertex eo and is es long.
   void edge(const Quad& q, int a, const Index3& eo, std::uint32_t es) {
     if (!(wanted(q[0]) || wanted(q[1]) || wanted(q[2]) || wanted(q[3]))) return;
-    if (t_.is_leaf(q[0]) && t_.is_leaf(q[1]) && t_.is_leaf(q[2]) && t_.is_leaf(q[3])) {
+    const bool leaves = t_.is_leaf(q[0]) && t_.is_leaf(q[1]) && t_.is_leaf(q[2]) && t_.is_leaf(q[3]);
+    if (recorded(Call::edge, q, a, eo, es, leaves)) return;
+    if (leaves) {
       if constexpr (Visitor::edges) v_.leaf_edge(q, a);
       return;
     }
+    const Deeper deeper(depth_);
     const int u = (a + 1) % 3, v = (a + 2) % 3;
     const std::uint32_t h = es / 2;
     for (int s = 0; s < 2; ++s) {
@@ -212,6 +264,8 @@ class DualTraversal {
 
   const Octree& t_;
   Visitor& v_;
+  std::vector<Call>* record_ = nullptr;
+  int record_depth_ = 0, depth_ = 0;
 };
 
 }  // namespace octomesh::detail

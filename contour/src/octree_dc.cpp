@@ -225,9 +225,21 @@ class PartialContourer : public OctreeContourer<Grid> {
 /// dual recursion).
 template <class Grid>
 Quads tree_quads(const Octree& tree, const Grid& grid) {
+  using Traversal = detail::DualTraversal<OctreeContourer<Grid>>;
   Quads quads;
   OctreeContourer<Grid> visitor(tree, grid, quads);
-  detail::DualTraversal<OctreeContourer<Grid>>(tree, visitor).run();
+  // The recursion's calls three levels down (up to 26^3, most of them empty), made in
+  // parallel and joined in order: the quads of run(), in its order.
+  const std::vector<typename Traversal::Call> calls = Traversal(tree, visitor).calls(3);
+  std::vector<Quads> parts(calls.size());
+  tbb::parallel_for(std::size_t(0), calls.size(), [&](std::size_t i) {
+    OctreeContourer<Grid> part(tree, grid, parts[i]);
+    Traversal(tree, part).call(calls[i]);
+  });
+  std::size_t total = 0;
+  for (const Quads& p : parts) total += p.size();
+  quads.reserve(total);
+  for (const Quads& p : parts) quads.insert(quads.end(), p.begin(), p.end());
   return quads;
 }
 

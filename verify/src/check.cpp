@@ -267,7 +267,9 @@ std::vector<std::pair<std::size_t, std::size_t>> intersecting_pairs(const Triang
   for (std::size_t f = 0; f < m.triangle_count(); ++f)
     if ((!only || (*only)[f]) && !degenerate(f)) flagged.push_back(triangle_box(m, f));
   std::vector<Box> rest;
-  if (only) rest = boxes_near(flagged, m, [&](std::size_t f) { return !(*only)[f] && !degenerate(f); });
+  // (Every triangle flagged: no rest, and no buckets to make for it.)
+  if (only && std::find(only->begin(), only->end(), 0) != only->end())
+    rest = boxes_near(flagged, m, [&](std::size_t f) { return !(*only)[f] && !degenerate(f); });
   auto point = [&](std::uint32_t v) { return Point(m.xyz[3 * v], m.xyz[3 * v + 1], m.xyz[3 * v + 2]); };
   tbb::enumerable_thread_specific<std::vector<std::pair<std::size_t, std::size_t>>> found;
   auto test = [&](const Box& x, const Box& y) {
