@@ -2,6 +2,7 @@
 
 #include "octomesh/surface_samples.h"
 
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -49,11 +50,14 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
   const std::vector<std::uint32_t> owner = sample_owners(input);
   std::vector<std::size_t> first(nt + 1, 0);
   {
-    std::vector<Vec3> scratch;
-    for (std::size_t t = 0; t < nt; ++t) {
-      triangle_samples(input, t, spacing, owner, scratch);
-      first[t + 1] = first[t] + scratch.size();
-    }
+    // Each triangle's count (in parallel), then their running sum.
+    tbb::enumerable_thread_specific<std::vector<Vec3>> scratch;
+    tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
+      std::vector<Vec3>& pts = scratch.local();
+      triangle_samples(input, t, spacing, owner, pts);
+      first[t + 1] = pts.size();
+    });
+    for (std::size_t t = 0; t < nt; ++t) first[t + 1] += first[t];
   }
   cov.points = first[nt];
   std::vector<float> distance(cov.points, 0);  // 0: covered; else the distance (capped)
