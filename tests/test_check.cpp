@@ -429,6 +429,12 @@ TEST(Distance, RoundedCubeAgainstSharpOneHasKnownFeatureError) {
   // middle of a rounded corner, r (1 - 1/sqrt 3) from the faces.
   EXPECT_NEAR(d.mesh_to_ref, r * (1 - 1 / std::sqrt(3.0)), 1e-4);
   EXPECT_NEAR(d.ref_to_mesh, r * (std::sqrt(3.0) - 1), 1e-4);
+  // ... and where: the middle of a rounded corner (each coordinate 0.5 - r + r / sqrt 3 from
+  // the centre), and a corner of the sharp cube.
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(std::abs(d.mesh_to_ref_at[a]), 0.5 - r + r / std::sqrt(3.0), 0.01) << a;
+    EXPECT_NEAR(std::abs(d.ref_to_mesh_at[a]), 0.5, 1e-9) << a;
+  }
 }
 
 namespace octomesh {

@@ -1,5 +1,6 @@
 #include "octomesh/mesher.h"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -172,6 +173,8 @@ Json check_report(const TriangleMesh& mesh, const TriangleMesh* reference, const
                  {"hausdorff", length(r.hausdorff, diagonal, h)},
                  {"mesh_to_ref", length(r.mesh_to_ref, diagonal, h)},
                  {"ref_to_mesh", length(r.ref_to_mesh, diagonal, h)},
+                 {"mesh_to_ref_at", r.mesh_to_ref_at},
+                 {"ref_to_mesh_at", r.ref_to_mesh_at},
                  {"mean", length(r.mean, diagonal, h)},
                  {"feature",
                   {{"angle", settings.feature_angle},
@@ -244,7 +247,15 @@ std::string summary(const Json& r) {
     };
     std::snprintf(buf, sizeof buf, "%.4g", d["accuracy"].get<double>());
     s += "  Hausdorff " + fig(d["hausdorff"]) + ", sampled every " + buf + " (true distances exceed these by at most that)\n";
-    s += "    mesh->ref " + fig(d["mesh_to_ref"]) + ", ref->mesh " + fig(d["ref_to_mesh"]) + "\n";
+    auto at = [&](const char* key) {
+      if (!d.contains(key)) return std::string();
+      const auto p = d[key].get<std::array<double, 3>>();
+      char w[96];
+      std::snprintf(w, sizeof w, " at %.6g %.6g %.6g", p[0], p[1], p[2]);
+      return std::string(w);
+    };
+    s += "    mesh->ref " + fig(d["mesh_to_ref"]) + at("mesh_to_ref_at") + "\n";
+    s += "    ref->mesh " + fig(d["ref_to_mesh"]) + at("ref_to_mesh_at") + "\n";
     s += "  mean distance " + fig(d["mean"]) + "\n";
     s += "  feature error (" + std::to_string(d["feature"]["sharp_edges"].get<std::size_t>()) + " sharp edges): mean " +
          fig(d["feature"]["mean"]) + ", max " + fig(d["feature"]["max"]) + "\n";

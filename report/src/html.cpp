@@ -259,8 +259,16 @@ std::string html_page(const Json& data, const std::vector<Figure>& input_views, 
   }
   if (!dist.empty()) {
     metrics.push_back({"Hausdorff distance (symmetric)", length_text(dist["hausdorff"]), status("hausdorff", "")});
-    metrics.push_back({"&nbsp;&nbsp;output &rarr; input", length_text(dist["mesh_to_ref"]), status("mesh_to_ref", "")});
-    metrics.push_back({"&nbsp;&nbsp;input &rarr; output", length_text(dist["ref_to_mesh"]), status("ref_to_mesh", "")});
+    // Where each one-sided maximum is (reports written before it was measured have none).
+    auto at = [&](const char* key) {
+      if (!dist.contains(key) || !dist[key].is_array() || dist[key].size() != 3) return std::string();
+      return " &middot; at " + num(dist[key][0].get<double>()) + " " + num(dist[key][1].get<double>()) + " " +
+             num(dist[key][2].get<double>());
+    };
+    metrics.push_back({"&nbsp;&nbsp;output &rarr; input", length_text(dist["mesh_to_ref"]) + at("mesh_to_ref_at"),
+                       status("mesh_to_ref", "")});
+    metrics.push_back({"&nbsp;&nbsp;input &rarr; output", length_text(dist["ref_to_mesh"]) + at("ref_to_mesh_at"),
+                       status("ref_to_mesh", "")});
     metrics.push_back({"mean distance", length_text(dist["mean"]), status("mean", "")});
     metrics.push_back({"feature error, mean (" + dist["feature"]["sharp_edges"].dump() + " sharp edges)",
                        length_text(dist["feature"]["mean"]), status("feature_mean", "")});

@@ -50,7 +50,7 @@ std::vector<Point> samples_of(const TriangleMesh& m, const std::vector<Point>& p
 
 struct OneSided {
   double max = 0, sum = 0;
-  std::size_t n = 0;
+  std::size_t n = 0, at = 0;  // at: the sample of the maximum (the first, on ties)
 };
 
 /// Distance of every sample to the tree's triangles (its queries are read-only once the
@@ -67,9 +67,9 @@ std::vector<double> distances(const std::vector<Point>& samples, const Tree& tre
 
 OneSided summarize(const std::vector<double>& d) {
   OneSided r;
-  for (double x : d) {
-    r.max = std::max(r.max, x);
-    r.sum += x;
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    if (d[i] > r.max) r.max = d[i], r.at = i;
+    r.sum += d[i];
   }
   r.n = d.size();
   return r;
@@ -122,10 +122,11 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
   const ExactSurface* exact = options.exact;
   r.exact = exact != nullptr;
   std::vector<double> da, db;
+  std::vector<Point> ms, es;  // the two sides' samples
   if (exact) {
     // Mesh samples against the exact surface, guided by the nearest reference triangle;
     // the exact surface's own samples against the mesh.
-    const std::vector<Point> ms = bounded_samples(mesh, mp, sm, options.max_samples);
+    ms = bounded_samples(mesh, mp, sm, options.max_samples);
     da.resize(ms.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ms.size(), 1024), [&](const tbb::blocked_range<std::size_t>& q) {
       for (std::size_t i = q.begin(); i < q.end(); ++i) {
@@ -134,14 +135,17 @@ DistanceReport measure_distance(const TriangleMesh& mesh, const TriangleMesh& re
         da[i] = exact->distance({ms[i].x(), ms[i].y(), ms[i].z()}, near);
       }
     });
-    std::vector<Point> es;
     for (const auto& p : exact->samples(sr, options.max_samples)) es.emplace_back(p[0], p[1], p[2]);
     db = distances(es, mesh_tree);
   } else {
-    da = distances(bounded_samples(mesh, mp, sm, options.max_samples), ref_tree);
-    db = distances(bounded_samples(reference, rp, sr, options.max_samples), mesh_tree);
+    ms = bounded_samples(mesh, mp, sm, options.max_samples);
+    es = bounded_samples(reference, rp, sr, options.max_samples);
+    da = distances(ms, ref_tree);
+    db = distances(es, mesh_tree);
   }
   const OneSided a = summarize(da), b = summarize(db);
+  if (!ms.empty()) r.mesh_to_ref_at = {ms[a.at].x(), ms[a.at].y(), ms[a.at].z()};
+  if (!es.empty()) r.ref_to_mesh_at = {es[b.at].x(), es[b.at].y(), es[b.at].z()};
   r.spacing = std::max(sm, sr);
   r.mesh_to_ref = a.max;
   r.ref_to_mesh = b.max;

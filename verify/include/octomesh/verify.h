@@ -48,6 +48,10 @@ struct DistanceReport {
   double hausdorff = 0;       ///< symmetric: max of the two one-sided maxima
   double mesh_to_ref = 0;     ///< max distance from the mesh's samples to the reference
   double ref_to_mesh = 0;     ///< max distance from the reference's samples to the mesh
+  /// Where each maximum is: the mesh's sample farthest from the reference, and the
+  /// reference's sample (on the exact surface, where measured against it) farthest from
+  /// the mesh.
+  std::array<double, 3> mesh_to_ref_at{}, ref_to_mesh_at{};
   double mean = 0;            ///< mean over the samples of both sides
   double feature_max = 0;     ///< max distance from the reference's sharp edges to the mesh
   double feature_mean = 0;    ///< mean of the same
