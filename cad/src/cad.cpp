@@ -441,12 +441,11 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     m->fusion.failed = true;
     m->fusion.message = std::string("OpenCASCADE failed: ") + e.GetMessageString();
   }
-  // Face areas and the faces' tight boxes, in parallel: each face is its own geometry (the
-  // tight box of a B-spline face is an optimisation over its surface: 0.65 s for the
-  // shape of step/linkrods.step at once).
-  m->face_area.assign(m->faces.size(), 0.0);
-  std::vector<Bnd_Box> face_box(m->faces.size());
-  tbb::parallel_for(std::size_t(0), m->faces.size(), [&](std::size_t f) {
+  // Face areas and the faces' boxes, in parallel: each face is its own geometry.
+  const std::size_t nf = m->faces.size();
+  m->face_area.assign(nf, 0.0);
+  std::vector<Bnd_Box> rough(nf);
+  tbb::parallel_for(std::size_t(0), nf, [&](std::size_t f) {
     try {
       GProp_GProps props;
       BRepGProp::SurfaceProperties(m->faces[f], props);
@@ -454,15 +453,52 @@ std::unique_ptr<OcctBackend> read_model(const std::filesystem::path& path) {
     } catch (const Standard_Failure&) {
       m->face_area[f] = std::numeric_limits<double>::quiet_NaN();
     }
+    BRepBndLib::Add(m->faces[f], rough[f]);  // from the control points: holds the face
+  });
+  // The model's box is the union of the faces' tight boxes (an optimisation over each
+  // face's surface: 0.33 s for all 37 of step/linkrods.step's faces at 2 threads; the
+  // boxes from the control points alone are 1.5% too large there, and unbounded in error
+  // on a small trim of a large surface). A face whose control-point box lies inside the
+  // union of the tight boxes found so far cannot widen it (but for the optimiser's own
+  // precision: linkrods' box moved by 2e-8 of its size): first the faces whose boxes reach
+  // the sides of the union of all control-point boxes, then, until none is left, those
+  // still reaching out of the tight union (linkrods: 10, then 2 of 37 faces).
+  Bnd_Box all_rough;
+  for (const Bnd_Box& b : rough) all_rough.Add(b);
+  std::vector<Bnd_Box> face_box(nf);
+  std::vector<std::uint8_t> done(nf, 0);
+  auto tight = [&](std::size_t f) {
     try {
       BRepBndLib::AddOptimal(m->faces[f], face_box[f], false, false);
     } catch (const Standard_Failure&) {
-      face_box[f].SetVoid();
-      BRepBndLib::Add(m->faces[f], face_box[f]);  // from the control points
+      face_box[f] = rough[f];
     }
-  });
+    done[f] = 1;
+  };
+  // (Compared without the boxes' gaps, which differ from face to face.)
+  auto within = [](Bnd_Box inner, Bnd_Box outer, bool strictly) {
+    if (inner.IsVoid()) return true;
+    if (outer.IsVoid()) return false;
+    inner.SetGap(0);
+    outer.SetGap(0);
+    double a[6], b[6];
+    inner.Get(a[0], a[1], a[2], a[3], a[4], a[5]);
+    outer.Get(b[0], b[1], b[2], b[3], b[4], b[5]);
+    for (int k = 0; k < 3; ++k)
+      if (strictly ? (a[k] <= b[k] || a[k + 3] >= b[k + 3]) : (a[k] < b[k] || a[k + 3] > b[k + 3])) return false;
+    return true;
+  };
+  std::vector<std::size_t> batch;
+  for (std::size_t f = 0; f < nf; ++f)
+    if (!within(rough[f], all_rough, true)) batch.push_back(f);  // touches the rough union's side
   Bnd_Box box;
-  for (const Bnd_Box& b : face_box) box.Add(b);
+  while (!batch.empty()) {
+    tbb::parallel_for(std::size_t(0), batch.size(), [&](std::size_t i) { tight(batch[i]); });
+    for (std::size_t f : batch) box.Add(face_box[f]);
+    batch.clear();
+    for (std::size_t f = 0; f < nf; ++f)
+      if (!done[f] && !within(rough[f], box, false)) batch.push_back(f);
+  }
   if (box.IsVoid()) throw InputError(path, 0, "the file's faces have no extent");
   double x0, y0, z0, x1, y1, z1;
   box.Get(x0, y0, z0, x1, y1, z1);
