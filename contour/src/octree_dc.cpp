@@ -174,9 +174,9 @@ std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m) {
 
 using Quads = std::vector<std::array<std::uint32_t, 4>>;
 
-/// Nodes under or above given keys (Octree::key), sorted: the subtrees a round of
-/// refinement replaced. A node is touched when it is one of them, lies below one, or lies
-/// above one (so that the dual recursion reaches what is below).
+/// The subtrees a round of refinement replaced, by their roots' keys (Octree::key). A node
+/// is touched when it is one of them, lies below one, or lies above one (so that the dual
+/// recursion reaches what is below).
 class Touched {
  public:
   explicit Touched(std::vector<std::uint64_t> keys) : keys_(std::move(keys)) {
@@ -228,7 +228,7 @@ Quads tree_quads(const Octree& tree, const Grid& grid) {
   using Traversal = detail::DualTraversal<OctreeContourer<Grid>>;
   Quads quads;
   OctreeContourer<Grid> visitor(tree, grid, quads);
-  // The recursion's calls three levels down (up to 26^3, most of them empty), made in
+  // The recursion's calls three levels down (and the leaf edges above them), made in
   // parallel and joined in order: the quads of run(), in its order.
   const std::vector<typename Traversal::Call> calls = Traversal(tree, visitor).calls(3);
   std::vector<Quads> parts(calls.size());
@@ -335,8 +335,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
                          const DcRefineOptions& options, ContourStats* stats, DcRefineStats* refine) {
   DcRefineStats rs;
   std::vector<std::uint32_t> ids;
-  // The rounds update the quads where leaves split (a full contouring per round cost
-  // half of the rounds' time on the pinion at N = 1024); the last mesh is contoured in
+  // The rounds update the quads where leaves split (a full contouring per round took a
+  // third of the rounds' time on the pinion at N = 1024); the last tree is contoured in
   // full, for the canonical order.
   Quads quads = tree_quads(tree, grid);
   const double spacing = grid.frame().min_spacing();
