@@ -18,6 +18,29 @@
 namespace octomesh {
 namespace {
 
+/// What the default run meshes a model from at resolution n, wired by hand: a frame 16
+/// times finer than the cell (padding 16), the input oriented, its scene and the lazy
+/// Hermite data over it.
+struct TopDownInput {
+  TopDownInput(const TriangleMesh& model, int n)
+      : frame(frame_for(model, n)), oriented(oriented_copy(model)), scene(oriented, frame.centre()), lazy(scene, frame) {}
+  static Frame frame_for(const TriangleMesh& model, int n) {
+    const Bounds b = bounds_of(model);
+    FrameOptions fine;
+    fine.voxel_size = b.longest_side() / n / 16;
+    fine.padding = 16;
+    return Frame::uniform(b, fine);
+  }
+  static TriangleMesh oriented_copy(TriangleMesh m) {
+    orient_shells(m);
+    return m;
+  }
+  const Frame frame;
+  const TriangleMesh oriented;
+  const Scene scene;
+  const LazyHermite lazy;
+};
+
 TEST(Mesher, MatchesTheStagesWiredByHand) {
   // The default run is adaptive DC, refined to half a cell, self-intersections removed,
   // on an octree built top-down over a grid 16 times finer than the cell.
@@ -30,16 +53,11 @@ TEST(Mesher, MatchesTheStagesWiredByHand) {
     return self_intersecting_pairs(m, &only);
   };
   {
-    const Bounds b = bounds_of(bracket);
-    const double h = b.longest_side() / 64;
-    FrameOptions fine;
-    fine.voxel_size = h / 16;
-    fine.padding = 16;
-    const Frame frame = Frame::uniform(b, fine);
-    TriangleMesh oriented = bracket;
-    orient_shells(oriented);
-    const Scene scene(oriented, frame.centre());
-    const LazyHermite lazy(scene, frame);
+    const double h = bounds_of(bracket).longest_side() / 64;
+    const TopDownInput in(bracket, 64);
+    const Frame& frame = in.frame;
+    const Scene& scene = in.scene;
+    const LazyHermite& lazy = in.lazy;
     OctreeOptions oo;
     oo.fine_levels = 4;
     Octree tree = build_octree(lazy, oo);
@@ -78,15 +96,9 @@ TEST(Mesher, RepairRoundsUpdateTheQuadsAsAFullContouringWould) {
   for (const auto& [name, n] : {std::pair<const char*, int>{"bracket.stl", 64}, {"rocket.stl", 128}}) {
     SCOPED_TRACE(name);
     const TriangleMesh model = test::model(name);
-    const Bounds b = bounds_of(model);
-    FrameOptions fine;
-    fine.voxel_size = b.longest_side() / n / 16;
-    fine.padding = 16;
-    const Frame frame = Frame::uniform(b, fine);
-    TriangleMesh oriented = model;
-    orient_shells(oriented);
-    const Scene scene(oriented, frame.centre());
-    const LazyHermite lazy(scene, frame);
+    const TopDownInput in(model, n);
+    const Scene& scene = in.scene;
+    const LazyHermite& lazy = in.lazy;
     OctreeOptions oo;
     oo.fine_levels = 4;
     Octree tree = build_octree(lazy, oo), again = build_octree(lazy, oo);
