@@ -45,7 +45,8 @@ if(OCTOMESH_HAVE_CAD)
   add_executable(octomesh_cad_tests test_cad.cpp)
   target_include_directories(octomesh_cad_tests SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
   target_link_libraries(octomesh_cad_tests PRIVATE octomesh::mesher octomesh::cad octomesh::verify octomesh::io
-                        TKPrim TKTopAlgo TKBRep TKGeomBase TKG3d TKMath TKernel GTest::gtest_main)
+                        TKSTEP TKIGES TKXSBase TKPrim TKTopAlgo TKBRep TKGeomBase TKG3d TKMath TKernel
+                        GTest::gtest_main)
   target_compile_definitions(octomesh_cad_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                              OCTOMESH_SOURCE_DIR="${PROJECT_SOURCE_DIR}" OCTOMESH_BINARY="$<TARGET_FILE:octomesh>")
   add_dependencies(octomesh_cad_tests octomesh)

@@ -3,10 +3,14 @@
 // (scripts/fetch-occt-data; skipped without them). Built only with OpenCASCADE.
 #include <gtest/gtest.h>
 
+#include <BRepBuilderAPI_MakeEdge.hxx>
 #include <BRepPrimAPI_MakeBox.hxx>
 #include <BRepPrimAPI_MakeCylinder.hxx>
 #include <BRepTools.hxx>
 #include <BRep_Builder.hxx>
+#include <IGESControl_Controller.hxx>
+#include <IGESControl_Writer.hxx>
+#include <STEPControl_Writer.hxx>
 #include <TopoDS_Compound.hxx>
 #include <cmath>
 #include <cstdlib>
@@ -343,6 +347,48 @@ TEST(Cad, UnreadableFilesAreInputErrorsNamingTheFile) {
                               "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;"
                               "\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n");
   EXPECT_THROW((void)CadModel::read(empty), InputError);
+}
+
+TEST(Cad, BrokenFilesExitWithTwoNamingTheFileAndWriteNothing) {
+  // The broken CAD files, made with OCCT's writers: a STEP file cut off in its
+  // middle, a STEP file with no shape, an IGES file with only a curve in it.
+  test::TempDir dir;
+  const auto whole = dir / "whole.step";
+  {
+    STEPControl_Writer w;
+    ASSERT_EQ(w.Transfer(BRepPrimAPI_MakeBox(10, 10, 10).Shape(), STEPControl_AsIs), IFSelect_RetDone);
+    ASSERT_EQ(w.Write(whole.c_str()), IFSelect_RetDone);
+  }
+  std::ifstream in(whole, std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(text.size(), 1000u);
+  const auto cut = dir.file("cut.step", text.substr(0, text.size() / 2));
+  const auto empty = dir.file("empty.step",
+                              "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;"
+                              "1');\nFILE_NAME('e','',(''),(''),'','','');\n"
+                              "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;"
+                              "\nDATA;\nENDSEC;\nEND-ISO-10303-21;\n");
+  const auto curves = dir / "curves.iges";
+  {
+    IGESControl_Controller::Init();
+    IGESControl_Writer w;
+    ASSERT_TRUE(w.AddShape(BRepBuilderAPI_MakeEdge(gp_Pnt(0, 0, 0), gp_Pnt(10, 0, 0)).Edge()));
+    w.ComputeModel();
+    ASSERT_TRUE(w.Write(curves.c_str()));
+  }
+  const std::string bin = OCTOMESH_BINARY;
+  for (const auto& [file, what] : {std::pair{cut, std::string("not a readable STEP file")},
+                                   {empty, std::string("holds no shape")}, {curves, std::string("holds no face")}}) {
+    SCOPED_TRACE(file.filename().string());
+    const auto out = dir / "out.ply", log = dir / "log.txt";
+    const int status = std::system((bin + " mesh " + file.string() + " -o " + out.string() + " 2>" + log.string()).c_str());
+    EXPECT_EQ(WEXITSTATUS(status), 2);
+    std::ifstream l(log);
+    const std::string message((std::istreambuf_iterator<char>(l)), std::istreambuf_iterator<char>());
+    EXPECT_NE(message.find(file.string()), std::string::npos) << message;
+    EXPECT_NE(message.find(what), std::string::npos) << message;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
 }
 
 TEST(Cad, TheCommandLineMeshesABrepFileAndWritesFaceTags) {

@@ -202,6 +202,8 @@ void read_xcaf(OcctImpl& m, const char* format, Units&& units) {
     throw InputError(m.path, 0,
                      std::string("not a readable ") + format + " file (OpenCASCADE's " + format + " reader failed)");
   units(reader);
+  if (reader.NbRootsForTransfer() == 0)
+    throw InputError(m.path, 0, std::string("the ") + format + " file holds no shape (no solid, shell or surface to mesh)");
   if (!reader.Transfer(doc))
     throw InputError(m.path, 0, std::string("the ") + format + " file's shapes could not be translated");
   BodyCollector bodies(m);
