@@ -148,10 +148,11 @@ class DualTraversal {
     return p;
   }
 
-  /// While calls() records: whether this call is kept instead of made.
+  /// While calls() records (callers test record_ first, so that a traversal that does not
+  /// record builds no arguments): whether this call is kept instead of made.
   bool recorded(typename Call::Kind kind, const Quad& nodes, int axis, const Index3& o, std::uint32_t s,
                 bool leaf_edge = false) {
-    if (!record_ || (depth_ < record_depth_ && !leaf_edge)) return false;
+    if (depth_ < record_depth_ && !leaf_edge) return false;
     record_->push_back({kind, static_cast<std::uint8_t>(axis), nodes, o, s});
     return true;
   }
@@ -164,7 +165,7 @@ class DualTraversal {
 
   void cell(const Node& n, const Index3& o, std::uint32_t s) {
     if (t_.is_leaf(n) || !wanted(n)) return;
-    if (recorded(Call::cell, {n, n, n, n}, 0, o, s)) return;
+    if (record_ && recorded(Call::cell, {n, n, n, n}, 0, o, s)) return;
     const Deeper deeper(depth_);
     const std::uint32_t h = s / 2;
     std::array<Node, 8> c;
@@ -190,7 +191,7 @@ class DualTraversal {
   /// n0 lies below n1 along axis a; the face has lowest vertex fo and side fs.
   void face(const Node& n0, const Node& n1, int a, const Index3& fo, std::uint32_t fs) {
     if ((t_.is_leaf(n0) && t_.is_leaf(n1)) || !(wanted(n0) || wanted(n1))) return;
-    if (recorded(Call::face, {n0, n1, n1, n1}, a, fo, fs)) return;
+    if (record_ && recorded(Call::face, {n0, n1, n1, n1}, a, fo, fs)) return;
     const Deeper deeper(depth_);
     const int u = (a + 1) % 3, v = (a + 2) % 3;
     const std::uint32_t h = fs / 2;
@@ -225,7 +226,7 @@ class DualTraversal {
   void edge(const Quad& q, int a, const Index3& eo, std::uint32_t es) {
     if (!(wanted(q[0]) || wanted(q[1]) || wanted(q[2]) || wanted(q[3]))) return;
     const bool leaves = t_.is_leaf(q[0]) && t_.is_leaf(q[1]) && t_.is_leaf(q[2]) && t_.is_leaf(q[3]);
-    if (recorded(Call::edge, q, a, eo, es, leaves)) return;
+    if (record_ && recorded(Call::edge, q, a, eo, es, leaves)) return;
     if (leaves) {
       if constexpr (Visitor::edges) v_.leaf_edge(q, a);
       return;
