@@ -975,6 +975,47 @@ TEST(Mesher, DeepTopDownRunsCostWhatTheirOutputCosts) {
   }
 }
 
+// At the octree's deepest (2^19 cells per side) a cell is 30 float steps of a coordinate
+// at the frame's radius: the lines, cast a few float steps off the planes so that no ray
+// runs in a face that lies on one, must stay a small part of a cell off them, or the
+// leaves' vertices, kept in boxes on the planes, no longer fit their lines' crossings
+// (they were cast 2 cells off: the mesh folded and opened around the cube, 125K
+// triangles with 92 boundary edges and 1,193 intersecting pairs).
+TEST(Mesher, TheDeepestOctreeStaysClosedAndFree) {
+  // A 1 m x 0.5 m x 50 mm plate and a 10 um cube 100 um above it, turned against the axes.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()).toRotationMatrix();
+  const Vec3 lo(0.11, 0.07, 0.0501);
+  const TriangleMesh model = test::rotated(
+      test::joined(test::make_box({0, 0, 0}, {1, 0.5, 0.05}), test::make_box(lo, lo + Vec3::Constant(10e-6))), R,
+      Vec3(0.5, 0.25, 0.025));
+  MeshOptions o;
+  o.frame.resolution = (1 << 19) - 3;
+  o.finest = 1;
+  const MeshResult r = mesh(model, o);
+  EXPECT_EQ(r.stats["octree"]["depth"].get<int>(), 19);
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.welded_vertices, 0u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(c.degenerate_faces, 0u);
+  EXPECT_EQ(c.components, 2u);
+  EXPECT_EQ(c.euler, 4);
+  EXPECT_LT(r.mesh.triangle_count(), 5000u);
+  EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+  // Every output vertex within a cell of the input: turned back, its distance to the
+  // nearer box's surface.
+  double far = 0;
+  for (std::size_t v = 0; v < r.mesh.vertex_count(); ++v) {
+    const Vec3 p = R.transpose() * (Vec3(r.mesh.xyz[3 * v], r.mesh.xyz[3 * v + 1], r.mesh.xyz[3 * v + 2]) -
+                                    Vec3(0.5, 0.25, 0.025)) +
+                   Vec3(0.5, 0.25, 0.025);
+    far = std::max(far, std::min(test::distance_to_box_surface(p, Vec3::Zero(), Vec3(1, 0.5, 0.05)),
+                                 test::distance_to_box_surface(p, lo, lo + Vec3::Constant(10e-6))));
+  }
+  EXPECT_LE(far, r.cell);
+}
+
 }  // namespace
 }  // namespace octomesh
 
