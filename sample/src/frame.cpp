@@ -79,15 +79,16 @@ void Frame::finish() {
       max_spacing_ = std::max(max_spacing_, p[i] - p[i - 1]);
     }
   }
-  // Above the float rounding of Embree's local coordinates (64 of its steps at the
-  // frame's radius, where that is at most a sixth of a cell), far below a cell: the lines
-  // are cast that far off the planes, while the nodes' boxes stay on them. With cells of
-  // fewer than 384 float steps (from about 2^15 cells per side) 64 steps would be a large
-  // part of a cell (two cells at 2^19), the leaves' vertices, kept in their boxes, would
-  // no longer fit their lines' crossings, and the mesh would fold and open there; 4
-  // steps still keep a ray off a face that lies on a plane.
+  // Above the float rounding of Embree's local coordinates, far below a cell: the lines
+  // are cast that far off the planes, while the nodes' boxes stay on them. 64 float steps
+  // at the frame's radius where that is at most a 64th of a cell; beyond (cells of fewer
+  // than 4096 steps: top-down from N = 256 with 16 levels below the cell, 2^12 cells per
+  // side and more), a 64th of a cell, and never under 4 steps, which still keep a ray off
+  // a face that lies on a plane. 64 steps were 6% of a cell at 2^14 cells per side and two
+  // cells at 2^19: the leaves' vertices, kept in their boxes, no longer fit their lines'
+  // crossings, and the mesh folded and opened there.
   const double step = static_cast<double>(FLT_EPSILON) * radius;
-  perturbation_ = std::max(1e-3 * min_spacing_, std::min(64 * step, std::max(min_spacing_ / 6, 4 * step)));
+  perturbation_ = std::max(1e-3 * min_spacing_, std::min(64 * step, std::max(min_spacing_ / 64, 4 * step)));
 }
 
 Box Frame::cell_box(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
