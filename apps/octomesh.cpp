@@ -394,11 +394,45 @@ int run_mesh(MeshArgs& args) {
   }
   // Guarantees the output does not meet, said as plainly.
   const std::size_t coincident = stats["output"]["coincident_vertices"].get<std::size_t>();
+  const std::size_t nonmanifold = stats["output"].value("nonmanifold_vertices", std::size_t(0));
   if (coincident > 0)
     std::fprintf(stderr,
                  "octomesh: warning: %s: %zu output vertices lie at the position of another: welded by position (as "
                  "other tools weld them) the mesh is not 2-manifold there (stats: output.coincident_vertices)\n",
                  args.output.c_str(), coincident);
+  else if (nonmanifold > 0)
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: at %zu output vertices the mesh is not a closed 2-manifold (an edge without "
+                 "exactly two triangles, or triangles around a vertex in more than one fan; stats: "
+                 "output.nonmanifold_vertices)\n",
+                 args.output.c_str(), nonmanifold);
+  // More pieces out than in: a part came apart, said even when quiet.
+  if (stats.contains("coverage") && stats["coverage"].contains("output_components") &&
+      stats["coverage"]["output_components"].get<std::size_t>() > stats["coverage"]["input_components"].get<std::size_t>()) {
+    const Json& c = stats["coverage"];
+    std::string blind, hint = "a finer --resolution";
+    if (stats.contains("octree") && stats["octree"].contains("build") &&
+        stats["octree"]["build"].contains("blind_finest_cells") &&
+        stats["octree"]["build"]["blind_finest_cells"].get<std::size_t>() > 0) {
+      char b[200];
+      const double finest = stats["octree"]["build"]["finest_cells"].get<double>();
+      char size[48];
+      if (finest < 1)
+        std::snprintf(size, sizeof size, "1/%g of a cell", 1 / finest);
+      else
+        std::snprintf(size, sizeof size, "a cell");
+      std::snprintf(b, sizeof b, "; %zu finest cells (%s) hold input their corners cannot see",
+                    stats["octree"]["build"]["blind_finest_cells"].get<std::size_t>(), size);
+      blind = b;
+      hint = "a smaller --finest";
+    }
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: the output has %zu components where the input has %zu: parts thinner than the "
+                 "finest cell, or where the input crosses itself, came apart or left small pieces%s; %s%s may "
+                 "keep them whole (stats: coverage.output_components)\n",
+                 args.output.c_str(), c["output_components"].get<std::size_t>(), c["input_components"].get<std::size_t>(),
+                 blind.c_str(), hint.c_str(), o.method == octomesh::Method::dmc ? "" : " or --method dmc");
+  }
   if (stats.contains("octree") && stats["octree"].contains("refinement") &&
       stats["octree"]["refinement"]["intersections_checked"].get<bool>()) {
     const Json& r = stats["octree"]["refinement"];

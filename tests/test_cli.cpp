@@ -561,6 +561,34 @@ TEST(Cli, DirtyFilesMeshAsTheSolidTheyMean) {
   EXPECT_EQ(octomesh_cli("mesh " + q(cube) + " -o " + q(d / "ci2.obj") + " --inward").code, 1);
 }
 
+// Output in more pieces than the input is said on stderr, also with -q: a box 1/40 of a
+// cell thick at N = 16 (the finest cell is 1/16) comes apart.
+TEST(Cli, PiecesTheInputDoesNotHaveAreSaid) {
+  TempDir d;
+  octomesh::TriangleMesh plate;
+  const double t = 0.025 / 16;
+  plate.xyz = {0, 0, 0, 1, 0, 0, 0, 0.6, 0, 1, 0.6, 0, 0, 0, t, 1, 0, t, 0, 0.6, t, 1, 0.6, t};
+  // Tilted so that no face lies on a grid plane.
+  for (std::size_t v = 0; v < 8; ++v) {
+    const double x = plate.xyz[3 * v], y = plate.xyz[3 * v + 1], z = plate.xyz[3 * v + 2];
+    plate.xyz[3 * v] = x * 0.95 - y * 0.2 + z * 0.24;
+    plate.xyz[3 * v + 1] = x * 0.2 + y * 0.97 + z * 0.1;
+    plate.xyz[3 * v + 2] = -x * 0.24 - y * 0.1 + z * 0.97;
+  }
+  plate.tri = {0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5};
+  octomesh::write_mesh(d / "plate.off", plate);
+  const CliRun r = octomesh_cli("mesh " + q(d / "plate.off") + " -o " + q(d / "out.ply") + " --resolution 16 -q");
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("components where the input has 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("finest cells (1/16 of a cell) hold input their corners cannot see"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("a smaller --finest or --method dmc"), std::string::npos) << r.output;
+  // A whole output says nothing.
+  const CliRun whole = octomesh_cli("mesh " + q(cube) + " -o " + q(d / "cube.ply") + " --resolution 32 -q");
+  EXPECT_EQ(whole.code, 0);
+  EXPECT_EQ(whole.output, "");
+}
+
 TEST(Cli, SameBytesForAnyThreadCount) {
   TempDir d;
   const std::string bracket = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";

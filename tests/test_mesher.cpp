@@ -860,6 +860,41 @@ TEST(Mesher, PartsTheOutputLostAreReported) {
 namespace octomesh {
 namespace {
 
+// A plate thinner than the finest cell (1/40 of a cell, finest 1/16): its corners see it
+// only where a grid vertex falls inside it, so it comes out in pieces. The pieces are
+// closed and 2-manifold after welding (the repair splits where sheets touch), and the
+// stats say what came apart: more components out than in, and the finest cells whose
+// corners could not see the input in them. Where the output is whole, they agree.
+TEST(Mesher, PartsThatComeApartBelowTheFinestCellAreReported) {
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.2, Vec3::UnitZ()) * Eigen::AngleAxisd(0.3, Vec3::UnitY()) *
+                                Eigen::AngleAxisd(0.5, Vec3::UnitX()))
+                                   .toRotationMatrix();
+  const int n = 16;
+  const TriangleMesh plate = test::rotated(test::make_box({0, 0, 0}, {1, 0.6, 0.025 / n}), turn, Vec3::Zero());
+  MeshOptions o;
+  o.frame.resolution = n;
+  const MeshResult r = mesh(plate, o);
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  EXPECT_TRUE(c.manifold) << c.nonmanifold_edges << " edges, " << c.nonmanifold_vertices << " vertices";
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(r.stats["output"]["nonmanifold_vertices"].get<std::size_t>(), 0u);
+  const Json& cov = r.stats["coverage"];
+  EXPECT_EQ(cov["input_components"].get<std::size_t>(), 1u);
+  EXPECT_EQ(cov["output_components"].get<std::size_t>(), c.components);
+  EXPECT_GT(c.components, 100u);
+  EXPECT_GT(r.stats["octree"]["build"]["blind_finest_cells"].get<std::size_t>(), 1000u);
+  for (const char* name : {"bracket.stl", "torus.stl", "nested_spheres.stl", "rocket.stl"}) {
+    MeshOptions on;
+    on.frame.resolution = 64;
+    const MeshResult w = mesh(test::model(name), on);
+    EXPECT_EQ(w.stats["coverage"]["output_components"].get<std::size_t>(),
+              w.stats["coverage"]["input_components"].get<std::size_t>())
+        << name;
+    EXPECT_EQ(w.stats["output"]["nonmanifold_vertices"].get<std::size_t>(), 0u) << name;
+  }
+}
+
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
   MeshOptions o;
   o.frame.resolution = 128;

@@ -91,9 +91,8 @@ Vec3 repair_place(const Octree& tree, const Frame& frame, const Scene& scene, st
   return mass;
 }
 
-/// Output vertices where the mesh, welded by position, is not a 2-manifold: ends of edges
-/// that do not have exactly two triangles, and vertices whose triangles form more than
-/// one fan.
+}  // namespace
+
 std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m) {
   const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
   std::vector<std::uint32_t> order(nv), weld(nv);
@@ -171,6 +170,8 @@ std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m) {
     if (bad[weld[v]]) out.push_back(v);
   return out;
 }
+
+namespace {
 
 using Quads = std::vector<std::array<std::uint32_t, 4>>;
 

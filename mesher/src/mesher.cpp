@@ -193,6 +193,14 @@ Vec3 bounds_centre(const TriangleMesh& m) {
   return {0.5 * (b.lo[0] + b.hi[0]), 0.5 * (b.lo[1] + b.hi[1]), 0.5 * (b.lo[2] + b.hi[2])};
 }
 
+/// Components of a mesh, by shared vertices (triangles joined at a vertex are one).
+std::size_t component_count(const TriangleMesh& m) {
+  const std::vector<std::uint32_t> root = vertex_components(m);
+  std::vector<std::uint8_t> used(root.size(), 0);
+  for (std::uint32_t v : m.tri) used[root[v]] = 1;
+  return static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
+}
+
 /// Vertices at the position of another vertex: where a mesh is 2-manifold by index but
 /// not once its vertices are welded by position (as downstream tools weld them).
 std::size_t coincident_vertices(const TriangleMesh& m) {
@@ -218,7 +226,7 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
 /// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
 /// Returns the repair's stats.
 Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs) {
-  if (rs.intersecting_pairs == 0) return {{"pairs_after_rounds", 0}};
+  if (rs.intersecting_pairs == 0 && rs.nonmanifold_vertices == 0) return {{"pairs_after_rounds", 0}};
   RepairOptions ro = exact_repair_options();
   ro.near = [&scene, offset, tol](const Vec3& q) {
     const double d = scene.distance_within(q - scene.centre(), offset + tol);
@@ -242,7 +250,9 @@ Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, c
           {"cells", cs.cells},
           {"cells_without_data", cs.cells_without_data},
           {"constrained_vertices", cs.constrained},
-          {"coincident_vertices", coincident_vertices(out)}};
+          {"coincident_vertices", coincident_vertices(out)},
+          // Welded by position: where the output is not a closed 2-manifold.
+          {"nonmanifold_vertices", nonmanifold_vertices(out).size()}};
 }
 
 /// The spacing of the target resolution, as Frame::uniform computes it.
@@ -581,7 +591,11 @@ void finish(const Prepared* in, const MeshOptions& o, Run& run, MeshResult& resu
                                 {"lost_samples", c.lost_points},
                                 {"lost_places", c.places.size()},
                                 {"max_distance_cells", c.places.empty() ? 0.0 : c.places.front().distance / h},
-                                {"places", places}};
+                                {"places", places},
+                                // More pieces out than in: a part thinner than the finest
+                                // cell came apart (its corners saw it only here and there).
+                                {"input_components", component_count(covered)},
+                                {"output_components", component_count(result.mesh)}};
   }
   if (o.check) {
     run.stage("check");
@@ -767,6 +781,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();
+  octree_stats["build"]["blind_finest_cells"] = tree.build_stats().blind_cells;  // the rounds' decisions too
   octree_stats["refinement"] = {{"max_error_cells", refine.max_error},
                                 {"rounds", rs.rounds},
                                 {"split_leaves", rs.split_leaves},

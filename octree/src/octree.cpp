@@ -1,9 +1,9 @@
-#include <atomic>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <atomic>
 #include <functional>
 #include <type_traits>
 #include <cmath>
@@ -670,6 +670,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     pool.reserve(first.back());
     for (const auto& l : lists) pool.insert(pool.end(), l.begin(), l.end());
   }
+  std::atomic<std::size_t> blind{0};  // grid-level leaves whose corners cannot see the input in them
   auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
     const std::uint32_t s = 1u << (D - L);
@@ -681,9 +682,15 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       // One sign at every corner: empty unless input reaches into the box (a part its
       // corners cannot see: a thin wall, a blade, a small part), which splits it.
       if (!grid.holds_input(o, s, triangles)) return absent;
-      return L < D ? hidden : leaf;
+      if (L < D) return hidden;
+      blind.fetch_add(1, std::memory_order_relaxed);
+      return leaf;
     }
-    if (L >= D) return leaf;
+    if (L >= D) {
+      if (detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& q) { return grid.segment(a, q, s).size() >= 2; }))
+        blind.fetch_add(1, std::memory_order_relaxed);
+      return leaf;
+    }
     if (L < c.forced_until || L < options.min_depth) return split;
     if (!options.split.empty() &&
         std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | c.code))
@@ -749,6 +756,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     }
     std::vector<std::uint8_t> state(candidates.size());
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, n, candidates[n]); });
+    build_stats_.blind_cells += blind.exchange(0);
     if (L >= target) {
       std::size_t kept = 0, hidden_splits = 0;
       for (const std::uint8_t st : state) kept += st != absent, hidden_splits += st == hidden;

@@ -118,6 +118,11 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
                                   const OctreeOptions& octree_options, const DcRefineOptions& options = {},
                                   ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 
+/// Vertices where the mesh, welded by position, is not a closed 2-manifold: ends of edges
+/// that do not have exactly two triangles, and vertices whose triangles form more than
+/// one fan (every vertex at such a place, whatever its index).
+std::vector<std::uint32_t> nonmanifold_vertices(const TriangleMesh& m);
+
 struct RepairOptions {
   IntersectionTest intersections;  ///< without it, only the split, the separation and the bubbles below
   /// Exact: whether three points lie on a line (verify/'s test; without it, a zero cross

@@ -139,6 +139,11 @@ class Octree {
     std::size_t fine_nodes = 0;     ///< nodes below it
     int stopped_level = -1;         ///< the level the budget stopped, or -1
     std::size_t stopped_nodes = 0;  ///< nodes there left unsplit (leaves, or dropped without a sign change)
+    /// Grid-level (finest) leaves holding input their corners cannot see: one sign at every
+    /// corner, or an edge crossed twice or more. A part thinner than the finest cell is
+    /// there; the output may miss it, or hold it in pieces. Counted as decided, by the build
+    /// and by split_leaves.
+    std::size_t blind_cells = 0;
   };
   const BuildStats& build_stats() const { return build_stats_; }
   /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
