@@ -36,6 +36,24 @@ Vec3 closest_on_segment(const Vec3& p, const Vec3& a, const Vec3& b) {
 struct Tri {
   Vec3 a, b, c;
   bool flat;
+  /// Per edge i (corner i to corner i + 1): its length, its unit direction, and (when not
+  /// flat) the in-plane normal n x edge pointing into the triangle; n the unit normal.
+  /// What line_interval needs of the triangle whatever the line, computed once.
+  double len[3];
+  Vec3 dir[3], in[3], n;
+  void prepare() {
+    const Vec3* v[3] = {&a, &b, &c};
+    if (!flat) {
+      n = (b - a).cross(c - a);
+      n.normalize();
+    }
+    for (int i = 0; i < 3; ++i) {
+      const Vec3 edge = *v[(i + 1) % 3] - *v[i];
+      len[i] = edge.norm();
+      if (len[i] > 0) dir[i] = edge / len[i];
+      if (!flat) in[i] = n.cross(edge);
+    }
+  }
   Vec3 closest(const Vec3& p) const {
     if (!flat) return closest_point_on_triangle(p, a, b, c);
     Vec3 best = closest_on_segment(p, a, b);
@@ -102,12 +120,9 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
       add((*v[i])[axis] - h, (*v[i])[axis] + h);
     }
     // The cylinder about the edge u -> w, between the planes through its ends.
-    const Vec3& u = *v[i];
-    const Vec3& w = *v[(i + 1) % 3];
-    const Vec3 edge = w - u;
-    const double len = edge.norm();
+    const double len = x.len[i];
     if (!(len > 0)) continue;
-    const Vec3 t = edge / len;
+    const Vec3& t = x.dir[i];
     const Vec3 A = e - e.dot(t) * t, B = q - q.dot(t) * t;  // q = p - u
     double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
     const double aa = A.squaredNorm();
@@ -122,16 +137,14 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
   }
   if (!x.flat) {
     // The prism: within the distance of the plane, over the triangle.
-    Vec3 n = (x.b - x.a).cross(x.c - x.a);
-    n.normalize();
+    const Vec3& n = x.n;
     double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
     const double h = n.dot(p - x.a), dn = n[axis];
     clip(distance - h, -dn, lo, hi);  // n . (x - a) <= D
     clip(distance + h, dn, lo, hi);   // n . (x - a) >= -D
     for (int i = 0; i < 3 && lo < hi; ++i) {
-      const Vec3& u = *v[i];
-      const Vec3 m = n.cross(*v[(i + 1) % 3] - u);  // in the plane, into the triangle
-      clip(m.dot(p - u), m[axis], lo, hi);
+      const Vec3& m = x.in[i];  // in the plane, into the triangle
+      clip(m.dot(p - *v[i]), m[axis], lo, hi);
     }
     add(lo, hi);
   }
@@ -227,6 +240,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
     x.c = corner(mesh, t, 2) - origin;
     const double scale = std::max({(x.b - x.a).squaredNorm(), (x.c - x.a).squaredNorm(), (x.c - x.b).squaredNorm()});
     x.flat = !((x.b - x.a).cross(x.c - x.a).squaredNorm() > 1e-24 * scale * scale);
+    x.prepare();
   });
   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings;
   std::size_t evaluated = 0, gaps_filled = 0;
@@ -235,50 +249,33 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
     const auto& pu = frame.planes(au);
     const auto& pv = frame.planes(av);
     const std::uint64_t nu = pu.size();
-    tbb::enumerable_thread_specific<std::vector<Interval>> found;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-      auto& out = found.local();
-      for (std::size_t t = r.begin(); t < r.end(); ++t) {
-        const Tri& x = tris[t];
-        const Vec3 lo = x.a.cwiseMin(x.b).cwiseMin(x.c), hi = x.a.cwiseMax(x.b).cwiseMax(x.c);
-        // The lines within the distance of the bounds.
-        const auto [u0, u1] = lines_between(pu, lo[au] - distance + origin[au], hi[au] + distance + origin[au], d);
-        const auto [v0, v1] = lines_between(pv, lo[av] - distance + origin[av], hi[av] + distance + origin[av], d);
-        // The triangle's shadow across the axis: a line is at least as far from the
-        // triangle as its point is from the shadow, so per row of lines only those within
-        // the distance of the shadow are looked at.
-        const Eigen::Vector2d shadow[3] = {{x.a[au], x.a[av]}, {x.b[au], x.b[av]}, {x.c[au], x.c[av]}};
-        for (std::size_t v = v0; v < v1; ++v) {
-          const double y = pv[v] + d - origin[av];
-          double r0, r1;
-          if (!row_range(shadow, y, distance, r0, r1)) continue;
-          const auto [first, last] = lines_between(pu, r0 + origin[au], r1 + origin[au], d);
-          for (std::size_t u = std::max(first, u0); u < std::min(last + 1, u1); ++u) {
-            Vec3 p;
-            p[au] = pu[u] + d - origin[au];
-            p[av] = y;
-            p[axis] = 0;
-            double x0, x1;
-            if (!line_interval(x, p, axis, distance, x0, x1)) continue;
-            out.push_back({static_cast<std::uint64_t>(u) + nu * static_cast<std::uint64_t>(v), x0, x1,
-                           static_cast<std::uint32_t>(t)});
-          }
-        }
-      }
+    // The rows of lines (v) each triangle's bounds reach within the distance, and its
+    // lines (u) there; then the triangles of each row, in triangle order.
+    std::vector<std::array<std::uint32_t, 4>> reach(nt);  // u0, u1, v0, v1
+    tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
+      const Tri& x = tris[t];
+      const Vec3 lo = x.a.cwiseMin(x.b).cwiseMin(x.c), hi = x.a.cwiseMax(x.b).cwiseMax(x.c);
+      const auto [u0, u1] = lines_between(pu, lo[au] - distance + origin[au], hi[au] + distance + origin[au], d);
+      const auto [v0, v1] = lines_between(pv, lo[av] - distance + origin[av], hi[av] + distance + origin[av], d);
+      reach[t] = {static_cast<std::uint32_t>(u0), static_cast<std::uint32_t>(u1), static_cast<std::uint32_t>(v0),
+                  static_cast<std::uint32_t>(v1)};
     });
-    std::vector<Interval> all;
-    for (auto& l : found) {
-      all.insert(all.end(), l.begin(), l.end());
-      std::vector<Interval>().swap(l);
+    const std::size_t rows = pv.size();
+    std::vector<std::size_t> row_first(rows + 1, 0);
+    for (const auto& r : reach)
+      for (std::uint32_t v = r[2]; v < r[3]; ++v) ++row_first[v + 1];
+    for (std::size_t v = 0; v < rows; ++v) row_first[v + 1] += row_first[v];
+    std::vector<std::uint32_t> row_tris(row_first[rows]);
+    {
+      std::vector<std::size_t> fill(row_first.begin(), row_first.end() - 1);
+      for (std::uint32_t t = 0; t < nt; ++t)
+        for (std::uint32_t v = reach[t][2]; v < reach[t][3]; ++v) row_tris[fill[v]++] = t;
     }
-    evaluated += all.size();
-    tbb::parallel_sort(all.begin(), all.end(), [](const Interval& p, const Interval& q) {
-      return p.line != q.line ? p.line < q.line : p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri;
-    });
     // The union per line: each merged interval's ends are crossings, entering at its start
-    // and leaving at its end, the normal away from the triangle that ends it. In blocks of
-    // lines, in parallel (the winding number at the gaps is most of the time on a closed
-    // part), joined in line order.
+    // and leaving at its end, the normal away from the triangle that ends it. Row by row
+    // in parallel (each row's intervals made, sorted and joined on their own: no sort of
+    // every interval, and the winding number at the gaps is most of the time on a closed
+    // part), joined in row order, so in line order.
     const auto& pa = frame.planes(axis);
     auto crossing = [&](std::vector<std::pair<std::uint64_t, Crossing>>& out, const Interval& iv, double s,
                         std::int8_t sign) {
@@ -300,32 +297,64 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       Crossing c{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
       out.push_back({iv.line, c});
     };
-    std::vector<std::size_t> starts;  // where each line's intervals start in `all`
-    for (std::size_t i = 0; i < all.size(); ++i)
-      if (i == 0 || all[i].line != all[i - 1].line) starts.push_back(i);
-    starts.push_back(all.size());
-    const std::size_t lines = starts.size() - 1, block = 512, blocks = (lines + block - 1) / block;
-    std::vector<std::vector<std::pair<std::uint64_t, Crossing>>> parts(blocks);
-    std::vector<std::size_t> gaps(blocks, 0);
-    tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
-      auto& out = parts[b];
+    std::vector<std::vector<std::pair<std::uint64_t, Crossing>>> parts(rows);
+    std::vector<std::size_t> gaps(rows, 0), made(rows, 0);
+    struct Scratch {
+      std::vector<Interval> found;
+      std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
+    };
+    tbb::enumerable_thread_specific<Scratch> scratch;
+    tbb::parallel_for(std::size_t(0), rows, [&](std::size_t v) {
+      if (row_first[v] == row_first[v + 1]) return;
+      Scratch& sc = scratch.local();
+      auto& found = sc.found;
+      found.clear();
+      const double y = pv[v] + d - origin[av];
+      for (std::size_t k = row_first[v]; k < row_first[v + 1]; ++k) {
+        const std::uint32_t t = row_tris[k];
+        const Tri& x = tris[t];
+        // The triangle's shadow across the axis: a line is at least as far from the
+        // triangle as its point is from the shadow, so in the row only the lines within
+        // the distance of the shadow are looked at.
+        const Eigen::Vector2d shadow[3] = {{x.a[au], x.a[av]}, {x.b[au], x.b[av]}, {x.c[au], x.c[av]}};
+        double r0, r1;
+        if (!row_range(shadow, y, distance, r0, r1)) continue;
+        const auto [first, last] = lines_between(pu, r0 + origin[au], r1 + origin[au], d);
+        for (std::size_t u = std::max<std::size_t>(first, reach[t][0]); u < std::min<std::size_t>(last + 1, reach[t][1]); ++u) {
+          Vec3 p;
+          p[au] = pu[u] + d - origin[au];
+          p[av] = y;
+          p[axis] = 0;
+          double x0, x1;
+          if (!line_interval(x, p, axis, distance, x0, x1)) continue;
+          found.push_back({static_cast<std::uint64_t>(u) + nu * static_cast<std::uint64_t>(v), x0, x1, t});
+        }
+      }
+      made[v] = found.size();
+      std::sort(found.begin(), found.end(), [](const Interval& p, const Interval& q) {
+        return p.line != q.line ? p.line < q.line : p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri;
+      });
+      auto& out = parts[v];
       // Per line: the merged intervals; a gap between two of them that `enclosed` says is
       // enclosed joins them (no crossings at its ends).
-      std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
-      for (std::size_t l = b * block; l < std::min(lines, (b + 1) * block); ++l) {
-        const std::uint64_t line = all[starts[l]].line;
+      auto& merged = sc.merged;
+      for (std::size_t l = 0; l < found.size();) {
+        const std::uint64_t line = found[l].line;
+        std::size_t end_of_line = l;
+        while (end_of_line < found.size() && found[end_of_line].line == line) ++end_of_line;
         merged.clear();
-        for (std::size_t i = starts[l]; i < starts[l + 1];) {
-          const Interval start = all[i];
-          Interval end = all[i];
+        for (std::size_t i = l; i < end_of_line;) {
+          const Interval start = found[i];
+          Interval end = found[i];
           std::size_t j = i + 1;
-          while (j < starts[l + 1] && all[j].x0 <= end.x1) {
-            if (all[j].x1 > end.x1) end = all[j];
+          while (j < end_of_line && found[j].x0 <= end.x1) {
+            if (found[j].x1 > end.x1) end = found[j];
             ++j;
           }
           merged.push_back({start, end});
           i = j;
         }
+        l = end_of_line;
         auto middle = [&](double a, double b) {
           Vec3 p;
           p[au] = pu[line % nu] + d;
@@ -340,7 +369,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
             if (!enclosed(middle(merged[m - 1].second.x1, merged[m].first.x0))) continue;
             crossing(out, merged[m - 1].second, merged[m - 1].second.x1, 1);
             crossing(out, merged[m].first, merged[m].first.x0, -1);
-            ++gaps[b];
+            ++gaps[v];
           }
           continue;
         }
@@ -349,7 +378,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
           for (std::size_t m = 1; m < merged.size(); ++m) {
             if (enclosed(middle(merged[k].second.x1, merged[m].first.x0))) {
               merged[k].second = merged[m].second;
-              ++gaps[b];
+              ++gaps[v];
             } else {
               merged[++k] = merged[m];
             }
@@ -364,6 +393,8 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         }
       }
     });
+    const std::size_t blocks = rows;
+    for (const std::size_t m : made) evaluated += m;
     std::size_t total = 0;
     for (const auto& part : parts) total += part.size();
     crossings[axis].reserve(total);
