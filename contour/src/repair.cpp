@@ -204,34 +204,30 @@ class Surface {
     for (const Tri& x : tris)
       for (std::uint32_t v : x) lo = lo.cwiseMin(p_[v]), hi = hi.cwiseMax(p_[v]);
     near_.clear();
+    // A live triangle whose box meets the query's, less `skip`: the box is tested before
+    // anything is gathered and sorted (beside much smaller triangles the large ones are
+    // many; at 2^19 cells per side sorting them all for every query was a third of a 34 s
+    // run).
     auto consider = [&](std::uint32_t t) {
-      if (alive_[t] && std::find(skip.begin(), skip.end(), t) == skip.end()) near_.push_back(t);
-    };
-    // Whether the triangle's box meets the query's (what the sub-mesh below keeps).
-    auto meets = [&](std::uint32_t t) {
+      if (!alive_[t]) return;
       const Tri& x = t_[t];
       const Vec3 tlo = p_[x[0]].cwiseMin(p_[x[1]]).cwiseMin(p_[x[2]]), thi = p_[x[0]].cwiseMax(p_[x[1]]).cwiseMax(p_[x[2]]);
-      return !((tlo.array() > hi.array()).any() || (thi.array() < lo.array()).any());
+      if ((tlo.array() > hi.array()).any() || (thi.array() < lo.array()).any()) return;
+      if (std::find(skip.begin(), skip.end(), t) == skip.end()) near_.push_back(t);
     };
     if (small(lo, hi)) {
       for_cells(lo, hi, [&](std::uint64_t key) {
         const auto it = grid_.find(key);
         if (it != grid_.end())
-          for (std::uint32_t t : it->second)
-            if (meets(t)) consider(t);
+          for (std::uint32_t t : it->second) consider(t);
       });
-      // The large triangles only where they reach the box: beside much smaller ones there
-      // are many (at 2^19 cells per side, sorting them all for every query was a third of
-      // a 34 s run).
-      for (std::uint32_t t : big_)
-        if (meets(t)) consider(t);
+      for (std::uint32_t t : big_) consider(t);
       std::sort(near_.begin(), near_.end());
       near_.erase(std::unique(near_.begin(), near_.end()), near_.end());
     } else {
       // A box over more cells than triangles are worth (a large triangle beside small
       // ones): every triangle whose box meets it, already in order.
-      for (std::uint32_t t = 0; t < t_.size(); ++t)
-        if (alive_[t] && meets(t)) consider(t);
+      for (std::uint32_t t = 0; t < t_.size(); ++t) consider(t);
     }
     TriangleMesh sub;
     local_.clear();
@@ -244,12 +240,7 @@ class Surface {
     };
     std::vector<std::uint8_t> flag;
     for (const Tri& x : tris) put(x), flag.push_back(1);
-    for (std::uint32_t t : near_) {
-      const Tri& x = t_[t];
-      const Vec3 tlo = p_[x[0]].cwiseMin(p_[x[1]]).cwiseMin(p_[x[2]]), thi = p_[x[0]].cwiseMax(p_[x[1]]).cwiseMax(p_[x[2]]);
-      if ((tlo.array() > hi.array()).any() || (thi.array() < lo.array()).any()) continue;
-      put(x), flag.push_back(0);
-    }
+    for (std::uint32_t t : near_) put(t_[t]), flag.push_back(0);  // each meets the box
     return options_.intersections(sub, flag).size();
   }
 

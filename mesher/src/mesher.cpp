@@ -14,6 +14,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 
 #include "coverage.h"
 #include "memory.h"
@@ -241,7 +242,18 @@ Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, dou
 }
 
 /// The stats' "output": what the contouring made.
-Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, const ContourStats& cs) {
+/// The output's non-manifold vertices where DC's rounds already counted them: the rounds
+/// check every round's mesh, the last one being the output, so where they ran and found it
+/// a 2-manifold without intersecting pairs (nor did the local repair run after them) it
+/// has none. Call before the repair.
+std::optional<std::size_t> clean_after_rounds(const DcRefineOptions& refine, const DcRefineStats& rs) {
+  const bool ran = refine.max_error > 0 || bool(refine.intersections);
+  if (ran && rs.nonmanifold_vertices == 0 && rs.intersecting_pairs == 0) return 0;
+  return std::nullopt;
+}
+
+Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, const ContourStats& cs,
+                 std::optional<std::size_t> nonmanifold = std::nullopt) {
   return {{"method", method_name(o.method)},
           {"adaptive", adaptive},
           {"vertices", out.vertex_count()},
@@ -252,7 +264,7 @@ Json output_json(const MeshOptions& o, bool adaptive, const TriangleMesh& out, c
           {"constrained_vertices", cs.constrained},
           {"coincident_vertices", coincident_vertices(out)},
           // Welded by position: where the output is not a closed 2-manifold.
-          {"nonmanifold_vertices", nonmanifold_vertices(out).size()}};
+          {"nonmanifold_vertices", nonmanifold ? *nonmanifold : nonmanifold_vertices(out).size()}};
 }
 
 /// The spacing of the target resolution, as Frame::uniform computes it.
@@ -437,6 +449,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   ContourStats cs;
   TriangleMesh out;
   Json octree_stats, dmc_stats;
+  std::optional<std::size_t> nonmanifold;  // counted by DC's rounds, where they did
   if (o.method == Method::mc) {
     run.stage("contour");
     out = marching_cubes(grid, &cs);
@@ -469,6 +482,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
       DcRefineStats rs;
       const DcRefineOptions refine = refine_options(o, run);
       out = scene ? refined_dual_contour(tree, grid, *scene, oo, refine, &cs, &rs) : dual_contour(tree, grid, &cs);
+      if (scene) nonmanifold = clean_after_rounds(refine, rs);
       Json repaired;
       if (scene && refine.intersections)
         repaired = repair_left_pairs(out, *scene, refine.offset,
@@ -495,7 +509,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   stats["sampling"]["repaired_vertices"] = ss.repaired_vertices;
   stats["sampling"]["vertex_signs"] = signs_json(ss);
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
-  stats["output"] = output_json(o, o.method != Method::mc && !o.uniform, out, cs);
+  stats["output"] = output_json(o, o.method != Method::mc && !o.uniform, out, cs, nonmanifold);
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   result.mesh = std::move(out);
   result.cell = frame.min_spacing();
@@ -777,6 +791,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+  const std::optional<std::size_t> nonmanifold = clean_after_rounds(refine, rs);
   const Json repaired = refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs) : Json();
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
@@ -795,7 +810,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                                 {"repair", repaired}};
   grid_stats();
   stats["octree"] = octree_stats;
-  stats["output"] = output_json(o, true, out, cs);
+  stats["output"] = output_json(o, true, out, cs, nonmanifold);
   result.mesh = std::move(out);
   result.cell = h;
 }

@@ -393,15 +393,14 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         }
       }
     });
-    const std::size_t blocks = rows;
-    for (const std::size_t m : made) evaluated += m;
     std::size_t total = 0;
     for (const auto& part : parts) total += part.size();
     crossings[axis].reserve(total);
-    for (std::size_t b = 0; b < blocks; ++b) {
-      crossings[axis].insert(crossings[axis].end(), parts[b].begin(), parts[b].end());
-      std::vector<std::pair<std::uint64_t, Crossing>>().swap(parts[b]);
-      gaps_filled += gaps[b];
+    for (std::size_t v = 0; v < rows; ++v) {
+      crossings[axis].insert(crossings[axis].end(), parts[v].begin(), parts[v].end());
+      std::vector<std::pair<std::uint64_t, Crossing>>().swap(parts[v]);
+      gaps_filled += gaps[v];
+      evaluated += made[v];
     }
   }
   if (stats) {
