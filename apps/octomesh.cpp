@@ -87,6 +87,9 @@ struct MeshArgs {
   std::vector<std::string> require;
   double memory_limit_gb = 0;  // 0: 80% of the machine's (or the cgroup's) memory
   bool verbose = false, quiet = false;
+  // `stitch`: the run's tree from the bricks' parts (level -1: one process).
+  int brick_level = -1;
+  std::vector<std::string> brick_parts;
 };
 
 struct CheckArgs {
@@ -256,6 +259,8 @@ int run_mesh(MeshArgs& args) {
   octomesh::MeshResult result = naming_the_input(args.input, [&] {
     return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks)
            : cad     ? octomesh::mesh_cad(*cad, o, hooks)
+           : args.brick_level >= 0
+               ? octomesh::stitch_bricks(in.mesh, o, args.brick_level, std::exchange(args.brick_parts, {}), hooks)
            : args.report.empty()
                ? octomesh::mesh(std::move(in.mesh), o, hooks)  // nothing after needs it: no copy
                : octomesh::mesh(in.mesh, o, hooks);
@@ -475,6 +480,261 @@ int run_mesh(MeshArgs& args) {
   return passed ? ok : requirement_failed;
 }
 
+
+// ---- Runs in bricks: plan, brick, stitch ----
+//
+// The plan (JSON) holds the input's path and hash, the plan's own arguments (parsed again
+// by every brick and by the stitch, with the plan's parser, so each step runs with the
+// same options), the level and the bricks' octree codes. Each brick writes its part
+// atomically (a temporary file renamed) beside the plan, headed by the plan's hash, so a
+// part of another plan, or of the same plan before its input changed, is refused.
+
+void add_mesh_options(CLI::App* cmd, MeshArgs& m);
+
+struct PlanArgs {
+  MeshArgs mesh;
+  std::string plan, slurm;
+  int level = 1;
+};
+
+struct BrickArgs {
+  std::string plan, output, stats_file;
+  int id = -1, threads = -1;
+  bool quiet = false;
+};
+
+constexpr char part_magic[16] = "octomesh-brick1";
+
+/// FNV-1a, 64 bits, over a file's bytes.
+std::uint64_t file_hash(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(ErrorKind::invalid_input, "cannot be read", path);
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  std::vector<char> buf(1 << 20);
+  while (f) {
+    f.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    for (std::streamsize i = 0; i < f.gcount(); ++i) h = (h ^ static_cast<unsigned char>(buf[i])) * 0x100000001b3ull;
+  }
+  return h;
+}
+
+std::uint64_t text_hash(std::uint64_t h, const std::string& text) {
+  for (const char c : text) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ull;
+  return (h ^ 0xffu) * 0x100000001b3ull;  // a separator, so "ab","c" differs from "a","bc"
+}
+
+std::string hex(std::uint64_t v) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
+}
+
+void add_plan_options(CLI::App* cmd, PlanArgs& p) {
+  cmd->add_option("input", p.mesh.input, "input mesh (STL, OBJ, PLY, OFF)")->required();
+  cmd->add_option("-o,--output", p.plan, "the plan (JSON); the bricks' parts go to PLAN.parts/ beside it")->required();
+  cmd->add_option("--bricks", p.level, "octree level of the bricks: at most 8^L bricks, the nodes there that hold input")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 3));
+  cmd->add_option("--emit-slurm", p.slurm,
+                  "also write a script that submits the bricks as a Slurm job array and the stitch after them "
+                  "(sh FILE OUTPUT_MESH)");
+  add_mesh_options(cmd, p.mesh);
+}
+
+/// The mesh options of a run from its arguments (as run_mesh settles them).
+void settle_options(MeshArgs& a) {
+  octomesh::MeshOptions& o = a.options;
+  o.method = a.method == "dmc" ? octomesh::Method::dmc : a.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
+  o.memory_limit = a.memory_limit_gb * 1e9;
+  o.level_set_band = a.vdb.empty() ? 0 : a.band;
+  octomesh::validate(o);
+}
+
+Json read_plan(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw Error(ErrorKind::invalid_input, "cannot be read", path);
+  Json plan = Json::parse(f, nullptr, false);
+  if (plan.is_discarded() || !plan.is_object() || plan.value("octomesh_plan", 0) != 1 || !plan.contains("bricks") ||
+      !plan.contains("args") || !plan.contains("input_hash") || !plan.contains("hash"))
+    throw Error(ErrorKind::invalid_input, "not an octomesh plan (write one with `octomesh plan`)", path);
+  return plan;
+}
+
+/// The plan's own arguments parsed again, relative paths taken from the plan's directory
+/// of work; refuses a plan whose input changed since.
+PlanArgs plan_args(const Json& plan, const std::string& path) {
+  PlanArgs p;
+  CLI::App app;
+  add_plan_options(&app, p);
+  std::vector<std::string> args = plan["args"].get<std::vector<std::string>>();
+  std::reverse(args.begin(), args.end());  // CLI11 takes them last first
+  try {
+    app.parse(args);
+  } catch (const CLI::ParseError& e) {
+    throw Error(ErrorKind::invalid_input, std::string("its arguments do not parse: ") + e.what(), path);
+  }
+  const std::filesystem::path cwd = plan["cwd"].get<std::string>();
+  for (std::string* f : {&p.mesh.input, &p.mesh.mesh_lines, &p.mesh.stats_file, &p.mesh.report, &p.mesh.vdb})
+    if (!f->empty()) *f = (cwd / *f).lexically_normal().string();
+  if (hex(file_hash(p.mesh.input)) != plan["input_hash"].get<std::string>())
+    throw Error(ErrorKind::invalid_input,
+                "the input " + p.mesh.input + " changed since the plan was made: make the plan again", path);
+  p.level = plan["level"].get<int>();
+  return p;
+}
+
+std::filesystem::path part_path(const Json& plan, const std::string& plan_path, std::size_t id) {
+  return std::filesystem::path(plan_path).parent_path() / plan["bricks"][id]["part"].get<std::string>();
+}
+
+std::string slurm_script(const Json& plan, const std::string& plan_path, const std::string& script_path) {
+  const std::string exe = std::filesystem::read_symlink("/proc/self/exe").string();
+  const std::string abs = std::filesystem::absolute(plan_path).lexically_normal().string();
+  const std::string logs = (std::filesystem::path(abs).parent_path() / plan["parts"].get<std::string>()).string();
+  const std::size_t n = plan["bricks"].size();
+  std::string s;
+  s += "#!/bin/sh\n";
+  s += "# octomesh: the " + std::to_string(n) + " bricks of " + abs + " as a Slurm job array, then the stitch\n";
+  s += "# once every brick has succeeded. Submit with: sh " + script_path + " OUTPUT_MESH\n";
+  s += "# A brick that failed can be run again alone: " + exe + " brick " + abs + " --id K\n";
+  s += "set -eu\n";
+  s += "out=${1:?usage: sh $0 OUTPUT_MESH}\n";
+  s += "case $out in /*) ;; *) out=$PWD/$out ;; esac\n";
+  s += "mkdir -p '" + logs + "'\n";
+  s += "bricks=$(sbatch --parsable --job-name=octomesh-bricks --array=0-" + std::to_string(n - 1) +
+       " --ntasks=1 --cpus-per-task=1 --output='" + logs + "/brick-%a.log' --wrap \"exec '" + exe + "' brick '" + abs +
+       "' --id \\$SLURM_ARRAY_TASK_ID --threads 1 -q\")\n";
+  s += "bricks=${bricks%%;*}  # --parsable prints JOBID[;CLUSTER]\n";
+  s += "sbatch --parsable --job-name=octomesh-stitch --dependency=afterok:$bricks --ntasks=1 --output='" + logs +
+       "/stitch.log' --wrap \"exec '" + exe + "' stitch '" + abs + "' -o '$out'\"\n";
+  return s;
+}
+
+int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
+  MeshArgs& a = p.mesh;
+  if (std::filesystem::path(a.input).extension() == ".vdb" || octomesh::is_cad_path(a.input)) {
+    std::fprintf(stderr, "octomesh: %s: runs in bricks take mesh input (STL, OBJ, PLY, OFF)\n", a.input.c_str());
+    return usage;
+  }
+  if (same_file(a.input, p.plan) || (!p.slurm.empty() && same_file(a.input, p.slurm))) {
+    std::fprintf(stderr, "octomesh: the plan would overwrite the input %s; refusing\n", a.input.c_str());
+    return usage;
+  }
+  settle_options(a);
+  octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(a.progress, a.quiet, isatty(STDERR_FILENO)), stderr);
+  const octomesh::RunHooks hooks = cli_hooks(printer);
+  const std::uint64_t input_hash = file_hash(a.input);
+  octomesh::ReadResult in = octomesh::read_mesh(a.input, as_read);
+  const std::vector<std::uint64_t> codes =
+      naming_the_input(a.input, [&] { return octomesh::plan_bricks(in.mesh, a.options, p.level, hooks); });
+  printer.clear();
+  const std::string stem = std::filesystem::path(p.plan).filename().replace_extension("").string();
+  const std::string parts = stem + ".parts";
+  Json plan = {{"octomesh_plan", 1},
+               {"input", std::filesystem::absolute(a.input).lexically_normal().string()},
+               {"input_hash", hex(input_hash)},
+               {"cwd", std::filesystem::current_path().string()},
+               {"args", raw_args},
+               {"level", p.level},
+               {"parts", parts}};
+  std::uint64_t h = text_hash(0xcbf29ce484222325ull, hex(input_hash));
+  for (const std::string& arg : raw_args) h = text_hash(h, arg);
+  h = text_hash(h, plan["cwd"].get<std::string>());
+  Json bricks = Json::array();
+  for (std::size_t i = 0; i < codes.size(); ++i) {
+    h = text_hash(h, std::to_string(codes[i]));
+    bricks.push_back({{"id", i}, {"code", codes[i]}, {"part", parts + "/brick-" + std::to_string(i) + ".part"}});
+  }
+  plan["bricks"] = bricks;
+  plan["hash"] = hex(h);
+  octomesh::write_file(p.plan, plan.dump(2) + "\n");
+  if (!p.slurm.empty()) octomesh::write_file(p.slurm, slurm_script(plan, p.plan, p.slurm));
+  if (!a.quiet)
+    std::fprintf(stderr, "octomesh plan: %zu bricks at octree level %d (of %d nodes there) -> %s\n", codes.size(),
+                 p.level, 1 << (3 * p.level), p.plan.c_str());
+  return ok;
+}
+
+int run_brick(const BrickArgs& b) {
+  const Json plan = read_plan(b.plan);
+  if (b.id < 0 || static_cast<std::size_t>(b.id) >= plan["bricks"].size()) {
+    std::fprintf(stderr, "octomesh: %s: brick %d is not in the plan (it has %zu: 0 to %zu)\n", b.plan.c_str(), b.id,
+                 plan["bricks"].size(), plan["bricks"].size() - 1);
+    return usage;
+  }
+  PlanArgs p = plan_args(plan, b.plan);
+  MeshArgs& a = p.mesh;
+  if (b.threads >= 0) a.options.threads = b.threads;
+  a.quiet = a.quiet || b.quiet;
+  settle_options(a);
+  octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(a.progress, a.quiet, isatty(STDERR_FILENO)), stderr);
+  const octomesh::RunHooks hooks = cli_hooks(printer);
+  const auto clock = std::chrono::steady_clock::now();
+  octomesh::ReadResult in = octomesh::read_mesh(a.input, as_read);
+  const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
+  std::string part = naming_the_input(a.input, [&] { return octomesh::mesh_brick(in.mesh, a.options, p.level, code, hooks); });
+  throw_if_interrupted();
+  printer.clear();
+  // Atomically: a temporary file beside the part, renamed over it once whole.
+  const std::filesystem::path out = part_path(plan, b.plan, b.id);
+  std::error_code ec;
+  std::filesystem::create_directories(out.parent_path(), ec);
+  std::string bytes(part_magic, sizeof part_magic);
+  bytes += plan["hash"].get<std::string>();
+  bytes += part;
+  octomesh::write_file(out, bytes);
+  if (!a.quiet)
+    std::fprintf(stderr, "octomesh brick %d: %zu bytes -> %s in %.2f s, peak memory %.1f MB\n", b.id, bytes.size(),
+                 out.c_str(), std::chrono::duration<double>(std::chrono::steady_clock::now() - clock).count(),
+                 peak_memory_mb());
+  return ok;
+}
+
+int run_stitch(const BrickArgs& b) {
+  const Json plan = read_plan(b.plan);
+  PlanArgs p = plan_args(plan, b.plan);
+  MeshArgs& a = p.mesh;
+  std::vector<std::string> parts;
+  std::vector<std::string> missing, stale;
+  const std::string hash = plan["hash"].get<std::string>();
+  for (std::size_t i = 0; i < plan["bricks"].size(); ++i) {
+    const std::filesystem::path f = part_path(plan, b.plan, i);
+    std::ifstream in(f, std::ios::binary);
+    if (!in) {
+      missing.push_back(f.string());
+      continue;
+    }
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (bytes.size() < sizeof part_magic + hash.size() || bytes.compare(0, sizeof part_magic, part_magic, sizeof part_magic) != 0 ||
+        bytes.compare(sizeof part_magic, hash.size(), hash) != 0) {
+      stale.push_back(f.string());
+      continue;
+    }
+    parts.push_back(bytes.substr(sizeof part_magic + hash.size()));
+  }
+  if (!missing.empty() || !stale.empty()) {
+    std::string what;
+    auto list = [](const std::vector<std::string>& v) {
+      std::string s;
+      for (std::size_t i = 0; i < v.size() && i < 8; ++i) s += (i ? ", " : "") + v[i];
+      if (v.size() > 8) s += ", ... (" + std::to_string(v.size()) + " in all)";
+      return s;
+    };
+    if (!missing.empty()) what += std::to_string(missing.size()) + " brick parts are missing (run their bricks): " + list(missing);
+    if (!stale.empty())
+      what += std::string(what.empty() ? "" : "; ") + std::to_string(stale.size()) +
+              " are not of this plan (stale or damaged; run their bricks again): " + list(stale);
+    throw Error(ErrorKind::invalid_input, what, b.plan);
+  }
+  a.output = b.output;
+  if (!b.stats_file.empty()) a.stats_file = b.stats_file;
+  if (b.threads >= 0) a.options.threads = b.threads;
+  a.quiet = a.quiet || b.quiet;
+  a.brick_level = p.level;
+  a.brick_parts = std::move(parts);
+  return run_mesh(a);
+}
+
 struct VdbArgs {
   std::string input, output, stats_file;
   int resolution = 256;
@@ -615,6 +875,151 @@ int run_check(const CheckArgs& args) {
 // octree's levels per refinement round) then pays its page faults again. Keeping blocks up
 // to 32 MB on the heap and the freed heap mapped removes most of them (fandisk N = 1024:
 // page faults 12% of the run; bench/RESULTS.md has the before/after figures).
+namespace {
+
+/// The options of a mesh run (all but the input and the output), on `mesh` and on `plan`.
+void add_mesh_options(CLI::App* cmd, MeshArgs& m) {
+  auto* res = cmd->add_option("--resolution", m.options.frame.resolution, "cells along the longest side")
+                  ->capture_default_str()
+                  ->check(CLI::Range(1, 1 << 20));
+  auto* vox = cmd->add_option("--voxel-size", m.options.frame.voxel_size, "cell size (instead of --resolution)")
+                  ->check(CLI::PositiveNumber);
+  auto* lines = cmd->add_option("--mesh-lines", m.mesh_lines, "JSON file with x, y, z arrays of grid planes");
+  res->excludes(vox);
+  lines->excludes(res)->excludes(vox);
+  cmd->add_option("--method", m.method,
+                   "dc (dual contouring: sharp edges), dmc (dual marching cubes: sharp edges and thin walls) or mc "
+                   "(marching cubes, uniform)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dc", "dmc", "mc"}));
+  cmd->add_option("--threads", m.options.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--memory-limit", m.memory_limit_gb,
+                   "GB the run may use (default: 80% of physical memory); a run predicted to need more stops first "
+                   "(exit 5)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--sign", m.options.sampling.sign,
+                   "inside/outside of grid vertices (inside where the winding number is >= 1/2): crossings (along "
+                   "the grid lines; lines that do not pair up vote), winding (generalized winding number), auto "
+                   "(crossings, and the winding number where a line's crossings do not pair up)")
+      ->transform(CLI::CheckedTransformer(sign_methods))
+      ->default_str("auto");
+  cmd->add_option("--eigen-threshold", m.options.octree.qef.eigen_threshold, "QEF: relative eigenvalue cut-off")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  auto* depth = cmd->add_option("--max-depth", m.options.max_depth, "octree depth: a grid of 2^D cells per axis (instead of --resolution)")
+                    ->check(CLI::Range(2, 19));
+  depth->excludes(res)->excludes(vox)->excludes(lines);
+  cmd->add_option("--min-depth", m.options.octree.min_depth, "octree levels above this are always split")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 19));
+  cmd->add_option("--angle", m.options.octree.angle, "split while crossing normals diverge more than this (degrees) ...")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 180.0));
+  cmd->add_option("--error", m.options.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--max-error", m.options.refine.max_error,
+                   "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off; "
+                   "top-down: the bound is --tolerance, 0 still turns it off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--fix-intersections", m.options.fix_intersections,
+                   "dc: remove self-intersecting triangles (split the coarse leaves at them, move clamped vertices)")
+      ->capture_default_str();
+  cmd->add_option("--snap", m.options.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.5));
+  cmd->add_option("--near", m.options.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--max-leaf", m.options.dmc.max_leaf_cells, "dmc: widest leaf, in finest cells (0: no limit)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024}));
+  cmd->add_option("--dmc-rounds", m.options.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--dmc-max-error", m.options.dmc.max_error,
+                   "dmc: split the leaves of dual cells with a triangle farther than this from the input "
+                   "(finest cells; 0: off)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e6));
+  cmd->add_option("--lost-distance", m.options.lost_distance,
+                   "input farther than this (finest cells) from the output is reported lost (stderr, stats; 0: off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("!--no-fill-holes", m.options.fill_holes,
+                 "open input: leave its holes to the winding number instead of closing each loop of boundary "
+                 "edges with a patch of its own vertices");
+  cmd->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
+  const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
+                                                                    {"top-down", octomesh::MeshOptions::Build::top_down},
+                                                                    {"bottom-up", octomesh::MeshOptions::Build::bottom_up}};
+  cmd->add_option("--build", m.options.build,
+                   "dc: top-down (the octree from the root, only the lines its nodes need, refined below the cell "
+                   "where parts are thinner), bottom-up (from every line of the uniform grid) or auto (top-down on "
+                   "closed input and on open input whose holes were patched, bottom-up on input left open)")
+      ->transform(CLI::CheckedTransformer(builds))
+      ->default_str("auto");
+  cmd->add_option("--finest", m.options.finest,
+                   "top-down: the finest cell, in cells (1/2^k): thinner parts refine down to it")
+      ->capture_default_str()
+      ->check(CLI::Range(1e-3, 1.0));
+  cmd->add_option_function<std::string>(
+          "--tolerance",
+          [&m](const std::string& text) {
+            cells_or_absolute("--tolerance", text, m.options.tolerance, m.options.tolerance_absolute);
+          },
+          "top-down and --offset: the Hausdorff distance the output may have, in cells (default 0.5), or in the "
+          "model's units with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's (the offset's) "
+          "planes pass within half of it")
+      ->type_name("T");
+  cmd->add_option_function<std::string>(
+          "--offset",
+          [&m](const std::string& text) {
+            cells_or_absolute("--offset", text, m.options.offset, m.options.offset_absolute);
+          },
+          "mesh the input's outer offset instead: every point within D of its triangles (sheets, soups, open or "
+          "self-intersecting parts alike), D in cells, or in the model's units with the suffix 'abs'")
+      ->type_name("D");
+  cmd->add_flag("--inward", m.options.offset_inward,
+                 "with --offset D: a closed solid's inner offset instead (its points farther than D from its surface)");
+  cmd->add_option_function<std::string>(
+          "--deflection",
+          [&m](const std::string& text) {
+            cells_or_absolute("--deflection", text, m.options.cad.deflection, m.options.cad.deflection_absolute);
+          },
+          "CAD input: the tessellation's largest distance from the B-rep, in cells (default 0.05), or in the "
+          "model's units with the suffix 'abs'")
+      ->type_name("D");
+  cmd->add_option("--cad-angle", m.options.cad.angle,
+                   "CAD input: the tessellation's largest angle between neighbouring normals, in degrees")
+      ->capture_default_str()
+      ->check(CLI::Range(0.5, 90.0));
+  cmd->add_flag("--sources", m.options.sources,
+                 "tag each output triangle with the input triangle it lies on (PLY face property source_triangle); "
+                 "CAD input is always tagged with its B-rep face and body (PLY cad_face, cad_body; OBJ groups)");
+  cmd->add_option("--stats", m.stats_file, "write statistics as JSON");
+  cmd->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
+  cmd->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 64.0));
+  cmd->add_option("--report", m.report, "write an HTML report (and its JSON beside it); implies --check");
+  cmd->add_option("--tessellation", m.tessellation,
+                   "CAD input: also write the tessellation that was meshed (.obj, .ply, .stl or .off)");
+  cmd->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
+  cmd->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
+      ->delimiter(',');
+  cmd->add_flag("-v,--verbose", m.verbose, "print the full statistics");
+  cmd->add_flag("-q,--quiet", m.quiet, "print nothing but errors");
+  cmd->add_option("--progress", m.progress,
+                   "progress on stderr: auto (a bar per stage on a terminal, a line per stage elsewhere), bar, lines, "
+                   "json (one event a line) or none")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "bar", "lines", "json", "none"}));
+}
+
+}  // namespace
+
 static void tune_allocator() {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
@@ -628,143 +1033,26 @@ int main(int argc, char** argv) {
   CLI::App* mesh = app.add_subcommand("mesh", "mesh a model (STL, OBJ, PLY, OFF)");
   mesh->add_option("input", m.input, "input mesh")->required();
   mesh->add_option("-o,--output", m.output, "output mesh (.obj, .ply, .stl, .off)")->required();
-  auto* res = mesh->add_option("--resolution", m.options.frame.resolution, "cells along the longest side")
-                  ->capture_default_str()
-                  ->check(CLI::Range(1, 1 << 20));
-  auto* vox = mesh->add_option("--voxel-size", m.options.frame.voxel_size, "cell size (instead of --resolution)")
-                  ->check(CLI::PositiveNumber);
-  auto* lines = mesh->add_option("--mesh-lines", m.mesh_lines, "JSON file with x, y, z arrays of grid planes");
-  res->excludes(vox);
-  lines->excludes(res)->excludes(vox);
-  mesh->add_option("--method", m.method,
-                   "dc (dual contouring: sharp edges), dmc (dual marching cubes: sharp edges and thin walls) or mc "
-                   "(marching cubes, uniform)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"dc", "dmc", "mc"}));
-  mesh->add_option("--threads", m.options.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  mesh->add_option("--memory-limit", m.memory_limit_gb,
-                   "GB the run may use (default: 80% of physical memory); a run predicted to need more stops first "
-                   "(exit 5)")
-      ->check(CLI::PositiveNumber);
-  mesh->add_option("--sign", m.options.sampling.sign,
-                   "inside/outside of grid vertices (inside where the winding number is >= 1/2): crossings (along "
-                   "the grid lines; lines that do not pair up vote), winding (generalized winding number), auto "
-                   "(crossings, and the winding number where a line's crossings do not pair up)")
-      ->transform(CLI::CheckedTransformer(sign_methods))
-      ->default_str("auto");
-  mesh->add_option("--eigen-threshold", m.options.octree.qef.eigen_threshold, "QEF: relative eigenvalue cut-off")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
-  auto* depth = mesh->add_option("--max-depth", m.options.max_depth, "octree depth: a grid of 2^D cells per axis (instead of --resolution)")
-                    ->check(CLI::Range(2, 19));
-  depth->excludes(res)->excludes(vox)->excludes(lines);
-  mesh->add_option("--min-depth", m.options.octree.min_depth, "octree levels above this are always split")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 19));
-  mesh->add_option("--angle", m.options.octree.angle, "split while crossing normals diverge more than this (degrees) ...")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 180.0));
-  mesh->add_option("--error", m.options.octree.error, "... and the RMS QEF residual exceeds this fraction of the domain diagonal")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-  mesh->add_option("--max-error", m.options.refine.max_error,
-                   "dc: split coarse leaves while a triangle strays farther than this from the input (finest cells; 0: off; "
-                   "top-down: the bound is --tolerance, 0 still turns it off)")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-  mesh->add_option("--fix-intersections", m.options.fix_intersections,
-                   "dc: remove self-intersecting triangles (split the coarse leaves at them, move clamped vertices)")
-      ->capture_default_str();
-  mesh->add_option("--snap", m.options.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 0.5));
-  mesh->add_option("--near", m.options.dmc.near, "dmc: a leaf's vertex this close to the input (in finest cells) is on it")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 1.0));
-  mesh->add_option("--max-leaf", m.options.dmc.max_leaf_cells, "dmc: widest leaf, in finest cells (0: no limit)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({0, 1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024}));
-  mesh->add_option("--dmc-rounds", m.options.dmc.max_rounds, "dmc: rounds of splitting leaves whose dual edges disagree with the input")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 64));
-  mesh->add_option("--dmc-max-error", m.options.dmc.max_error,
-                   "dmc: split the leaves of dual cells with a triangle farther than this from the input "
-                   "(finest cells; 0: off)")
-      ->capture_default_str()
-      ->check(CLI::Range(0.0, 1e6));
-  mesh->add_option("--lost-distance", m.options.lost_distance,
-                   "input farther than this (finest cells) from the output is reported lost (stderr, stats; 0: off)")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-  mesh->add_flag("!--no-fill-holes", m.options.fill_holes,
-                 "open input: leave its holes to the winding number instead of closing each loop of boundary "
-                 "edges with a patch of its own vertices");
-  mesh->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
-  const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
-                                                                    {"top-down", octomesh::MeshOptions::Build::top_down},
-                                                                    {"bottom-up", octomesh::MeshOptions::Build::bottom_up}};
-  mesh->add_option("--build", m.options.build,
-                   "dc: top-down (the octree from the root, only the lines its nodes need, refined below the cell "
-                   "where parts are thinner), bottom-up (from every line of the uniform grid) or auto (top-down on "
-                   "closed input and on open input whose holes were patched, bottom-up on input left open)")
-      ->transform(CLI::CheckedTransformer(builds))
-      ->default_str("auto");
-  mesh->add_option("--finest", m.options.finest,
-                   "top-down: the finest cell, in cells (1/2^k): thinner parts refine down to it")
-      ->capture_default_str()
-      ->check(CLI::Range(1e-3, 1.0));
-  mesh->add_option_function<std::string>(
-          "--tolerance",
-          [&m](const std::string& text) {
-            cells_or_absolute("--tolerance", text, m.options.tolerance, m.options.tolerance_absolute);
-          },
-          "top-down and --offset: the Hausdorff distance the output may have, in cells (default 0.5), or in the "
-          "model's units with the suffix 'abs' (e.g. 2e-6abs); leaves refine until the input's (the offset's) "
-          "planes pass within half of it")
-      ->type_name("T");
-  mesh->add_option_function<std::string>(
-          "--offset",
-          [&m](const std::string& text) {
-            cells_or_absolute("--offset", text, m.options.offset, m.options.offset_absolute);
-          },
-          "mesh the input's outer offset instead: every point within D of its triangles (sheets, soups, open or "
-          "self-intersecting parts alike), D in cells, or in the model's units with the suffix 'abs'")
-      ->type_name("D");
-  mesh->add_flag("--inward", m.options.offset_inward,
-                 "with --offset D: a closed solid's inner offset instead (its points farther than D from its surface)");
-  mesh->add_option_function<std::string>(
-          "--deflection",
-          [&m](const std::string& text) {
-            cells_or_absolute("--deflection", text, m.options.cad.deflection, m.options.cad.deflection_absolute);
-          },
-          "CAD input: the tessellation's largest distance from the B-rep, in cells (default 0.05), or in the "
-          "model's units with the suffix 'abs'")
-      ->type_name("D");
-  mesh->add_option("--cad-angle", m.options.cad.angle,
-                   "CAD input: the tessellation's largest angle between neighbouring normals, in degrees")
-      ->capture_default_str()
-      ->check(CLI::Range(0.5, 90.0));
-  mesh->add_flag("--sources", m.options.sources,
-                 "tag each output triangle with the input triangle it lies on (PLY face property source_triangle); "
-                 "CAD input is always tagged with its B-rep face and body (PLY cad_face, cad_body; OBJ groups)");
-  mesh->add_option("--stats", m.stats_file, "write statistics as JSON");
-  mesh->add_option("--vdb", m.vdb, "also write the input's level set (narrow band of signed distances) to a .vdb file");
-  mesh->add_option("--band", m.band, "with --vdb: half-width of the band, in voxels")
-      ->capture_default_str()
-      ->check(CLI::Range(1.0, 64.0));
-  mesh->add_option("--report", m.report, "write an HTML report (and its JSON beside it); implies --check");
-  mesh->add_option("--tessellation", m.tessellation,
-                   "CAD input: also write the tessellation that was meshed (.obj, .ply, .stl or .off)");
-  mesh->add_flag("--check", m.check, "check the output against the input (as `octomesh check`), into the statistics");
-  mesh->add_option("--require", m.require, "with the check: exit 4 unless these hold (see `octomesh check --help`)")
-      ->delimiter(',');
-  mesh->add_flag("-v,--verbose", m.verbose, "print the full statistics");
-  mesh->add_flag("-q,--quiet", m.quiet, "print nothing but errors");
-  mesh->add_option("--progress", m.progress,
-                   "progress on stderr: auto (a bar per stage on a terminal, a line per stage elsewhere), bar, lines, "
-                   "json (one event a line) or none")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"auto", "bar", "lines", "json", "none"}));
+  add_mesh_options(mesh, m);
+
+  PlanArgs pl;
+  CLI::App* plan = app.add_subcommand("plan", "plan a run in bricks: the octree nodes at a level that the bricks build "
+                                              "(any process or machine), then `octomesh stitch` joins them");
+  add_plan_options(plan, pl);
+  BrickArgs br;
+  CLI::App* brick = app.add_subcommand("brick", "build one brick of a plan: its part of the octree, beside the plan");
+  brick->add_option("plan", br.plan, "the plan (JSON) from `octomesh plan`")->required();
+  brick->add_option("--id", br.id, "the brick (0 to the plan's count - 1)")->required();
+  brick->add_option("--threads", br.threads, "worker threads (0: all cores; default: the plan's)")->check(CLI::NonNegativeNumber);
+  brick->add_flag("-q,--quiet", br.quiet, "print nothing but errors");
+  BrickArgs st;
+  CLI::App* stitch = app.add_subcommand("stitch", "join a plan's bricks into the mesh `octomesh mesh` makes with the "
+                                                  "plan's options (the same bytes)");
+  stitch->add_option("plan", st.plan, "the plan (JSON) from `octomesh plan`")->required();
+  stitch->add_option("-o,--output", st.output, "output mesh (.obj, .ply, .stl, .off)")->required();
+  stitch->add_option("--stats", st.stats_file, "write statistics as JSON (default: the plan's --stats, if any)");
+  stitch->add_option("--threads", st.threads, "worker threads (0: all cores; default: the plan's)")->check(CLI::NonNegativeNumber);
+  stitch->add_flag("-q,--quiet", st.quiet, "print nothing but errors");
 
   CheckArgs c;
   CLI::App* check = app.add_subcommand("check", "check a mesh (any triangle soup): topology, self-intersections, "
@@ -837,6 +1125,17 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_interrupt);
   try {
     if (*mesh) return run_mesh(m);
+    if (*plan) {
+      // The plan's arguments as given (after the subcommand's name): the bricks and the
+      // stitch parse them again.
+      std::vector<std::string> raw;
+      int at = 1;
+      while (at < argc && std::string(argv[at]) != "plan") ++at;
+      for (int i = at + 1; i < argc; ++i) raw.emplace_back(argv[i]);
+      return run_plan(pl, raw);
+    }
+    if (*brick) return run_brick(br);
+    if (*stitch) return run_stitch(st);
     if (*check) return run_check(c);
     if (*report) return run_check(rep);
     if (*vdb) return run_vdb(v);

@@ -11,7 +11,7 @@ endif()
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_executable(octomesh_tests test_qef.cpp test_io.cpp test_sampling.cpp test_contour.cpp test_dmc.cpp test_octree.cpp test_check.cpp test_report.cpp test_vdb.cpp test_dirty.cpp test_cli.cpp test_mesher.cpp)
+add_executable(octomesh_tests test_qef.cpp test_io.cpp test_sampling.cpp test_contour.cpp test_dmc.cpp test_octree.cpp test_check.cpp test_report.cpp test_vdb.cpp test_dirty.cpp test_cli.cpp test_mesher.cpp test_bricks.cpp)
 target_link_libraries(octomesh_tests PRIVATE octomesh::mesher octomesh::io octomesh::qef octomesh::octree octomesh::contour
                       octomesh::verify octomesh::report octomesh::vdb TBB::tbb nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(octomesh_tests PRIVATE OCTOMESH_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"

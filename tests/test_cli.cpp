@@ -714,3 +714,120 @@ TEST(Cli, LostPartsAreReportedOnStderrEvenWhenQuiet) {
   std::ifstream f(d / "s.json");
   EXPECT_EQ(nlohmann::json::parse(f)["output"]["coincident_vertices"], 0) << dmc.output;
 }
+
+// ---- Runs in bricks from the command line: plan, brick, stitch, and the Slurm script ----
+
+namespace {
+
+std::size_t plan_bricks_in(const std::filesystem::path& plan) {
+  std::ifstream f(plan);
+  return nlohmann::json::parse(f)["bricks"].size();
+}
+
+}  // namespace
+
+TEST(Cli, BricksStitchIntoTheBytesOfOneRunAndABrickIsRunAgainAlone) {
+  TempDir d;
+  const std::string model = std::string(OCTOMESH_MODELS_DIR) + "/rocket.stl";
+  const std::string options = " --resolution 48";
+  ASSERT_EQ(octomesh_cli("mesh " + model + " -o " + q(d / "one.ply") + options + " -q").code, 0);
+  CliRun r = octomesh_cli("plan " + model + " -o " + q(d / "plan.json") + " --bricks 2" + options);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::size_t n = plan_bricks_in(d / "plan.json");
+  ASSERT_GE(n, 2u);
+  EXPECT_NE(r.output.find(std::to_string(n) + " bricks at octree level 2"), std::string::npos) << r.output;
+  // Before any brick: the stitch names what is missing and writes nothing.
+  r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st.ply"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find(std::to_string(n) + " brick parts are missing"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "st.ply"));
+  for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(octomesh_cli("brick " + q(d / "plan.json") + " --id " + std::to_string(i) + " -q").code, 0);
+  r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st.ply") + " --threads 1 -q");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(slurp(d / "st.ply"), slurp(d / "one.ply"));
+  // A brick killed before its rename leaves no part (or a stray temporary file); a damaged
+  // part is refused by name; the brick run again alone mends both.
+  const std::filesystem::path part = d / "plan.parts" / "brick-1.part";
+  std::filesystem::remove(part);
+  std::ofstream(d / "plan.parts" / "brick-1.part.tmp") << "half";
+  std::filesystem::resize_file(d / "plan.parts" / "brick-0.part", 20);
+  r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st2.ply"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("brick-1.part"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("not of this plan"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("brick-0.part"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "st2.ply"));
+  for (const char* id : {"1", "0"}) ASSERT_EQ(octomesh_cli("brick " + q(d / "plan.json") + " --id " + id + " -q").code, 0);
+  ASSERT_EQ(octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st2.ply") + " -q").code, 0);
+  EXPECT_EQ(slurp(d / "st2.ply"), slurp(d / "one.ply"));
+  // Parts of another plan (other options) are stale.
+  std::filesystem::copy_file(d / "plan.parts" / "brick-0.part", d / "keep.part");
+  ASSERT_EQ(octomesh_cli("plan " + model + " -o " + q(d / "plan.json") + " --bricks 2 --resolution 40 -q").code, 0);
+  r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st3.ply"));
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("not of this plan"), std::string::npos) << r.output;
+  // A brick that is not in the plan, and a plan whose input changed.
+  r = octomesh_cli("brick " + q(d / "plan.json") + " --id 999");
+  EXPECT_EQ(r.code, 1) << r.output;
+  std::filesystem::copy_file(model, d / "in.stl");
+  ASSERT_EQ(octomesh_cli("plan " + q(d / "in.stl") + " -o " + q(d / "p2.json") + " --bricks 1 -q" + options).code, 0);
+  {
+    std::ofstream(d / "in.stl", std::ios::app) << " ";
+  }
+  r = octomesh_cli("brick " + q(d / "p2.json") + " --id 0");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("changed since the plan"), std::string::npos) << r.output;
+  // Runs that do not build top-down are refused by the plan.
+  r = octomesh_cli("plan " + model + " -o " + q(d / "p3.json") + " --method dmc" + options);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "p3.json"));
+}
+
+TEST(Cli, TheSlurmScriptSubmitsAnArrayOfBricksAndAStitchThatWaitsForThem) {
+  TempDir d;
+  const std::string model = std::string(OCTOMESH_MODELS_DIR) + "/bracket.stl";
+  const std::string options = " --resolution 40";
+  ASSERT_EQ(octomesh_cli("mesh " + model + " -o " + q(d / "one.ply") + options + " -q").code, 0);
+  ASSERT_EQ(octomesh_cli("plan " + model + " -o " + q(d / "plan.json") + " --bricks 2 --emit-slurm " +
+                         q(d / "submit.sh") + options + " -q")
+                .code,
+            0);
+  const std::size_t n = plan_bricks_in(d / "plan.json");
+  const std::string script = slurp(d / "submit.sh");
+  EXPECT_NE(script.find("--array=0-" + std::to_string(n - 1) + " "), std::string::npos) << script;
+  EXPECT_NE(script.find("--dependency=afterok:$bricks"), std::string::npos) << script;
+  EXPECT_NE(script.find(" brick '"), std::string::npos) << script;
+  EXPECT_NE(script.find("--id \\$SLURM_ARRAY_TASK_ID"), std::string::npos) << script;
+  EXPECT_NE(script.find(" stitch '"), std::string::npos) << script;
+  // Submitted to a stand-in for sbatch that logs its arguments and runs each job at once
+  // (every task of an array, then the dependent job): the stitched mesh is the one run's.
+  const std::string fake = R"(#!/bin/sh
+echo "$@" >> "$FAKE_SLURM_LOG"
+array=; wrap=
+while [ $# -gt 0 ]; do
+  case $1 in
+    --array=*) array=${1#--array=} ;;
+    --wrap) shift; wrap=$1 ;;
+  esac
+  shift
+done
+if [ -n "$array" ]; then
+  i=${array%-*}
+  while [ "$i" -le "${array#*-}" ]; do SLURM_ARRAY_TASK_ID=$i sh -c "$wrap" > /dev/null 2>&1 || exit 1; i=$((i + 1)); done
+  echo "4242;cluster"
+else
+  sh -c "$wrap" > /dev/null 2>&1 || exit 1
+  echo 4243
+fi
+)";
+  std::filesystem::create_directories(d / "bin");
+  d.file("bin/sbatch", fake);
+  std::filesystem::permissions(d / "bin" / "sbatch", std::filesystem::perms::owner_all);
+  const std::string env = "PATH=" + q(d / "bin") + ":\"$PATH\" FAKE_SLURM_LOG=" + q(d / "sbatch.log") + " ";
+  const std::string cmd = env + "sh " + q(d / "submit.sh") + " " + q(d / "st.ply") + " 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  EXPECT_EQ(slurp(d / "st.ply"), slurp(d / "one.ply"));
+  const std::string log = slurp(d / "sbatch.log");
+  EXPECT_NE(log.find("--array=0-" + std::to_string(n - 1)), std::string::npos) << log;
+  EXPECT_NE(log.find("--dependency=afterok:4242 "), std::string::npos) << log;
+}

@@ -696,7 +696,8 @@ const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
 /// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
 /// are cast. DC's grid is 2^fine times finer than the target cell (what is thinner than
 /// a cell refines below it); DMC's is the target cell (its leaves keep thinner walls).
-void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result) {
+void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result,
+                   detail::BrickStep* step = nullptr) {
   const TriangleMesh& solid = in.solid();
   const Bounds bounds = bounds_of(solid);
   const double h = target_spacing(bounds, o);
@@ -741,7 +742,25 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   oo.memory_check = [limit](double bytes) { detail::check_memory(limit, bytes, "the octree's next level and its lines"); };
   DmcStats ds;
   const DmcOptions dmc_opt = dmc_options(o, run);
-  Octree tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : build_octree(grid, oo);
+  Octree tree;
+  if (step) {
+    if (dmc) throw Error(ErrorKind::invalid_options, "runs in bricks mesh with dc (the default method), not dmc");
+    try {
+      switch (step->step) {
+        case detail::BrickStep::Step::plan: step->bricks = octree_bricks(grid, oo, step->level); return;
+        case detail::BrickStep::Step::brick: step->part = build_octree_brick(grid, oo, step->level, step->code); return;
+        case detail::BrickStep::Step::stitch:
+          tree = join_octree_bricks(grid, oo, step->level, step->parts);
+          std::vector<std::string>().swap(step->parts);
+          break;
+      }
+    } catch (const std::invalid_argument& e) {
+      throw Error(step->step == detail::BrickStep::Step::stitch ? ErrorKind::invalid_input : ErrorKind::invalid_options,
+                  e.what());
+    }
+  } else {
+    tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : build_octree(grid, oo);
+  }
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
                        {"leaves_per_level", tree.leaves_per_level()},
@@ -757,6 +776,7 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
                          {"target_nodes", tree.build_stats().target_nodes},
                          {"fine_nodes", tree.build_stats().fine_nodes},
                          {"fine_budget_stopped_level", tree.build_stats().stopped_level},
+                         {"fine_budget_stopped_regions", tree.build_stats().stopped_regions},
                          {"fine_budget_stopped_nodes", tree.build_stats().stopped_nodes}}}};
   detail::check_memory(memory_limit(o), static_cast<double>(tree.memory_bytes() + grid.memory_bytes()),
                        "the octree and the lines it cast");
@@ -877,7 +897,7 @@ namespace {
 
 /// mesh() within its arena and run.
 void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshResult& result,
-               const ExactSurface* exact = nullptr) {
+               const ExactSurface* exact = nullptr, detail::BrickStep* step = nullptr) {
     run.stage("prepare");
     auto prepared = std::make_unique<Prepared>(prepare(std::move(input), options));
     result.stats["input"] = {{"triangles", prepared->mesh.triangle_count()},
@@ -889,8 +909,12 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
     if (prepared->orientation.open_edges > 0)
       result.stats["input"]["holes"] = options.fill_holes ? holes_json(prepared->holes) : Json{{"filled", 0}, {"fill_holes", false}};
     const char* bottom_up = bottom_up_reason(options, *prepared);
+    if (step && bottom_up)
+      throw Error(ErrorKind::invalid_options,
+                  std::string("runs in bricks need the top-down octree build, and this run builds bottom-up: ") + bottom_up);
     if (!bottom_up) {
-      mesh_top_down(*prepared, options, run, result);
+      mesh_top_down(*prepared, options, run, result, step);
+      if (step && step->step != detail::BrickStep::Step::stitch) return;
       finish(prepared.get(), options, run, result, exact);
       return;
     }
@@ -1053,15 +1077,18 @@ namespace {
 /// mesh() for a mesh the caller keeps (const&) or gives up (&&: the soup path moves it in,
 /// with no copy).
 template <class Input>
-MeshResult mesh_input(Input&& input, const MeshOptions& options, const RunHooks& hooks) {
+MeshResult mesh_input(Input&& input, const MeshOptions& options, const RunHooks& hooks,
+                      detail::BrickStep* step = nullptr) {
   validate(options);
   MeshResult result;
   Run run(hooks);
   in_arena(options.threads, [&] {
-    if (options.offset > 0 || options.offset_absolute > 0)
+    if (options.offset > 0 || options.offset_absolute > 0) {
+      if (step) throw Error(ErrorKind::invalid_options, "runs in bricks do not mesh offsets yet (--offset)");
       mesh_offset(input, options, run, result);
-    else
-      mesh_soup(std::forward<Input>(input), options, run, result);
+    } else {
+      mesh_soup(std::forward<Input>(input), options, run, result, nullptr, step);
+    }
   });
   return result;
 }
@@ -1083,6 +1110,37 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options, const Run
 
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options, const RunHooks& hooks) {
   return mesh_input(std::move(input), options, hooks);
+}
+
+std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
+                                       const RunHooks& hooks) {
+  detail::BrickStep step;
+  step.step = detail::BrickStep::Step::plan;
+  step.level = level;
+  mesh_input(input, options, hooks, &step);
+  return step.bricks;
+}
+
+std::string mesh_brick(const TriangleMesh& input, const MeshOptions& options, int level, std::uint64_t code,
+                       const RunHooks& hooks) {
+  detail::BrickStep step;
+  step.step = detail::BrickStep::Step::brick;
+  step.level = level;
+  step.code = code;
+  mesh_input(input, options, hooks, &step);
+  return std::move(step.part);
+}
+
+MeshResult stitch_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
+                         std::vector<std::string> parts, const RunHooks& hooks) {
+  detail::BrickStep step;
+  step.step = detail::BrickStep::Step::stitch;
+  step.level = level;
+  const std::size_t count = parts.size();
+  step.parts = std::move(parts);
+  MeshResult r = mesh_input(input, options, hooks, &step);
+  r.stats["bricks"] = {{"level", level}, {"parts", count}};
+  return r;
 }
 
 MeshResult mesh_cad(const CadModel& model, const MeshOptions& options, const RunHooks& hooks) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <functional>
+#include <map>
 #include <type_traits>
 #include <cmath>
 
@@ -575,11 +576,6 @@ void Octree::finish(const Source& grid, const OctreeOptions& options) {
   leaf_triangles_.assign(leaf_triangles_.size(), LeafTriangles{});
 }
 
-struct Octree::Candidate {
-  std::uint64_t code;
-  std::uint8_t forced_until;  ///< the node splits (when it holds surface) while its level is below this
-};
-
 template <class Source>
 std::size_t Octree::split_leaves(const Source& grid, const OctreeOptions& options,
                                  const std::vector<std::uint64_t>& keys, const std::vector<std::uint8_t>& levels) {
@@ -643,10 +639,11 @@ Octree::Node Octree::leaf_of_vertex(std::uint32_t vertex) const {
 }
 
 void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates,
-                  bool budget) {
+                  bool budget, int cut_level, std::vector<Candidate>* cut) {
   const Frame& frame = grid.frame();
   const int D = depth_;
   const int target = std::max(0, D - options.fine_levels);  // the level of the target cell
+  const int budget_level = octree_brick_levels(frame, options);
   const double cell = frame.min_spacing() * double(1u << std::min(options.fine_levels, 30));
   const double tol = options.tolerance > 0 ? options.tolerance : options.max_residual_cells * cell;
   // hidden: splits only for surface its corners cannot see (budgeted below the target).
@@ -742,6 +739,16 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
   if (leaf_triangles_.size() < static_cast<std::size_t>(D + 1)) leaf_triangles_.resize(D + 1);
   for (int L = level; L <= D && !candidates.empty(); ++L) {
+    if (cut && L == cut_level) {
+      // The bricks: this level's candidates, kept where they may hold surface.
+      for (std::size_t n = 0; n < candidates.size(); ++n) {
+        const std::uint32_t s = 1u << (D - L);
+        const auto p = demorton(candidates[n].code);
+        const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
+        if (first[n + 1] > first[n] || (cc != 0 && cc != 255)) cut->push_back(candidates[n]);
+      }
+      return;
+    }
     if (options.memory_check) {
       // Before the level: each candidate a leaf (its codes, its vertex, QEF and the arrays
       // finish() gives it, then the output's share), the lines in proportion to the nodes.
@@ -758,26 +765,41 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, n, candidates[n]); });
     build_stats_.blind_cells += blind.exchange(0);
     if (L >= target) {
-      std::size_t kept = 0, hidden_splits = 0;
-      for (const std::uint8_t st : state) kept += st != absent, hidden_splits += st == hidden;
-      if (L == target) build_stats_.target_nodes += kept; else build_stats_.fine_nodes += kept;
-      const double limit = options.fine_budget * static_cast<double>(build_stats_.target_nodes);
-      if (budget && hidden_splits > 0 && build_stats_.stopped_level < 0 &&
-          static_cast<double>(build_stats_.fine_nodes + 8 * hidden_splits) > limit)
-        build_stats_.stopped_level = L;
-      if (build_stats_.stopped_level >= 0 && L >= build_stats_.stopped_level) {
+      // The budget per region (a node at budget_level): its nodes at the target level and
+      // below, against its hidden splits at this level (8 children each). Each region's
+      // decision is its own, so a build cut into bricks no deeper than that level decides
+      // as one process does. Candidates come in code order: a region's are contiguous.
+      const int shift = 3 * (L - budget_level);
+      for (std::size_t n = 0; n < state.size();) {
+        const std::uint64_t region = candidates[n].code >> shift;
+        std::size_t end = n, kept = 0, hidden_splits = 0;
+        for (; end < state.size() && candidates[end].code >> shift == region; ++end) {
+          kept += state[end] != absent;
+          hidden_splits += state[end] == hidden;
+        }
+        Region& r = regions_[region];
+        if (L == target) r.target += kept, build_stats_.target_nodes += kept;
+        else r.fine += kept, build_stats_.fine_nodes += kept;
+        if (budget && hidden_splits > 0 && r.stopped < 0 &&
+            static_cast<double>(r.fine + 8 * hidden_splits) > options.fine_budget * static_cast<double>(r.target)) {
+          r.stopped = L;
+          ++build_stats_.stopped_regions;
+          if (build_stats_.stopped_level < 0 || L < build_stats_.stopped_level) build_stats_.stopped_level = L;
+        }
         // Over the budget (at this level or above): not split for what the corners cannot
         // see; the node is a leaf with one vertex (the part its corners cannot see is
         // lost, and reported as such by the coverage check). Also a node whose corners
-        // agree: it holds input, and finer leaves beside it can have sign changes on
-        // edges along its faces, whose quads need its vertex (dropped, it left holes: a
-        // plate a tenth of a cell thick came out open). Below, only what one vertex per
-        // leaf needs splits.
-        for (std::size_t n = 0; n < state.size(); ++n)
-          if (state[n] == hidden) {
-            state[n] = leaf;
-            ++build_stats_.stopped_nodes;
-          }
+        // agree: it holds input, and finer leaves beside it can have sign changes on edges
+        // along its faces, whose quads need its vertex (dropped, it left holes: a plate a
+        // tenth of a cell thick came out open). Below, only what one vertex per leaf needs
+        // splits.
+        if (r.stopped >= 0 && L >= r.stopped)
+          for (std::size_t k = n; k < end; ++k)
+            if (state[k] == hidden) {
+              state[k] = leaf;
+              ++build_stats_.stopped_nodes;
+            }
+        n = end;
       }
     }
     for (std::uint8_t& st : state)

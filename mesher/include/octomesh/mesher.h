@@ -160,6 +160,41 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, cons
 /// is).
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
+// ---- Runs in bricks: plan -> brick -> stitch, each step in any process ----
+//
+// The top-down octree decides each node from its own box, so its build can be cut at an
+// octree level (at most 3, where its fine budget's regions are) into bricks, the nodes
+// there that may hold surface; each brick's subtree is built on its own (any process, any
+// machine) and the parts are joined into the tree one process builds. Everything after
+// the build (the contouring, its repair rounds, the local repair, the checks) runs once,
+// in the stitch. Each step reads the same input with the same options.
+
+/// The bricks of a run (octree codes at `level`, in code order). Throws Error:
+/// invalid_options for a level out of range or a run that does not build its octree top-down
+/// (DMC, uniform, mesh lines, level sets, offsets, open input left to the bottom-up build).
+std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
+                                       const RunHooks& hooks = {});
+/// One brick's part of the octree (bytes for stitch_bricks).
+std::string mesh_brick(const TriangleMesh& input, const MeshOptions& options, int level, std::uint64_t code,
+                       const RunHooks& hooks = {});
+/// The result of mesh(input, options) from the parts of every brick plan_bricks named:
+/// the same mesh, to the byte (the stats' sampling counts are the stitch's own). Throws
+/// Error(invalid_input) when a part is missing, repeated, malformed or of another run.
+MeshResult stitch_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
+                         std::vector<std::string> parts, const RunHooks& hooks = {});
+
+namespace detail {
+/// Which step of a run in bricks mesh_top_down takes (internal).
+struct BrickStep {
+  enum class Step { plan, brick, stitch } step = Step::plan;
+  int level = 0;
+  std::uint64_t code = 0;
+  std::vector<std::uint64_t> bricks;  // plan's result
+  std::string part;                   // brick's result
+  std::vector<std::string> parts;     // stitch's input
+};
+}  // namespace detail
+
 /// The options of repair_surface with verify/'s exact tests (CGAL): intersecting pairs of
 /// triangles and collinear corners. What the mesher repairs DMC and DC with.
 RepairOptions exact_repair_options();

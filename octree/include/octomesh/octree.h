@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <span>
 #include <stdexcept>
@@ -52,10 +53,12 @@ struct OctreeOptions {
   /// vertex it would have (after `place`).
   double tolerance = 0;
   /// Top-down: refining below the target cell for what the corners cannot see may add at
-  /// most this many nodes per node at the target cell's level; a level that would exceed
-  /// it is not split for that reason (whole walls thinner than a cell want a finer
-  /// resolution or DMC; what is left out is reported as lost, see the coverage check).
-  double fine_budget = 32;
+  /// most this many nodes per node at the target cell's level, counted per region (an
+  /// eighth of the frame per axis, octree_brick_levels); a level that would exceed it (its
+  /// nodes so far, and 8 for each such split) is not split there for that reason (whole
+  /// walls thinner than a cell want a finer resolution or DMC; what is left out is
+  /// reported as lost, see the coverage check).
+  double fine_budget = 64;
   /// Keys (Octree::key) of nodes that must not be leaves, sorted: refinement asked for by
   /// a contouring method (Dual Marching Cubes splits leaves whose dual edges disagree
   /// with the surface).
@@ -137,7 +140,8 @@ class Octree {
   struct BuildStats {
     std::size_t target_nodes = 0;   ///< nodes at the target cell's level
     std::size_t fine_nodes = 0;     ///< nodes below it
-    int stopped_level = -1;         ///< the level the budget stopped, or -1
+    int stopped_level = -1;         ///< the shallowest level the budget stopped at in any region, or -1
+    std::size_t stopped_regions = 0;  ///< regions (nodes at octree_brick_levels) where it stopped
     std::size_t stopped_nodes = 0;  ///< nodes there left unsplit (leaves, or dropped without a sign change)
     /// Grid-level (finest) leaves holding input their corners cannot see: one sign at every
     /// corner, or an edge crossed twice or more. A part thinner than the finest cell is
@@ -152,16 +156,32 @@ class Octree {
  private:
   friend Octree build_octree(const HermiteGrid&, const OctreeOptions&);
   friend Octree build_octree(const LazyHermite&, const OctreeOptions&);
+  friend std::vector<std::uint64_t> octree_bricks(const LazyHermite&, const OctreeOptions&, int);
+  friend std::string build_octree_brick(const LazyHermite&, const OctreeOptions&, int, std::uint64_t);
+  friend Octree join_octree_bricks(const LazyHermite&, const OctreeOptions&, int, const std::vector<std::string>&);
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
   template <class Source>
   void finish(const Source& grid, const OctreeOptions& options);
-  struct Candidate;
+  struct Candidate {
+    std::uint64_t code;
+    std::uint8_t forced_until;  ///< the node splits (when it holds surface) while its level is below this
+  };
   /// Top-down: decides the candidates of `level` and, level by level, the children of
   /// those that split, adding every non-empty node to decided_. Each candidate carries the
   /// input triangles that meet its box, split from its parent's (the BVH is asked only
   /// for the first level); the leaves' lists wait in leaf_triangles_ for finish().
+  /// With `cut`, the loop stops at level cut_level and leaves that level's candidates (the
+  /// nodes it would decide there, in code order) in *cut.
   void grow(const LazyHermite& grid, const OctreeOptions& options, int level, std::vector<Candidate> candidates,
-            bool budget);
+            bool budget, int cut_level = -1, std::vector<Candidate>* cut = nullptr);
+  /// The fine budget per region (a node at octree_brick_levels): nodes at the target
+  /// cell's level and below it, and the level where it stopped (-1: not stopped), after
+  /// which hidden splits there become leaves (in the repair rounds' splits too).
+  struct Region {
+    std::size_t target = 0, fine = 0;
+    int stopped = -1;
+  };
+  std::map<std::uint64_t, Region> regions_;
   /// Per level: the leaves grow() decided and not yet finished, in code order, with the
   /// input triangles meeting their boxes (triangles[first[n]] … triangles[first[n + 1]]).
   struct LeafTriangles {
@@ -205,6 +225,38 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options = {});
 /// max_residual_cells. Grid-level nodes are leaves. Parallel over the nodes of a level;
 /// deterministic. Leaves' vertices fit the planes of the input pieces in their box.
 Octree build_octree(const LazyHermite& grid, const OctreeOptions& options = {});
+
+// ---- Bricks: one top-down build spread over processes ----
+//
+// The top-down build decides each node from its own box (the input triangles that meet
+// it, the grid lines through it) and from its parent's forced levels only, and its fine
+// budget is counted per region (a node at octree_budget_level). So the nodes under a node
+// of a level no deeper than that are decided in the same way whichever process decides
+// them: a run cut there into bricks and joined again makes the tree build_octree makes.
+
+/// The deepest level at which a top-down build may be cut into bricks: where its fine
+/// budget's regions are, min(3, the target cell's level) (an eighth of the frame per axis).
+int octree_brick_levels(const Frame& frame, const OctreeOptions& options);
+
+/// The nodes at `level` (at most octree_brick_levels) that the top-down build decides
+/// there and that may hold surface (input in their box, or corners of both signs), in
+/// code order: the bricks. Throws std::invalid_argument for a level out of range.
+std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level);
+
+/// The top-down build under one brick (a code octree_bricks gave for `level`): its nodes,
+/// its leaves' vertices and its build statistics, as bytes for join_octree_bricks.
+std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code);
+
+/// The tree build_octree(grid, options) makes, from the parts build_octree_brick made for
+/// every brick octree_bricks names (any order): the levels above the bricks are decided
+/// again, the bricks' nodes and vertices taken as they are. Throws std::invalid_argument
+/// when a part is missing, repeated, malformed or of another level.
+Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
+                          const std::vector<std::string>& parts);
+
+/// The code of a part's brick (build_octree_brick's bytes); throws std::invalid_argument
+/// on bytes that are not a part.
+std::uint64_t octree_brick_code(const std::string& part);
 
 /// The box of the node with lowest grid vertex o and side s cells; beyond the grid's
 /// last plane it extends the last spacing.

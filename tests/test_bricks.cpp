@@ -1,0 +1,157 @@
+// Runs in bricks (plan_bricks, mesh_brick, stitch_bricks): the stitched mesh is the mesh
+// one process makes, to the byte, for 1, 8 and 64 bricks; parts that are missing, repeated
+// or of another run are refused.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "octomesh/error.h"
+#include "octomesh/mesher.h"
+#include "shapes.h"
+
+namespace octomesh {
+namespace {
+
+struct Bricked {
+  MeshResult result;
+  std::size_t bricks = 0;
+};
+
+/// Plans, meshes every brick (the parts handed over in reverse order: order does not
+/// matter) and stitches.
+Bricked in_bricks(const TriangleMesh& m, const MeshOptions& o, int level) {
+  const std::vector<std::uint64_t> codes = plan_bricks(m, o, level);
+  std::vector<std::string> parts;
+  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(m, o, level, c));
+  std::reverse(parts.begin(), parts.end());
+  return {stitch_bricks(m, o, level, parts), codes.size()};
+}
+
+void expect_same_mesh(const MeshResult& one, const MeshResult& stitched) {
+  ASSERT_GT(one.mesh.triangle_count(), 0u);
+  EXPECT_EQ(one.mesh.xyz, stitched.mesh.xyz);
+  EXPECT_EQ(one.mesh.tri, stitched.mesh.tri);
+  EXPECT_EQ(one.stats["octree"]["leaves"], stitched.stats["octree"]["leaves"]);
+  EXPECT_EQ(one.stats["octree"]["build"]["target_nodes"], stitched.stats["octree"]["build"]["target_nodes"]);
+  EXPECT_EQ(one.stats["octree"]["build"]["fine_nodes"], stitched.stats["octree"]["build"]["fine_nodes"]);
+  EXPECT_EQ(one.stats["octree"]["build"]["blind_finest_cells"], stitched.stats["octree"]["build"]["blind_finest_cells"]);
+  EXPECT_EQ(one.stats["octree"]["build"]["fine_budget_stopped_nodes"],
+            stitched.stats["octree"]["build"]["fine_budget_stopped_nodes"]);
+  EXPECT_EQ(one.stats["octree"]["refinement"]["rounds"], stitched.stats["octree"]["refinement"]["rounds"]);
+}
+
+void expect_bricks_make_the_same_mesh(const TriangleMesh& m, int n, const char* what) {
+  MeshOptions o;
+  o.frame.resolution = n;
+  const MeshResult one = mesh(m, o);
+  std::size_t last = 0;
+  for (const int level : {0, 1, 2}) {
+    SCOPED_TRACE(std::string(what) + ", bricks at level " + std::to_string(level));
+    const Bricked b = in_bricks(m, o, level);
+    EXPECT_GE(b.bricks, level == 0 ? 1u : last + 1) << "a finer level has more bricks";
+    EXPECT_LE(b.bricks, std::size_t(1) << (3 * level));
+    last = b.bricks;
+    expect_same_mesh(one, b.result);
+  }
+}
+
+TEST(Bricks, TheStitchedMeshIsTheMeshOfOneProcess) {
+  expect_bricks_make_the_same_mesh(test::model("sphere.stl"), 32, "sphere");
+  expect_bricks_make_the_same_mesh(test::model("bracket.stl"), 48, "bracket");
+  expect_bricks_make_the_same_mesh(test::model("nested_spheres.stl"), 32, "nested spheres");
+}
+
+TEST(Bricks, ThinWallsWhereTheFineBudgetStopsAreBuiltAsInOneProcess) {
+  // Walls of a tenth of a cell over a whole box: the fine budget stops in its regions
+  // (the build is cut no deeper than they are), a quarter of a cell: kept whole.
+  for (const double f : {0.25, 0.1}) {
+    const double w = f / 16;
+    const TriangleMesh box =
+        test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
+    MeshOptions o;
+    o.frame.resolution = 16;
+    const MeshResult one = mesh(box, o);
+    if (f < 0.2) EXPECT_GT(one.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
+    for (const int level : {1, 2}) {
+      SCOPED_TRACE("walls " + std::to_string(f) + " cell, level " + std::to_string(level));
+      expect_same_mesh(one, in_bricks(box, o, level).result);
+    }
+  }
+}
+
+TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
+  // Two cubes fix the bounds; a third has faces on the planes between bricks of level 2
+  // and 3 (the frame is the pipeline's: 16 times finer than the cell, padding 16; the
+  // octree's root covers the next power of two of its cells, so the plane between the
+  // bricks of level 1 lies beyond the model here).
+  const int n = 32;
+  TriangleMesh m = test::joined(test::make_box({0, 0, 0}, {0.3, 0.3, 0.3}), test::make_box({0.7, 0.7, 0.7}, {1, 1, 1}));
+  FrameOptions fine;
+  fine.voxel_size = 1.0 / n / 16;
+  fine.padding = 16;
+  const Frame frame = Frame::uniform(bounds_of(m), fine);
+  const int depth = octree_depth(frame);
+  const double quarter = frame.plane(0, 1u << (depth - 2)), eighth = frame.plane(1, 1u << (depth - 3));
+  ASSERT_GT(quarter, 0.35);
+  ASSERT_LT(quarter, 0.6);
+  ASSERT_GT(eighth, 0.05);
+  ASSERT_LT(eighth, 0.3);
+  m = test::joined(m, test::make_box({quarter, eighth, 0.4}, {0.62, 0.6, 0.6}));
+  MeshOptions o;
+  o.frame.resolution = n;
+  const MeshResult one = mesh(m, o);
+  EXPECT_EQ(one.stats["grid"]["min_spacing"].get<double>(), frame.min_spacing()) << "the test's frame is the run's";
+  for (const int level : {1, 2, 3}) {
+    SCOPED_TRACE("faces on brick planes, level " + std::to_string(level));
+    expect_same_mesh(one, in_bricks(m, o, level).result);
+  }
+  // An open part: a box without its top, its hole filled from its own vertices.
+  TriangleMesh open = test::make_box({0, 0, 0}, {1, 0.7, 0.4});
+  open.tri.resize(open.tri.size() - 6);  // the last face's two triangles
+  const MeshResult open_one = mesh(open, o);
+  ASSERT_TRUE(open_one.stats["input"].contains("holes"));
+  for (const int level : {1, 2}) {
+    SCOPED_TRACE("open box, level " + std::to_string(level));
+    expect_same_mesh(open_one, in_bricks(open, o, level).result);
+  }
+}
+
+TEST(Bricks, PartsMissingRepeatedOrOfAnotherRunAreRefused) {
+  const TriangleMesh sphere = test::model("sphere.stl");
+  MeshOptions o;
+  o.frame.resolution = 24;
+  const std::vector<std::uint64_t> codes = plan_bricks(sphere, o, 1);
+  ASSERT_EQ(codes.size(), 8u);  // the sphere reaches into every octant
+  std::vector<std::string> parts;
+  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(sphere, o, 1, c));
+  auto refused = [&](const std::vector<std::string>& p, int level, const char* says) {
+    try {
+      stitch_bricks(sphere, o, level, p);
+      ADD_FAILURE() << "accepted; expected: " << says;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input) << e.what();
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  };
+  refused({parts.begin(), parts.end() - 1}, 1, "is missing");
+  std::vector<std::string> twice = parts;
+  twice.push_back(parts[3]);
+  refused(twice, 1, "has two parts");
+  std::vector<std::string> cut = parts;
+  cut[2].resize(cut[2].size() / 2);
+  refused(cut, 1, "ends early");
+  std::vector<std::string> junk = parts;
+  junk[0] = "not a part at all, but long enough to hold a header";
+  refused(junk, 1, "not an octree part");
+  // Parts of level 1 handed to a stitch of level 2.
+  refused(parts, 2, "another octree");
+  // Levels out of range are the options' fault.
+  EXPECT_THROW(plan_bricks(sphere, o, 4), Error);
+  EXPECT_THROW(plan_bricks(sphere, o, -1), Error);
+  MeshOptions dmc = o;
+  dmc.method = Method::dmc;
+  EXPECT_THROW(plan_bricks(sphere, dmc, 1), Error);
+}
+
+}  // namespace
+}  // namespace octomesh
