@@ -25,7 +25,7 @@ target_link_libraries(octomesh_python PRIVATE octomesh::mesher octomesh::io TBB:
 # The pure-Python part of the package goes beside the extension.
 add_custom_command(TARGET octomesh_python POST_BUILD
                    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/octomesh/__init__.py
-                           ${OCTOMESH_PYTHON_DIR}/octomesh/__init__.py)
+                           ${CMAKE_CURRENT_SOURCE_DIR}/octomesh/distributed.py ${OCTOMESH_PYTHON_DIR}/octomesh/)
 
 if(OCTOMESH_BUILD_TESTS)
   add_test(NAME python.pytest COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider

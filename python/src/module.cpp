@@ -326,6 +326,46 @@ PYBIND11_MODULE(_octomesh, m) {
       },
       py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("progress"));
 
+  // Runs in bricks (octomesh.distributed): the library's plan_bricks, mesh_brick and
+  // stitch_bricks, the parts as bytes.
+  m.def(
+      "_plan_bricks",
+      [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level) {
+        const octomesh::MeshOptions options = options_of(kw);
+        const octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
+        return run_released<std::vector<std::uint64_t>>(
+            [&](const octomesh::RunHooks& hooks) { return octomesh::plan_bricks(input, options, level, hooks); },
+            py::none());
+      },
+      py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"));
+  m.def(
+      "_mesh_brick",
+      [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level, std::uint64_t code) {
+        const octomesh::MeshOptions options = options_of(kw);
+        const octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
+        std::string part = run_released<std::string>(
+            [&](const octomesh::RunHooks& hooks) { return octomesh::mesh_brick(input, options, level, code, hooks); },
+            py::none());
+        return py::bytes(part);
+      },
+      py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"), py::arg("code"));
+  m.def(
+      "_stitch_bricks",
+      [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level, const py::list& parts,
+         const py::object& progress) {
+        const octomesh::MeshOptions options = options_of(kw);
+        const octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
+        std::vector<std::string> bytes;
+        for (const py::handle& p : parts) bytes.push_back(p.cast<std::string>());
+        octomesh::MeshResult r = run_released<octomesh::MeshResult>(
+            [&](const octomesh::RunHooks& hooks) {
+              return octomesh::stitch_bricks(input, options, level, std::move(bytes), hooks);
+            },
+            progress);
+        return result_of(std::move(r));
+      },
+      py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"), py::arg("parts"), py::arg("progress"));
+
   m.def(
       "_mesh_cad",
       [](const std::string& path, const py::dict& kw, const py::object& progress) {

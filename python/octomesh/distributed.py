@@ -1,0 +1,97 @@
+"""Runs in bricks on Dask: the top-down octree's build spread over worker processes.
+
+    import octomesh, octomesh.distributed as od
+    from distributed import Client, LocalCluster
+    plan = od.plan("part.stl", bricks=2, resolution=1024)   # or od.plan((vertices, faces), ...)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster, Client(cluster) as client:
+        result = od.run(plan, client)                        # an octomesh.Result
+
+The result is the one octomesh.mesh() returns for the same input and options, to the
+byte: each brick builds the octree under one node of level `bricks` (0 to 3) in a worker,
+and the stitch (here, in this process) joins the parts and contours once ("Runs in
+bricks" in the README). A worker reads the input itself when the plan names a file, or
+gets the arrays the plan holds, sent once to every worker.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _octomesh
+from . import _MESH_OPTIONS, read
+
+__all__ = ["Plan", "plan", "brick", "stitch", "run"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What every step of a run in bricks shares: the input (a path, or vertices and
+    faces), the mesh options (mesh()'s keywords, defaults filled in), the octree level of
+    the bricks and the bricks' codes there."""
+    input: object
+    options: dict
+    level: int
+    bricks: tuple = field(default=())
+
+
+def _options(options):
+    unknown = set(options) - set(_MESH_OPTIONS)
+    if unknown:
+        raise TypeError("unexpected keyword arguments: " + ", ".join(sorted(unknown)))
+    kw = dict(_MESH_OPTIONS)
+    kw.update(options)
+    if any(options.get(k) is not None for k in ("voxel_size", "mesh_lines", "max_depth")):
+        kw["resolution"] = None
+    return kw
+
+
+def _arrays(source):
+    if isinstance(source, tuple):
+        return source
+    return read(str(source))
+
+
+def plan(source, *, bricks=1, **options):
+    """The bricks of a run: `source` is a mesh file's path or (vertices, faces); bricks
+    the octree level (at most 8**bricks bricks: the nodes there that hold input); the other
+    keywords are octomesh.mesh()'s. Raises OptionsError for runs that do not build their
+    octree top-down (dmc, uniform, mesh lines, offsets, open input left to the bottom-up
+    build) and for a level out of range."""
+    kw = _options(options)
+    if not isinstance(source, tuple):
+        source = str(source)
+    else:
+        source = (np.ascontiguousarray(source[0], dtype=np.float64), np.ascontiguousarray(source[1], dtype=np.int64))
+    v, f = _arrays(source)
+    codes = _octomesh._plan_bricks(v, f, kw, int(bricks))
+    return Plan(source, kw, int(bricks), tuple(int(c) for c in codes))
+
+
+def brick(plan, index, threads=1):
+    """One brick's part (bytes): the octree under plan.bricks[index], built here with
+    `threads` worker threads (the part is the same for any count)."""
+    v, f = _arrays(plan.input)
+    kw = dict(plan.options, threads=threads)
+    return _octomesh._mesh_brick(v, f, kw, plan.level, plan.bricks[index])
+
+
+def stitch(plan, parts, progress=None):
+    """The Result of octomesh.mesh() for the plan's input and options, from every
+    brick's part (any order). Raises InputError when a part is missing, repeated or of
+    another run."""
+    v, f = _arrays(plan.input)
+    return _octomesh._stitch_bricks(v, f, plan.options, plan.level, list(parts), progress)
+
+
+def _brick_task(plan, index, threads):
+    return brick(plan, index, threads)
+
+
+def run(plan, client, threads_per_brick=1, progress=None):
+    """Runs every brick of the plan on a Dask distributed Client (each brick a task in a
+    worker, `threads_per_brick` threads each), then the stitch in this process; returns
+    the Result. A brick that fails raises its error here, after the other bricks."""
+    shared = client.scatter(plan, broadcast=True)
+    futures = [client.submit(_brick_task, shared, i, threads_per_brick, pure=False) for i in range(len(plan.bricks))]
+    parts = client.gather(futures)
+    return stitch(plan, parts, progress)
