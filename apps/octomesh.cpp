@@ -1039,20 +1039,23 @@ int main(int argc, char** argv) {
   CLI::App* plan = app.add_subcommand("plan", "plan a run in bricks: the octree nodes at a level that the bricks build "
                                               "(any process or machine), then `octomesh stitch` joins them");
   add_plan_options(plan, pl);
+  // What `brick` and `stitch` share: the plan, the threads and quiet.
+  auto step_options = [](CLI::App* cmd, BrickArgs& b) {
+    cmd->add_option("plan", b.plan, "the plan (JSON) from `octomesh plan`")->required();
+    cmd->add_option("--threads", b.threads, "worker threads (0: all cores; default: the plan's)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_flag("-q,--quiet", b.quiet, "print nothing but errors");
+  };
   BrickArgs br;
   CLI::App* brick = app.add_subcommand("brick", "build one brick of a plan: its part of the octree, beside the plan");
-  brick->add_option("plan", br.plan, "the plan (JSON) from `octomesh plan`")->required();
+  step_options(brick, br);
   brick->add_option("--id", br.id, "the brick (0 to the plan's count - 1)")->required();
-  brick->add_option("--threads", br.threads, "worker threads (0: all cores; default: the plan's)")->check(CLI::NonNegativeNumber);
-  brick->add_flag("-q,--quiet", br.quiet, "print nothing but errors");
   BrickArgs st;
   CLI::App* stitch = app.add_subcommand("stitch", "join a plan's bricks into the mesh `octomesh mesh` makes with the "
                                                   "plan's options (the same bytes)");
-  stitch->add_option("plan", st.plan, "the plan (JSON) from `octomesh plan`")->required();
+  step_options(stitch, st);
   stitch->add_option("-o,--output", st.output, "output mesh (.obj, .ply, .stl, .off)")->required();
   stitch->add_option("--stats", st.stats_file, "write statistics as JSON (default: the plan's --stats, if any)");
-  stitch->add_option("--threads", st.threads, "worker threads (0: all cores; default: the plan's)")->check(CLI::NonNegativeNumber);
-  stitch->add_flag("-q,--quiet", st.quiet, "print nothing but errors");
 
   CheckArgs c;
   CLI::App* check = app.add_subcommand("check", "check a mesh (any triangle soup): topology, self-intersections, "

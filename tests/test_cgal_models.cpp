@@ -333,3 +333,25 @@ TEST(OpenModels, HolesClosedByPatchesAreCleanSolidsCoveringTheInput) {
     }
   }
 }
+
+// Runs in bricks on a real CAD part: fandisk at N = 128 in 1, 8 and 64 bricks (level 0,
+// 1, 2) stitches into the bytes of the one-process run.
+TEST(Fandisk, BricksStitchIntoTheMeshOfOneProcess) {
+  const auto path = cgal_mesh("fandisk.off");
+  REQUIRE_CGAL_MESH(path);
+  const TriangleMesh m = read_mesh(path).mesh;
+  MeshOptions o;
+  o.frame.resolution = 128;
+  const MeshResult one = mesh(m, o);
+  for (const int level : {0, 1, 2}) {
+    SCOPED_TRACE(level);
+    const std::vector<std::uint64_t> codes = plan_bricks(m, o, level);
+    ASSERT_FALSE(codes.empty());
+    std::vector<std::string> parts;
+    for (const std::uint64_t c : codes) parts.push_back(mesh_brick(m, o, level, c));
+    const MeshResult stitched = stitch_bricks(m, o, level, std::move(parts));
+    EXPECT_EQ(one.mesh.xyz, stitched.mesh.xyz);
+    EXPECT_EQ(one.mesh.tri, stitched.mesh.tri);
+    EXPECT_GT(one.mesh.triangle_count(), 1000u);
+  }
+}
