@@ -747,7 +747,10 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
     if (dmc) throw Error(ErrorKind::invalid_options, "runs in bricks mesh with dc (the default method), not dmc");
     try {
       switch (step->step) {
-        case detail::BrickStep::Step::plan: step->bricks = octree_bricks(grid, oo, step->level); return;
+        case detail::BrickStep::Step::plan:
+          step->bricks = octree_bricks(grid, oo, step->level);
+          if (step->bricks.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+          return;
         case detail::BrickStep::Step::brick: step->part = build_octree_brick(grid, oo, step->level, step->code); return;
         case detail::BrickStep::Step::stitch:
           tree = join_octree_bricks(grid, oo, step->level, step->parts);
