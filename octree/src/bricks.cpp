@@ -26,7 +26,7 @@ struct Writer {
   template <class T, class A>
   void put_array(const std::vector<T, A>& v) {
     put(static_cast<std::uint64_t>(v.size()));
-    out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+    if (!v.empty()) out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
 };
 
@@ -49,7 +49,7 @@ struct Reader {
     const auto n = get<std::uint64_t>();
     if (n > (in.size() - at) / sizeof(T)) throw std::invalid_argument("an octree part ends early (truncated or not a part)");
     v.resize(n);
-    std::memcpy(static_cast<void*>(v.data()), in.data() + at, n * sizeof(T));
+    if (n > 0) std::memcpy(static_cast<void*>(v.data()), in.data() + at, n * sizeof(T));  // data() may be null
     at += n * sizeof(T);
   }
 };
