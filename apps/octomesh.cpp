@@ -12,6 +12,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -554,8 +555,10 @@ Json read_plan(const std::string& path) {
   std::ifstream f(path);
   if (!f) throw Error(ErrorKind::invalid_input, "cannot be read", path);
   Json plan = Json::parse(f, nullptr, false);
-  if (plan.is_discarded() || !plan.is_object() || plan.value("octomesh_plan", 0) != 1 || !plan.contains("bricks") ||
-      !plan.contains("args") || !plan.contains("input_hash") || !plan.contains("hash"))
+  bool whole = !plan.is_discarded() && plan.is_object() && plan.value("octomesh_plan", 0) == 1;
+  for (const char* key : {"bricks", "args", "input_hash", "hash", "cwd", "level", "parts"})
+    whole = whole && plan.contains(key);
+  if (!whole)
     throw Error(ErrorKind::invalid_input, "not an octomesh plan (write one with `octomesh plan`)", path);
   return plan;
 }
@@ -679,8 +682,12 @@ int run_brick(const BrickArgs& b) {
   const std::filesystem::path out = part_path(plan, b.plan, b.id);
   std::error_code ec;
   std::filesystem::create_directories(out.parent_path(), ec);
+  // The header: the magic, the plan's hash and the part's length (a part cut short is
+  // refused by name).
   std::string bytes(part_magic, sizeof part_magic);
   bytes += plan["hash"].get<std::string>();
+  const std::uint64_t length = part.size();
+  bytes.append(reinterpret_cast<const char*>(&length), sizeof length);
   bytes += part;
   octomesh::write_file(out, bytes);
   if (!a.quiet)
@@ -705,12 +712,15 @@ int run_stitch(const BrickArgs& b) {
       continue;
     }
     std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (bytes.size() < sizeof part_magic + hash.size() || bytes.compare(0, sizeof part_magic, part_magic, sizeof part_magic) != 0 ||
-        bytes.compare(sizeof part_magic, hash.size(), hash) != 0) {
+    const std::size_t header = sizeof part_magic + hash.size() + sizeof(std::uint64_t);
+    std::uint64_t length = 0;
+    if (bytes.size() >= header) std::memcpy(&length, bytes.data() + header - sizeof length, sizeof length);
+    if (bytes.size() < header || bytes.compare(0, sizeof part_magic, part_magic, sizeof part_magic) != 0 ||
+        bytes.compare(sizeof part_magic, hash.size(), hash) != 0 || length != bytes.size() - header) {
       stale.push_back(f.string());
       continue;
     }
-    parts.push_back(bytes.substr(sizeof part_magic + hash.size()));
+    parts.push_back(bytes.substr(header));
   }
   if (!missing.empty() || !stale.empty()) {
     std::string what;

@@ -750,7 +750,7 @@ TEST(Cli, BricksStitchIntoTheBytesOfOneRunAndABrickIsRunAgainAlone) {
   const std::filesystem::path part = d / "plan.parts" / "brick-1.part";
   std::filesystem::remove(part);
   std::ofstream(d / "plan.parts" / "brick-1.part.tmp") << "half";
-  std::filesystem::resize_file(d / "plan.parts" / "brick-0.part", 20);
+  std::filesystem::resize_file(d / "plan.parts" / "brick-0.part", std::filesystem::file_size(d / "plan.parts" / "brick-0.part") - 8);
   r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st2.ply"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("brick-1.part"), std::string::npos) << r.output;
