@@ -180,6 +180,17 @@ bool same_file(const std::string& a, const std::string& b) {
   return std::filesystem::exists(b, ec) && std::filesystem::equivalent(a, b, ec);
 }
 
+/// The mesh options of a run from its arguments (mesh, plan, brick and stitch alike);
+/// `check` also when requirements or a report ask for it.
+void settle_options(MeshArgs& a, bool check = false) {
+  octomesh::MeshOptions& o = a.options;
+  o.method = a.method == "dmc" ? octomesh::Method::dmc : a.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
+  o.memory_limit = a.memory_limit_gb * 1e9;
+  o.check = a.check || check || !a.report.empty();
+  o.level_set_band = a.vdb.empty() ? 0 : a.band;
+  octomesh::validate(o);
+}
+
 int run_mesh(MeshArgs& args) {
   for (const std::string& out : {args.output, args.stats_file, args.vdb, args.report, args.tessellation,
                                  args.report.empty() ? std::string() : octomesh::app::json_path_for(args.report)})
@@ -215,12 +226,8 @@ int run_mesh(MeshArgs& args) {
     }
   }
   const auto requirements = octomesh::parse_requirements(args.require, !vdb_input, true);
+  settle_options(args, !requirements.empty());
   octomesh::MeshOptions& o = args.options;
-  o.method = args.method == "dmc" ? octomesh::Method::dmc : args.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
-  o.memory_limit = args.memory_limit_gb * 1e9;
-  o.check = args.check || !requirements.empty() || !args.report.empty();
-  o.level_set_band = args.vdb.empty() ? 0 : args.band;
-  octomesh::validate(o);
 
   octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(args.progress, args.quiet, isatty(STDERR_FILENO)),
                                          stderr);
@@ -506,22 +513,25 @@ struct BrickArgs {
 
 constexpr char part_magic[16] = "octomesh-brick1";
 
-/// FNV-1a, 64 bits, over a file's bytes.
+// FNV-1a, 64 bits: the input's bytes and the plan's text.
+constexpr std::uint64_t fnv_basis = 0xcbf29ce484222325ull;
+std::uint64_t fnv(std::uint64_t h, unsigned char byte) { return (h ^ byte) * 0x100000001b3ull; }
+
 std::uint64_t file_hash(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(ErrorKind::invalid_input, "cannot be read", path);
-  std::uint64_t h = 0xcbf29ce484222325ull;
+  std::uint64_t h = fnv_basis;
   std::vector<char> buf(1 << 20);
   while (f) {
     f.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    for (std::streamsize i = 0; i < f.gcount(); ++i) h = (h ^ static_cast<unsigned char>(buf[i])) * 0x100000001b3ull;
+    for (std::streamsize i = 0; i < f.gcount(); ++i) h = fnv(h, static_cast<unsigned char>(buf[i]));
   }
   return h;
 }
 
 std::uint64_t text_hash(std::uint64_t h, const std::string& text) {
-  for (const char c : text) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ull;
-  return (h ^ 0xffu) * 0x100000001b3ull;  // a separator, so "ab","c" differs from "a","bc"
+  for (const char c : text) h = fnv(h, static_cast<unsigned char>(c));
+  return fnv(h, 0xff);  // a separator, so "ab","c" differs from "a","bc"
 }
 
 std::string hex(std::uint64_t v) {
@@ -540,15 +550,6 @@ void add_plan_options(CLI::App* cmd, PlanArgs& p) {
                   "also write a script that submits the bricks as a Slurm job array and the stitch after them "
                   "(sh FILE OUTPUT_MESH)");
   add_mesh_options(cmd, p.mesh);
-}
-
-/// The mesh options of a run from its arguments (as run_mesh settles them).
-void settle_options(MeshArgs& a) {
-  octomesh::MeshOptions& o = a.options;
-  o.method = a.method == "dmc" ? octomesh::Method::dmc : a.method == "mc" ? octomesh::Method::mc : octomesh::Method::dc;
-  o.memory_limit = a.memory_limit_gb * 1e9;
-  o.level_set_band = a.vdb.empty() ? 0 : a.band;
-  octomesh::validate(o);
 }
 
 Json read_plan(const std::string& path) {
@@ -640,7 +641,7 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
                {"args", raw_args},
                {"level", p.level},
                {"parts", parts}};
-  std::uint64_t h = text_hash(0xcbf29ce484222325ull, hex(input_hash));
+  std::uint64_t h = text_hash(fnv_basis, hex(input_hash));
   for (const std::string& arg : raw_args) h = text_hash(h, arg);
   h = text_hash(h, plan["cwd"].get<std::string>());
   Json bricks = Json::array();
@@ -720,7 +721,8 @@ int run_stitch(const BrickArgs& b) {
       stale.push_back(f.string());
       continue;
     }
-    parts.push_back(bytes.substr(header));
+    bytes.erase(0, header);
+    parts.push_back(std::move(bytes));
   }
   if (!missing.empty() || !stale.empty()) {
     std::string what;

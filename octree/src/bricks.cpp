@@ -61,6 +61,17 @@ void check_level(const Frame& frame, const OctreeOptions& options, int level) {
                                 std::to_string(most) + " here (where the fine budget's regions are)");
 }
 
+/// The code of a part's brick; throws on bytes that are not a part.
+std::uint64_t brick_code(const std::string& part) {
+  Reader r{part};
+  r.need(sizeof magic);
+  if (std::memcmp(part.data(), magic, sizeof magic) != 0) throw std::invalid_argument("not an octree part");
+  r.at = sizeof magic;
+  r.get<std::uint32_t>();
+  r.get<std::uint32_t>();
+  return r.get<std::uint64_t>();
+}
+
 }  // namespace
 
 int octree_brick_levels(const Frame& frame, const OctreeOptions& options) {
@@ -81,7 +92,7 @@ std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOp
 
 std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code) {
   check_level(grid.frame(), options, level);
-  if (level < 63 / 3 && code >> (3 * level) != 0)
+  if (code >> (3 * level) != 0)  // level <= 3 (check_level)
     throw std::invalid_argument("brick " + std::to_string(code) + " is not a node of octree level " + std::to_string(level));
   Octree tree;
   const int D = tree.depth_ = octree_depth(grid.frame());
@@ -131,16 +142,6 @@ std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& opt
   return std::move(w.out);
 }
 
-std::uint64_t octree_brick_code(const std::string& part) {
-  Reader r{part};
-  r.need(sizeof magic);
-  if (std::memcmp(part.data(), magic, sizeof magic) != 0) throw std::invalid_argument("not an octree part");
-  r.at = sizeof magic;
-  r.get<std::uint32_t>();
-  r.get<std::uint32_t>();
-  return r.get<std::uint64_t>();
-}
-
 Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
                           const std::vector<std::string>& parts) {
   check_level(grid.frame(), options, level);
@@ -161,7 +162,7 @@ Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options,
   std::vector<Part> read(parts.size());
   for (std::size_t i = 0; i < parts.size(); ++i) {
     Part& p = read[i];
-    p.code = octree_brick_code(parts[i]);
+    p.code = brick_code(parts[i]);
     Reader r{parts[i]};
     r.at = sizeof magic;
     if (r.get<std::uint32_t>() != static_cast<std::uint32_t>(D) || r.get<std::uint32_t>() != static_cast<std::uint32_t>(level))

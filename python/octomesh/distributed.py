@@ -83,15 +83,11 @@ def stitch(plan, parts, progress=None):
     return _octomesh._stitch_bricks(v, f, plan.options, plan.level, list(parts), progress)
 
 
-def _brick_task(plan, index, threads):
-    return brick(plan, index, threads)
-
-
 def run(plan, client, threads_per_brick=1, progress=None):
     """Runs every brick of the plan on a Dask distributed Client (each brick a task in a
     worker, `threads_per_brick` threads each), then the stitch in this process; returns
     the Result. A brick that fails raises its error here, after the other bricks."""
     shared = client.scatter(plan, broadcast=True)
-    futures = [client.submit(_brick_task, shared, i, threads_per_brick, pure=False) for i in range(len(plan.bricks))]
+    futures = [client.submit(brick, shared, i, threads_per_brick, pure=False) for i in range(len(plan.bricks))]
     parts = client.gather(futures)
     return stitch(plan, parts, progress)

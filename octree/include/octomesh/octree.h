@@ -254,10 +254,6 @@ std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& opt
 Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
                           const std::vector<std::string>& parts);
 
-/// The code of a part's brick (build_octree_brick's bytes); throws std::invalid_argument
-/// on bytes that are not a part.
-std::uint64_t octree_brick_code(const std::string& part);
-
 /// The box of the node with lowest grid vertex o and side s cells; beyond the grid's
 /// last plane it extends the last spacing.
 Box node_box(const Frame& frame, const std::array<std::uint32_t, 3>& o, std::uint32_t s);
