@@ -493,9 +493,12 @@ int run_mesh(MeshArgs& args) {
 //
 // The plan (JSON) holds the input's path and hash, the plan's own arguments (parsed again
 // by every brick and by the stitch, with the plan's parser, so each step runs with the
-// same options), the level and the bricks' octree codes. Each brick writes its part
-// atomically (a temporary file renamed) beside the plan, headed by the plan's hash, so a
-// part of another plan, or of the same plan before its input changed, is refused.
+// same options), the level and the bricks' octree codes. Beside it the plan writes the
+// input as the run samples it (octomesh::BrickInput): the bricks read that, not the
+// input, and each keeps its share. Each brick writes its part atomically (a temporary
+// file renamed) beside the plan. Both files are headed by the plan's hash, so a file of
+// another plan, or of the same plan before its input changed, is refused; the stitch
+// reads the input again and refuses it when it changed since the plan.
 
 void add_mesh_options(CLI::App* cmd, MeshArgs& m);
 
@@ -512,6 +515,7 @@ struct BrickArgs {
 };
 
 constexpr char part_magic[16] = "octomesh-brick1";
+constexpr char prepared_magic[16] = "octomesh-prep-1";
 
 // FNV-1a, 64 bits: the input's bytes and the plan's text.
 constexpr std::uint64_t fnv_basis = 0xcbf29ce484222325ull;
@@ -540,6 +544,33 @@ std::string hex(std::uint64_t v) {
   return b;
 }
 
+/// A step's file: its magic, the plan's hash and the length of what follows, then that.
+std::string headed(const char (&magic)[16], const std::string& hash, std::string_view payload) {
+  std::string bytes(magic, sizeof magic);
+  bytes += hash;
+  const std::uint64_t length = payload.size();
+  bytes.append(reinterpret_cast<const char*>(&length), sizeof length);
+  bytes += payload;
+  return bytes;
+}
+
+/// The bytes of a step's file and where its payload starts; nullopt when it is missing
+/// (`*missing` set) or not of this plan (another plan's, damaged or cut short).
+std::optional<std::pair<std::string, std::size_t>> read_headed(const std::filesystem::path& f, const char (&magic)[16],
+                                                               const std::string& hash, bool* missing) {
+  std::ifstream in(f, std::ios::binary);
+  *missing = !in;
+  if (!in) return std::nullopt;
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
+  std::uint64_t length = 0;
+  if (bytes.size() >= header) std::memcpy(&length, bytes.data() + header - sizeof length, sizeof length);
+  if (bytes.size() < header || bytes.compare(0, sizeof magic, magic, sizeof magic) != 0 ||
+      bytes.compare(sizeof magic, hash.size(), hash) != 0 || length != bytes.size() - header)
+    return std::nullopt;
+  return std::make_pair(std::move(bytes), header);
+}
+
 void add_plan_options(CLI::App* cmd, PlanArgs& p) {
   cmd->add_option("input", p.mesh.input, "input mesh (STL, OBJ, PLY, OFF)")->required();
   cmd->add_option("-o,--output", p.plan, "the plan (JSON); the bricks' parts go to PLAN.parts/ beside it")->required();
@@ -556,17 +587,17 @@ Json read_plan(const std::string& path) {
   std::ifstream f(path);
   if (!f) throw Error(ErrorKind::invalid_input, "cannot be read", path);
   Json plan = Json::parse(f, nullptr, false);
-  bool whole = !plan.is_discarded() && plan.is_object() && plan.value("octomesh_plan", 0) == 1;
-  for (const char* key : {"bricks", "args", "input_hash", "hash", "cwd", "level", "parts"})
+  bool whole = !plan.is_discarded() && plan.is_object() && plan.value("octomesh_plan", 0) == 2;
+  for (const char* key : {"bricks", "args", "input_hash", "hash", "cwd", "level", "parts", "prepared"})
     whole = whole && plan.contains(key);
   if (!whole)
-    throw Error(ErrorKind::invalid_input, "not an octomesh plan (write one with `octomesh plan`)", path);
+    throw Error(ErrorKind::invalid_input, "not an octomesh plan of this version (write one with `octomesh plan`)", path);
   return plan;
 }
 
 /// The plan's own arguments parsed again, relative paths taken from the plan's directory
-/// of work; refuses a plan whose input changed since.
-PlanArgs plan_args(const Json& plan, const std::string& path) {
+/// of work; with `check_input`, refuses a plan whose input changed since.
+PlanArgs plan_args(const Json& plan, const std::string& path, bool check_input) {
   PlanArgs p;
   CLI::App app;
   add_plan_options(&app, p);
@@ -580,7 +611,7 @@ PlanArgs plan_args(const Json& plan, const std::string& path) {
   const std::filesystem::path cwd = plan["cwd"].get<std::string>();
   for (std::string* f : {&p.mesh.input, &p.mesh.mesh_lines, &p.mesh.stats_file, &p.mesh.report, &p.mesh.vdb})
     if (!f->empty()) *f = (cwd / *f).lexically_normal().string();
-  if (hex(file_hash(p.mesh.input)) != plan["input_hash"].get<std::string>())
+  if (check_input && hex(file_hash(p.mesh.input)) != plan["input_hash"].get<std::string>())
     throw Error(ErrorKind::invalid_input,
                 "the input " + p.mesh.input + " changed since the plan was made: make the plan again", path);
   p.level = plan["level"].get<int>();
@@ -629,18 +660,21 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   const octomesh::RunHooks hooks = cli_hooks(printer);
   const std::uint64_t input_hash = file_hash(a.input);
   octomesh::ReadResult in = octomesh::read_mesh(a.input, as_read);
+  octomesh::BrickInput prepared;
   const std::vector<std::uint64_t> codes =
-      naming_the_input(a.input, [&] { return octomesh::plan_bricks(in.mesh, a.options, p.level, hooks); });
+      naming_the_input(a.input, [&] { return octomesh::plan_bricks(in.mesh, a.options, p.level, hooks, &prepared); });
+  in = {};
   printer.clear();
   const std::string stem = std::filesystem::path(p.plan).filename().replace_extension("").string();
   const std::string parts = stem + ".parts";
-  Json plan = {{"octomesh_plan", 1},
+  Json plan = {{"octomesh_plan", 2},
                {"input", std::filesystem::absolute(a.input).lexically_normal().string()},
                {"input_hash", hex(input_hash)},
                {"cwd", std::filesystem::current_path().string()},
                {"args", raw_args},
                {"level", p.level},
-               {"parts", parts}};
+               {"parts", parts},
+               {"prepared", parts + "/input.prepared"}};
   std::uint64_t h = text_hash(fnv_basis, hex(input_hash));
   for (const std::string& arg : raw_args) h = text_hash(h, arg);
   h = text_hash(h, plan["cwd"].get<std::string>());
@@ -651,6 +685,11 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   }
   plan["bricks"] = bricks;
   plan["hash"] = hex(h);
+  const std::filesystem::path prepared_path = std::filesystem::path(p.plan).parent_path() / plan["prepared"].get<std::string>();
+  std::error_code ec;
+  std::filesystem::create_directories(prepared_path.parent_path(), ec);
+  octomesh::write_file(prepared_path, headed(prepared_magic, plan["hash"].get<std::string>(),
+                                             octomesh::brick_input_bytes(prepared)));
   octomesh::write_file(p.plan, plan.dump(2) + "\n");
   if (!p.slurm.empty()) octomesh::write_file(p.slurm, slurm_script(plan, p.plan, p.slurm));
   if (!a.quiet)
@@ -666,7 +705,9 @@ int run_brick(const BrickArgs& b) {
                  plan["bricks"].size(), plan["bricks"].size() - 1);
     return usage;
   }
-  PlanArgs p = plan_args(plan, b.plan);
+  // The brick reads the input as the plan prepared it, not the input (the stitch checks
+  // that the input did not change).
+  PlanArgs p = plan_args(plan, b.plan, false);
   MeshArgs& a = p.mesh;
   if (b.threads >= 0) a.options.threads = b.threads;
   a.quiet = a.quiet || b.quiet;
@@ -674,22 +715,29 @@ int run_brick(const BrickArgs& b) {
   octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(a.progress, a.quiet, isatty(STDERR_FILENO)), stderr);
   const octomesh::RunHooks hooks = cli_hooks(printer);
   const auto clock = std::chrono::steady_clock::now();
-  octomesh::ReadResult in = octomesh::read_mesh(a.input, as_read);
+  const std::filesystem::path prepared_path =
+      std::filesystem::path(b.plan).parent_path() / plan["prepared"].get<std::string>();
+  bool missing = false;
+  auto file = read_headed(prepared_path, prepared_magic, plan["hash"].get<std::string>(), &missing);
+  if (!file)
+    throw Error(ErrorKind::invalid_input,
+                std::string(missing ? "is missing" : "is not of this plan (another plan's, or damaged)") +
+                    ": make the plan again",
+                prepared_path.string());
+  octomesh::BrickInput prepared =
+      naming_the_input(prepared_path.string(), [&] { return octomesh::read_brick_input(std::string_view(file->first).substr(file->second)); });
+  file.reset();
   const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
-  std::string part = naming_the_input(a.input, [&] { return octomesh::mesh_brick(in.mesh, a.options, p.level, code, hooks); });
+  std::string part = naming_the_input(
+      prepared_path.string(), [&] { return octomesh::mesh_brick(std::move(prepared), a.options, p.level, code, hooks); });
   throw_if_interrupted();
   printer.clear();
   // Atomically: a temporary file beside the part, renamed over it once whole.
   const std::filesystem::path out = part_path(plan, b.plan, b.id);
   std::error_code ec;
   std::filesystem::create_directories(out.parent_path(), ec);
-  // The header: the magic, the plan's hash and the part's length (a part cut short is
-  // refused by name).
-  std::string bytes(part_magic, sizeof part_magic);
-  bytes += plan["hash"].get<std::string>();
-  const std::uint64_t length = part.size();
-  bytes.append(reinterpret_cast<const char*>(&length), sizeof length);
-  bytes += part;
+  // Headed by the plan's hash and the part's length (a part cut short is refused by name).
+  const std::string bytes = headed(part_magic, plan["hash"].get<std::string>(), part);
   octomesh::write_file(out, bytes);
   if (!a.quiet)
     std::fprintf(stderr, "octomesh brick %d: %zu bytes -> %s in %.2f s, peak memory %.1f MB\n", b.id, bytes.size(),
@@ -700,29 +748,21 @@ int run_brick(const BrickArgs& b) {
 
 int run_stitch(const BrickArgs& b) {
   const Json plan = read_plan(b.plan);
-  PlanArgs p = plan_args(plan, b.plan);
+  PlanArgs p = plan_args(plan, b.plan, true);
   MeshArgs& a = p.mesh;
   std::vector<std::string> parts;
   std::vector<std::string> missing, stale;
   const std::string hash = plan["hash"].get<std::string>();
   for (std::size_t i = 0; i < plan["bricks"].size(); ++i) {
     const std::filesystem::path f = part_path(plan, b.plan, i);
-    std::ifstream in(f, std::ios::binary);
-    if (!in) {
-      missing.push_back(f.string());
+    bool gone = false;
+    auto file = read_headed(f, part_magic, hash, &gone);
+    if (!file) {
+      (gone ? missing : stale).push_back(f.string());
       continue;
     }
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const std::size_t header = sizeof part_magic + hash.size() + sizeof(std::uint64_t);
-    std::uint64_t length = 0;
-    if (bytes.size() >= header) std::memcpy(&length, bytes.data() + header - sizeof length, sizeof length);
-    if (bytes.size() < header || bytes.compare(0, sizeof part_magic, part_magic, sizeof part_magic) != 0 ||
-        bytes.compare(sizeof part_magic, hash.size(), hash) != 0 || length != bytes.size() - header) {
-      stale.push_back(f.string());
-      continue;
-    }
-    bytes.erase(0, header);
-    parts.push_back(std::move(bytes));
+    file->first.erase(0, file->second);
+    parts.push_back(std::move(file->first));
   }
   if (!missing.empty() || !stale.empty()) {
     std::string what;

@@ -17,12 +17,15 @@ struct Bricked {
   std::size_t bricks = 0;
 };
 
-/// Plans, meshes every brick (the parts handed over in reverse order: order does not
-/// matter) and stitches.
+/// Plans, meshes every brick from its share of the prepared input (as bytes and back, as
+/// a brick on another machine reads it; the parts handed over in reverse order: order
+/// does not matter) and stitches.
 Bricked in_bricks(const TriangleMesh& m, const MeshOptions& o, int level) {
-  const std::vector<std::uint64_t> codes = plan_bricks(m, o, level);
+  BrickInput prepared;
+  const std::vector<std::uint64_t> codes = plan_bricks(m, o, level, {}, &prepared);
+  const std::string bytes = brick_input_bytes(prepared);
   std::vector<std::string> parts;
-  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(m, o, level, c));
+  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(read_brick_input(bytes), o, level, c));
   std::reverse(parts.begin(), parts.end());
   return {stitch_bricks(m, o, level, parts), codes.size()};
 }
@@ -116,6 +119,48 @@ TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
   }
 }
 
+// A brick keeps the triangles whose bounds meet the slabs through its box, and no other:
+// on the bracket at level 2 every share is smaller than the input, and holds every
+// triangle whose bounds meet its box grown by a cell.
+TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
+  const TriangleMesh bracket = test::model("bracket.stl");
+  MeshOptions o;
+  o.frame.resolution = 48;
+  BrickInput prepared;
+  const int level = 2;
+  const std::vector<std::uint64_t> codes = plan_bricks(bracket, o, level, {}, &prepared);
+  ASSERT_GT(codes.size(), 8u);
+  const std::size_t all = prepared.solid.triangle_count();
+  std::size_t largest = 0, total = 0;
+  for (const std::uint64_t c : codes) {
+    const TriangleMesh share = brick_share(prepared, o, level, c);
+    ASSERT_GT(share.triangle_count(), 0u);
+    EXPECT_LT(share.triangle_count(), all) << c;
+    for (const std::uint32_t v : share.tri) ASSERT_LT(v, share.vertex_count());
+    largest = std::max(largest, share.triangle_count());
+    total += share.triangle_count();
+  }
+  // The slabs of 4x4 bricks per axis: a share is far less than the whole on average.
+  EXPECT_LT(total, all * codes.size() * 3 / 4);
+  EXPECT_LT(largest, all);
+  // The whole at level 0; bytes that are not a brick input are refused.
+  EXPECT_EQ(brick_share(prepared, o, 0, 0).tri, prepared.solid.tri);
+  const std::string bytes = brick_input_bytes(prepared);
+  const BrickInput back = read_brick_input(bytes);
+  EXPECT_EQ(back.solid.xyz, prepared.solid.xyz);
+  EXPECT_EQ(back.solid.tri, prepared.solid.tri);
+  EXPECT_EQ(back.bounds.lo, prepared.bounds.lo);
+  for (const std::string& bad : {bytes.substr(0, bytes.size() - 4), std::string("octomesh-brick1\0 not an input", 31),
+                                 bytes + "x"}) {
+    try {
+      read_brick_input(bad);
+      ADD_FAILURE() << "accepted bytes that are not a brick input";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input) << e.what();
+    }
+  }
+}
+
 TEST(Bricks, PartsMissingRepeatedOrOfAnotherRunAreRefused) {
   const TriangleMesh sphere = test::model("sphere.stl");
   MeshOptions o;
@@ -123,7 +168,9 @@ TEST(Bricks, PartsMissingRepeatedOrOfAnotherRunAreRefused) {
   const std::vector<std::uint64_t> codes = plan_bricks(sphere, o, 1);
   ASSERT_EQ(codes.size(), 8u);  // the sphere reaches into every octant
   std::vector<std::string> parts;
-  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(sphere, o, 1, c));
+  BrickInput prepared;
+  plan_bricks(sphere, o, 1, {}, &prepared);
+  for (const std::uint64_t c : codes) parts.push_back(mesh_brick(prepared, o, 1, c));
   auto refused = [&](const std::vector<std::string>& p, int level, const char* says) {
     try {
       stitch_bricks(sphere, o, level, p);

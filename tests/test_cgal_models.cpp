@@ -345,10 +345,11 @@ TEST(Fandisk, BricksStitchIntoTheMeshOfOneProcess) {
   const MeshResult one = mesh(m, o);
   for (const int level : {0, 1, 2}) {
     SCOPED_TRACE(level);
-    const std::vector<std::uint64_t> codes = plan_bricks(m, o, level);
+    BrickInput prepared;
+    const std::vector<std::uint64_t> codes = plan_bricks(m, o, level, {}, &prepared);
     ASSERT_FALSE(codes.empty());
     std::vector<std::string> parts;
-    for (const std::uint64_t c : codes) parts.push_back(mesh_brick(m, o, level, c));
+    for (const std::uint64_t c : codes) parts.push_back(mesh_brick(prepared, o, level, c));
     const MeshResult stitched = stitch_bricks(m, o, level, std::move(parts));
     EXPECT_EQ(one.mesh.xyz, stitched.mesh.xyz);
     EXPECT_EQ(one.mesh.tri, stitched.mesh.tri);

@@ -766,17 +766,36 @@ TEST(Cli, BricksStitchIntoTheBytesOfOneRunAndABrickIsRunAgainAlone) {
   r = octomesh_cli("stitch " + q(d / "plan.json") + " -o " + q(d / "st3.ply"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("not of this plan"), std::string::npos) << r.output;
-  // A brick that is not in the plan, and a plan whose input changed.
+  // A brick that is not in the plan.
   r = octomesh_cli("brick " + q(d / "plan.json") + " --id 999");
   EXPECT_EQ(r.code, 1) << r.output;
+  // The bricks read the input as the plan prepared it, not the input: they run with the
+  // input gone. A plan whose input changed is refused by the stitch, which writes nothing.
   std::filesystem::copy_file(model, d / "in.stl");
   ASSERT_EQ(octomesh_cli("plan " + q(d / "in.stl") + " -o " + q(d / "p2.json") + " --bricks 1 -q" + options).code, 0);
+  const std::size_t n2 = plan_bricks_in(d / "p2.json");
+  std::filesystem::rename(d / "in.stl", d / "away.stl");
+  for (std::size_t i = 0; i < n2; ++i)
+    ASSERT_EQ(octomesh_cli("brick " + q(d / "p2.json") + " --id " + std::to_string(i) + " -q").code, 0);
+  std::filesystem::rename(d / "away.stl", d / "in.stl");
   {
     std::ofstream(d / "in.stl", std::ios::app) << " ";
   }
-  r = octomesh_cli("brick " + q(d / "p2.json") + " --id 0");
+  r = octomesh_cli("stitch " + q(d / "p2.json") + " -o " + q(d / "st4.ply"));
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("changed since the plan"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(d / "st4.ply"));
+  // A prepared input missing, or of another plan, is refused by name.
+  std::filesystem::copy_file(d / "p2.parts" / "input.prepared", d / "keep.prepared");
+  std::filesystem::remove(d / "p2.parts" / "input.prepared");
+  r = octomesh_cli("brick " + q(d / "p2.json") + " --id 0");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("input.prepared"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("is missing"), std::string::npos) << r.output;
+  std::filesystem::copy_file(d / "plan.parts" / "input.prepared", d / "p2.parts" / "input.prepared");
+  r = octomesh_cli("brick " + q(d / "p2.json") + " --id 0");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("not of this plan"), std::string::npos) << r.output;
   // Runs that do not build top-down are refused by the plan.
   r = octomesh_cli("plan " + model + " -o " + q(d / "p3.json") + " --method dmc" + options);
   EXPECT_EQ(r.code, 1) << r.output;

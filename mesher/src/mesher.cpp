@@ -10,11 +10,13 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <type_traits>
 
 #include "coverage.h"
 #include "memory.h"
@@ -693,13 +695,16 @@ const char* bottom_up_reason(const MeshOptions& o, const Prepared& in) {
   return nullptr;
 }
 
-/// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
-/// are cast. DC's grid is 2^fine times finer than the target cell (what is thinner than
-/// a cell refines below it); DMC's is the target cell (its leaves keep thinner walls).
-void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResult& result,
-                   detail::BrickStep* step = nullptr) {
-  const TriangleMesh& solid = in.solid();
-  const Bounds bounds = bounds_of(solid);
+struct TopDownFrame {
+  Frame frame;
+  int fine = 0;  // levels below the target cell
+  double h = 0;  // the target cell
+};
+
+/// The frame of a top-down run on input within `bounds`: DC's grid is 2^fine times finer
+/// than the target cell (what is thinner than a cell refines below it); DMC's is the
+/// target cell (its leaves keep thinner walls).
+TopDownFrame top_down_frame(const Bounds& bounds, const MeshOptions& o) {
   const double h = target_spacing(bounds, o);
   const bool dmc = o.method == Method::dmc;
   int fine = 0;
@@ -720,12 +725,22 @@ void mesh_top_down(const Prepared& in, const MeshOptions& o, Run& run, MeshResul
   FrameOptions fo;
   fo.voxel_size = std::ldexp(h, -fine);
   fo.padding = o.frame.padding << fine;
-  Frame frame = Frame::uniform(bounds, fo);
+  return {Frame::uniform(bounds, fo), fine, h};
+}
+
+/// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
+/// are cast. `solid` is what is sampled (a brick's share of it), `bounds` the whole's.
+void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, const MeshOptions& o, Run& run,
+                   MeshResult& result, detail::BrickStep* step = nullptr) {
+  const bool dmc = o.method == Method::dmc;
+  TopDownFrame tf = top_down_frame(bounds, o);
+  Frame& frame = tf.frame;
+  const int fine = tf.fine;
+  const double h = tf.h;
   run.stage("bvh");
   const Scene scene(solid, frame.centre());
   // Open input (or asked for): signs from the winding number, as the bottom-up sampling.
   std::shared_ptr<const WindingNumber> winding;
-  const bool open = in.open();
   if (o.sampling.sign == SignMethod::winding || (o.sampling.sign == SignMethod::automatic && open)) {
     detail::check_memory(memory_limit(o), WindingNumber::bytes_per_triangle * static_cast<double>(solid.triangle_count()),
                          "the winding number's tree");
@@ -916,7 +931,8 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
       throw Error(ErrorKind::invalid_options,
                   std::string("runs in bricks need the top-down octree build, and this run builds bottom-up: ") + bottom_up);
     if (!bottom_up) {
-      mesh_top_down(*prepared, options, run, result, step);
+      if (step && step->prepared) *step->prepared = {prepared->solid(), bounds_of(prepared->solid()), prepared->open()};
+      mesh_top_down(prepared->solid(), bounds_of(prepared->solid()), prepared->open(), options, run, result, step);
       if (step && step->step != detail::BrickStep::Step::stitch) return;
       finish(prepared.get(), options, run, result, exact);
       return;
@@ -1116,21 +1132,135 @@ MeshResult mesh(TriangleMesh&& input, const MeshOptions& options, const RunHooks
 }
 
 std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
-                                       const RunHooks& hooks) {
+                                       const RunHooks& hooks, BrickInput* prepared) {
   detail::BrickStep step;
   step.step = detail::BrickStep::Step::plan;
   step.level = level;
+  step.prepared = prepared;
   mesh_input(input, options, hooks, &step);
   return step.bricks;
 }
 
-std::string mesh_brick(const TriangleMesh& input, const MeshOptions& options, int level, std::uint64_t code,
+namespace {
+
+constexpr char brick_input_magic[16] = "octomesh-input1";
+
+template <class T>
+void append_bytes(std::string& out, const T* data, std::size_t count) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  if (count > 0) out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
+}
+
+}  // namespace
+
+std::string brick_input_bytes(const BrickInput& input) {
+  std::string out(brick_input_magic, sizeof brick_input_magic);
+  const std::uint64_t head[3] = {input.open ? 1u : 0u, input.solid.vertex_count(), input.solid.triangle_count()};
+  append_bytes(out, head, 3);
+  append_bytes(out, input.bounds.lo.data(), 3);
+  append_bytes(out, input.bounds.hi.data(), 3);
+  append_bytes(out, input.solid.xyz.data(), input.solid.xyz.size());
+  append_bytes(out, input.solid.tri.data(), input.solid.tri.size());
+  return out;
+}
+
+BrickInput read_brick_input(std::string_view bytes) {
+  auto bad = [](const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); };
+  std::size_t at = 0;
+  auto take = [&](void* to, std::size_t n) {
+    if (n > bytes.size() - at) throw bad("it ends early");
+    if (n > 0) std::memcpy(to, bytes.data() + at, n);
+    at += n;
+  };
+  char magic[sizeof brick_input_magic];
+  take(magic, sizeof magic);
+  if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw bad("another kind of file");
+  std::uint64_t head[3];
+  take(head, sizeof head);
+  BrickInput in;
+  take(in.bounds.lo.data(), 3 * sizeof(double));
+  take(in.bounds.hi.data(), 3 * sizeof(double));
+  if (head[1] > (bytes.size() - at) / (3 * sizeof(double)) || head[2] > (bytes.size() - at) / (3 * sizeof(std::uint32_t)))
+    throw bad("it ends early");
+  in.open = head[0] != 0;
+  in.solid.xyz.resize(3 * head[1]);
+  in.solid.tri.resize(3 * head[2]);
+  take(in.solid.xyz.data(), in.solid.xyz.size() * sizeof(double));
+  take(in.solid.tri.data(), in.solid.tri.size() * sizeof(std::uint32_t));
+  if (at != bytes.size()) throw bad("bytes beyond its end");
+  for (const std::uint32_t v : in.solid.tri)
+    if (v >= head[1]) throw bad("a triangle names a vertex it does not have");
+  return in;
+}
+
+TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code) {
+  const TriangleMesh& m = input.solid;
+  if (input.open || level == 0) return m;
+  const Frame frame = top_down_frame(input.bounds, options).frame;
+  const int D = octree_depth(frame);
+  if (level < 0 || level > D || code >> (3 * level) != 0)
+    throw Error(ErrorKind::invalid_options, "brick " + std::to_string(code) + " is not a node of octree level " +
+                                                 std::to_string(level));
+  // The brick's box, a cell of the grid wider on every side (the lines on its faces, and
+  // the perturbation of every line off its planes, stay well inside).
+  const double s = std::ldexp(1.0, D - level), spacing = frame.min_spacing();
+  std::array<double, 3> lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    std::uint64_t p = 0;
+    for (int b = 0; b < level; ++b) p |= ((code >> (3 * b + a)) & 1u) << b;
+    lo[a] = frame.plane(a, 0) + (static_cast<double>(p) * s - 1) * spacing;
+    hi[a] = frame.plane(a, 0) + (static_cast<double>(p + 1) * s + 1) * spacing;
+  }
+  const std::size_t nt = m.triangle_count();
+  std::vector<std::uint8_t> keep(nt);
+  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
+    std::array<double, 3> tl, th;
+    for (int a = 0; a < 3; ++a) {
+      tl[a] = th[a] = m.xyz[3 * m.tri[3 * t] + a];
+      for (int c = 1; c < 3; ++c) {
+        const double x = m.xyz[3 * m.tri[3 * t + c] + a];
+        tl[a] = std::min(tl[a], x), th[a] = std::max(th[a], x);
+      }
+    }
+    // In the slab along axis a: its bounds meet the box across a.
+    for (int a = 0; a < 3; ++a) {
+      const int b = (a + 1) % 3, c = (a + 2) % 3;
+      if (tl[b] <= hi[b] && th[b] >= lo[b] && tl[c] <= hi[c] && th[c] >= lo[c]) keep[t] = 1;
+    }
+  });
+  TriangleMesh share;
+  std::vector<std::uint32_t> index(m.vertex_count(), UINT32_MAX);
+  for (std::size_t t = 0; t < nt; ++t) {
+    if (!keep[t]) continue;
+    for (int c = 0; c < 3; ++c) {
+      std::uint32_t& v = index[m.tri[3 * t + c]];
+      if (v == UINT32_MAX) {
+        v = static_cast<std::uint32_t>(share.vertex_count());
+        share.xyz.insert(share.xyz.end(), m.xyz.begin() + 3 * m.tri[3 * t + c], m.xyz.begin() + 3 * m.tri[3 * t + c] + 3);
+      }
+      share.tri.push_back(v);
+    }
+  }
+  return share;
+}
+
+std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,
                        const RunHooks& hooks) {
+  validate(options);
+  if (options.offset > 0 || options.offset_absolute > 0)
+    throw Error(ErrorKind::invalid_options, "runs in bricks do not mesh offsets yet (--offset)");
   detail::BrickStep step;
   step.step = detail::BrickStep::Step::brick;
   step.level = level;
   step.code = code;
-  mesh_input(input, options, hooks, &step);
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] {
+    run.stage("prepare");
+    TriangleMesh share = brick_share(input, options, level, code);
+    input.solid = TriangleMesh();  // freed before the BVH
+    mesh_top_down(share, input.bounds, input.open, options, run, result, &step);
+  });
   return std::move(step.part);
 }
 

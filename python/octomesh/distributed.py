@@ -9,8 +9,9 @@
 The result is the one octomesh.mesh() returns for the same input and options, to the
 byte: each brick builds the octree under one node of level `bricks` (0 to 3) in a worker,
 and the stitch (here, in this process) joins the parts and contours once ("Runs in
-bricks" in the README). A worker reads the input itself when the plan names a file, or
-gets the arrays the plan holds, sent once to every worker.
+bricks" in the README). The plan holds the input as the run samples it (cleaned,
+oriented, its holes closed; bytes), sent once to every worker; each brick keeps its share
+of it. The stitch reads the input again (the file the plan names, or its arrays).
 """
 
 from dataclasses import dataclass, field
@@ -27,11 +28,12 @@ __all__ = ["Plan", "plan", "brick", "stitch", "run"]
 class Plan:
     """What every step of a run in bricks shares: the input (a path, or vertices and
     faces), the mesh options (mesh()'s keywords, defaults filled in), the octree level of
-    the bricks and the bricks' codes there."""
+    the bricks, the bricks' codes there, and the input as the bricks read it (prepared)."""
     input: object
     options: dict
     level: int
     bricks: tuple = field(default=())
+    prepared: bytes = field(default=b"", repr=False)
 
 
 def _options(options):
@@ -63,16 +65,16 @@ def plan(source, *, bricks=1, **options):
     else:
         source = (np.ascontiguousarray(source[0], dtype=np.float64), np.ascontiguousarray(source[1], dtype=np.int64))
     v, f = _arrays(source)
-    codes = _octomesh._plan_bricks(v, f, kw, int(bricks))
-    return Plan(source, kw, int(bricks), tuple(int(c) for c in codes))
+    codes, prepared = _octomesh._plan_bricks(v, f, kw, int(bricks))
+    return Plan(source, kw, int(bricks), tuple(int(c) for c in codes), prepared)
 
 
 def brick(plan, index, threads=1):
     """One brick's part (bytes): the octree under plan.bricks[index], built here with
-    `threads` worker threads (the part is the same for any count)."""
-    v, f = _arrays(plan.input)
+    `threads` worker threads (the part is the same for any count), from its share of
+    plan.prepared (the input is not read)."""
     kw = dict(plan.options, threads=threads)
-    return _octomesh._mesh_brick(v, f, kw, plan.level, plan.bricks[index])
+    return _octomesh._mesh_brick(plan.prepared, kw, plan.level, plan.bricks[index])
 
 
 def stitch(plan, parts, progress=None):

@@ -333,22 +333,25 @@ PYBIND11_MODULE(_octomesh, m) {
       [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level) {
         const octomesh::MeshOptions options = options_of(kw);
         const octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
-        return run_released<std::vector<std::uint64_t>>(
-            [&](const octomesh::RunHooks& hooks) { return octomesh::plan_bricks(input, options, level, hooks); },
+        octomesh::BrickInput prepared;
+        std::vector<std::uint64_t> codes = run_released<std::vector<std::uint64_t>>(
+            [&](const octomesh::RunHooks& hooks) { return octomesh::plan_bricks(input, options, level, hooks, &prepared); },
             py::none());
+        return py::make_tuple(codes, py::bytes(octomesh::brick_input_bytes(prepared)));
       },
       py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"));
   m.def(
       "_mesh_brick",
-      [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level, std::uint64_t code) {
+      [](const py::bytes& prepared, const py::dict& kw, int level, std::uint64_t code) {
         const octomesh::MeshOptions options = options_of(kw);
-        const octomesh::TriangleMesh input = to_mesh(vertices, faces, "vertices", "faces");
         std::string part = run_released<std::string>(
-            [&](const octomesh::RunHooks& hooks) { return octomesh::mesh_brick(input, options, level, code, hooks); },
+            [&](const octomesh::RunHooks& hooks) {
+              return octomesh::mesh_brick(octomesh::read_brick_input(std::string_view(prepared)), options, level, code, hooks);
+            },
             py::none());
         return py::bytes(part);
       },
-      py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"), py::arg("code"));
+      py::arg("prepared"), py::arg("options"), py::arg("level"), py::arg("code"));
   m.def(
       "_stitch_bricks",
       [](const py::handle& vertices, const py::handle& faces, const py::dict& kw, int level, const py::list& parts,

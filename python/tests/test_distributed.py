@@ -1,6 +1,7 @@
 """Runs in bricks on Dask (octomesh.distributed): the stitched mesh is octomesh.mesh()'s,
 to the byte, for 1, 8 and 64 bricks, serially and on a LocalCluster of two worker
 processes; a failed brick's error reaches the caller."""
+import dataclasses
 import os
 
 import numpy as np
@@ -48,7 +49,7 @@ def test_bricks_on_a_local_cluster_of_two_processes():
                 same(one, od.run(plan, client))
         # A brick that cannot run (a plan of another level's codes) raises here.
         plan = od.plan(bracket, bricks=1, resolution=48)
-        bad = od.Plan(plan.input, plan.options, plan.level, plan.bricks + (1 << 20,))
+        bad = dataclasses.replace(plan, bricks=plan.bricks + (1 << 20,))
         with pytest.raises(octomesh.OptionsError):
             od.run(bad, client)
 

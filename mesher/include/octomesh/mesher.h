@@ -167,15 +167,38 @@ MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const Run
 // there that may hold surface; each brick's subtree is built on its own (any process, any
 // machine) and the parts are joined into the tree one process builds. Everything after
 // the build (the contouring, its repair rounds, the local repair, the checks) runs once,
-// in the stitch. Each step reads the same input with the same options.
+// in the stitch. The plan and the stitch read the input; every step runs with the same
+// options. A brick reads only the input as the plan prepared it (BrickInput) and keeps
+// its share of it: the triangles whose bounds meet the three slabs through its box (every
+// grid line a brick casts runs in them, from end to end, so its signs and crossings are
+// the one process's).
 
-/// The bricks of a run (octree codes at `level`, in code order). Throws Error:
-/// invalid_options for a level out of range or a run that does not build its octree top-down
-/// (DMC, uniform, mesh lines, level sets, offsets, open input left to the bottom-up build).
+/// The input as a run samples it: cleaned, oriented, its holes closed (what every brick
+/// takes its share of), with the bounds of the whole.
+struct BrickInput {
+  TriangleMesh solid;
+  Bounds bounds;
+  /// Boundary edges left open: signs from the winding number, which needs all of the
+  /// input (a brick then keeps all of it).
+  bool open = false;
+};
+/// BrickInput as bytes (host byte order, for the machines of one cluster), and back;
+/// read_brick_input throws Error(invalid_input) on bytes that are not one.
+std::string brick_input_bytes(const BrickInput& input);
+BrickInput read_brick_input(std::string_view bytes);
+
+/// The bricks of a run (octree codes at `level`, in code order), and with `prepared` the
+/// input every brick takes its share of. Throws Error: invalid_options for a level out of
+/// range or a run that does not build its octree top-down (DMC, uniform, mesh lines, level
+/// sets, offsets, open input left to the bottom-up build).
 std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
-                                       const RunHooks& hooks = {});
-/// One brick's part of the octree (bytes for stitch_bricks).
-std::string mesh_brick(const TriangleMesh& input, const MeshOptions& options, int level, std::uint64_t code,
+                                       const RunHooks& hooks = {}, BrickInput* prepared = nullptr);
+/// The triangles of `input` a brick keeps (its share, in their order, with the vertices
+/// they use), for options as plan_bricks was given.
+TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code);
+/// One brick's part of the octree (bytes for stitch_bricks), from its share of the
+/// prepared input (taken over: the rest is freed before the brick's BVH is built).
+std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,
                        const RunHooks& hooks = {});
 /// The result of mesh(input, options) from the parts of every brick plan_bricks named:
 /// the same mesh, to the byte (the stats' sampling counts are the stitch's own). Throws
@@ -190,6 +213,7 @@ struct BrickStep {
   int level = 0;
   std::uint64_t code = 0;
   std::vector<std::uint64_t> bricks;  // plan's result
+  BrickInput* prepared = nullptr;     // plan's result, when asked for
   std::string part;                   // brick's result
   std::vector<std::string> parts;     // stitch's input
 };
