@@ -102,12 +102,6 @@ struct CheckArgs {
   bool quiet = false;
 };
 
-double peak_memory_mb() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return static_cast<double>(ru.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
-}
-
 /// Reads the mesh-lines JSON ({"x": [...], "y": [...], "z": [...]}); throws InputError.
 std::array<std::vector<double>, 3> read_mesh_lines(const std::string& path) {
   std::ifstream in(path);
@@ -300,7 +294,7 @@ int run_mesh(MeshArgs& args) {
   times["write"] = write_seconds;
   times["total"] = times["total"].get<double>() + read_seconds + write_seconds;
   stats["seconds"] = times;
-  stats["peak_memory_mb"] = peak_memory_mb();
+  stats["peak_memory_mb"] = octomesh::peak_memory_mb();
   stats["threads"] = o.threads;
   bool passed = true;
   if (stats.contains("check")) passed = octomesh::evaluate_requirements(stats["check"], requirements);
@@ -554,21 +548,25 @@ std::string headed(const char (&magic)[16], const std::string& hash, std::string
   return bytes;
 }
 
-/// The bytes of a step's file and where its payload starts; nullopt when it is missing
-/// (`*missing` set) or not of this plan (another plan's, damaged or cut short).
-std::optional<std::pair<std::string, std::size_t>> read_headed(const std::filesystem::path& f, const char (&magic)[16],
-                                                               const std::string& hash, bool* missing) {
-  std::ifstream in(f, std::ios::binary);
+/// Opens a step's file and reads its header; the length of what follows, with the stream
+/// there; nullopt when it is missing (`*missing` set) or not of this plan (another
+/// plan's, damaged or cut short).
+std::optional<std::uint64_t> open_headed(std::ifstream& in, const std::filesystem::path& f, const char (&magic)[16],
+                                         const std::string& hash, bool* missing) {
+  in.open(f, std::ios::binary);
   *missing = !in;
   if (!in) return std::nullopt;
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(f, ec);
   const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
+  std::string head(header, '\0');
+  if (ec || size < header || !in.read(head.data(), static_cast<std::streamsize>(header))) return std::nullopt;
   std::uint64_t length = 0;
-  if (bytes.size() >= header) std::memcpy(&length, bytes.data() + header - sizeof length, sizeof length);
-  if (bytes.size() < header || bytes.compare(0, sizeof magic, magic, sizeof magic) != 0 ||
-      bytes.compare(sizeof magic, hash.size(), hash) != 0 || length != bytes.size() - header)
+  std::memcpy(&length, head.data() + header - sizeof length, sizeof length);
+  if (head.compare(0, sizeof magic, magic, sizeof magic) != 0 || head.compare(sizeof magic, hash.size(), hash) != 0 ||
+      length != size - header)
     return std::nullopt;
-  return std::make_pair(std::move(bytes), header);
+  return length;
 }
 
 void add_plan_options(CLI::App* cmd, PlanArgs& p) {
@@ -658,6 +656,7 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   settle_options(a);
   octomesh::app::ProgressPrinter printer(octomesh::app::progress_style(a.progress, a.quiet, isatty(STDERR_FILENO)), stderr);
   const octomesh::RunHooks hooks = cli_hooks(printer);
+  const double base_mb = octomesh::resident_memory_mb();
   const std::uint64_t input_hash = file_hash(a.input);
   octomesh::ReadResult in = octomesh::read_mesh(a.input, as_read);
   octomesh::BrickInput prepared;
@@ -678,10 +677,17 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   std::uint64_t h = text_hash(fnv_basis, hex(input_hash));
   for (const std::string& arg : raw_args) h = text_hash(h, arg);
   h = text_hash(h, plan["cwd"].get<std::string>());
+  const std::vector<octomesh::BrickShare> shares = octomesh::brick_shares(prepared, a.options, p.level, codes);
   Json bricks = Json::array();
   for (std::size_t i = 0; i < codes.size(); ++i) {
     h = text_hash(h, std::to_string(codes[i]));
-    bricks.push_back({{"id", i}, {"code", codes[i]}, {"part", parts + "/brick-" + std::to_string(i) + ".part"}});
+    bricks.push_back({{"id", i},
+                      {"code", codes[i]},
+                      {"part", parts + "/brick-" + std::to_string(i) + ".part"},
+                      {"share_triangles", shares[i].triangles},
+                      // The process's own memory (this one's before the input) and what the
+                      // brick takes before its tree.
+                      {"memory_before_tree_mb", std::round(10 * (base_mb + shares[i].bytes / 1048576.0)) / 10}});
   }
   plan["bricks"] = bricks;
   plan["hash"] = hex(h);
@@ -718,15 +724,16 @@ int run_brick(const BrickArgs& b) {
   const std::filesystem::path prepared_path =
       std::filesystem::path(b.plan).parent_path() / plan["prepared"].get<std::string>();
   bool missing = false;
-  auto file = read_headed(prepared_path, prepared_magic, plan["hash"].get<std::string>(), &missing);
-  if (!file)
+  std::ifstream file;
+  const auto length = open_headed(file, prepared_path, prepared_magic, plan["hash"].get<std::string>(), &missing);
+  if (!length)
     throw Error(ErrorKind::invalid_input,
                 std::string(missing ? "is missing" : "is not of this plan (another plan's, or damaged)") +
                     ": make the plan again",
                 prepared_path.string());
   octomesh::BrickInput prepared =
-      naming_the_input(prepared_path.string(), [&] { return octomesh::read_brick_input(std::string_view(file->first).substr(file->second)); });
-  file.reset();
+      naming_the_input(prepared_path.string(), [&] { return octomesh::read_brick_input(file, *length); });
+  file.close();
   const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
   std::string part = naming_the_input(
       prepared_path.string(), [&] { return octomesh::mesh_brick(std::move(prepared), a.options, p.level, code, hooks); });
@@ -742,7 +749,7 @@ int run_brick(const BrickArgs& b) {
   if (!a.quiet)
     std::fprintf(stderr, "octomesh brick %d: %zu bytes -> %s in %.2f s, peak memory %.1f MB\n", b.id, bytes.size(),
                  out.c_str(), std::chrono::duration<double>(std::chrono::steady_clock::now() - clock).count(),
-                 peak_memory_mb());
+                 octomesh::peak_memory_mb());
   return ok;
 }
 
@@ -756,13 +763,14 @@ int run_stitch(const BrickArgs& b) {
   for (std::size_t i = 0; i < plan["bricks"].size(); ++i) {
     const std::filesystem::path f = part_path(plan, b.plan, i);
     bool gone = false;
-    auto file = read_headed(f, part_magic, hash, &gone);
-    if (!file) {
+    std::ifstream in;
+    const auto length = open_headed(in, f, part_magic, hash, &gone);
+    std::string bytes(length.value_or(0), '\0');
+    if (!length || !in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) {
       (gone ? missing : stale).push_back(f.string());
       continue;
     }
-    file->first.erase(0, file->second);
-    parts.push_back(std::move(file->first));
+    parts.push_back(std::move(bytes));
   }
   if (!missing.empty() || !stale.empty()) {
     std::string what;
@@ -833,7 +841,7 @@ int run_vdb(const VdbArgs& args) {
   stats["level_set"]["file"] = args.output;
   stats["seconds"]["read"] = read_seconds;
   stats["seconds"]["write"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - clock).count();
-  stats["peak_memory_mb"] = peak_memory_mb();
+  stats["peak_memory_mb"] = octomesh::peak_memory_mb();
   if (!args.stats_file.empty()) octomesh::write_file(args.stats_file, stats.dump(2) + "\n");
   printer.clear();
   if (!args.quiet) {

@@ -132,8 +132,15 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
   ASSERT_GT(codes.size(), 8u);
   const std::size_t all = prepared.solid.triangle_count();
   std::size_t largest = 0, total = 0;
-  for (const std::uint64_t c : codes) {
+  const std::vector<BrickShare> planned = brick_shares(prepared, o, level, codes);
+  ASSERT_EQ(planned.size(), codes.size());
+  for (std::size_t i = 0; i < codes.size(); ++i) {
+    const std::uint64_t c = codes[i];
     const TriangleMesh share = brick_share(prepared, o, level, c);
+    // The plan's count is the brick's; its bytes hold at least the input it reads and
+    // the share's arrays.
+    EXPECT_EQ(planned[i].triangles, share.triangle_count()) << c;
+    EXPECT_GT(planned[i].bytes, 12.0 * all + 24.0 * share.triangle_count()) << c;
     ASSERT_GT(share.triangle_count(), 0u);
     EXPECT_LT(share.triangle_count(), all) << c;
     for (const std::uint32_t v : share.tri) ASSERT_LT(v, share.vertex_count());
@@ -143,6 +150,16 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
   // The slabs of 4x4 bricks per axis: a share is far less than the whole on average.
   EXPECT_LT(total, all * codes.size() * 3 / 4);
   EXPECT_LT(largest, all);
+  // A brick checks its share's bytes against the memory limit before it takes them.
+  MeshOptions tight = o;
+  tight.memory_limit = 1e6;
+  try {
+    mesh_brick(prepared, tight, level, codes[0]);
+    ADD_FAILURE() << "a brick ran in 1 MB";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::resource_limit) << e.what();
+    EXPECT_NE(std::string(e.what()).find("share of the input"), std::string::npos) << e.what();
+  }
   // The whole at level 0; bytes that are not a brick input are refused.
   EXPECT_EQ(brick_share(prepared, o, 0, 0).tri, prepared.solid.tri);
   const std::string bytes = brick_input_bytes(prepared);

@@ -2,10 +2,12 @@
 
 #include "octomesh/error.h"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
+#include <string>
 
 namespace octomesh::detail {
 
@@ -26,6 +28,18 @@ std::size_t resident_memory() {
   return static_cast<std::size_t>(resident) * static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
 }
 
+std::size_t peak_memory() {
+  // VmHWM is this process image's own peak; getrusage's ru_maxrss starts at what the
+  // parent held when it forked (a Python driver's 10-15 MB), kept across exec.
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) return static_cast<std::size_t>(std::stoull(line.substr(6))) * 1024;
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<std::size_t>(ru.ru_maxrss) * 1024;  // KiB on Linux
+}
+
 void check_memory(std::size_t limit, double need, const std::string& what) {
   const double total = static_cast<double>(resident_memory()) + need;
   if (limit == 0 || total <= static_cast<double>(limit)) return;
@@ -38,3 +52,8 @@ void check_memory(std::size_t limit, double need, const std::string& what) {
 }
 
 }  // namespace octomesh::detail
+
+namespace octomesh {
+double resident_memory_mb() { return static_cast<double>(detail::resident_memory()) / 1048576.0; }
+double peak_memory_mb() { return static_cast<double>(detail::peak_memory()) / 1048576.0; }
+}  // namespace octomesh

@@ -14,6 +14,9 @@ std::size_t available_memory();
 /// Resident memory of this process now (bytes).
 std::size_t resident_memory();
 
+/// The peak resident memory of this process image (bytes).
+std::size_t peak_memory();
+
 /// Bytes per crossing measured on fandisk at N = 1024: sampling holds about 36 while it
 /// runs (most of it the Hermite data it keeps); beyond that, adaptive DC's octree and mesh
 /// take 15 (its cells come per slab) and DMC's 85. The constants add a margin.

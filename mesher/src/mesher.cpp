@@ -5,12 +5,14 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <istream>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -30,12 +32,6 @@ namespace {
 constexpr const char* no_solid =
     "the surface encloses no solid: no grid vertex has a winding number of 1/2 or more (an open sheet, such as a "
     "single plane, bounds nothing)";
-
-double peak_memory_mb() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return static_cast<double>(ru.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
-}
 
 /// The stages of one run: their times and memory for the stats, the caller's progress
 /// hook (at most every 50 ms within a stage, always at its start and end) and its cancel
@@ -85,7 +81,7 @@ class Run {
   void end_stage() {
     if (stage_.empty()) return;
     times[stage_] = seconds(stage_start_, Clock::now());
-    memory[stage_] = peak_memory_mb();
+    memory[stage_] = octomesh::peak_memory_mb();
     if (hooks_.progress && reported_ < total_) hooks_.progress(stage_, total_, total_);
     stage_.clear();
   }
@@ -625,7 +621,7 @@ void finish(const Prepared* in, const MeshOptions& o, Run& run, MeshResult& resu
   }
   run.finish();
   result.stats["seconds"] = run.times;
-  result.stats["peak_memory_mb"] = peak_memory_mb();
+  result.stats["peak_memory_mb"] = octomesh::peak_memory_mb();
   result.stats["peak_memory_mb_after"] = run.memory;
   result.stats["threads"] = o.threads;
 }
@@ -1164,84 +1160,144 @@ std::string brick_input_bytes(const BrickInput& input) {
   return out;
 }
 
-BrickInput read_brick_input(std::string_view bytes) {
+BrickInput read_brick_input(std::istream& in, std::uint64_t length) {
   auto bad = [](const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); };
-  std::size_t at = 0;
-  auto take = [&](void* to, std::size_t n) {
-    if (n > bytes.size() - at) throw bad("it ends early");
-    if (n > 0) std::memcpy(to, bytes.data() + at, n);
-    at += n;
+  std::uint64_t left = length;
+  auto take = [&](void* to, std::uint64_t n) {
+    if (n > left || (n > 0 && !in.read(static_cast<char*>(to), static_cast<std::streamsize>(n)))) throw bad("it ends early");
+    left -= n;
   };
   char magic[sizeof brick_input_magic];
   take(magic, sizeof magic);
   if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw bad("another kind of file");
   std::uint64_t head[3];
   take(head, sizeof head);
-  BrickInput in;
-  take(in.bounds.lo.data(), 3 * sizeof(double));
-  take(in.bounds.hi.data(), 3 * sizeof(double));
-  if (head[1] > (bytes.size() - at) / (3 * sizeof(double)) || head[2] > (bytes.size() - at) / (3 * sizeof(std::uint32_t)))
-    throw bad("it ends early");
-  in.open = head[0] != 0;
-  in.solid.xyz.resize(3 * head[1]);
-  in.solid.tri.resize(3 * head[2]);
-  take(in.solid.xyz.data(), in.solid.xyz.size() * sizeof(double));
-  take(in.solid.tri.data(), in.solid.tri.size() * sizeof(std::uint32_t));
-  if (at != bytes.size()) throw bad("bytes beyond its end");
-  for (const std::uint32_t v : in.solid.tri)
+  BrickInput b;
+  take(b.bounds.lo.data(), 3 * sizeof(double));
+  take(b.bounds.hi.data(), 3 * sizeof(double));
+  if (head[1] > left / (3 * sizeof(double)) || head[2] > left / (3 * sizeof(std::uint32_t))) throw bad("it ends early");
+  b.open = head[0] != 0;
+  b.solid.xyz.resize(3 * head[1]);
+  b.solid.tri.resize(3 * head[2]);
+  take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
+  take(b.solid.tri.data(), b.solid.tri.size() * sizeof(std::uint32_t));
+  if (left != 0) throw bad("bytes beyond its end");
+  for (const std::uint32_t v : b.solid.tri)
     if (v >= head[1]) throw bad("a triangle names a vertex it does not have");
-  return in;
+  return b;
 }
 
-TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code) {
-  const TriangleMesh& m = input.solid;
-  if (input.open || level == 0) return m;
-  const Frame frame = top_down_frame(input.bounds, options).frame;
+BrickInput read_brick_input(std::string_view bytes) {
+  // A stream over the bytes, without a copy.
+  struct View : std::streambuf {
+    explicit View(std::string_view v) {
+      char* p = const_cast<char*>(v.data());
+      setg(p, p, p + v.size());
+    }
+  } view(bytes);
+  std::istream in(&view);
+  return read_brick_input(in, bytes.size());
+}
+
+namespace {
+
+/// A brick's box grown by a cell of the grid on every side (the lines on its faces, and
+/// the perturbation of every line off its planes, stay well inside), in coordinates.
+Box brick_box(const Frame& frame, int level, std::uint64_t code) {
   const int D = octree_depth(frame);
-  if (level < 0 || level > D || code >> (3 * level) != 0)
+  if (level < 0 || level > std::min(D, 3) || code >> (3 * level) != 0)
     throw Error(ErrorKind::invalid_options, "brick " + std::to_string(code) + " is not a node of octree level " +
                                                  std::to_string(level));
-  // The brick's box, a cell of the grid wider on every side (the lines on its faces, and
-  // the perturbation of every line off its planes, stay well inside).
   const double s = std::ldexp(1.0, D - level), spacing = frame.min_spacing();
-  std::array<double, 3> lo, hi;
+  Box box;
   for (int a = 0; a < 3; ++a) {
     std::uint64_t p = 0;
     for (int b = 0; b < level; ++b) p |= ((code >> (3 * b + a)) & 1u) << b;
-    lo[a] = frame.plane(a, 0) + (static_cast<double>(p) * s - 1) * spacing;
-    hi[a] = frame.plane(a, 0) + (static_cast<double>(p + 1) * s + 1) * spacing;
+    box.lo[a] = frame.plane(a, 0) + (static_cast<double>(p) * s - 1) * spacing;
+    box.hi[a] = frame.plane(a, 0) + (static_cast<double>(p + 1) * s + 1) * spacing;
   }
+  return box;
+}
+
+/// Whether triangle t's bounds meet one of the three slabs through `box` (across axis a:
+/// the box's extent on the other two axes, all of axis a).
+bool in_slabs(const TriangleMesh& m, std::size_t t, const Box& box) {
+  Vec3 lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = hi[a] = m.xyz[3 * m.tri[3 * t] + a];
+    for (int c = 1; c < 3; ++c) {
+      const double x = m.xyz[3 * m.tri[3 * t + c] + a];
+      lo[a] = std::min(lo[a], x), hi[a] = std::max(hi[a], x);
+    }
+  }
+  bool meets[3];
+  for (int a = 0; a < 3; ++a) meets[a] = lo[a] <= box.hi[a] && hi[a] >= box.lo[a];
+  return (meets[1] && meets[2]) || (meets[2] && meets[0]) || (meets[0] && meets[1]);
+}
+
+}  // namespace
+
+TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code) {
+  const TriangleMesh& m = input.solid;
+  const Box box = brick_box(top_down_frame(input.bounds, options).frame, level, code);
+  if (input.open || level == 0) return m;
   const std::size_t nt = m.triangle_count();
   std::vector<std::uint8_t> keep(nt);
-  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
-    std::array<double, 3> tl, th;
-    for (int a = 0; a < 3; ++a) {
-      tl[a] = th[a] = m.xyz[3 * m.tri[3 * t] + a];
-      for (int c = 1; c < 3; ++c) {
-        const double x = m.xyz[3 * m.tri[3 * t + c] + a];
-        tl[a] = std::min(tl[a], x), th[a] = std::max(th[a], x);
-      }
-    }
-    // In the slab along axis a: its bounds meet the box across a.
-    for (int a = 0; a < 3; ++a) {
-      const int b = (a + 1) % 3, c = (a + 2) % 3;
-      if (tl[b] <= hi[b] && th[b] >= lo[b] && tl[c] <= hi[c] && th[c] >= lo[c]) keep[t] = 1;
-    }
-  });
+  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { keep[t] = in_slabs(m, t, box); });
   TriangleMesh share;
   std::vector<std::uint32_t> index(m.vertex_count(), UINT32_MAX);
   for (std::size_t t = 0; t < nt; ++t) {
     if (!keep[t]) continue;
     for (int c = 0; c < 3; ++c) {
-      std::uint32_t& v = index[m.tri[3 * t + c]];
+      const std::uint32_t w = m.tri[3 * t + c];
+      std::uint32_t& v = index[w];
       if (v == UINT32_MAX) {
         v = static_cast<std::uint32_t>(share.vertex_count());
-        share.xyz.insert(share.xyz.end(), m.xyz.begin() + 3 * m.tri[3 * t + c], m.xyz.begin() + 3 * m.tri[3 * t + c] + 3);
+        share.xyz.insert(share.xyz.end(), m.xyz.begin() + 3 * w, m.xyz.begin() + 3 * w + 3);
       }
       share.tri.push_back(v);
     }
   }
   return share;
+}
+
+namespace {
+/// Bytes a brick holds per triangle of its share beyond the share's arrays (24 bytes):
+/// Embree's BVH and the build's triangle lists (measured: 45 in all, arrays included, on
+/// fandisk cut into 1.3M triangles at N = 1024; with a margin).
+constexpr double share_bytes_per_triangle = 40;
+
+double frame_bytes(const Frame& frame) {
+  return 8.0 * (frame.plane_count(0) + frame.plane_count(1) + frame.plane_count(2));
+}
+}  // namespace
+
+std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions& options, int level,
+                                     const std::vector<std::uint64_t>& codes) {
+  const Frame frame = top_down_frame(input.bounds, options).frame;
+  std::vector<Box> boxes;
+  for (const std::uint64_t c : codes) boxes.push_back(brick_box(frame, level, c));
+  const std::size_t nt = input.solid.triangle_count();
+  std::vector<std::size_t> count(codes.size(), nt);
+  if (!input.open && level > 0)
+    count = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, nt), std::vector<std::size_t>(codes.size(), 0),
+        [&](const tbb::blocked_range<std::size_t>& r, std::vector<std::size_t> c) {
+          for (std::size_t t = r.begin(); t < r.end(); ++t)
+            for (std::size_t b = 0; b < boxes.size(); ++b) c[b] += in_slabs(input.solid, t, boxes[b]);
+          return c;
+        },
+        [](std::vector<std::size_t> a, const std::vector<std::size_t>& b) {
+          for (std::size_t i = 0; i < a.size(); ++i) a[i] += b[i];
+          return a;
+        });
+  // The prepared input as read, then the share (its triangles and about as many
+  // vertices), its BVH and lists, and the frame's planes.
+  const double read = 64.0 + 24.0 * static_cast<double>(input.solid.vertex_count()) + 12.0 * static_cast<double>(nt);
+  std::vector<BrickShare> shares;
+  for (const std::size_t c : count)
+    shares.push_back({c, read + (24 + share_bytes_per_triangle) * static_cast<double>(c) + frame_bytes(frame)});
+  return shares;
 }
 
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,
@@ -1259,6 +1315,13 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
     run.stage("prepare");
     TriangleMesh share = brick_share(input, options, level, code);
     input.solid = TriangleMesh();  // freed before the BVH
+    // What the plan predicted beyond the share's arrays (brick_shares), before any of it
+    // is taken; the tree's levels are checked as they come.
+    detail::check_memory(memory_limit(options),
+                         share_bytes_per_triangle * static_cast<double>(share.triangle_count()) +
+                             frame_bytes(top_down_frame(input.bounds, options).frame),
+                         "brick " + std::to_string(code) + "'s share of the input (" +
+                             std::to_string(share.triangle_count()) + " triangles) and its BVH");
     mesh_top_down(share, input.bounds, input.open, options, run, result, &step);
   });
   return std::move(step.part);
@@ -1467,7 +1530,7 @@ LevelSetResult level_set(const TriangleMesh& input, const MeshOptions& options, 
                      {"vertex_signs", signs_json(grid.stats())},
                      {"grid", {{"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}}}},
                      {"seconds", run.times},
-                     {"peak_memory_mb", peak_memory_mb()}};
+                     {"peak_memory_mb", octomesh::peak_memory_mb()}};
   });
   return std::move(*result);
 }

@@ -14,6 +14,7 @@ oriented, its holes closed; bytes), sent once to every worker; each brick keeps 
 of it. The stitch reads the input again (the file the plan names, or its arrays).
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,7 +90,8 @@ def run(plan, client, threads_per_brick=1, progress=None):
     """Runs every brick of the plan on a Dask distributed Client (each brick a task in a
     worker, `threads_per_brick` threads each), then the stitch in this process; returns
     the Result. A brick that fails raises its error here, after the other bricks."""
-    shared = client.scatter(plan, broadcast=True)
+    # The bricks need the prepared input, not the input: sent once to every worker.
+    shared = client.scatter(dataclasses.replace(plan, input=None), broadcast=True)
     futures = [client.submit(brick, shared, i, threads_per_brick, pure=False) for i in range(len(plan.bricks))]
     parts = client.gather(futures)
     return stitch(plan, parts, progress)

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <cstddef>
 #include <functional>
+#include <iosfwd>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -160,6 +161,11 @@ MeshResult mesh(const TriangleMesh& input, const MeshOptions& options = {}, cons
 /// is).
 MeshResult mesh(TriangleMesh&& input, const MeshOptions& options = {}, const RunHooks& hooks = {});
 
+/// This process's memory (MiB): resident now, and its peak since this program started
+/// (/proc's VmHWM: getrusage's ru_maxrss would start at what a parent held when it forked).
+double resident_memory_mb();
+double peak_memory_mb();
+
 // ---- Runs in bricks: plan -> brick -> stitch, each step in any process ----
 //
 // The top-down octree decides each node from its own box, so its build can be cut at an
@@ -182,10 +188,12 @@ struct BrickInput {
   /// input (a brick then keeps all of it).
   bool open = false;
 };
-/// BrickInput as bytes (host byte order, for the machines of one cluster), and back;
+/// BrickInput as bytes (host byte order, for the machines of one cluster), and back
+/// (from bytes, or the next `length` bytes of a stream: no copy of the whole);
 /// read_brick_input throws Error(invalid_input) on bytes that are not one.
 std::string brick_input_bytes(const BrickInput& input);
 BrickInput read_brick_input(std::string_view bytes);
+BrickInput read_brick_input(std::istream& in, std::uint64_t length);
 
 /// The bricks of a run (octree codes at `level`, in code order), and with `prepared` the
 /// input every brick takes its share of. Throws Error: invalid_options for a level out of
@@ -196,6 +204,18 @@ std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOpti
 /// The triangles of `input` a brick keeps (its share, in their order, with the vertices
 /// they use), for options as plan_bricks was given.
 TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code);
+/// What the plan knows of a brick before it runs: the triangles of its share, and the
+/// bytes the brick takes before its tree (the prepared input as read, its share with the
+/// share's BVH, the frame's planes; beyond the process's own). The tree is not predicted:
+/// each of its levels is checked against the memory limit before it is built, as in one
+/// process; mesh_brick checks its share's bytes before it takes them.
+struct BrickShare {
+  std::size_t triangles = 0;
+  double bytes = 0;
+};
+/// Each brick's share, in one pass over the input.
+std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions& options, int level,
+                                     const std::vector<std::uint64_t>& codes);
 /// One brick's part of the octree (bytes for stitch_bricks), from its share of the
 /// prepared input (taken over: the rest is freed before the brick's BVH is built).
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,
