@@ -690,6 +690,14 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
                       {"memory_before_tree_mb", std::round(10 * (base_mb + shares[i].bytes / 1048576.0)) / 10}});
   }
   plan["bricks"] = bricks;
+  // The grid every step samples (information: each step derives it again from the
+  // prepared input's bounds and the options).
+  const octomesh::Frame frame = octomesh::brick_frame(prepared, a.options);
+  plan["frame"] = {{"bounds", {prepared.bounds.lo, prepared.bounds.hi}},
+                   {"origin", {frame.plane(0, 0), frame.plane(1, 0), frame.plane(2, 0)}},
+                   {"spacing", frame.min_spacing()},
+                   {"cells", {frame.cells(0), frame.cells(1), frame.cells(2)}},
+                   {"octree_depth", octomesh::octree_depth(frame)}};
   plan["hash"] = hex(h);
   const std::filesystem::path prepared_path = std::filesystem::path(p.plan).parent_path() / plan["prepared"].get<std::string>();
   std::error_code ec;

@@ -1272,9 +1272,13 @@ double frame_bytes(const Frame& frame) {
 }
 }  // namespace
 
+Frame brick_frame(const BrickInput& input, const MeshOptions& options) {
+  return top_down_frame(input.bounds, options).frame;
+}
+
 std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions& options, int level,
                                      const std::vector<std::uint64_t>& codes) {
-  const Frame frame = top_down_frame(input.bounds, options).frame;
+  const Frame frame = brick_frame(input, options);
   std::vector<Box> boxes;
   for (const std::uint64_t c : codes) boxes.push_back(brick_box(frame, level, c));
   const std::size_t nt = input.solid.triangle_count();

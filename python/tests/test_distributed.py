@@ -30,23 +30,54 @@ def test_bricks_run_serially_give_the_mesh_of_one_run(level):
         od.stitch(plan, parts[1:])
 
 
+def cube_on_brick_planes():
+    """Two cubes fix the bounds ([0, 1]^3); a third has faces on the planes between bricks
+    of level 2 and 3 at N = 32 (the pipeline's frame: 16 times finer than the cell,
+    padding 16, the octree's root the next power of two of its cells), as in
+    tests/test_bricks.cpp."""
+    voxel, padding = 1.0 / 32 / 16, 16
+    cells = int(np.ceil(1.0 / voxel - 1e-9)) + 2 * padding
+    depth = int(np.ceil(np.log2(cells)))
+    plane = lambda i: -padding * voxel + i * voxel  # noqa: E731
+    quarter, eighth = plane(1 << (depth - 2)), plane(1 << (depth - 3))
+    assert 0.35 < quarter < 0.6 and 0.05 < eighth < 0.3
+    parts = [box((0, 0, 0), (0.3, 0.3, 0.3)), box((0.7, 0.7, 0.7), (1, 1, 1)),
+             box((quarter, eighth, 0.4), (0.62, 0.6, 0.6))]
+    v = np.vstack([p[0] for p in parts])
+    f = np.vstack([p[1] + 8 * k for k, p in enumerate(parts)])
+    return v, f
+
+
 def test_bricks_on_a_local_cluster_of_two_processes():
     distributed = pytest.importorskip("distributed")
-    # A thin-walled box (walls a quarter of a cell) and the bracket, as arrays sent to the
-    # workers and as a path they read.
+    # The issue's six shapes, as arrays sent to the workers or as a path the plan reads: a
+    # sphere, the bracket, fandisk (CGAL's, where scripts/test fetched it), a thin-walled
+    # box (walls a quarter of a cell), an open part (a box without its top, its hole
+    # filled from its own vertices) and a cube whose faces lie on the bricks' planes.
     v, f = box((0, 0, 0), (1, 1, 1))
     w = 0.25 / 24
     iv, if_ = box((w, w, w), (1 - w, 1 - w, 1 - w))
     thin = (np.vstack([v, iv]), np.vstack([f, if_[:, ::-1] + len(v)]))
-    bracket = os.path.join(MODELS, "bracket.stl")
+    ov, of = box((0, 0, 0), (1, 0.7, 0.4))
+    shapes = [(os.path.join(MODELS, "sphere.stl"), 32), (os.path.join(MODELS, "bracket.stl"), 48), (thin, 24),
+              ((ov, of[:-2]), 32), (cube_on_brick_planes(), 32)]
+    fandisk = os.path.join(MODELS, "..", ".cache", "cgal-data", "meshes", "fandisk.off")
+    if os.path.exists(fandisk):
+        shapes.append((fandisk, 128))
+    else:
+        print(f"fandisk skipped: {fandisk} is missing (scripts/fetch-cgal-data fetches it)")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        for source, n in ((thin, 24), (bracket, 48)):
+        for source, n in shapes:
             arrays = source if isinstance(source, tuple) else octomesh.read(source)
             one = octomesh.mesh(*arrays, resolution=n)
-            for level in (1, 2):
+            if source is shapes[4][0]:
+                assert one.stats["grid"]["min_spacing"] == 1.0 / 32 / 16, "the test's frame is the run's"
+            for level in (0, 1, 2):
                 plan = od.plan(source, bricks=level, resolution=n)
+                assert 1 <= len(plan.bricks) <= 8 ** level
                 same(one, od.run(plan, client))
+        bracket = os.path.join(MODELS, "bracket.stl")
         # A brick that cannot run (a plan of another level's codes) raises here.
         plan = od.plan(bracket, bricks=1, resolution=48)
         bad = dataclasses.replace(plan, bricks=plan.bricks + (1 << 20,))

@@ -213,6 +213,9 @@ struct BrickShare {
   std::size_t triangles = 0;
   double bytes = 0;
 };
+/// The grid every step of the run samples (the top-down build's, 2^finest finer than
+/// the cell); its octree's depth is octree_depth(frame).
+Frame brick_frame(const BrickInput& input, const MeshOptions& options);
 /// Each brick's share, in one pass over the input.
 std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions& options, int level,
                                      const std::vector<std::uint64_t>& codes);
