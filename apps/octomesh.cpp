@@ -739,10 +739,10 @@ int run_brick(const BrickArgs& b) {
                 std::string(missing ? "is missing" : "is not of this plan (another plan's, or damaged)") +
                     ": make the plan again",
                 prepared_path.string());
-  octomesh::BrickInput prepared =
-      naming_the_input(prepared_path.string(), [&] { return octomesh::read_brick_input(file, *length); });
-  file.close();
   const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
+  octomesh::BrickInput prepared = naming_the_input(
+      prepared_path.string(), [&] { return octomesh::read_brick_share(file, *length, a.options, p.level, code); });
+  file.close();
   std::string part = naming_the_input(
       prepared_path.string(), [&] { return octomesh::mesh_brick(std::move(prepared), a.options, p.level, code, hooks); });
   throw_if_interrupted();

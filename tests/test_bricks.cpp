@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <sstream>
 
 #include "octomesh/error.h"
 #include "octomesh/mesher.h"
@@ -140,6 +141,12 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
     // The plan's count is the brick's; its bytes hold at least the input it reads and
     // the share's arrays.
     EXPECT_EQ(planned[i].triangles, share.triangle_count()) << c;
+    // Kept as the file is read: the same share.
+    std::istringstream file(brick_input_bytes(prepared));
+    const BrickInput read = read_brick_share(file, file.str().size(), o, level, c);
+    EXPECT_EQ(read.solid.tri, share.tri) << c;
+    EXPECT_EQ(read.solid.xyz, share.xyz) << c;
+    EXPECT_EQ(read.bounds.hi, prepared.bounds.hi);
     EXPECT_GT(planned[i].bytes, 12.0 * all + 24.0 * share.triangle_count()) << c;
     ASSERT_GT(share.triangle_count(), 0u);
     EXPECT_LT(share.triangle_count(), all) << c;

@@ -1160,7 +1160,13 @@ std::string brick_input_bytes(const BrickInput& input) {
   return out;
 }
 
-BrickInput read_brick_input(std::istream& in, std::uint64_t length) {
+namespace {
+
+/// Reads a brick input from `in` (the next `length` bytes); with `keep`, called with the
+/// input's bounds and open flag once they are read, only the triangles it keeps (in their
+/// order) and the vertices they use: the rest is read past in blocks, never held.
+BrickInput read_brick_input(std::istream& in, std::uint64_t length,
+                            const std::function<std::function<bool(const TriangleMesh&, std::size_t)>(const BrickInput&)>& keep) {
   auto bad = [](const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); };
   std::uint64_t left = length;
   auto take = [&](void* to, std::uint64_t n) {
@@ -1175,17 +1181,50 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length) {
   BrickInput b;
   take(b.bounds.lo.data(), 3 * sizeof(double));
   take(b.bounds.hi.data(), 3 * sizeof(double));
-  if (head[1] > left / (3 * sizeof(double)) || head[2] > left / (3 * sizeof(std::uint32_t))) throw bad("it ends early");
+  const std::uint64_t nv = head[1], nt = head[2];
+  if (nv > left / (3 * sizeof(double)) || nt > left / (3 * sizeof(std::uint32_t)) ||
+      left != 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt)
+    throw bad(left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt ? "it ends early" : "bytes beyond its end");
   b.open = head[0] != 0;
-  b.solid.xyz.resize(3 * head[1]);
-  b.solid.tri.resize(3 * head[2]);
+  b.solid.xyz.resize(3 * nv);
   take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
-  take(b.solid.tri.data(), b.solid.tri.size() * sizeof(std::uint32_t));
-  if (left != 0) throw bad("bytes beyond its end");
-  for (const std::uint32_t v : b.solid.tri)
-    if (v >= head[1]) throw bad("a triangle names a vertex it does not have");
+  const auto kept = keep ? keep(b) : nullptr;
+  // The triangles, a block at a time: each checked, and kept or passed over.
+  TriangleMesh block;
+  block.xyz.swap(b.solid.xyz);
+  constexpr std::uint64_t per_block = 1 << 18;
+  std::vector<std::uint32_t> out;
+  if (!kept) out.reserve(3 * nt);
+  for (std::uint64_t t0 = 0; t0 < nt; t0 += per_block) {
+    const std::uint64_t n = std::min(per_block, nt - t0);
+    block.tri.resize(3 * n);
+    take(block.tri.data(), block.tri.size() * sizeof(std::uint32_t));
+    for (const std::uint32_t v : block.tri)
+      if (v >= nv) throw bad("a triangle names a vertex it does not have");
+    for (std::size_t t = 0; t < n; ++t)
+      if (!kept || kept(block, t)) out.insert(out.end(), block.tri.begin() + 3 * t, block.tri.begin() + 3 * t + 3);
+  }
+  b.solid.xyz.swap(block.xyz);
+  b.solid.tri = std::move(out);
+  if (kept) {
+    // Only the vertices the kept triangles use, in their order.
+    std::vector<std::uint32_t> index(nv, UINT32_MAX);
+    std::vector<double> xyz;
+    for (std::uint32_t& v : b.solid.tri) {
+      if (index[v] == UINT32_MAX) {
+        index[v] = static_cast<std::uint32_t>(xyz.size() / 3);
+        xyz.insert(xyz.end(), b.solid.xyz.begin() + 3 * v, b.solid.xyz.begin() + 3 * v + 3);
+      }
+      v = index[v];
+    }
+    b.solid.xyz = std::move(xyz);
+  }
   return b;
 }
+
+}  // namespace
+
+BrickInput read_brick_input(std::istream& in, std::uint64_t length) { return read_brick_input(in, length, nullptr); }
 
 BrickInput read_brick_input(std::string_view bytes) {
   // A stream over the bytes, without a copy.
@@ -1295,13 +1334,23 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
           for (std::size_t i = 0; i < a.size(); ++i) a[i] += b[i];
           return a;
         });
-  // The prepared input as read, then the share (its triangles and about as many
-  // vertices), its BVH and lists, and the frame's planes.
-  const double read = 64.0 + 24.0 * static_cast<double>(input.solid.vertex_count()) + 12.0 * static_cast<double>(nt);
+  // The prepared input's vertices as read (its triangles pass a block at a time), then
+  // the share (its triangles and about as many vertices), its BVH and lists, and the
+  // frame's planes.
+  const double read = 24.0 * static_cast<double>(input.solid.vertex_count()) + 12.0 * (1 << 18);
   std::vector<BrickShare> shares;
   for (const std::size_t c : count)
     shares.push_back({c, read + (24 + share_bytes_per_triangle) * static_cast<double>(c) + frame_bytes(frame)});
   return shares;
+}
+
+BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
+                            std::uint64_t code) {
+  return read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const TriangleMesh&, std::size_t)> {
+    const Box box = brick_box(brick_frame(b, options), level, code);
+    if (b.open || level == 0) return nullptr;
+    return [box](const TriangleMesh& m, std::size_t t) { return in_slabs(m, t, box); };
+  });
 }
 
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,

@@ -194,6 +194,10 @@ struct BrickInput {
 std::string brick_input_bytes(const BrickInput& input);
 BrickInput read_brick_input(std::string_view bytes);
 BrickInput read_brick_input(std::istream& in, std::uint64_t length);
+/// The same, keeping only a brick's share (brick_share) as it reads: the input's
+/// vertices and the share are all it holds.
+BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
+                            std::uint64_t code);
 
 /// The bricks of a run (octree codes at `level`, in code order), and with `prepared` the
 /// input every brick takes its share of. Throws Error: invalid_options for a level out of
