@@ -168,6 +168,51 @@ TEST(SignMethods, AgreeOnClosedInput) {
   }
 }
 
+// Two unit squares stacked a tenth apart, both facing +z, beside a closed box: below the
+// squares the winding number is nearly twice a half (0.7 a cell below, at the grid's
+// bottom plane), so the winding number's solid there reaches beyond the grid. The grid's
+// outermost vertices are outside whatever the winding number says: the surface stays
+// within the grid and closes there. (They were inside: Marching Cubes read sign edges
+// that were not listed, and crashed or came out open, and so did DC, on CGAL's boeing.)
+TEST(SignMethods, TheGridsOutermostVerticesAreOutside) {
+  TriangleMesh m = test::make_box({1.5, 0, 0}, {2, 0.5, 0.5});
+  for (const double z : {0.0, 0.1}) {
+    const auto v = static_cast<std::uint32_t>(m.vertex_count());
+    m.xyz.insert(m.xyz.end(), {0, 0, z, 1, 0, z, 1, 1, z, 0, 1, z});
+    m.tri.insert(m.tri.end(), {v, v + 1, v + 2, v, v + 2, v + 3});
+  }
+  SamplingOptions so;
+  so.sign = SignMethod::winding;
+  const test::Sampled s = test::sample(m, FrameOptions{16, 0, 1}, so);
+  const Frame& f = s.frame;
+  const std::uint32_t nx = f.plane_count(0), ny = f.plane_count(1), nz = f.plane_count(2);
+  const WindingNumber w(m, f.centre());
+  const auto near = [&](int a, double x) {
+    return static_cast<std::uint32_t>(std::lround((x - f.plane(a, 0)) / f.min_spacing()));
+  };
+  EXPECT_GE(w(f.vertex(near(0, 0.5), near(1, 0.5), 0) - f.centre()), 0.5) << "the case the test is for";
+  std::size_t outer = 0, inside = 0;
+  for (std::uint32_t k = 0; k < nz; ++k)
+    for (std::uint32_t j = 0; j < ny; ++j)
+      for (std::uint32_t i = 0; i < nx; ++i) {
+        const bool on = i == 0 || j == 0 || k == 0 || i + 1 == nx || j + 1 == ny || k + 1 == nz;
+        if (!on) {
+          inside += s.grid.inside(i, j, k);
+          continue;
+        }
+        ++outer;
+        EXPECT_FALSE(s.grid.inside(i, j, k)) << i << " " << j << " " << k;
+      }
+  EXPECT_GT(outer, 0u);
+  EXPECT_GT(inside, 0u) << "the box is meshed";
+  for (const TriangleMesh& out : {marching_cubes(s.grid), dual_contour(s.grid)}) {
+    ASSERT_GT(out.triangle_count(), 0u);
+    for (const std::uint32_t v : out.tri) ASSERT_LT(v, out.vertex_count());
+    const MeshCheck c = check_mesh(out);
+    EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";
+  }
+}
+
 TEST(DirtyInput, OpenBoxIsClosedOverItsHole) {
   const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
   const Meshed closed = mesh_as_the_cli(box, 32);

@@ -2,6 +2,7 @@
 
 #include "grid_cells.h"
 #include "octomesh/contour.h"
+#include "octomesh/error.h"
 
 namespace octomesh {
 
@@ -45,6 +46,9 @@ TriangleMesh marching_cubes(const HermiteGrid& grid, ContourStats* stats) {
     const auto& v = by_axis[a];
     const std::uint64_t key = detail::cell_key(p[0], p[1], p[2]);
     auto it = std::lower_bound(v.begin(), v.end(), std::make_pair(key, std::uint32_t(0)));
+    // The cell's case comes from the same signs as the edges: every sign edge it names is
+    // listed (else the signs and their edges disagree: never read past the list).
+    if (it == v.end() || it->first != key) throw Error(ErrorKind::internal, "marching cubes: a cell's sign edge is not listed");
     return it->second;
   };
   auto case_of = [&](std::uint64_t key) {

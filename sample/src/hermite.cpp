@@ -523,8 +523,24 @@ void HermiteGrid::build_sign_field(const WindingNumber* winding, SignMethod meth
     const std::size_t end = std::min(nlines, (b + 1) * lines_per_block);
     for (std::size_t id = b * lines_per_block; id < end; ++id) {
       runs.clear();
-      ++decided[b][runs_of_line(static_cast<std::uint32_t>(id % L.nu), static_cast<std::uint32_t>(id / L.nu),
-                                winding, method, holes_of(static_cast<std::uint32_t>(id)), runs, evaluations[b])];
+      const auto j = static_cast<std::uint32_t>(id % L.nu), k = static_cast<std::uint32_t>(id / L.nu);
+      const int by = runs_of_line(j, k, winding, method, holes_of(static_cast<std::uint32_t>(id)), runs, evaluations[b]);
+      ++decided[b][by];
+      if (by != 0) {
+        // The grid's outermost vertices lie a cell or more beyond the input's bounds, so
+        // outside; the winding number of an open sheet passes 1/2 out there too (a point
+        // a cell below a large open sheet sees about half of it), and a vote can err.
+        // Inside there, the surface would leave the grid: no cells beyond it hold its
+        // faces (CGAL's boeing came out open, and MC read edges that are not there).
+        if (j == 0 || k == 0 || j + 1 >= L.nu || k + 1 >= L.nv) runs.clear();
+        std::size_t kept = 0;
+        const std::uint32_t n = frame_.plane_count(0);
+        for (std::size_t q = 0; q + 1 < runs.size(); q += 2) {
+          const std::uint32_t a = std::max(runs[q], 1u), e = std::min(runs[q + 1], n - 1);
+          if (a < e) runs[kept++] = a, runs[kept++] = e;
+        }
+        runs.resize(kept);
+      }
       counts[id] = static_cast<std::uint32_t>(runs.size());
       block_runs[b].insert(block_runs[b].end(), runs.begin(), runs.end());
     }
