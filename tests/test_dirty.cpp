@@ -213,6 +213,31 @@ TEST(SignMethods, TheGridsOutermostVerticesAreOutside) {
   }
 }
 
+// A box written with its own three vertices per triangle (as OFF, OBJ and PLY exports
+// often repeat them per face): welded by position it is one closed shell, meshed top-down
+// as the box with shared vertices is, to the byte. (Unwelded it was 12 open shells, left
+// to the winding number and the bottom-up build; CGAL's boeing, 122 shells so: 18 s, 34
+// intersecting pairs and 7 lost places at N = 256, now 0.3 s, none, genus 10 as welded.)
+TEST(DirtyInput, VerticesRepeatedPerTriangleAreOneSurface) {
+  const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
+  TriangleMesh loose;
+  for (const std::uint32_t v : box.tri) {
+    loose.xyz.insert(loose.xyz.end(), box.xyz.begin() + 3 * v, box.xyz.begin() + 3 * v + 3);
+    loose.tri.push_back(static_cast<std::uint32_t>(loose.tri.size()));
+  }
+  MeshOptions o;
+  o.frame.resolution = 32;
+  const MeshResult shared = mesh(box, o), split = mesh(loose, o);
+  EXPECT_EQ(split.stats["input"]["vertices_welded"].get<std::size_t>(), loose.vertex_count() - box.vertex_count());
+  EXPECT_EQ(split.stats["input"]["vertices"].get<std::size_t>(), box.vertex_count());
+  EXPECT_EQ(split.stats["input"]["orientation"]["shells"].get<std::size_t>(), 1u);
+  EXPECT_EQ(split.stats["input"]["orientation"]["open_edges"].get<std::size_t>(), 0u);
+  EXPECT_EQ(split.stats["octree"]["build"]["method"], "top-down");
+  EXPECT_EQ(split.mesh.xyz, shared.mesh.xyz);
+  EXPECT_EQ(split.mesh.tri, shared.mesh.tri);
+  EXPECT_TRUE(check_mesh(split.mesh).closed);
+}
+
 TEST(DirtyInput, OpenBoxIsClosedOverItsHole) {
   const TriangleMesh box = test::make_box({0.013, -0.21, 0.37}, {1.029, 0.61, 1.11});
   const Meshed closed = mesh_as_the_cli(box, 32);

@@ -326,6 +326,9 @@ Prepared prepare(TriangleMesh input, const MeshOptions& o) {
   const std::size_t read = input.triangle_count();
   p.mesh = std::move(input);
   p.cleaned.triangles_read = read;
+  // Vertices at one position are one vertex (OFF, OBJ and PLY exports often repeat them per
+  // face or per patch: CGAL's boeing is 122 open shells so, and one closed solid welded).
+  p.cleaned.vertices_welded = detail::weld_positions(p.mesh);
   detail::clean_triangles(p.mesh, p.cleaned, &p.kept);
   if (p.mesh.tri.empty())
     throw Error(ErrorKind::invalid_input, read == 0 ? std::string("the mesh holds no triangles")
@@ -919,6 +922,7 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
                              {"degenerate_dropped", prepared->cleaned.degenerate_dropped},
                              {"caps_resolved", prepared->cleaned.caps_resolved},
                              {"duplicates_dropped", prepared->cleaned.duplicates_dropped},
+                             {"vertices_welded", prepared->cleaned.vertices_welded},
                              {"orientation", orientation_json(prepared->orientation)}};
     if (prepared->orientation.open_edges > 0)
       result.stats["input"]["holes"] = options.fill_holes ? holes_json(prepared->holes) : Json{{"filled", 0}, {"fill_holes", false}};
