@@ -174,8 +174,8 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
   EXPECT_EQ(back.solid.xyz, prepared.solid.xyz);
   EXPECT_EQ(back.solid.tri, prepared.solid.tri);
   EXPECT_EQ(back.bounds.lo, prepared.bounds.lo);
-  for (const std::string& bad : {bytes.substr(0, bytes.size() - 4), std::string("octomesh-brick1\0 not an input", 31),
-                                 bytes + "x"}) {
+  constexpr char junk[] = "octomesh-brick1\0 not an input";  // another magic, an inner NUL
+  for (const std::string& bad : {bytes.substr(0, bytes.size() - 4), std::string(junk, sizeof junk - 1), bytes + "x"}) {
     try {
       read_brick_input(bad);
       ADD_FAILURE() << "accepted bytes that are not a brick input";
