@@ -649,7 +649,15 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
     std::fprintf(stderr, "octomesh: %s: runs in bricks take mesh input (STL, OBJ, PLY, OFF)\n", a.input.c_str());
     return usage;
   }
-  if (same_file(a.input, p.plan) || (!p.slurm.empty() && same_file(a.input, p.slurm))) {
+  // The steps write the plan's parts directory (the prepared input, the parts, the logs):
+  // the input must not be in it.
+  const std::string stem = std::filesystem::path(p.plan).filename().replace_extension("").string();
+  const std::string parts = stem + ".parts";
+  std::error_code in_parts;
+  const bool input_in_parts =
+      std::filesystem::equivalent(std::filesystem::path(a.input).parent_path().empty() ? "." : std::filesystem::path(a.input).parent_path(),
+                                  std::filesystem::path(p.plan).parent_path() / parts, in_parts);
+  if (same_file(a.input, p.plan) || (!p.slurm.empty() && same_file(a.input, p.slurm)) || input_in_parts) {
     std::fprintf(stderr, "octomesh: the plan would overwrite the input %s; refusing\n", a.input.c_str());
     return usage;
   }
@@ -664,8 +672,6 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
       naming_the_input(a.input, [&] { return octomesh::plan_bricks(in.mesh, a.options, p.level, hooks, &prepared); });
   in = {};
   printer.clear();
-  const std::string stem = std::filesystem::path(p.plan).filename().replace_extension("").string();
-  const std::string parts = stem + ".parts";
   Json plan = {{"octomesh_plan", 2},
                {"input", std::filesystem::absolute(a.input).lexically_normal().string()},
                {"input_hash", hex(input_hash)},

@@ -796,6 +796,12 @@ TEST(Cli, BricksStitchIntoTheBytesOfOneRunAndABrickIsRunAgainAlone) {
   r = octomesh_cli("brick " + q(d / "p2.json") + " --id 0");
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("not of this plan"), std::string::npos) << r.output;
+  // An input in the plan's parts directory (which the steps write) is refused, untouched.
+  std::filesystem::copy_file(model, d / "p2.parts" / "in.stl");
+  r = octomesh_cli("plan " + q(d / "p2.parts" / "in.stl") + " -o " + q(d / "p2.json") + " --bricks 1" + options);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("would overwrite the input"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(d / "p2.parts" / "in.stl"), slurp(model));
   // Runs that do not build top-down are refused by the plan.
   r = octomesh_cli("plan " + model + " -o " + q(d / "p3.json") + " --method dmc" + options);
   EXPECT_EQ(r.code, 1) << r.output;
