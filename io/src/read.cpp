@@ -137,27 +137,6 @@ std::size_t resolve_caps(TriangleMesh& mesh, std::vector<std::uint8_t>& fate, st
   return resolved;
 }
 
-std::size_t weld_positions(TriangleMesh& mesh) {
-  const std::size_t nv = mesh.vertex_count();
-  std::vector<std::uint32_t> order(nv);
-  std::iota(order.begin(), order.end(), 0u);
-  auto key = [&](std::uint32_t v) { return std::array{mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]}; };
-  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    const auto ka = key(a), kb = key(b);
-    return ka != kb ? ka < kb : a < b;
-  });
-  std::vector<std::uint32_t> first(nv);
-  std::size_t welded = 0;
-  for (std::size_t i = 0; i < nv; ++i) {
-    const bool same = i > 0 && key(order[i]) == key(order[i - 1]);
-    first[order[i]] = same ? first[order[i - 1]] : order[i];
-    welded += same;
-  }
-  if (welded > 0)
-    for (std::uint32_t& v : mesh.tri) v = first[v];
-  return welded;
-}
-
 void clean_triangles(TriangleMesh& mesh, ReadStats& stats, std::vector<std::uint32_t>* kept) {
   // Each triangle's sorted corners; the first of equal keys is kept (a sort of the keys
   // with their indices finds the others: 1.3M triangles in 0.15 s, against 0.7 s through

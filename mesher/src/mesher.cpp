@@ -328,7 +328,7 @@ Prepared prepare(TriangleMesh input, const MeshOptions& o) {
   p.cleaned.triangles_read = read;
   // Vertices at one position are one vertex (OFF, OBJ and PLY exports often repeat them per
   // face or per patch: CGAL's boeing is 122 open shells so, and one closed solid welded).
-  p.cleaned.vertices_welded = detail::weld_positions(p.mesh);
+  p.cleaned.vertices_welded = weld_positions(p.mesh);
   detail::clean_triangles(p.mesh, p.cleaned, &p.kept);
   if (p.mesh.tri.empty())
     throw Error(ErrorKind::invalid_input, read == 0 ? std::string("the mesh holds no triangles")
@@ -1166,6 +1166,22 @@ std::string brick_input_bytes(const BrickInput& input) {
 
 namespace {
 
+/// The mesh of triangles `tri` (indices into `xyz`) with only the vertices they use, in
+/// the order of first use.
+TriangleMesh with_used_vertices(const std::vector<double>& xyz, std::vector<std::uint32_t> tri) {
+  TriangleMesh m;
+  std::vector<std::uint32_t> index(xyz.size() / 3, UINT32_MAX);
+  for (std::uint32_t& v : tri) {
+    if (index[v] == UINT32_MAX) {
+      index[v] = static_cast<std::uint32_t>(m.xyz.size() / 3);
+      m.xyz.insert(m.xyz.end(), xyz.begin() + 3 * v, xyz.begin() + 3 * v + 3);
+    }
+    v = index[v];
+  }
+  m.tri = std::move(tri);
+  return m;
+}
+
 /// Reads a brick input from `in` (the next `length` bytes); with `keep`, called with the
 /// input's bounds and open flag once they are read, only the triangles it keeps (in their
 /// order) and the vertices they use: the rest is read past in blocks, never held.
@@ -1208,20 +1224,11 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length,
     for (std::size_t t = 0; t < n; ++t)
       if (!kept || kept(block, t)) out.insert(out.end(), block.tri.begin() + 3 * t, block.tri.begin() + 3 * t + 3);
   }
-  b.solid.xyz.swap(block.xyz);
-  b.solid.tri = std::move(out);
   if (kept) {
-    // Only the vertices the kept triangles use, in their order.
-    std::vector<std::uint32_t> index(nv, UINT32_MAX);
-    std::vector<double> xyz;
-    for (std::uint32_t& v : b.solid.tri) {
-      if (index[v] == UINT32_MAX) {
-        index[v] = static_cast<std::uint32_t>(xyz.size() / 3);
-        xyz.insert(xyz.end(), b.solid.xyz.begin() + 3 * v, b.solid.xyz.begin() + 3 * v + 3);
-      }
-      v = index[v];
-    }
-    b.solid.xyz = std::move(xyz);
+    b.solid = with_used_vertices(block.xyz, std::move(out));
+  } else {
+    b.solid.xyz.swap(block.xyz);
+    b.solid.tri = std::move(out);
   }
   return b;
 }
@@ -1262,19 +1269,24 @@ Box brick_box(const Frame& frame, int level, std::uint64_t code) {
   return box;
 }
 
-/// Whether triangle t's bounds meet one of the three slabs through `box` (across axis a:
-/// the box's extent on the other two axes, all of axis a).
-bool in_slabs(const TriangleMesh& m, std::size_t t, const Box& box) {
-  Vec3 lo, hi;
+/// Triangle t's bounds.
+Box triangle_bounds(const TriangleMesh& m, std::size_t t) {
+  Box b;
   for (int a = 0; a < 3; ++a) {
-    lo[a] = hi[a] = m.xyz[3 * m.tri[3 * t] + a];
+    b.lo[a] = b.hi[a] = m.xyz[3 * m.tri[3 * t] + a];
     for (int c = 1; c < 3; ++c) {
       const double x = m.xyz[3 * m.tri[3 * t + c] + a];
-      lo[a] = std::min(lo[a], x), hi[a] = std::max(hi[a], x);
+      b.lo[a] = std::min(b.lo[a], x), b.hi[a] = std::max(b.hi[a], x);
     }
   }
+  return b;
+}
+
+/// Whether bounds `t` meet one of the three slabs through `box` (across axis a: the box's
+/// extent on the other two axes, all of axis a).
+bool in_slabs(const Box& t, const Box& box) {
   bool meets[3];
-  for (int a = 0; a < 3; ++a) meets[a] = lo[a] <= box.hi[a] && hi[a] >= box.lo[a];
+  for (int a = 0; a < 3; ++a) meets[a] = t.lo[a] <= box.hi[a] && t.hi[a] >= box.lo[a];
   return (meets[1] && meets[2]) || (meets[2] && meets[0]) || (meets[0] && meets[1]);
 }
 
@@ -1286,22 +1298,11 @@ TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, in
   if (input.open || level == 0) return m;
   const std::size_t nt = m.triangle_count();
   std::vector<std::uint8_t> keep(nt);
-  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { keep[t] = in_slabs(m, t, box); });
-  TriangleMesh share;
-  std::vector<std::uint32_t> index(m.vertex_count(), UINT32_MAX);
-  for (std::size_t t = 0; t < nt; ++t) {
-    if (!keep[t]) continue;
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t w = m.tri[3 * t + c];
-      std::uint32_t& v = index[w];
-      if (v == UINT32_MAX) {
-        v = static_cast<std::uint32_t>(share.vertex_count());
-        share.xyz.insert(share.xyz.end(), m.xyz.begin() + 3 * w, m.xyz.begin() + 3 * w + 3);
-      }
-      share.tri.push_back(v);
-    }
-  }
-  return share;
+  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { keep[t] = in_slabs(triangle_bounds(m, t), box); });
+  std::vector<std::uint32_t> tri;
+  for (std::size_t t = 0; t < nt; ++t)
+    if (keep[t]) tri.insert(tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
+  return with_used_vertices(m.xyz, std::move(tri));
 }
 
 namespace {
@@ -1330,8 +1331,10 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
     count = tbb::parallel_reduce(
         tbb::blocked_range<std::size_t>(0, nt), std::vector<std::size_t>(codes.size(), 0),
         [&](const tbb::blocked_range<std::size_t>& r, std::vector<std::size_t> c) {
-          for (std::size_t t = r.begin(); t < r.end(); ++t)
-            for (std::size_t b = 0; b < boxes.size(); ++b) c[b] += in_slabs(input.solid, t, boxes[b]);
+          for (std::size_t t = r.begin(); t < r.end(); ++t) {
+            const Box bounds = triangle_bounds(input.solid, t);
+            for (std::size_t b = 0; b < boxes.size(); ++b) c[b] += in_slabs(bounds, boxes[b]);
+          }
           return c;
         },
         [](std::vector<std::size_t> a, const std::vector<std::size_t>& b) {
@@ -1353,7 +1356,7 @@ BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOp
   return read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const TriangleMesh&, std::size_t)> {
     const Box box = brick_box(brick_frame(b, options), level, code);
     if (b.open || level == 0) return nullptr;
-    return [box](const TriangleMesh& m, std::size_t t) { return in_slabs(m, t, box); };
+    return [box](const TriangleMesh& m, std::size_t t) { return in_slabs(triangle_bounds(m, t), box); };
   });
 }
 

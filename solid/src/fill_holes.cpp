@@ -171,23 +171,14 @@ bool is_slit(const TriangleMesh& m, const Loop& loop) {
 /// The mesh with each vertex replaced by the first vertex at its exact position: a seam
 /// whose two sides hold their own copies of its vertices is closed, not a hole.
 TriangleMesh welded(const TriangleMesh& mesh) {
-  std::vector<std::uint32_t> order(mesh.vertex_count());
-  std::iota(order.begin(), order.end(), 0u);
-  auto key = [&](std::uint32_t v) { return std::array{mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]}; };
-  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    const auto ka = key(a), kb = key(b);
-    return ka != kb ? ka < kb : a < b;
-  });
-  std::vector<std::uint32_t> first(mesh.vertex_count());
-  for (std::size_t i = 0; i < order.size(); ++i)
-    first[order[i]] = i > 0 && key(order[i]) == key(order[i - 1]) ? first[order[i - 1]] : order[i];
-  TriangleMesh out;
-  out.xyz = mesh.xyz;
-  out.tri.reserve(mesh.tri.size());
-  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
-    const std::uint32_t a = first[mesh.tri[3 * t]], b = first[mesh.tri[3 * t + 1]], c = first[mesh.tri[3 * t + 2]];
-    if (a != b && b != c && c != a) out.tri.insert(out.tri.end(), {a, b, c});
+  TriangleMesh out = mesh;
+  weld_positions(out);
+  std::size_t kept = 0;  // without the triangles the weld made degenerate
+  for (std::size_t t = 0; t < out.triangle_count(); ++t) {
+    const std::uint32_t a = out.tri[3 * t], b = out.tri[3 * t + 1], c = out.tri[3 * t + 2];
+    if (a != b && b != c && c != a) out.tri[kept++] = a, out.tri[kept++] = b, out.tri[kept++] = c;
   }
+  out.tri.resize(kept);
   return out;
 }
 

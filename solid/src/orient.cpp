@@ -2,6 +2,7 @@
 // its faces, and the whole mesh facing outward.
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -10,6 +11,27 @@
 #include "octomesh/solid.h"
 
 namespace octomesh {
+
+std::size_t weld_positions(TriangleMesh& mesh) {
+  const std::size_t nv = mesh.vertex_count();
+  std::vector<std::uint32_t> order(nv);
+  std::iota(order.begin(), order.end(), 0u);
+  auto key = [&](std::uint32_t v) { return std::array{mesh.xyz[3 * v], mesh.xyz[3 * v + 1], mesh.xyz[3 * v + 2]}; };
+  tbb::parallel_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const auto ka = key(a), kb = key(b);
+    return ka != kb ? ka < kb : a < b;
+  });
+  std::vector<std::uint32_t> first(nv);
+  std::size_t welded = 0;
+  for (std::size_t i = 0; i < nv; ++i) {
+    const bool same = i > 0 && key(order[i]) == key(order[i - 1]);
+    first[order[i]] = same ? first[order[i - 1]] : order[i];
+    welded += same;
+  }
+  if (welded > 0)
+    for (std::uint32_t& v : mesh.tri) v = first[v];
+  return welded;
+}
 
 double signed_volume(const TriangleMesh& m) {
   // Sum of signed tetrahedra against the first vertex keeps the terms small.

@@ -93,11 +93,6 @@ void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, con
 void write_file(const std::filesystem::path& path, std::string_view contents);
 
 namespace detail {
-/// Each triangle corner replaced by the first vertex at its exact position (as downstream
-/// tools weld, and as the checks read a mesh): a seam whose two sides hold their own
-/// copies of its vertices is one surface, not two open ones. The copies are left unused
-/// (clean_triangles drops them); returns how many vertices were merged.
-std::size_t weld_positions(TriangleMesh& mesh);
 /// Removes degenerate and duplicate triangles and unused vertices, counting them; a cap
 /// (three distinct corners on a line) in a closed surface goes with its neighbour across
 /// the long edge split at the middle corner (ReadStats::caps_resolved), so no slit is left.

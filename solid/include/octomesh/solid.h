@@ -13,6 +13,12 @@
 
 namespace octomesh {
 
+/// Each triangle corner replaced by the first vertex at its exact position (as downstream
+/// tools weld, and as the checks read a mesh): a seam whose two sides hold their own
+/// copies of its vertices is one surface, not two open ones. The copies are left unused
+/// (detail::clean_triangles drops them); returns how many vertices were merged.
+std::size_t weld_positions(TriangleMesh& mesh);
+
 /// Total signed volume of the mesh (positive when it faces outward).
 double signed_volume(const TriangleMesh& mesh);
 /// Reverses every triangle when the signed volume is negative (an input that faces
