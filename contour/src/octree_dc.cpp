@@ -331,17 +331,58 @@ TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* st
   return quads_mesh(tree, tree_quads(tree, grid), grid.frame().min_spacing(), stats, tree_vertex);
 }
 
+/// The regions of the two passes (RoundsSeed): nodes at `level`; -1: none.
+class Regions {
+ public:
+  static constexpr std::uint64_t none = ~std::uint64_t(0);
+  Regions(const Octree& tree, int level) : tree_(tree), level_(level) {}
+  bool on() const { return level_ >= 0; }
+  /// The region a leaf lies in (none for a leaf above the regions' level).
+  std::uint64_t of(const Node& l) const {
+    return l.level >= level_ ? l.code >> (3 * (l.level - level_)) : none;
+  }
+  /// Whether a leaf's box touches its region's boundary (or it lies in none).
+  bool touches(const Node& l) const {
+    if (l.level < level_) return true;
+    const std::uint32_t region = 1u << (tree_.depth() - level_), s = tree_.size(l);
+    const std::array<std::uint32_t, 3> o = tree_.origin(l);
+    for (int a = 0; a < 3; ++a)
+      if (o[a] % region == 0 || (o[a] + s) % region == 0) return true;
+    return false;
+  }
+  /// The quads whose four leaves lie in one region.
+  Quads within(const Quads& quads) const {
+    std::vector<std::uint64_t> region(tree_.vertex_positions().size());
+    tbb::parallel_for(std::size_t(0), region.size(),
+                      [&](std::size_t id) { region[id] = of(tree_.leaf_of_vertex(static_cast<std::uint32_t>(id))); });
+    Quads out;
+    for (const auto& q : quads)
+      if (region[q[0]] != none && region[q[1]] == region[q[0]] && region[q[2]] == region[q[0]] && region[q[3]] == region[q[0]])
+        out.push_back(q);
+    return out;
+  }
+
+ private:
+  const Octree& tree_;
+  int level_;
+};
+
+/// The rounds (refined_dual_contour). With `regions` on and `seed_out`: the first pass
+/// of RoundsSeed, on the regions' own quads; with `seed_in`: the second, on all of them.
 template <class Grid>
 TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, const OctreeOptions& octree_options,
-                         const DcRefineOptions& options, ContourStats* stats, DcRefineStats* refine) {
+                         const DcRefineOptions& options, ContourStats* stats, DcRefineStats* refine,
+                         int region_level = -1, const RoundsSeed* seed_in = nullptr, RoundsSeed* seed_out = nullptr) {
   DcRefineStats rs;
   std::vector<std::uint32_t> ids;
+  const Regions regions(tree, region_level);
+  const bool own = seed_out != nullptr;  // the first pass: each region's own triangles
   // The rounds update the quads where leaves split (a full contouring per round took a
   // third of the rounds' time on the pinion at N = 1024); the last tree is contoured in
   // full, for the canonical order.
   Quads quads = tree_quads(tree, grid);
   const double spacing = grid.frame().min_spacing();
-  TriangleMesh mesh = quads_mesh(tree, quads, spacing, stats, &ids);
+  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids);
   bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
@@ -370,6 +411,10 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   // triangles that are still there need no new test.
   std::vector<std::pair<std::uint64_t, std::size_t>> previous;  // (hash, index) of the last mesh's triangles, sorted
   std::vector<std::pair<std::uint64_t, std::uint64_t>> previous_pairs;
+  if (seed_in) {
+    near = seed_in->near;
+    previous_pairs = seed_in->pairs;
+  }
   const bool check_error = options.max_error > 0, check_pairs = bool(options.intersections);
   for (int round = 0; (check_error || check_pairs) && round <= options.max_rounds; ++round) {
     if (options.tick) options.tick(round, options.max_rounds + 1);
@@ -452,10 +497,27 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
       tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
+        if (seed_in && round == 0) {
+          // The second pass's first check: the triangles the regions' rounds judged are
+          // those of one region away from its boundary (whatever they met, they met there).
+          const std::uint32_t* v = &mesh.tri[3 * t];
+          const std::uint64_t r = regions.of(leaf[v[0]]);
+          bool judged = r != Regions::none;
+          for (int c = 0; c < 3 && judged; ++c) judged = regions.of(leaf[v[c]]) == r && !regions.touches(leaf[v[c]]);
+          fresh[t] = !judged;
+          return;
+        }
         const auto it = std::lower_bound(previous.begin(), previous.end(), std::pair<std::uint64_t, std::size_t>(hashes[t], 0));
         fresh[t] = it == previous.end() || it->first != hashes[t];
       });
       std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
+      if (own) {
+        // A region's rounds see the pairs within it only.
+        std::size_t kept = 0;
+        for (const auto& [f, g] : pairs)
+          if (regions.of(leaf[mesh.tri[3 * f]]) == regions.of(leaf[mesh.tri[3 * g]])) pairs[kept++] = {f, g};
+        pairs.resize(kept);
+      }
       std::vector<std::pair<std::uint64_t, std::size_t>> by_hash(nt);
       tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { by_hash[t] = {hashes[t], t}; });
       tbb::parallel_sort(by_hash.begin(), by_hash.end());
@@ -538,7 +600,14 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     // place, or a leaf whose vertex joins two sheets its corners did not tell apart), the
     // leaves there split.
     {
-      const std::vector<std::uint32_t> bad = nonmanifold_vertices(mesh);
+      std::vector<std::uint32_t> bad = nonmanifold_vertices(mesh);
+      if (own) {
+        // A region's own triangles end at its boundary: what is there the second pass sees.
+        std::size_t kept = 0;
+        for (const std::uint32_t v : bad)
+          if (!regions.touches(leaf[v])) bad[kept++] = v;
+        bad.resize(kept);
+      }
       rs.nonmanifold_vertices = bad.size();
       for (const std::uint32_t v : bad)
         if (top_down && leaf[v].level >= cell_level &&
@@ -587,6 +656,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       split = tree.split_leaves(grid, octree_options, keys, levels);
       if (split) {
         quads = updated_quads(tree, grid, before, before_first, std::move(quads), keys);
+        // (The first pass checks its full updates as the rounds do: its own quads are a
+        // filter of them.)
         updated = true;
         if (options.check_updates) {
           Quads full = tree_quads(tree, grid), mine = quads;
@@ -602,7 +673,13 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     if (split == 0 && to_move.empty() && to_centre.empty()) break;
     rs.split_leaves += split;
     ++rs.rounds;
-    mesh = quads_mesh(tree, quads, spacing, stats, &ids);
+    mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids);
+  }
+  if (own) {
+    seed_out->near = std::move(near);
+    seed_out->pairs = std::move(previous_pairs);
+    seed_out->stats = rs;
+    return {};
   }
   if (updated) mesh = contour_tree(tree, grid, stats, &ids);
   if (refine) *refine = rs;
@@ -631,6 +708,34 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
                                   const OctreeOptions& octree_options, const DcRefineOptions& options,
                                   ContourStats* stats, DcRefineStats* refine) {
   return refine_tree(tree, grid, scene, octree_options, options, stats, refine);
+}
+
+void RoundsSeed::add(const RoundsSeed& other) {
+  const std::size_t n = near.size();
+  near.insert(near.end(), other.near.begin(), other.near.end());
+  std::inplace_merge(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n), near.end());
+  pairs.insert(pairs.end(), other.pairs.begin(), other.pairs.end());
+  // One pass over all regions: its rounds are the most any region took.
+  stats.rounds = std::max(stats.rounds, other.stats.rounds);
+  stats.split_leaves += other.stats.split_leaves;
+  stats.checked_triangles += other.stats.checked_triangles;
+  stats.far_triangles += other.stats.far_triangles;
+  stats.intersecting_pairs += other.stats.intersecting_pairs;
+  stats.first_pairs += other.stats.first_pairs;
+  stats.moved_vertices += other.stats.moved_vertices;
+  stats.nonmanifold_vertices += other.stats.nonmanifold_vertices;
+}
+
+void region_rounds(Octree& tree, const LazyHermite& grid, const Scene& scene, const OctreeOptions& octree_options,
+                   const DcRefineOptions& options, int region_level, RoundsSeed& seed) {
+  seed = {};
+  refine_tree(tree, grid, scene, octree_options, options, nullptr, nullptr, region_level, nullptr, &seed);
+}
+
+TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
+                                  ContourStats* stats, DcRefineStats* refine, const RoundsSeed& seed, int region_level) {
+  return refine_tree(tree, grid, scene, octree_options, options, stats, refine, region_level, &seed, nullptr);
 }
 
 }  // namespace octomesh

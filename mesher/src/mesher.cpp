@@ -729,6 +729,74 @@ TopDownFrame top_down_frame(const Bounds& bounds, const MeshOptions& o) {
 
 /// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
 /// are cast. `solid` is what is sampled (a brick's share of it), `bounds` the whole's.
+template <class T>
+void append_bytes(std::string& out, const T* data, std::size_t count) {
+  static_assert(std::is_trivially_copyable_v<T>);
+  if (count > 0) out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
+}
+
+/// A brick's part: its octree's bytes (octree_brick_bytes), then what its regions' rounds
+/// left (RoundsSeed), then that section's length.
+std::string with_rounds(std::string part, const RoundsSeed& seed) {
+  const std::size_t start = part.size();
+  const std::uint64_t head[2] = {seed.near.size(), seed.pairs.size()};
+  append_bytes(part, head, 2);
+  append_bytes(part, seed.near.data(), seed.near.size());
+  for (const auto& [a, b] : seed.pairs) {
+    const std::uint64_t pair[2] = {a, b};
+    append_bytes(part, pair, 2);
+  }
+  const DcRefineStats& r = seed.stats;
+  const std::uint64_t stats[8] = {static_cast<std::uint64_t>(r.rounds), r.split_leaves, r.checked_triangles, r.far_triangles,
+                                  r.intersecting_pairs, r.first_pairs, r.moved_vertices, r.nonmanifold_vertices};
+  append_bytes(part, stats, 8);
+  const std::uint64_t length = part.size() - start;
+  append_bytes(part, &length, 1);
+  return part;
+}
+
+/// The octree's bytes of a part (for join_octree_bricks), its rounds' seed into `seed`;
+/// throws std::invalid_argument on a part that is not one.
+std::string without_rounds(std::string part, RoundsSeed& seed) {
+  const std::uint64_t code = octree_part_code(part);
+  const std::string bad = "the part of brick " + std::to_string(code) + " ends early (truncated or not a part)";
+  std::uint64_t length = 0;
+  if (part.size() < sizeof length) throw std::invalid_argument(bad);
+  std::memcpy(&length, part.data() + part.size() - sizeof length, sizeof length);
+  if (length < 80 || length > part.size() - sizeof length) throw std::invalid_argument(bad);
+  std::size_t at = part.size() - sizeof length - length;
+  auto take = [&](void* to, std::uint64_t n) {
+    std::memcpy(to, part.data() + at, n);
+    at += n;
+  };
+  std::uint64_t head[2];
+  take(head, sizeof head);
+  if (head[0] > length / 8 || head[1] > length / 16 || length != 16 + 8 * head[0] + 16 * head[1] + 64)
+    throw std::invalid_argument(bad);
+  seed.near.resize(head[0]);
+  take(seed.near.data(), 8 * head[0]);
+  seed.pairs.resize(head[1]);
+  for (auto& [a, b] : seed.pairs) {
+    take(&a, 8);
+    take(&b, 8);
+  }
+  if (!std::is_sorted(seed.near.begin(), seed.near.end()))
+    throw std::invalid_argument("the part of brick " + std::to_string(code) + " is malformed");
+  std::uint64_t stats[8];
+  take(stats, sizeof stats);
+  DcRefineStats& r = seed.stats;
+  r.rounds = static_cast<int>(stats[0]);
+  r.split_leaves = stats[1];
+  r.checked_triangles = stats[2];
+  r.far_triangles = stats[3];
+  r.intersecting_pairs = stats[4];
+  r.first_pairs = stats[5];
+  r.moved_vertices = stats[6];
+  r.nonmanifold_vertices = stats[7];
+  part.resize(part.size() - sizeof length - length);
+  return part;
+}
+
 void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, const MeshOptions& o, Run& run,
                    MeshResult& result, detail::BrickStep* step = nullptr) {
   const bool dmc = o.method == Method::dmc;
@@ -756,6 +824,13 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   oo.memory_check = [limit](double bytes) { detail::check_memory(limit, bytes, "the octree's next level and its lines"); };
   DmcStats ds;
   const DmcOptions dmc_opt = dmc_options(o, run);
+  DcRefineOptions refine = refine_options(o, run);
+  if (refine.max_error > 0) refine.max_error = tolerance / h;
+  if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
+  // The rounds in two passes (RoundsSeed): each region's own, then the rest; a brick runs
+  // the first on its regions, the stitch the second.
+  const int regions = octree_brick_levels(frame, oo);
+  RoundsSeed seed;
   Octree tree;
   if (step) {
     if (dmc) throw Error(ErrorKind::invalid_options, "runs in bricks mesh with dc (the default method), not dmc");
@@ -765,11 +840,23 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           step->bricks = octree_bricks(grid, oo, step->level);
           if (step->bricks.empty()) throw Error(ErrorKind::invalid_input, no_solid);
           return;
-        case detail::BrickStep::Step::brick: step->part = build_octree_brick(grid, oo, step->level, step->code); return;
-        case detail::BrickStep::Step::stitch:
-          tree = join_octree_bricks(grid, oo, step->level, step->parts);
+        case detail::BrickStep::Step::brick:
+          tree = build_octree_brick_tree(grid, oo, step->level, step->code);
+          run.stage("contour");
+          region_rounds(tree, grid, scene, oo, refine, regions, seed);
+          step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code), seed);
+          return;
+        case detail::BrickStep::Step::stitch: {
+          std::vector<std::string> parts;
+          for (std::string& part : step->parts) {
+            RoundsSeed s;
+            parts.push_back(without_rounds(std::move(part), s));
+            seed.add(s);
+          }
           std::vector<std::string>().swap(step->parts);
+          tree = join_octree_bricks(grid, oo, step->level, parts);
           break;
+        }
       }
     } catch (const std::invalid_argument& e) {
       throw Error(step->step == detail::BrickStep::Step::stitch ? ErrorKind::invalid_input : ErrorKind::invalid_options,
@@ -823,11 +910,17 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     return;
   }
   DcRefineStats rs;
-  DcRefineOptions refine = refine_options(o, run);
-  if (refine.max_error > 0) refine.max_error = tolerance / h;
-  if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
-  TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
+  if (!step) region_rounds(tree, grid, scene, oo, refine, regions, seed);
+  TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs, seed, regions);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+  {
+    const DcRefineStats& first = seed.stats;
+    rs.rounds += first.rounds;
+    rs.split_leaves += first.split_leaves;
+    rs.checked_triangles += first.checked_triangles;
+    rs.first_pairs += first.first_pairs;
+    rs.moved_vertices += first.moved_vertices;
+  }
   const std::optional<std::size_t> nonmanifold = clean_after_rounds(refine, rs);
   const Json repaired = refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs) : Json();
   tree.release_decisions();
@@ -1145,12 +1238,6 @@ namespace {
 
 constexpr char brick_input_magic[16] = "octomesh-input1";
 
-template <class T>
-void append_bytes(std::string& out, const T* data, std::size_t count) {
-  static_assert(std::is_trivially_copyable_v<T>);
-  if (count > 0) out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
-}
-
 }  // namespace
 
 std::string brick_input_bytes(const BrickInput& input) {
@@ -1251,20 +1338,27 @@ BrickInput read_brick_input(std::string_view bytes) {
 
 namespace {
 
-/// A brick's box grown by a cell of the grid on every side (the lines on its faces, and
-/// the perturbation of every line off its planes, stay well inside), in coordinates.
-Box brick_box(const Frame& frame, int level, std::uint64_t code) {
+/// A brick's box, in coordinates, grown on every side by what its steps look at beyond
+/// it: a cell of the grid (the lines on its faces, and the perturbation of every line off
+/// its planes, stay well inside), and for its regions' repair rounds (RoundsSeed) the
+/// input within the tolerance of its triangles (the error check) and within a leaf's
+/// diagonal of a leaf of two cells (where a vertex moves to the input's closest point):
+/// 4 cells and the tolerance.
+Box brick_box(const Frame& frame, const Bounds& bounds, const MeshOptions& o, int level, std::uint64_t code) {
   const int D = octree_depth(frame);
   if (level < 0 || level > std::min(D, 3) || code >> (3 * level) != 0)
     throw Error(ErrorKind::invalid_options, "brick " + std::to_string(code) + " is not a node of octree level " +
                                                  std::to_string(level));
+  const double h = target_spacing(bounds, o);
+  const double tolerance = o.tolerance_absolute > 0 ? o.tolerance_absolute : o.tolerance * h;
   const double s = std::ldexp(1.0, D - level), spacing = frame.min_spacing();
+  const double grow = std::max(spacing, 4 * h + tolerance);
   Box box;
   for (int a = 0; a < 3; ++a) {
     std::uint64_t p = 0;
     for (int b = 0; b < level; ++b) p |= ((code >> (3 * b + a)) & 1u) << b;
-    box.lo[a] = frame.plane(a, 0) + (static_cast<double>(p) * s - 1) * spacing;
-    box.hi[a] = frame.plane(a, 0) + (static_cast<double>(p + 1) * s + 1) * spacing;
+    box.lo[a] = frame.plane(a, 0) + static_cast<double>(p) * s * spacing - grow;
+    box.hi[a] = frame.plane(a, 0) + static_cast<double>(p + 1) * s * spacing + grow;
   }
   return box;
 }
@@ -1294,7 +1388,7 @@ bool in_slabs(const Box& t, const Box& box) {
 
 TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code) {
   const TriangleMesh& m = input.solid;
-  const Box box = brick_box(top_down_frame(input.bounds, options).frame, level, code);
+  const Box box = brick_box(top_down_frame(input.bounds, options).frame, input.bounds, options, level, code);
   if (input.open || level == 0) return m;
   const std::size_t nt = m.triangle_count();
   std::vector<std::uint8_t> keep(nt);
@@ -1324,7 +1418,7 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
                                      const std::vector<std::uint64_t>& codes) {
   const Frame frame = brick_frame(input, options);
   std::vector<Box> boxes;
-  for (const std::uint64_t c : codes) boxes.push_back(brick_box(frame, level, c));
+  for (const std::uint64_t c : codes) boxes.push_back(brick_box(frame, input.bounds, options, level, c));
   const std::size_t nt = input.solid.triangle_count();
   std::vector<std::size_t> count(codes.size(), nt);
   if (!input.open && level > 0)
@@ -1354,7 +1448,7 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
 BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
                             std::uint64_t code) {
   return read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const TriangleMesh&, std::size_t)> {
-    const Box box = brick_box(brick_frame(b, options), level, code);
+    const Box box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
     if (b.open || level == 0) return nullptr;
     return [box](const TriangleMesh& m, std::size_t t) { return in_slabs(triangle_bounds(m, t), box); };
   });

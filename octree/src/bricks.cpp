@@ -74,6 +74,8 @@ std::uint64_t brick_code(const std::string& part) {
 
 }  // namespace
 
+std::uint64_t octree_part_code(const std::string& part) { return brick_code(part); }
+
 int octree_brick_levels(const Frame& frame, const OctreeOptions& options) {
   return std::min(3, std::max(0, octree_depth(frame) - options.fine_levels));
 }
@@ -90,7 +92,7 @@ std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOp
   return codes;
 }
 
-std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code) {
+Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code) {
   check_level(grid.frame(), options, level);
   if (code >> (3 * level) != 0)  // level <= 3 (check_level)
     throw std::invalid_argument("brick " + std::to_string(code) + " is not a node of octree level " + std::to_string(level));
@@ -104,7 +106,15 @@ std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& opt
   }
   tree.grow(grid, options, level, {{code, 0}}, true);
   tree.finish(grid, options);
+  return tree;
+}
 
+std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code) {
+  return octree_brick_bytes(build_octree_brick_tree(grid, options, level, code), level, code);
+}
+
+std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code) {
+  const int D = tree.depth_;
   Writer w;
   w.out.append(magic, sizeof magic);
   w.put(static_cast<std::uint32_t>(D));

@@ -118,6 +118,31 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
                                   const OctreeOptions& octree_options, const DcRefineOptions& options = {},
                                   ContourStats* stats = nullptr, DcRefineStats* refine = nullptr);
 
+/// The rounds in two passes, so that a run in bricks does most of them in its bricks (the
+/// octree's regions, its nodes at `region_level`, lie whole in one brick):
+/// 1. region_rounds: the rounds on each region's own triangles (the quads whose four
+///    leaves lie in one region), each region's decisions from its triangles only (pairs
+///    within a region, manifold checks away from its boundary), all regions at once;
+///    what they leave (the triangles found near the input, the pairs left) in RoundsSeed;
+/// 2. refined_dual_contour with that seed: the rounds on the whole tree, where only the
+///    triangles a region's rounds did not judge are checked afresh: those of quads across
+///    regions and those whose leaves touch a region's boundary (a triangle lies in its
+///    leaves' boxes, so two regions' triangles can meet only there).
+/// Both passes make the same decisions for a region wherever it is meshed, so a brick
+/// runs pass 1 on its own regions and the stitch pass 2.
+struct RoundsSeed {
+  std::vector<std::uint64_t> near;                           ///< sorted: triangles within max_error, by corner hash
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> pairs; ///< pairs left, by corner hashes
+  DcRefineStats stats;                                       ///< the regions' rounds
+  /// Adds another part's (bricks hold disjoint regions).
+  void add(const RoundsSeed& other);
+};
+void region_rounds(Octree& tree, const LazyHermite& grid, const Scene& scene, const OctreeOptions& octree_options,
+                   const DcRefineOptions& options, int region_level, RoundsSeed& seed);
+TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const Scene& scene,
+                                  const OctreeOptions& octree_options, const DcRefineOptions& options,
+                                  ContourStats* stats, DcRefineStats* refine, const RoundsSeed& seed, int region_level);
+
 /// Vertices where the mesh, welded by position, is not a closed 2-manifold: ends of edges
 /// that do not have exactly two triangles, and vertices whose triangles form more than
 /// one fan (every vertex at such a place, whatever its index).
