@@ -42,6 +42,8 @@ void expect_same_mesh(const MeshResult& one, const MeshResult& stitched) {
   EXPECT_EQ(one.stats["octree"]["build"]["fine_budget_stopped_nodes"],
             stitched.stats["octree"]["build"]["fine_budget_stopped_nodes"]);
   EXPECT_EQ(one.stats["octree"]["refinement"]["rounds"], stitched.stats["octree"]["refinement"]["rounds"]);
+  // The regions' rounds (in the bricks) and the rest's (in the stitch) as in one process.
+  EXPECT_EQ(one.stats["octree"]["refinement"]["passes"], stitched.stats["octree"]["refinement"]["passes"]);
 }
 
 void expect_bricks_make_the_same_mesh(const TriangleMesh& m, int n, const char* what) {
@@ -123,6 +125,29 @@ TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
 // A brick keeps the triangles whose bounds meet the slabs through its box, and no other:
 // on the bracket at level 2 every share is smaller than the input, and holds every
 // triangle whose bounds meet its box grown by a cell.
+TEST(Bricks, TheRegionsRoundsRunInTheBricksAndTheStitchTestsOnlyWhatTheyDidNotJudge) {
+  // The bracket at 256: its first check finds intersecting pairs inside the regions.
+  const TriangleMesh bracket = test::model("bracket.stl");
+  MeshOptions o;
+  o.frame.resolution = 256;
+  const MeshResult one = mesh(bracket, o);
+  const Bricked b = in_bricks(bracket, o, 2);
+  expect_same_mesh(one, b.result);
+  const auto& passes = b.result.stats["octree"]["refinement"]["passes"];
+  EXPECT_EQ(passes["region_level"].get<int>(), 3);
+  const auto& regions = passes["regions"];
+  const auto& rest = passes["rest"];
+  EXPECT_GT(regions["first_intersecting_pairs"].get<std::size_t>(), 0u);
+  EXPECT_GT(regions["triangles"].get<std::size_t>(), 0u);
+  EXPECT_EQ(regions["fresh_triangles"], regions["triangles"]);  // every triangle new at its first check
+  // The stitch tests a small part of the mesh afresh: the triangles across regions and at
+  // their boundaries.
+  EXPECT_GT(rest["fresh_triangles"].get<std::size_t>(), 0u);
+  EXPECT_LT(4 * rest["fresh_triangles"].get<std::size_t>(), rest["triangles"].get<std::size_t>());
+  EXPECT_EQ(b.result.stats["octree"]["refinement"]["intersecting_pairs"].get<std::size_t>(), 0u);
+  EXPECT_EQ(b.result.stats["output"]["nonmanifold_vertices"].get<std::size_t>(), 0u);
+}
+
 TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
   const TriangleMesh bracket = test::model("bracket.stl");
   MeshOptions o;

@@ -281,7 +281,7 @@ Quads updated_quads(const Octree& tree, const Grid& grid, const std::vector<Node
 /// corners are one vertex), the vertices numbered in their order of first use.
 /// (h: the grid's spacing, for the quads' split.)
 TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, ContourStats* stats,
-                        std::vector<std::uint32_t>* tree_vertex) {
+                        std::vector<std::uint32_t>* tree_vertex, std::vector<std::uint32_t>* quad_of_triangle = nullptr) {
   const std::vector<Vec3>& pos = tree.vertex_positions();
   const std::vector<Vec3>& nrm = tree.vertex_normals();
   std::vector<std::uint32_t> tri(6 * quads.size());
@@ -306,8 +306,10 @@ TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, Contou
   TriangleMesh mesh;
   if (tree_vertex) tree_vertex->clear();
   std::vector<std::uint32_t> remap(pos.size(), Octree::empty);
+  if (quad_of_triangle) quad_of_triangle->clear();
   for (std::size_t i = 0; i < quads.size(); ++i)
     for (int k = 0; k < 3 * kind[i]; ++k) {
+      if (quad_of_triangle && k % 3 == 0) quad_of_triangle->push_back(static_cast<std::uint32_t>(i));
       std::uint32_t& r = remap[tri[6 * i + k]];
       if (r == Octree::empty) {
         r = static_cast<std::uint32_t>(mesh.xyz.size() / 3);
@@ -350,16 +352,38 @@ class Regions {
       if (o[a] % region == 0 || (o[a] + s) % region == 0) return true;
     return false;
   }
-  /// The quads whose four leaves lie in one region.
-  Quads within(const Quads& quads) const {
+  /// Per quad: whether its four leaves lie in one region.
+  std::vector<std::uint8_t> inside(const Quads& quads) const {
     std::vector<std::uint64_t> region(tree_.vertex_positions().size());
     tbb::parallel_for(std::size_t(0), region.size(),
                       [&](std::size_t id) { region[id] = of(tree_.leaf_of_vertex(static_cast<std::uint32_t>(id))); });
+    std::vector<std::uint8_t> in(quads.size());
+    tbb::parallel_for(std::size_t(0), quads.size(), [&](std::size_t i) {
+      const auto& q = quads[i];
+      in[i] = region[q[0]] != none && region[q[1]] == region[q[0]] && region[q[2]] == region[q[0]] &&
+              region[q[3]] == region[q[0]];
+    });
+    return in;
+  }
+  /// The quads whose four leaves lie in one region.
+  Quads within(const Quads& quads) const {
+    const std::vector<std::uint8_t> in = inside(quads);
     Quads out;
-    for (const auto& q : quads)
-      if (region[q[0]] != none && region[q[1]] == region[q[0]] && region[q[2]] == region[q[0]] && region[q[3]] == region[q[0]])
-        out.push_back(q);
+    for (std::size_t i = 0; i < quads.size(); ++i)
+      if (in[i]) out.push_back(quads[i]);
     return out;
+  }
+  /// Whether a point of a leaf (a vertex: in its leaf's box) lies on its region's boundary.
+  bool on_boundary(const Frame& frame, const Node& l, const Vec3& p) const {
+    if (l.level < level_) return true;
+    const std::uint32_t region = 1u << (tree_.depth() - level_);
+    std::array<std::uint32_t, 3> o = tree_.origin(l);
+    for (int a = 0; a < 3; ++a) o[a] -= o[a] % region;
+    const Box box = node_box(frame, o, region);
+    const double eps = 1e-6 * frame.min_spacing();
+    for (int a = 0; a < 3; ++a)
+      if (std::abs(p[a] - box.lo[a]) <= eps || std::abs(p[a] - box.hi[a]) <= eps) return true;
+    return false;
   }
 
  private:
@@ -382,7 +406,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   // full, for the canonical order.
   Quads quads = tree_quads(tree, grid);
   const double spacing = grid.frame().min_spacing();
-  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids);
+  std::vector<std::uint32_t> quad_of;  // the second pass's first mesh: each triangle's quad
+  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids, seed_in ? &quad_of : nullptr);
   bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
@@ -496,20 +521,27 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     if (check_pairs) {
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
+      std::vector<std::uint8_t> judged;
+      if (seed_in && round == 0) judged = regions.inside(quads);
       tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
         if (seed_in && round == 0) {
-          // The second pass's first check: the triangles the regions' rounds judged are
-          // those of one region away from its boundary (whatever they met, they met there).
+          // The second pass's first check: the regions' rounds judged the triangles of
+          // quads within one region. Such a triangle lies in its region's box (its
+          // vertices lie in their leaves' boxes), so it can meet another region's only
+          // where a vertex of it lies on its region's boundary: those are tested again.
           const std::uint32_t* v = &mesh.tri[3 * t];
-          const std::uint64_t r = regions.of(leaf[v[0]]);
-          bool judged = r != Regions::none;
-          for (int c = 0; c < 3 && judged; ++c) judged = regions.of(leaf[v[c]]) == r && !regions.touches(leaf[v[c]]);
-          fresh[t] = !judged;
+          bool kept = judged[quad_of[t]] != 0;
+          for (int c = 0; c < 3 && kept; ++c) kept = !regions.on_boundary(frame, leaf[v[c]], tree.vertex_positions()[ids[v[c]]]);
+          fresh[t] = !kept;
           return;
         }
         const auto it = std::lower_bound(previous.begin(), previous.end(), std::pair<std::uint64_t, std::size_t>(hashes[t], 0));
         fresh[t] = it == previous.end() || it->first != hashes[t];
       });
+      if (round == 0) {
+        rs.triangles = nt;
+        rs.fresh_triangles = static_cast<std::size_t>(std::count(fresh.begin(), fresh.end(), 1));
+      }
       std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
       if (own) {
         // A region's rounds see the pairs within it only.
@@ -724,6 +756,8 @@ void RoundsSeed::add(const RoundsSeed& other) {
   stats.first_pairs += other.stats.first_pairs;
   stats.moved_vertices += other.stats.moved_vertices;
   stats.nonmanifold_vertices += other.stats.nonmanifold_vertices;
+  stats.triangles += other.stats.triangles;
+  stats.fresh_triangles += other.stats.fresh_triangles;
 }
 
 void region_rounds(Octree& tree, const LazyHermite& grid, const Scene& scene, const OctreeOptions& octree_options,

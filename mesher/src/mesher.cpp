@@ -747,9 +747,10 @@ std::string with_rounds(std::string part, const RoundsSeed& seed) {
     append_bytes(part, pair, 2);
   }
   const DcRefineStats& r = seed.stats;
-  const std::uint64_t stats[8] = {static_cast<std::uint64_t>(r.rounds), r.split_leaves, r.checked_triangles, r.far_triangles,
-                                  r.intersecting_pairs, r.first_pairs, r.moved_vertices, r.nonmanifold_vertices};
-  append_bytes(part, stats, 8);
+  const std::uint64_t stats[10] = {static_cast<std::uint64_t>(r.rounds), r.split_leaves, r.checked_triangles,
+                                   r.far_triangles, r.intersecting_pairs, r.first_pairs, r.moved_vertices,
+                                   r.nonmanifold_vertices, r.triangles, r.fresh_triangles};
+  append_bytes(part, stats, 10);
   const std::uint64_t length = part.size() - start;
   append_bytes(part, &length, 1);
   return part;
@@ -763,7 +764,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   std::uint64_t length = 0;
   if (part.size() < sizeof length) throw std::invalid_argument(bad);
   std::memcpy(&length, part.data() + part.size() - sizeof length, sizeof length);
-  if (length < 80 || length > part.size() - sizeof length) throw std::invalid_argument(bad);
+  if (length < 96 || length > part.size() - sizeof length) throw std::invalid_argument(bad);
   std::size_t at = part.size() - sizeof length - length;
   auto take = [&](void* to, std::uint64_t n) {
     std::memcpy(to, part.data() + at, n);
@@ -771,7 +772,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   };
   std::uint64_t head[2];
   take(head, sizeof head);
-  if (head[0] > length / 8 || head[1] > length / 16 || length != 16 + 8 * head[0] + 16 * head[1] + 64)
+  if (head[0] > length / 8 || head[1] > length / 16 || length != 16 + 8 * head[0] + 16 * head[1] + 80)
     throw std::invalid_argument(bad);
   seed.near.resize(head[0]);
   take(seed.near.data(), 8 * head[0]);
@@ -782,7 +783,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   }
   if (!std::is_sorted(seed.near.begin(), seed.near.end()))
     throw std::invalid_argument("the part of brick " + std::to_string(code) + " is malformed");
-  std::uint64_t stats[8];
+  std::uint64_t stats[10];
   take(stats, sizeof stats);
   DcRefineStats& r = seed.stats;
   r.rounds = static_cast<int>(stats[0]);
@@ -793,6 +794,8 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   r.first_pairs = stats[5];
   r.moved_vertices = stats[6];
   r.nonmanifold_vertices = stats[7];
+  r.triangles = stats[8];
+  r.fresh_triangles = stats[9];
   part.resize(part.size() - sizeof length - length);
   return part;
 }
@@ -840,12 +843,14 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           step->bricks = octree_bricks(grid, oo, step->level);
           if (step->bricks.empty()) throw Error(ErrorKind::invalid_input, no_solid);
           return;
-        case detail::BrickStep::Step::brick:
+        case detail::BrickStep::Step::brick: {
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
+          const Octree::BuildStats built = tree.build_stats();
           run.stage("contour");
           region_rounds(tree, grid, scene, oo, refine, regions, seed);
-          step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code), seed);
+          step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code, &built), seed);
           return;
+        }
         case detail::BrickStep::Step::stitch: {
           std::vector<std::string> parts;
           for (std::string& part : step->parts) {
@@ -913,6 +918,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   if (!step) region_rounds(tree, grid, scene, oo, refine, regions, seed);
   TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs, seed, regions);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
+  const DcRefineStats rest = rs;
   {
     const DcRefineStats& first = seed.stats;
     rs.rounds += first.rounds;
@@ -938,6 +944,15 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
                                 {"moved_vertices", rs.moved_vertices},
                                 {"nonmanifold_vertices", rs.nonmanifold_vertices},
                                 {"repair", repaired}};
+  // The two passes (RoundsSeed): the regions' own triangles (in the bricks, when run in
+  // bricks), then the rest, where only what the first did not judge is tested afresh.
+  auto pass = [](const DcRefineStats& p) {
+    return Json{{"rounds", p.rounds},           {"triangles", p.triangles},
+                {"fresh_triangles", p.fresh_triangles}, {"first_intersecting_pairs", p.first_pairs},
+                {"split_leaves", p.split_leaves}, {"moved_vertices", p.moved_vertices},
+                {"checked_triangles", p.checked_triangles}};
+  };
+  octree_stats["refinement"]["passes"] = {{"region_level", regions}, {"regions", pass(seed.stats)}, {"rest", pass(rest)}};
   grid_stats();
   stats["octree"] = octree_stats;
   stats["output"] = output_json(o, true, out, cs, nonmanifold);

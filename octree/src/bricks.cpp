@@ -113,15 +113,15 @@ std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& opt
   return octree_brick_bytes(build_octree_brick_tree(grid, options, level, code), level, code);
 }
 
-std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code) {
+std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code, const Octree::BuildStats* built) {
   const int D = tree.depth_;
   Writer w;
   w.out.append(magic, sizeof magic);
   w.put(static_cast<std::uint32_t>(D));
   w.put(static_cast<std::uint32_t>(level));
   w.put(code);
-  const Octree::BuildStats& b = tree.build_stats_;
-  for (const std::size_t v : {b.target_nodes, b.fine_nodes, b.stopped_regions, b.stopped_nodes, b.blind_cells})
+  const Octree::BuildStats& b = built ? *built : tree.build_stats_;
+  for (const std::size_t v : {b.target_nodes, b.fine_nodes, b.stopped_regions, b.stopped_nodes, tree.build_stats_.blind_cells})
     w.put(static_cast<std::uint64_t>(v));
   w.put(static_cast<std::int32_t>(b.stopped_level));
   w.put(static_cast<std::uint64_t>(tree.regions_.size()));

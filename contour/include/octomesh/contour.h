@@ -101,6 +101,8 @@ struct DcRefineStats {
   std::size_t first_pairs = 0;        ///< ... at the first check
   std::size_t moved_vertices = 0;     ///< vertices moved inside their leaves, over all rounds
   std::size_t nonmanifold_vertices = 0;  ///< at the last check: vertices where the welded mesh is not a 2-manifold
+  std::size_t triangles = 0;          ///< of the mesh at the first check
+  std::size_t fresh_triangles = 0;    ///< of those, tested for pairs at the first check (the rest judged before)
 };
 /// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
 /// round, splits the coarse leaves at the vertices of every triangle that strays farther

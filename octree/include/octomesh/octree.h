@@ -158,7 +158,7 @@ class Octree {
   friend Octree build_octree(const LazyHermite&, const OctreeOptions&);
   friend std::vector<std::uint64_t> octree_bricks(const LazyHermite&, const OctreeOptions&, int);
   friend Octree build_octree_brick_tree(const LazyHermite&, const OctreeOptions&, int, std::uint64_t);
-  friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t);
+  friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t, const BuildStats*);
   friend Octree join_octree_bricks(const LazyHermite&, const OctreeOptions&, int, const std::vector<std::string>&);
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
   template <class Source>
@@ -249,12 +249,14 @@ std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOp
 std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code);
 /// The same in two steps: the brick's tree (its ancestors internal, nothing beside it),
 /// which may be refined further (split_leaves, moved vertices) before its bytes are
-/// taken; the bytes hold the tree as it is then.
+/// taken; the bytes hold the tree as it is then, and with `built` the build's counts as
+/// they were after the build (the blind cells as they are: the rounds' splits count too).
 /// octree_part_code: the brick code a part names; throws std::invalid_argument on bytes
 /// that do not begin as a part.
 std::uint64_t octree_part_code(const std::string& part);
 Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code);
-std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code);
+std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code,
+                               const Octree::BuildStats* built = nullptr);
 
 /// The tree build_octree(grid, options) makes, from the parts build_octree_brick made for
 /// every brick octree_bricks names (any order): the levels above the bricks are decided
