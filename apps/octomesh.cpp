@@ -1000,6 +1000,12 @@ void add_mesh_options(CLI::App* cmd, MeshArgs& m) {
   cmd->add_option("--fix-intersections", m.options.fix_intersections,
                    "dc: remove self-intersecting triangles (split the coarse leaves at them, move clamped vertices)")
       ->capture_default_str();
+  cmd->add_option("--rounds", m.options.rounds,
+                   "dc top-down: the repair rounds on the whole tree (global), or each octree region's first, then "
+                   "what crosses their boundaries (regions: runs in bricks do the first in the bricks)")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, octomesh::MeshOptions::Rounds>{
+                      {"global", octomesh::MeshOptions::Rounds::global}, {"regions", octomesh::MeshOptions::Rounds::regions}}))
+      ->default_str("global");
   cmd->add_option("--snap", m.options.dmc.snap, "dmc: a dual vertex this close to the input (in finest cells) is on it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.5));

@@ -43,16 +43,20 @@ void expect_same_mesh(const MeshResult& one, const MeshResult& stitched) {
             stitched.stats["octree"]["build"]["fine_budget_stopped_nodes"]);
   EXPECT_EQ(one.stats["octree"]["refinement"]["rounds"], stitched.stats["octree"]["refinement"]["rounds"]);
   // The regions' rounds (in the bricks) and the rest's (in the stitch) as in one process.
-  EXPECT_EQ(one.stats["octree"]["refinement"]["passes"], stitched.stats["octree"]["refinement"]["passes"]);
+  const auto passes = [](const MeshResult& r) { return r.stats["octree"]["refinement"].value("passes", nlohmann::json()); };
+  EXPECT_EQ(passes(one), passes(stitched));
 }
 
-void expect_bricks_make_the_same_mesh(const TriangleMesh& m, int n, const char* what) {
+void expect_bricks_make_the_same_mesh(const TriangleMesh& m, int n, const char* what,
+                                      MeshOptions::Rounds rounds = MeshOptions::Rounds::global) {
   MeshOptions o;
   o.frame.resolution = n;
+  o.rounds = rounds;
   const MeshResult one = mesh(m, o);
   std::size_t last = 0;
   for (const int level : {0, 1, 2}) {
-    SCOPED_TRACE(std::string(what) + ", bricks at level " + std::to_string(level));
+    SCOPED_TRACE(std::string(what) + ", bricks at level " + std::to_string(level) +
+                 (rounds == MeshOptions::Rounds::regions ? ", rounds per region" : ""));
     const Bricked b = in_bricks(m, o, level);
     EXPECT_GE(b.bricks, level == 0 ? 1u : last + 1) << "a finer level has more bricks";
     EXPECT_LE(b.bricks, std::size_t(1) << (3 * level));
@@ -65,6 +69,9 @@ TEST(Bricks, TheStitchedMeshIsTheMeshOfOneProcess) {
   expect_bricks_make_the_same_mesh(test::model("sphere.stl"), 32, "sphere");
   expect_bricks_make_the_same_mesh(test::model("bracket.stl"), 48, "bracket");
   expect_bricks_make_the_same_mesh(test::model("nested_spheres.stl"), 32, "nested spheres");
+  // The rounds in two passes: the regions' in the bricks, the rest in the stitch.
+  for (const char* name : {"sphere.stl", "bracket.stl", "nested_spheres.stl", "rocket.stl"})
+    expect_bricks_make_the_same_mesh(test::model(name), 64, name, MeshOptions::Rounds::regions);
 }
 
 TEST(Bricks, ThinWallsWhereTheFineBudgetStopsAreBuiltAsInOneProcess) {
@@ -103,14 +110,20 @@ TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
   ASSERT_GT(eighth, 0.05);
   ASSERT_LT(eighth, 0.3);
   m = test::joined(m, test::make_box({quarter, eighth, 0.4}, {0.62, 0.6, 0.6}));
+  for (const auto rounds : {MeshOptions::Rounds::global, MeshOptions::Rounds::regions}) {
+    MeshOptions o;
+    o.frame.resolution = n;
+    o.rounds = rounds;
+    const MeshResult one = mesh(m, o);
+    EXPECT_EQ(one.stats["grid"]["min_spacing"].get<double>(), frame.min_spacing()) << "the test's frame is the run's";
+    for (const int level : {1, 2, 3}) {
+      SCOPED_TRACE("faces on brick planes, level " + std::to_string(level) +
+                   (rounds == MeshOptions::Rounds::regions ? ", rounds per region" : ""));
+      expect_same_mesh(one, in_bricks(m, o, level).result);
+    }
+  }
   MeshOptions o;
   o.frame.resolution = n;
-  const MeshResult one = mesh(m, o);
-  EXPECT_EQ(one.stats["grid"]["min_spacing"].get<double>(), frame.min_spacing()) << "the test's frame is the run's";
-  for (const int level : {1, 2, 3}) {
-    SCOPED_TRACE("faces on brick planes, level " + std::to_string(level));
-    expect_same_mesh(one, in_bricks(m, o, level).result);
-  }
   // An open part: a box without its top, its hole filled from its own vertices.
   TriangleMesh open = test::make_box({0, 0, 0}, {1, 0.7, 0.4});
   open.tri.resize(open.tri.size() - 6);  // the last face's two triangles
@@ -120,6 +133,9 @@ TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
     SCOPED_TRACE("open box, level " + std::to_string(level));
     expect_same_mesh(open_one, in_bricks(open, o, level).result);
   }
+  MeshOptions regions = o;
+  regions.rounds = MeshOptions::Rounds::regions;
+  expect_same_mesh(mesh(open, regions), in_bricks(open, regions, 2).result);
 }
 
 // A brick keeps the triangles whose bounds meet the slabs through its box, and no other:
@@ -130,6 +146,7 @@ TEST(Bricks, TheRegionsRoundsRunInTheBricksAndTheStitchTestsOnlyWhatTheyDidNotJu
   const TriangleMesh bracket = test::model("bracket.stl");
   MeshOptions o;
   o.frame.resolution = 256;
+  o.rounds = MeshOptions::Rounds::regions;
   const MeshResult one = mesh(bracket, o);
   const Bricked b = in_bricks(bracket, o, 2);
   expect_same_mesh(one, b.result);

@@ -830,8 +830,10 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   DcRefineOptions refine = refine_options(o, run);
   if (refine.max_error > 0) refine.max_error = tolerance / h;
   if (winding) refine.on_closure = [winding](const Vec3& local) { return std::abs((*winding)(local) - 0.5) < 0.25; };
-  // The rounds in two passes (RoundsSeed): each region's own, then the rest; a brick runs
-  // the first on its regions, the stitch the second.
+  // With MeshOptions::Rounds::regions, the rounds in two passes (RoundsSeed): each
+  // region's own, then the rest; a brick runs the first on its regions, the stitch the
+  // second.
+  const bool two_passes = o.rounds == MeshOptions::Rounds::regions && !dmc;
   const int regions = octree_brick_levels(frame, oo);
   RoundsSeed seed;
   Octree tree;
@@ -847,7 +849,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
           const Octree::BuildStats built = tree.build_stats();
           run.stage("contour");
-          region_rounds(tree, grid, scene, oo, refine, regions, seed);
+          if (two_passes) region_rounds(tree, grid, scene, oo, refine, regions, seed);
           step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code, &built), seed);
           return;
         }
@@ -915,8 +917,9 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     return;
   }
   DcRefineStats rs;
-  if (!step) region_rounds(tree, grid, scene, oo, refine, regions, seed);
-  TriangleMesh out = refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs, seed, regions);
+  if (two_passes && !step) region_rounds(tree, grid, scene, oo, refine, regions, seed);
+  TriangleMesh out = two_passes ? refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs, seed, regions)
+                                : refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
   const DcRefineStats rest = rs;
   {
@@ -952,7 +955,8 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
                 {"split_leaves", p.split_leaves}, {"moved_vertices", p.moved_vertices},
                 {"checked_triangles", p.checked_triangles}};
   };
-  octree_stats["refinement"]["passes"] = {{"region_level", regions}, {"regions", pass(seed.stats)}, {"rest", pass(rest)}};
+  if (two_passes)
+    octree_stats["refinement"]["passes"] = {{"region_level", regions}, {"regions", pass(seed.stats)}, {"rest", pass(rest)}};
   grid_stats();
   stats["octree"] = octree_stats;
   stats["output"] = output_json(o, true, out, cs, nonmanifold);

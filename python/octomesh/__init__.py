@@ -41,7 +41,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
          memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
          finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, sources=False, offset=None,
-         offset_absolute=None, inward=False, progress=None):
+         offset_absolute=None, inward=False, rounds="global", progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -60,7 +60,9 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     tolerance_absolute in the model's units. offset: mesh the input's outer offset instead
     (every point within this many cells of its triangles; offset_absolute: in the model's
     units), for input that bounds no solid; with inward=True, a closed solid's inner offset
-    (its points farther than the distance from its surface). progress: a callable(stage, done,
+    (its points farther than the distance from its surface). rounds: "global" (the repair
+    rounds on the whole tree) or "regions" (each octree region's first, then what crosses
+    their boundaries; runs in bricks then do the first pass in the bricks). progress: a callable(stage, done,
     total) called from this thread; returning False cancels (octomesh.Cancelled). The other
     options are the command line's (``octomesh mesh --help``); memory_limit is in GB.
     """
@@ -71,7 +73,7 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
                    lost_distance=lost_distance, build=build, finest=finest, tolerance=tolerance,
                    tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, sources=sources, offset=offset,
-                   offset_absolute=offset_absolute, inward=inward)
+                   offset_absolute=offset_absolute, inward=inward, rounds=rounds)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None
     return _octomesh._mesh(vertices, faces, options, progress)

@@ -206,6 +206,11 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   get("eigen_threshold", o.octree.qef.eigen_threshold);
   get("max_error", o.refine.max_error);
   get("fix_intersections", o.fix_intersections);
+  std::string rounds = "global";
+  get("rounds", rounds);
+  if (rounds == "global") o.rounds = octomesh::MeshOptions::Rounds::global;
+  else if (rounds == "regions") o.rounds = octomesh::MeshOptions::Rounds::regions;
+  else throw py::value_error("rounds: 'global' or 'regions' (got '" + rounds + "')");
   get("fill_holes", o.fill_holes);
   get("near", o.dmc.near);
   get("snap", o.dmc.snap);

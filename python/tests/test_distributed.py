@@ -78,6 +78,15 @@ def test_bricks_on_a_local_cluster_of_two_processes():
                 assert 1 <= len(plan.bricks) <= 8 ** level
                 same(one, od.run(plan, client))
         bracket = os.path.join(MODELS, "bracket.stl")
+        # The repair rounds in two passes: each region's in its brick, the rest in the stitch.
+        one = octomesh.mesh(*octomesh.read(bracket), resolution=128, rounds="regions")
+        assert one.stats["octree"]["refinement"]["passes"]["regions"]["first_intersecting_pairs"] > 0
+        plan = od.plan(bracket, bricks=2, resolution=128, rounds="regions")
+        stitched = od.run(plan, client)
+        same(one, stitched)
+        assert stitched.stats["octree"]["refinement"]["passes"] == one.stats["octree"]["refinement"]["passes"]
+        with pytest.raises(ValueError):  # as for build=
+            octomesh.mesh(*octomesh.read(bracket), resolution=48, rounds="everywhere")
         # A brick that cannot run (a plan of another level's codes) raises here.
         plan = od.plan(bracket, bricks=1, resolution=48)
         bad = dataclasses.replace(plan, bricks=plan.bricks + (1 << 20,))

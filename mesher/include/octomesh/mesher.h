@@ -84,6 +84,13 @@ struct MeshOptions {
   OctreeOptions octree;
   DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)
   bool fix_intersections = true;
+  /// The top-down build's repair rounds: on the whole tree (global, the fastest in one
+  /// process), or in two passes (regions): each octree region's own triangles (the nodes
+  /// at octree_brick_levels), then only what crosses or touches a region's boundary
+  /// (RoundsSeed). Runs in bricks do the first pass in the bricks and the stitch only the
+  /// second; the mesh differs between the two (each is the same in one process and in
+  /// bricks).
+  enum class Rounds { global, regions } rounds = Rounds::global;
   DmcOptions dmc;
   /// Bytes the run may use (0: 80% of physical memory or of the cgroup's limit); a run
   /// predicted to need more stops with ErrorKind::resource_limit before the work.
