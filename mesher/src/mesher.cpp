@@ -1362,7 +1362,8 @@ namespace {
 /// its planes, stay well inside), and for its regions' repair rounds (RoundsSeed) the
 /// input within the tolerance of its triangles (the error check) and within a leaf's
 /// diagonal of a leaf of two cells (where a vertex moves to the input's closest point):
-/// 4 cells and the tolerance.
+/// 4 cells and the tolerance (only with MeshOptions::Rounds::regions: otherwise bricks
+/// run no rounds).
 Box brick_box(const Frame& frame, const Bounds& bounds, const MeshOptions& o, int level, std::uint64_t code) {
   const int D = octree_depth(frame);
   if (level < 0 || level > std::min(D, 3) || code >> (3 * level) != 0)
@@ -1371,7 +1372,7 @@ Box brick_box(const Frame& frame, const Bounds& bounds, const MeshOptions& o, in
   const double h = target_spacing(bounds, o);
   const double tolerance = o.tolerance_absolute > 0 ? o.tolerance_absolute : o.tolerance * h;
   const double s = std::ldexp(1.0, D - level), spacing = frame.min_spacing();
-  const double grow = std::max(spacing, 4 * h + tolerance);
+  const double grow = o.rounds == MeshOptions::Rounds::regions ? std::max(spacing, 4 * h + tolerance) : spacing;
   Box box;
   for (int a = 0; a < 3; ++a) {
     std::uint64_t p = 0;
