@@ -620,7 +620,12 @@ std::filesystem::path part_path(const Json& plan, const std::string& plan_path, 
   return std::filesystem::path(plan_path).parent_path() / plan["bricks"][id]["part"].get<std::string>();
 }
 
-std::string slurm_script(const Json& plan, const std::string& plan_path, const std::string& script_path) {
+/// The job array and the stitch. With a memory limit (--memory-limit: what every step
+/// checks its predicted work against), each job asks Slurm for that much and the
+/// process's own memory (`base_mb`, as the plan's process had before the input: Slurm
+/// counts all of it), so a step that the limit lets run is not killed for its memory.
+std::string slurm_script(const Json& plan, const std::string& plan_path, const std::string& script_path,
+                         double memory_limit_bytes, double base_mb) {
   const std::string exe = std::filesystem::read_symlink("/proc/self/exe").string();
   const std::string abs = std::filesystem::absolute(plan_path).lexically_normal().string();
   const std::string logs = (std::filesystem::path(abs).parent_path() / plan["parts"].get<std::string>()).string();
@@ -634,11 +639,16 @@ std::string slurm_script(const Json& plan, const std::string& plan_path, const s
   s += "out=${1:?usage: sh $0 OUTPUT_MESH}\n";
   s += "case $out in /*) ;; *) out=$PWD/$out ;; esac\n";
   s += "mkdir -p '" + logs + "'\n";
+  // Slurm's M is MiB.
+  const std::string mem =
+      memory_limit_bytes > 0
+          ? " --mem=" + std::to_string(static_cast<long long>(std::ceil(memory_limit_bytes / 1048576 + base_mb))) + "M"
+          : "";
   s += "bricks=$(sbatch --parsable --job-name=octomesh-bricks --array=0-" + std::to_string(n - 1) +
-       " --ntasks=1 --cpus-per-task=1 --output='" + logs + "/brick-%a.log' --wrap \"exec '" + exe + "' brick '" + abs +
+       " --ntasks=1 --cpus-per-task=1" + mem + " --output='" + logs + "/brick-%a.log' --wrap \"exec '" + exe + "' brick '" + abs +
        "' --id \\$SLURM_ARRAY_TASK_ID --threads 1 -q\")\n";
   s += "bricks=${bricks%%;*}  # --parsable prints JOBID[;CLUSTER]\n";
-  s += "sbatch --parsable --job-name=octomesh-stitch --dependency=afterok:$bricks --ntasks=1 --output='" + logs +
+  s += "sbatch --parsable --job-name=octomesh-stitch --dependency=afterok:$bricks --ntasks=1" + mem + " --output='" + logs +
        "/stitch.log' --wrap \"exec '" + exe + "' stitch '" + abs + "' -o '$out'\"\n";
   return s;
 }
@@ -711,7 +721,7 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   octomesh::write_file(prepared_path, headed(prepared_magic, plan["hash"].get<std::string>(),
                                              octomesh::brick_input_bytes(prepared)));
   octomesh::write_file(p.plan, plan.dump(2) + "\n");
-  if (!p.slurm.empty()) octomesh::write_file(p.slurm, slurm_script(plan, p.plan, p.slurm));
+  if (!p.slurm.empty()) octomesh::write_file(p.slurm, slurm_script(plan, p.plan, p.slurm, a.options.memory_limit, base_mb));
   if (!a.quiet)
     std::fprintf(stderr, "octomesh plan: %zu bricks at octree level %d (of %d nodes there) -> %s\n", codes.size(),
                  p.level, 1 << (3 * p.level), p.plan.c_str());

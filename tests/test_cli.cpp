@@ -855,4 +855,20 @@ fi
   const std::string log = slurp(d / "sbatch.log");
   EXPECT_NE(log.find("--array=0-" + std::to_string(n - 1)), std::string::npos) << log;
   EXPECT_NE(log.find("--dependency=afterok:4242 "), std::string::npos) << log;
+  EXPECT_EQ(script.find("--mem"), std::string::npos) << "no limit given: the cluster's default";
+  // With a memory limit, which every step checks its predictions against, each job asks
+  // Slurm for it (MiB).
+  ASSERT_EQ(octomesh_cli("plan " + model + " -o " + q(d / "plan2.json") + " --bricks 2 --emit-slurm " +
+                         q(d / "submit2.sh") + options + " --memory-limit 2 -q")
+                .code,
+            0);
+  // 2 GB is 1908 MiB, and the process's own memory (tens of MiB) on top.
+  const std::string limited = slurp(d / "submit2.sh");
+  const std::size_t first = limited.find(" --mem=");
+  ASSERT_NE(first, std::string::npos) << limited;
+  const long mib = std::stol(limited.substr(first + 7));
+  EXPECT_GT(mib, 1908) << limited;
+  EXPECT_LT(mib, 1908 + 200) << limited;
+  EXPECT_EQ(limited.substr(first + 7 + std::to_string(mib).size(), 2), "M ") << limited;
+  EXPECT_NE(limited.find(" --mem=" + std::to_string(mib) + "M ", first + 1), std::string::npos) << "the stitch too: " << limited;
 }
