@@ -4,6 +4,8 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <fstream>
+#include <string>
 
 namespace octomesh::bench {
 
@@ -21,8 +23,13 @@ class Lap {
   std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
 };
 
-/// The process's peak resident set, MB (ru_maxrss is in KiB on Linux).
+/// The process's peak resident set, MiB: /proc's VmHWM (getrusage's ru_maxrss would
+/// start at what the parent held when it forked, since it survives exec).
 inline double peak_memory_mb() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;  // kB
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   return static_cast<double>(ru.ru_maxrss) / 1024.0;
