@@ -767,7 +767,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   if (length < 96 || length > part.size() - sizeof length) throw std::invalid_argument(bad);
   std::size_t at = part.size() - sizeof length - length;
   auto take = [&](void* to, std::uint64_t n) {
-    std::memcpy(to, part.data() + at, n);
+    if (n > 0) std::memcpy(to, part.data() + at, n);  // an empty vector's data() may be null
     at += n;
   };
   std::uint64_t head[2];
