@@ -338,7 +338,6 @@ class Regions {
  public:
   static constexpr std::uint64_t none = ~std::uint64_t(0);
   Regions(const Octree& tree, int level) : tree_(tree), level_(level) {}
-  bool on() const { return level_ >= 0; }
   /// The region a leaf lies in (none for a leaf above the regions' level).
   std::uint64_t of(const Node& l) const {
     return l.level >= level_ ? l.code >> (3 * (l.level - level_)) : none;

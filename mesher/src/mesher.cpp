@@ -727,13 +727,18 @@ TopDownFrame top_down_frame(const Bounds& bounds, const MeshOptions& o) {
   return {Frame::uniform(bounds, fo), fine, h};
 }
 
-/// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
-/// are cast. `solid` is what is sampled (a brick's share of it), `bounds` the whole's.
 template <class T>
 void append_bytes(std::string& out, const T* data, std::size_t count) {
   static_assert(std::is_trivially_copyable_v<T>);
   if (count > 0) out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
 }
+
+/// The counts of DcRefineStats a part carries, in their order there (rounds apart).
+constexpr std::size_t DcRefineStats::*part_counts[] = {
+    &DcRefineStats::split_leaves, &DcRefineStats::checked_triangles, &DcRefineStats::far_triangles,
+    &DcRefineStats::intersecting_pairs, &DcRefineStats::first_pairs, &DcRefineStats::moved_vertices,
+    &DcRefineStats::nonmanifold_vertices, &DcRefineStats::triangles, &DcRefineStats::fresh_triangles};
+constexpr std::size_t part_stats = 1 + std::size(part_counts);
 
 /// A brick's part: its octree's bytes (octree_brick_bytes), then what its regions' rounds
 /// left (RoundsSeed), then that section's length.
@@ -746,11 +751,9 @@ std::string with_rounds(std::string part, const RoundsSeed& seed) {
     const std::uint64_t pair[2] = {a, b};
     append_bytes(part, pair, 2);
   }
-  const DcRefineStats& r = seed.stats;
-  const std::uint64_t stats[10] = {static_cast<std::uint64_t>(r.rounds), r.split_leaves, r.checked_triangles,
-                                   r.far_triangles, r.intersecting_pairs, r.first_pairs, r.moved_vertices,
-                                   r.nonmanifold_vertices, r.triangles, r.fresh_triangles};
-  append_bytes(part, stats, 10);
+  std::uint64_t stats[part_stats] = {static_cast<std::uint64_t>(seed.stats.rounds)};
+  for (std::size_t i = 0; i < std::size(part_counts); ++i) stats[1 + i] = seed.stats.*part_counts[i];
+  append_bytes(part, stats, part_stats);
   const std::uint64_t length = part.size() - start;
   append_bytes(part, &length, 1);
   return part;
@@ -764,7 +767,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   std::uint64_t length = 0;
   if (part.size() < sizeof length) throw std::invalid_argument(bad);
   std::memcpy(&length, part.data() + part.size() - sizeof length, sizeof length);
-  if (length < 96 || length > part.size() - sizeof length) throw std::invalid_argument(bad);
+  if (length < 16 + 8 * part_stats || length > part.size() - sizeof length) throw std::invalid_argument(bad);
   std::size_t at = part.size() - sizeof length - length;
   auto take = [&](void* to, std::uint64_t n) {
     if (n > 0) std::memcpy(to, part.data() + at, n);  // an empty vector's data() may be null
@@ -772,7 +775,7 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   };
   std::uint64_t head[2];
   take(head, sizeof head);
-  if (head[0] > length / 8 || head[1] > length / 16 || length != 16 + 8 * head[0] + 16 * head[1] + 80)
+  if (head[0] > length / 8 || head[1] > length / 16 || length != 16 + 8 * head[0] + 16 * head[1] + 8 * part_stats)
     throw std::invalid_argument(bad);
   seed.near.resize(head[0]);
   take(seed.near.data(), 8 * head[0]);
@@ -783,23 +786,16 @@ std::string without_rounds(std::string part, RoundsSeed& seed) {
   }
   if (!std::is_sorted(seed.near.begin(), seed.near.end()))
     throw std::invalid_argument("the part of brick " + std::to_string(code) + " is malformed");
-  std::uint64_t stats[10];
+  std::uint64_t stats[part_stats];
   take(stats, sizeof stats);
-  DcRefineStats& r = seed.stats;
-  r.rounds = static_cast<int>(stats[0]);
-  r.split_leaves = stats[1];
-  r.checked_triangles = stats[2];
-  r.far_triangles = stats[3];
-  r.intersecting_pairs = stats[4];
-  r.first_pairs = stats[5];
-  r.moved_vertices = stats[6];
-  r.nonmanifold_vertices = stats[7];
-  r.triangles = stats[8];
-  r.fresh_triangles = stats[9];
+  seed.stats.rounds = static_cast<int>(stats[0]);
+  for (std::size_t i = 0; i < std::size(part_counts); ++i) seed.stats.*part_counts[i] = stats[1 + i];
   part.resize(part.size() - sizeof length - length);
   return part;
 }
 
+/// Adaptive DC or DMC with the octree built top-down: only the lines the nodes ask for
+/// are cast. `solid` is what is sampled (a brick's share of it), `bounds` the whole's.
 void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, const MeshOptions& o, Run& run,
                    MeshResult& result, detail::BrickStep* step = nullptr) {
   const bool dmc = o.method == Method::dmc;

@@ -109,10 +109,6 @@ Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& opt
   return tree;
 }
 
-std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code) {
-  return octree_brick_bytes(build_octree_brick_tree(grid, options, level, code), level, code);
-}
-
 std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code, const Octree::BuildStats* built) {
   const int D = tree.depth_;
   Writer w;

@@ -128,8 +128,8 @@ TriangleMesh refined_dual_contour(Octree& tree, const LazyHermite& grid, const S
 ///    what they leave (the triangles found near the input, the pairs left) in RoundsSeed;
 /// 2. refined_dual_contour with that seed: the rounds on the whole tree, where only the
 ///    triangles a region's rounds did not judge are checked afresh: those of quads across
-///    regions and those whose leaves touch a region's boundary (a triangle lies in its
-///    leaves' boxes, so two regions' triangles can meet only there).
+///    regions and those with a vertex on a region's boundary (a triangle lies in its
+///    leaves' boxes, so two regions' triangles can meet only on a boundary, at a vertex).
 /// Both passes make the same decisions for a region wherever it is meshed, so a brick
 /// runs pass 1 on its own regions and the stitch pass 2.
 struct RoundsSeed {

@@ -244,13 +244,12 @@ int octree_brick_levels(const Frame& frame, const OctreeOptions& options);
 /// code order: the bricks. Throws std::invalid_argument for a level out of range.
 std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level);
 
-/// The top-down build under one brick (a code octree_bricks gave for `level`): its nodes,
-/// its leaves' vertices and its build statistics, as bytes for join_octree_bricks.
-std::string build_octree_brick(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code);
-/// The same in two steps: the brick's tree (its ancestors internal, nothing beside it),
-/// which may be refined further (split_leaves, moved vertices) before its bytes are
-/// taken; the bytes hold the tree as it is then, and with `built` the build's counts as
-/// they were after the build (the blind cells as they are: the rounds' splits count too).
+/// The top-down build under one brick (a code octree_bricks gave for `level`), in two
+/// steps: the brick's tree (its ancestors internal, nothing beside it), which may be
+/// refined further (split_leaves, moved vertices), then its bytes for join_octree_bricks:
+/// its nodes, its leaves' vertices and its build statistics as the tree is then, and with
+/// `built` the build's counts as they were after the build (the blind cells as they are:
+/// the rounds' splits count too).
 /// octree_part_code: the brick code a part names; throws std::invalid_argument on bytes
 /// that do not begin as a part.
 std::uint64_t octree_part_code(const std::string& part);
@@ -258,7 +257,7 @@ Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& opt
 std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code,
                                const Octree::BuildStats* built = nullptr);
 
-/// The tree build_octree(grid, options) makes, from the parts build_octree_brick made for
+/// The tree build_octree(grid, options) makes, from the parts octree_brick_bytes made for
 /// every brick octree_bricks names (any order): the levels above the bricks are decided
 /// again, the bricks' nodes and vertices taken as they are. Throws std::invalid_argument
 /// when a part is missing, repeated, malformed or of another level.
