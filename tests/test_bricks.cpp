@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <sstream>
 
+#include "octomesh/check.h"
 #include "octomesh/error.h"
 #include "octomesh/mesher.h"
 #include "shapes.h"
@@ -163,6 +164,23 @@ TEST(Bricks, TheRegionsRoundsRunInTheBricksAndTheStitchTestsOnlyWhatTheyDidNotJu
   EXPECT_LT(4 * rest["fresh_triangles"].get<std::size_t>(), rest["triangles"].get<std::size_t>());
   EXPECT_EQ(b.result.stats["octree"]["refinement"]["intersecting_pairs"].get<std::size_t>(), 0u);
   EXPECT_EQ(b.result.stats["output"]["nonmanifold_vertices"].get<std::size_t>(), 0u);
+  // The stitch's rounds ran on a band around those triangles, then checked the whole mesh.
+  EXPECT_GT(rest["band_rounds"].get<int>(), 0);
+  EXPECT_GE(rest["band_triangles"].get<std::size_t>(), rest["fresh_triangles"].get<std::size_t>());
+  EXPECT_LT(2 * rest["band_triangles"].get<std::size_t>(), rest["triangles"].get<std::size_t>());
+  // Without the band (every round on the whole mesh) the mesh is as clean: the band's
+  // result does not rest on what the band left out.
+  MeshOptions whole = o;
+  whole.refine.second_pass_band = false;
+  const MeshResult w = mesh(bracket, whole);
+  EXPECT_EQ(w.stats["octree"]["refinement"]["passes"]["rest"]["band_rounds"].get<int>(), 0);
+  for (const MeshResult* r : {&one, &w}) {
+    const MeshCheck c = check_mesh(r->mesh);  // welded by position
+    EXPECT_TRUE(c.closed);
+    EXPECT_TRUE(c.manifold);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(c.euler, 2 - 2 * 3);  // the bracket's genus: 3
+  }
 }
 
 TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {

@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -390,6 +391,17 @@ class Regions {
   int level_;
 };
 
+/// The triangles quads_mesh makes of `quads`.
+std::size_t quads_triangles(const Quads& quads) {
+  std::size_t n = 0;
+  for (const auto& q : quads) {
+    int distinct = 4;
+    for (int m = 0; m < 4; ++m) distinct -= q[m] == q[(m + 1) % 4];
+    n += distinct == 4 ? 2 : distinct == 3 ? 1 : 0;
+  }
+  return n;
+}
+
 /// The rounds (refined_dual_contour). With `regions` on and `seed_out`: the first pass
 /// of RoundsSeed, on the regions' own quads; with `seed_in`: the second, on all of them.
 template <class Grid>
@@ -405,8 +417,63 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   // full, for the canonical order.
   Quads quads = tree_quads(tree, grid);
   const double spacing = grid.frame().min_spacing();
+  // The second pass runs its rounds on a band first: the quads with a leaf in `core`,
+  // which starts as the leaves of what the first pass did not judge (quads across
+  // regions, or with a vertex on a region's boundary) and grows by the leaves that
+  // split or move and the leaves that share a quad with them. A core leaf's quads are
+  // all in the band, so the manifold check is exact at its vertices, and every triangle
+  // the band makes anew is tested against the band's. What lies beyond is then checked
+  // once on the whole mesh (the band's triangles tested afresh against all, the first
+  // pass's pairs carried over); the rounds go on on the whole mesh from there if that
+  // finds anything. So a round's cost follows the band, not the tree.
+  bool band = seed_in != nullptr && options.second_pass_band;
+  bool verify = false;  // the round after the band's: its triangles are the fresh ones
+  std::vector<std::uint64_t> core, band_hashes;  // sorted
+  std::vector<std::uint8_t> in_core;  // per tree vertex: whether its leaf is in the core
+  // Per tree vertex: whether its leaf's key is in `keys` (sorted).
+  auto vertices_in = [&](const std::vector<std::uint64_t>& keys) {
+    std::vector<std::uint8_t> in(tree.vertex_positions().size(), 0);
+    for (const Node& l : tree.leaves())
+      if (std::binary_search(keys.begin(), keys.end(), tree.key(l))) {
+        const std::uint32_t f = tree.first_vertex(l), n = tree.vertex_count(l);
+        std::fill(in.begin() + f, in.begin() + f + n, std::uint8_t(1));
+      }
+    return in;
+  };
+  // The leaves of the quads `take` accepts (by index), added to the core.
+  auto add_to_core = [&](auto&& take) {
+    std::vector<std::uint64_t> add;
+    for (std::size_t i = 0; i < quads.size(); ++i)
+      if (take(i))
+        for (const std::uint32_t id : quads[i]) add.push_back(tree.key(tree.leaf_of_vertex(id)));
+    std::sort(add.begin(), add.end());
+    std::vector<std::uint64_t> merged;
+    std::set_union(core.begin(), core.end(), add.begin(), add.end(), std::back_inserter(merged));
+    merged.erase(std::unique(merged.begin(), merged.end()), merged.end());
+    core = std::move(merged);
+    in_core = vertices_in(core);
+  };
+  auto band_quads = [&] {
+    Quads out;
+    for (const auto& q : quads)
+      if (in_core[q[0]] || in_core[q[1]] || in_core[q[2]] || in_core[q[3]]) out.push_back(q);
+    return out;
+  };
+  if (band) {
+    const std::vector<std::uint8_t> judged = regions.inside(quads);
+    std::vector<std::uint8_t> fresh(quads.size());
+    tbb::parallel_for(std::size_t(0), quads.size(), [&](std::size_t i) {
+      bool f = !judged[i];
+      for (int m = 0; m < 4 && !f; ++m)
+        f = regions.on_boundary(grid.frame(), tree.leaf_of_vertex(quads[i][m]), tree.vertex_positions()[quads[i][m]]);
+      fresh[i] = f;
+    });
+    add_to_core([&](std::size_t i) { return fresh[i] != 0; });
+  }
   std::vector<std::uint32_t> quad_of;  // the second pass's first mesh: each triangle's quad
-  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids, seed_in ? &quad_of : nullptr);
+  Quads shown = band ? band_quads() : Quads();  // the band's quads, which its mesh is made of
+  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids,
+                                 seed_in ? &quad_of : nullptr);
   bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
@@ -440,8 +507,12 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     previous_pairs = seed_in->pairs;
   }
   const bool check_error = options.max_error > 0, check_pairs = bool(options.intersections);
-  for (int round = 0; (check_error || check_pairs) && round <= options.max_rounds; ++round) {
-    if (options.tick) options.tick(round, options.max_rounds + 1);
+  for (int round = 0; (check_error || check_pairs) && (round <= options.max_rounds || verify); ++round) {
+    if (band) {
+      rs.band_triangles = std::max(rs.band_triangles, mesh.triangle_count());
+      ++rs.band_rounds;
+    }
+    if (options.tick) options.tick(std::min(round, options.max_rounds), options.max_rounds + 1);
     // The leaf of every output vertex, coarse or at the grid level.
     std::vector<Octree::Node> leaf(ids.size());
     tbb::parallel_for(std::size_t(0), ids.size(), [&](std::size_t v) { leaf[v] = tree.leaf_of_vertex(ids[v]); });
@@ -521,7 +592,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       // Test the triangles that are new since the last mesh; keep the pairs of old ones.
       std::vector<std::uint8_t> fresh(nt, 1);
       std::vector<std::uint8_t> judged;
-      if (seed_in && round == 0) judged = regions.inside(quads);
+      if (seed_in && round == 0) judged = regions.inside(band ? shown : quads);
       tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
         if (seed_in && round == 0) {
           // The second pass's first check: the regions' rounds judged the triangles of
@@ -534,11 +605,15 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           fresh[t] = !kept;
           return;
         }
+        if (verify) {
+          fresh[t] = std::binary_search(band_hashes.begin(), band_hashes.end(), hashes[t]);
+          return;
+        }
         const auto it = std::lower_bound(previous.begin(), previous.end(), std::pair<std::uint64_t, std::size_t>(hashes[t], 0));
         fresh[t] = it == previous.end() || it->first != hashes[t];
       });
       if (round == 0) {
-        rs.triangles = nt;
+        rs.triangles = band ? quads_triangles(quads) : nt;
         rs.fresh_triangles = static_cast<std::size_t>(std::count(fresh.begin(), fresh.end(), 1));
       }
       std::vector<std::pair<std::size_t, std::size_t>> pairs = options.intersections(mesh, fresh);
@@ -639,6 +714,13 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           if (!regions.touches(leaf[v])) bad[kept++] = v;
         bad.resize(kept);
       }
+      if (band) {
+        // Beyond the core a vertex's fan may leave the band: the check on the whole mesh sees it.
+        std::size_t kept = 0;
+        for (const std::uint32_t v : bad)
+          if (in_core[ids[v]]) bad[kept++] = v;
+        bad.resize(kept);
+      }
       rs.nonmanifold_vertices = bad.size();
       for (const std::uint32_t v : bad)
         if (top_down && leaf[v].level >= cell_level &&
@@ -652,8 +734,30 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
           centre_finest(v);  // two finest leaves' centres never coincide
         }
     }
+    // The band done: the next round checks the whole mesh.
+    auto leave_band = [&] {
+      band = false;
+      verify = true;
+      band_hashes = hashes;
+      std::sort(band_hashes.begin(), band_hashes.end());
+      // The first pass's pairs left, with the band's (retested: its triangles are fresh).
+      if (seed_in) previous_pairs.insert(previous_pairs.end(), seed_in->pairs.begin(), seed_in->pairs.end());
+      mesh = quads_mesh(tree, quads, spacing, stats, &ids);
+    };
+    verify = false;
     // The last round only checks (max_rounds rounds change the tree).
-    if ((keys.empty() && to_move.empty() && to_centre.empty()) || round == options.max_rounds) break;
+    if ((keys.empty() && to_move.empty() && to_centre.empty()) || round >= options.max_rounds) {
+      if (band) {
+        leave_band();
+        continue;
+      }
+      break;
+    }
+    std::vector<std::uint64_t> changed;  // the band's: leaves moved or split
+    if (band) {
+      for (const std::uint32_t id : to_move) changed.push_back(tree.key(tree.leaf_of_vertex(id)));
+      for (const std::uint32_t id : to_centre) changed.push_back(tree.key(tree.leaf_of_vertex(id)));
+    }
     // Moves first: vertex ids change when leaves split (the places of kept leaves stay).
     std::sort(to_move.begin(), to_move.end());
     to_move.erase(std::unique(to_move.begin(), to_move.end()), to_move.end());
@@ -701,10 +805,32 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
         }
       }
     }
-    if (split == 0 && to_move.empty() && to_centre.empty()) break;
+    if (split == 0 && to_move.empty() && to_centre.empty()) {
+      if (band) {
+        leave_band();
+        continue;
+      }
+      break;
+    }
     rs.split_leaves += split;
     ++rs.rounds;
-    mesh = quads_mesh(tree, own ? regions.within(quads) : quads, spacing, stats, &ids);
+    if (band) {
+      if (split) {
+        const Touched touched(keys);
+        for (const Node& l : tree.leaves())
+          if (touched(l)) changed.push_back(tree.key(l));
+      }
+      // The leaves moved or split, and those sharing a quad with them.
+      std::sort(changed.begin(), changed.end());
+      changed.erase(std::unique(changed.begin(), changed.end()), changed.end());
+      const std::vector<std::uint8_t> in = vertices_in(changed);
+      add_to_core([&](std::size_t i) {
+        const auto& q = quads[i];
+        return in[q[0]] || in[q[1]] || in[q[2]] || in[q[3]];
+      });
+      shown = band_quads();
+    }
+    mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids);
   }
   if (own) {
     seed_out->near = std::move(near);

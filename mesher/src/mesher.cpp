@@ -951,8 +951,12 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
                 {"split_leaves", p.split_leaves}, {"moved_vertices", p.moved_vertices},
                 {"checked_triangles", p.checked_triangles}};
   };
-  if (two_passes)
-    octree_stats["refinement"]["passes"] = {{"region_level", regions}, {"regions", pass(seed.stats)}, {"rest", pass(rest)}};
+  if (two_passes) {
+    Json second = pass(rest);
+    second["band_triangles"] = rest.band_triangles;
+    second["band_rounds"] = rest.band_rounds;
+    octree_stats["refinement"]["passes"] = {{"region_level", regions}, {"regions", pass(seed.stats)}, {"rest", second}};
+  }
   grid_stats();
   stats["octree"] = octree_stats;
   stats["output"] = output_json(o, true, out, cs, nonmanifold);

@@ -91,6 +91,10 @@ struct DcRefineOptions {
   /// contours the last tree in full); with this set, it also contours every round in full
   /// and throws std::logic_error where the two differ (for tests).
   bool check_updates = false;
+  /// The second pass of the rounds per region (RoundsSeed) runs on the band around what
+  /// the first did not judge, then checks the whole mesh once (refine_tree); off: every
+  /// round on the whole mesh (for tests: both give closed, 2-manifold meshes).
+  bool second_pass_band = true;
 };
 struct DcRefineStats {
   int rounds = 0;                     ///< rounds that split leaves
@@ -103,6 +107,10 @@ struct DcRefineStats {
   std::size_t nonmanifold_vertices = 0;  ///< at the last check: vertices where the welded mesh is not a 2-manifold
   std::size_t triangles = 0;          ///< of the mesh at the first check
   std::size_t fresh_triangles = 0;    ///< of those, tested for pairs at the first check (the rest judged before)
+  /// The second pass per region (RoundsSeed): the largest mesh of its band, and the
+  /// checks made on the band before the one on the whole mesh.
+  std::size_t band_triangles = 0;
+  int band_rounds = 0;
 };
 /// Adaptive Dual Contouring whose error is bounded: contours the tree, then, round after
 /// round, splits the coarse leaves at the vertices of every triangle that strays farther
