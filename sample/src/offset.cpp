@@ -300,7 +300,8 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
     std::vector<std::vector<std::pair<std::uint64_t, Crossing>>> parts(rows);
     std::vector<std::size_t> gaps(rows, 0), made(rows, 0);
     struct Scratch {
-      std::vector<Interval> found;
+      std::vector<Interval> found, sorted;
+      std::vector<std::uint32_t> count;
       std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
     };
     tbb::enumerable_thread_specific<Scratch> scratch;
@@ -331,9 +332,27 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         }
       }
       made[v] = found.size();
-      std::sort(found.begin(), found.end(), [](const Interval& p, const Interval& q) {
-        return p.line != q.line ? p.line < q.line : p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri;
-      });
+      // In (line, start, triangle) order: the row's lines by counting (the intervals
+      // come in triangle order, one per line and triangle, and stay so), then each
+      // line's few by their start.
+      {
+        auto& count = sc.count;
+        auto& sorted = sc.sorted;
+        count.assign(nu + 1, 0);
+        for (const Interval& iv : found) ++count[iv.line % nu + 1];
+        for (std::uint64_t u = 0; u < nu; ++u) count[u + 1] += count[u];
+        sorted.resize(found.size());
+        for (const Interval& iv : found) sorted[count[iv.line % nu]++] = iv;
+        found.swap(sorted);
+        for (std::size_t l = 0; l < found.size();) {
+          std::size_t e = l + 1;
+          while (e < found.size() && found[e].line == found[l].line) ++e;
+          if (e - l > 1)
+            std::sort(found.begin() + static_cast<std::ptrdiff_t>(l), found.begin() + static_cast<std::ptrdiff_t>(e),
+                      [](const Interval& p, const Interval& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri; });
+          l = e;
+        }
+      }
       auto& out = parts[v];
       // Per line: the merged intervals; a gap between two of them that `enclosed` says is
       // enclosed joins them (no crossings at its ends).
