@@ -91,6 +91,9 @@ struct MeshArgs {
   // `stitch`: the run's tree from the bricks' parts (level -1: one process).
   int brick_level = -1;
   std::vector<std::string> brick_parts;
+  /// The stitch's input as the plan prepared it, where it stands for the input (then the
+  /// input is not read and prepared again).
+  std::optional<octomesh::BrickInput> stitch_input;
 };
 
 struct CheckArgs {
@@ -242,7 +245,7 @@ int run_mesh(MeshArgs& args) {
     level_set = octomesh::LevelSet::read(args.input);
   else if (cad_input)
     cad = octomesh::CadModel::read(args.input);
-  else
+  else if (!args.stitch_input)
     in = octomesh::read_mesh(args.input, as_read);
   if (!args.mesh_lines.empty()) {
     o.mesh_lines = read_mesh_lines(args.mesh_lines);
@@ -261,6 +264,9 @@ int run_mesh(MeshArgs& args) {
   octomesh::MeshResult result = naming_the_input(args.input, [&] {
     return vdb_input ? octomesh::mesh_level_set(*level_set, o, hooks)
            : cad     ? octomesh::mesh_cad(*cad, o, hooks)
+           : args.stitch_input
+               ? octomesh::stitch_bricks(std::move(*args.stitch_input), o, args.brick_level,
+                                         std::exchange(args.brick_parts, {}), hooks)
            : args.brick_level >= 0
                ? octomesh::stitch_bricks(in.mesh, o, args.brick_level, std::exchange(args.brick_parts, {}), hooks)
            : args.report.empty()
@@ -816,6 +822,23 @@ int run_stitch(const BrickArgs& b) {
   a.quiet = a.quiet || b.quiet;
   a.brick_level = p.level;
   a.brick_parts = std::move(parts);
+  // The input as the plan prepared it stands for the input where it is the input itself
+  // (no patch closed a hole, no sheet was left out) and nothing needs the input as given
+  // (the triangles' sources, the report's view of it): the input was hashed above (a
+  // changed one is refused), and is not read and prepared again. Otherwise, or where the
+  // prepared input is gone, the input is read.
+  if (!a.options.sources && a.report.empty()) {
+    const std::filesystem::path prepared_path =
+        std::filesystem::path(b.plan).parent_path() / plan["prepared"].get<std::string>();
+    std::ifstream file;
+    bool gone = false;
+    if (const auto length = open_headed(file, prepared_path, prepared_magic, hash, &gone)) try {
+        octomesh::BrickInput prepared = octomesh::read_brick_input(file, *length);
+        if (prepared.is_input) a.stitch_input = std::move(prepared);
+      } catch (const Error&) {
+        // Damaged: the input is read instead.
+      }
+  }
   return run_mesh(a);
 }
 

@@ -21,7 +21,8 @@ struct Bricked {
 
 /// Plans, meshes every brick from its share of the prepared input (as bytes and back, as
 /// a brick on another machine reads it; the parts handed over in reverse order: order
-/// does not matter) and stitches.
+/// does not matter) and stitches: from the prepared input where it is the input (as the
+/// command line does), else from the input.
 Bricked in_bricks(const TriangleMesh& m, const MeshOptions& o, int level) {
   BrickInput prepared;
   const std::vector<std::uint64_t> codes = plan_bricks(m, o, level, {}, &prepared);
@@ -29,6 +30,8 @@ Bricked in_bricks(const TriangleMesh& m, const MeshOptions& o, int level) {
   std::vector<std::string> parts;
   for (const std::uint64_t c : codes) parts.push_back(mesh_brick(read_brick_input(bytes), o, level, c));
   std::reverse(parts.begin(), parts.end());
+  BrickInput read = read_brick_input(bytes);
+  if (read.is_input) return {stitch_bricks(std::move(read), o, level, parts), codes.size()};
   return {stitch_bricks(m, o, level, parts), codes.size()};
 }
 
@@ -46,6 +49,10 @@ void expect_same_mesh(const MeshResult& one, const MeshResult& stitched) {
   // The regions' rounds (in the bricks) and the rest's (in the stitch) as in one process.
   const auto passes = [](const MeshResult& r) { return r.stats["octree"]["refinement"].value("passes", nlohmann::json()); };
   EXPECT_EQ(passes(one), passes(stitched));
+  // What the input was and what the output covers of it, as in one process (from the
+  // prepared input too).
+  EXPECT_EQ(one.stats["input"], stitched.stats["input"]);
+  EXPECT_EQ(one.stats["coverage"], stitched.stats["coverage"]);
 }
 
 void expect_bricks_make_the_same_mesh(const TriangleMesh& m, int n, const char* what,
@@ -130,6 +137,21 @@ TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {
   open.tri.resize(open.tri.size() - 6);  // the last face's two triangles
   const MeshResult open_one = mesh(open, o);
   ASSERT_TRUE(open_one.stats["input"].contains("holes"));
+  {
+    // Its patch is not the input: the stitch reads the input (in_bricks), and refuses to
+    // stand the prepared input for it.
+    BrickInput prepared;
+    plan_bricks(open, o, 1, {}, &prepared);
+    EXPECT_FALSE(prepared.is_input);
+    EXPECT_THROW(stitch_bricks(prepared, o, 1, {}), Error);
+    BrickInput closed;
+    plan_bricks(m, o, 1, {}, &closed);
+    EXPECT_TRUE(closed.is_input);
+    EXPECT_EQ(read_brick_input(brick_input_bytes(closed)).input_stats, mesh(m, o).stats["input"]);
+    MeshOptions tagged = o;
+    tagged.sources = true;  // they name the input's triangles as given
+    EXPECT_THROW(stitch_bricks(closed, tagged, 1, {}), Error);
+  }
   for (const int level : {1, 2}) {
     SCOPED_TRACE("open box, level " + std::to_string(level));
     expect_same_mesh(open_one, in_bricks(open, o, level).result);

@@ -1043,7 +1043,9 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
       throw Error(ErrorKind::invalid_options,
                   std::string("runs in bricks need the top-down octree build, and this run builds bottom-up: ") + bottom_up);
     if (!bottom_up) {
-      if (step && step->prepared) *step->prepared = {prepared->solid(), bounds_of(prepared->solid()), prepared->open()};
+      if (step && step->prepared)
+        *step->prepared = {prepared->solid(), bounds_of(prepared->solid()), prepared->open(),
+                           !prepared->closed && !prepared->without_sheets, result.stats["input"]};
       mesh_top_down(prepared->solid(), bounds_of(prepared->solid()), prepared->open(), options, run, result, step);
       if (step && step->step != detail::BrickStep::Step::stitch) return;
       finish(prepared.get(), options, run, result, exact);
@@ -1255,18 +1257,24 @@ std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOpti
 
 namespace {
 
-constexpr char brick_input_magic[16] = "octomesh-input1";
+constexpr char brick_input_magic[16] = "octomesh-input2";
 
 }  // namespace
 
 std::string brick_input_bytes(const BrickInput& input) {
   std::string out(brick_input_magic, sizeof brick_input_magic);
-  const std::uint64_t head[3] = {input.open ? 1u : 0u, input.solid.vertex_count(), input.solid.triangle_count()};
+  const std::uint64_t head[3] = {(input.open ? 1u : 0u) | (input.is_input ? 2u : 0u), input.solid.vertex_count(),
+                                 input.solid.triangle_count()};
   append_bytes(out, head, 3);
   append_bytes(out, input.bounds.lo.data(), 3);
   append_bytes(out, input.bounds.hi.data(), 3);
   append_bytes(out, input.solid.xyz.data(), input.solid.xyz.size());
   append_bytes(out, input.solid.tri.data(), input.solid.tri.size());
+  // Then the input's stats (JSON text) and their length.
+  const std::string stats = input.input_stats.dump();
+  out += stats;
+  const std::uint64_t length = stats.size();
+  append_bytes(out, &length, 1);
   return out;
 }
 
@@ -1309,9 +1317,13 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length,
   take(b.bounds.hi.data(), 3 * sizeof(double));
   const std::uint64_t nv = head[1], nt = head[2];
   if (nv > left / (3 * sizeof(double)) || nt > left / (3 * sizeof(std::uint32_t)) ||
-      left != 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt)
-    throw bad(left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt ? "it ends early" : "bytes beyond its end");
-  b.open = head[0] != 0;
+      left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt + sizeof(std::uint64_t))
+    throw bad("it ends early");
+  if (head[0] > 3) throw bad("unknown flags");
+  // What follows the triangles: the stats' text, then its length.
+  const std::uint64_t stats_length = left - 3 * sizeof(double) * nv - 3 * sizeof(std::uint32_t) * nt - sizeof(std::uint64_t);
+  b.open = (head[0] & 1) != 0;
+  b.is_input = (head[0] & 2) != 0;
   b.solid.xyz.resize(3 * nv);
   take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
   const auto kept = keep ? keep(b) : nullptr;
@@ -1336,6 +1348,13 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length,
     b.solid.xyz.swap(block.xyz);
     b.solid.tri = std::move(out);
   }
+  std::string stats(stats_length, '\0');
+  take(stats.data(), stats.size());
+  std::uint64_t stated = 0;
+  take(&stated, sizeof stated);
+  if (stated != stats_length) throw bad("its stats' length is not theirs");
+  b.input_stats = Json::parse(stats, nullptr, false);
+  if (b.input_stats.is_discarded() || !b.input_stats.is_object()) throw bad("its stats are not a JSON object");
   return b;
 }
 
@@ -1499,6 +1518,37 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
     mesh_top_down(share, input.bounds, input.open, options, run, result, &step);
   });
   return std::move(step.part);
+}
+
+MeshResult stitch_bricks(BrickInput prepared, const MeshOptions& options, int level, std::vector<std::string> parts,
+                         const RunHooks& hooks) {
+  validate(options);
+  if (!prepared.is_input)
+    throw Error(ErrorKind::invalid_options,
+                "the prepared input is not the input (patches closed its holes, or open sheets were left out): the "
+                "stitch needs the input itself");
+  if (options.sources)
+    throw Error(ErrorKind::invalid_options, "the sources name the input's triangles as given: the stitch needs the input itself");
+  detail::BrickStep step;
+  step.step = detail::BrickStep::Step::stitch;
+  step.level = level;
+  const std::size_t count = parts.size();
+  step.parts = std::move(parts);
+  MeshResult result;
+  Run run(hooks);
+  in_arena(options.threads, [&] {
+    // What mesh_soup does after preparing: the input as prepared (no patch, no sheet left
+    // out, so it is also the reference the checks measure against), its stats as the plan
+    // found them.
+    run.stage("prepare");
+    auto in = std::make_unique<Prepared>();
+    in->mesh = std::move(prepared.solid);
+    result.stats["input"] = std::move(prepared.input_stats);
+    mesh_top_down(in->mesh, prepared.bounds, prepared.open, options, run, result, &step);
+    finish(in.get(), options, run, result);
+  });
+  result.stats["bricks"] = {{"level", level}, {"parts", count}};
+  return result;
 }
 
 MeshResult stitch_bricks(const TriangleMesh& input, const MeshOptions& options, int level,

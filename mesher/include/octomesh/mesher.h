@@ -194,6 +194,13 @@ struct BrickInput {
   /// Boundary edges left open: signs from the winding number, which needs all of the
   /// input (a brick then keeps all of it).
   bool open = false;
+  /// Whether `solid` is the input itself as the run cleaned and oriented it (no patch
+  /// closed a hole, no open sheet was left out): then it is also what the run's checks
+  /// measure against, and the stitch can take it for the input (stitch_bricks from a
+  /// BrickInput, without reading and preparing the input again).
+  bool is_input = false;
+  /// The run's stats of its input (the stats' "input" section), as the plan found them.
+  Json input_stats;
 };
 /// BrickInput as bytes (host byte order, for the machines of one cluster), and back
 /// (from bytes, or the next `length` bytes of a stream: no copy of the whole);
@@ -237,6 +244,12 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
 /// The result of mesh(input, options) from the parts of every brick plan_bricks named:
 /// the same mesh, to the byte (the stats' sampling counts are the stitch's own). Throws
 /// Error(invalid_input) when a part is missing, repeated, malformed or of another run.
+/// The same from the prepared input (read_brick_input) where it is the input
+/// (BrickInput::is_input): the same mesh and stats. Throws Error(invalid_options) where it
+/// is not, or where the run tags its triangles' sources (MeshOptions::sources: they name
+/// the input's triangles as given, which the prepared input does not keep).
+MeshResult stitch_bricks(BrickInput prepared, const MeshOptions& options, int level, std::vector<std::string> parts,
+                         const RunHooks& hooks = {});
 MeshResult stitch_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
                          std::vector<std::string> parts, const RunHooks& hooks = {});
 
