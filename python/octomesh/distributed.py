@@ -11,7 +11,9 @@ byte: each brick builds the octree under one node of level `bricks` (0 to 3) in 
 and the stitch (here, in this process) joins the parts and contours once ("Runs in
 bricks" in the README). The plan holds the input as the run samples it (cleaned,
 oriented, its holes closed; bytes), sent once to every worker; each brick keeps its share
-of it. The stitch reads the input again (the file the plan names, or its arrays).
+of it. The stitch takes the prepared input for the input where it is the input itself
+(no patch closed a hole, no open sheet was left out, no sources asked for); otherwise it
+reads the input again (the file the plan names, or its arrays).
 """
 
 import dataclasses
@@ -82,6 +84,10 @@ def stitch(plan, parts, progress=None):
     """The Result of octomesh.mesh() for the plan's input and options, from every
     brick's part (any order). Raises InputError when a part is missing, repeated or of
     another run."""
+    if plan.prepared:
+        result = _octomesh._stitch_bricks_prepared(plan.prepared, plan.options, plan.level, list(parts), progress)
+        if result is not None:
+            return result
     v, f = _arrays(plan.input)
     return _octomesh._stitch_bricks(v, f, plan.options, plan.level, list(parts), progress)
 

@@ -373,6 +373,25 @@ PYBIND11_MODULE(_octomesh, m) {
         return result_of(std::move(r));
       },
       py::arg("vertices"), py::arg("faces"), py::arg("options"), py::arg("level"), py::arg("parts"), py::arg("progress"));
+  m.def(
+      "_stitch_bricks_prepared",
+      // The same from the prepared input where it stands for the input (BrickInput::is_input,
+      // no sources asked for); None where it does not (the caller passes the input then).
+      [](const py::bytes& prepared, const py::dict& kw, int level, const py::list& parts,
+         const py::object& progress) -> py::object {
+        const octomesh::MeshOptions options = options_of(kw);
+        octomesh::BrickInput input = octomesh::read_brick_input(std::string_view(prepared));
+        if (!input.is_input || options.sources) return py::none();
+        std::vector<std::string> bytes;
+        for (const py::handle& p : parts) bytes.push_back(p.cast<std::string>());
+        octomesh::MeshResult r = run_released<octomesh::MeshResult>(
+            [&](const octomesh::RunHooks& hooks) {
+              return octomesh::stitch_bricks(std::move(input), options, level, std::move(bytes), hooks);
+            },
+            progress);
+        return py::cast(result_of(std::move(r)));
+      },
+      py::arg("prepared"), py::arg("options"), py::arg("level"), py::arg("parts"), py::arg("progress"));
 
   m.def(
       "_mesh_cad",

@@ -25,7 +25,13 @@ def test_bricks_run_serially_give_the_mesh_of_one_run(level):
     plan = od.plan(path, bricks=level, resolution=40)
     assert 1 <= len(plan.bricks) <= 8 ** level
     parts = [od.brick(plan, i) for i in range(len(plan.bricks))]
-    same(one, od.stitch(plan, parts[::-1]))
+    stitched = od.stitch(plan, parts[::-1])
+    same(one, stitched)
+    # From the prepared input (closed: it is the input): the input's stats as one run's.
+    assert stitched.stats["input"] == one.stats["input"]
+    assert stitched.stats["coverage"] == one.stats["coverage"]
+    # Without it, the stitch reads the input: the same.
+    same(one, od.stitch(dataclasses.replace(plan, prepared=b""), parts))
     with pytest.raises(octomesh.InputError, match="missing"):
         od.stitch(plan, parts[1:])
 
