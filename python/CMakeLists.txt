@@ -22,10 +22,11 @@ pybind11_add_module(octomesh_python MODULE src/module.cpp)
 set_target_properties(octomesh_python PROPERTIES OUTPUT_NAME _octomesh LIBRARY_OUTPUT_DIRECTORY
                       ${OCTOMESH_PYTHON_DIR}/octomesh)
 target_link_libraries(octomesh_python PRIVATE octomesh::mesher octomesh::io TBB::tbb)
-# The pure-Python part of the package goes beside the extension.
-add_custom_command(TARGET octomesh_python POST_BUILD
-                   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/octomesh/__init__.py
-                           ${CMAKE_CURRENT_SOURCE_DIR}/octomesh/distributed.py ${OCTOMESH_PYTHON_DIR}/octomesh/)
+# The pure-Python part of the package goes beside the extension (copied again whenever
+# it changes: configure_file makes the build re-run CMake then).
+foreach(py __init__.py distributed.py)
+  configure_file(${CMAKE_CURRENT_SOURCE_DIR}/octomesh/${py} ${OCTOMESH_PYTHON_DIR}/octomesh/${py} COPYONLY)
+endforeach()
 
 if(OCTOMESH_BUILD_TESTS)
   add_test(NAME python.pytest COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider

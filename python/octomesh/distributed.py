@@ -16,7 +16,10 @@ of it. The stitch takes the prepared input for the input where it is the input i
 reads the input again (the file the plan names, or its arrays).
 """
 
+import contextlib
+import ctypes
 import dataclasses
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,12 +75,45 @@ def plan(source, *, bricks=1, **options):
     return Plan(source, kw, int(bricks), tuple(int(c) for c in codes), prepared)
 
 
+# glibc's mallopt parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+@contextlib.contextmanager
+def _malloc_for_a_brick():
+    """Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (so that they give
+    memory back to the system). Set so, glibc also stops raising its mmap threshold: every
+    block over 128 KiB is then mapped and unmapped afresh, and a brick's arrays fault their
+    pages in again and again (the 1.3M-triangle fandisk's 39 bricks at 1024 took 10.9 s one
+    after another with it, 3.7 s without). Within a brick the thresholds are raised; then
+    they are put back as the worker had them and the heap is trimmed, as it asked."""
+    trim = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = None
+    if trim is not None and trim.isdigit():
+        try:
+            libc = ctypes.CDLL("libc.so.6")
+        except OSError:
+            pass
+    if libc is None:
+        yield
+        return
+    libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20)  # glibc's largest on 64-bit systems
+    libc.mallopt(_M_TRIM_THRESHOLD, 256 << 20)
+    try:
+        yield
+    finally:
+        libc.mallopt(_M_MMAP_THRESHOLD, 128 << 10)  # glibc's default, which the variable fixes
+        libc.mallopt(_M_TRIM_THRESHOLD, int(trim))
+        libc.malloc_trim(0)
+
+
 def brick(plan, index, threads=1):
     """One brick's part (bytes): the octree under plan.bricks[index], built here with
     `threads` worker threads (the part is the same for any count), from its share of
     plan.prepared (the input is not read)."""
     kw = dict(plan.options, threads=threads)
-    return _octomesh._mesh_brick(plan.prepared, kw, plan.level, plan.bricks[index])
+    with _malloc_for_a_brick():
+        return _octomesh._mesh_brick(plan.prepared, kw, plan.level, plan.bricks[index])
 
 
 def stitch(plan, parts, progress=None):
