@@ -176,6 +176,13 @@ namespace {
 
 using Quads = std::vector<std::array<std::uint32_t, 4>>;
 
+/// A quad's distinct corners (4: two triangles, 3: one, fewer: none).
+int distinct_corners(const std::array<std::uint32_t, 4>& q) {
+  int distinct = 4;
+  for (int m = 0; m < 4; ++m) distinct -= q[m] == q[(m + 1) % 4];
+  return distinct;
+}
+
 /// The subtrees a round of refinement replaced, by their roots' keys (Octree::key). A node
 /// is touched when it is one of them, lies below one, or lies above one (so that the dual
 /// recursion reaches what is below).
@@ -291,8 +298,7 @@ TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, Contou
     const auto& q = quads[i];
     std::uint32_t* t = &tri[6 * i];
     // Two positions of one leaf: a triangle (cannot happen with distinct quadrants, kept for safety).
-    int distinct = 4;
-    for (int m = 0; m < 4; ++m) distinct -= q[m] == q[(m + 1) % 4];
+    const int distinct = distinct_corners(q);
     if (distinct == 4) {
       detail::split_quad(q.data(), pos, nrm, 1e-6 * h * h, t);
       kind[i] = 2;
@@ -395,8 +401,7 @@ class Regions {
 std::size_t quads_triangles(const Quads& quads) {
   std::size_t n = 0;
   for (const auto& q : quads) {
-    int distinct = 4;
-    for (int m = 0; m < 4; ++m) distinct -= q[m] == q[(m + 1) % 4];
+    const int distinct = distinct_corners(q);
     n += distinct == 4 ? 2 : distinct == 3 ? 1 : 0;
   }
   return n;

@@ -1362,14 +1362,20 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length,
 
 BrickInput read_brick_input(std::istream& in, std::uint64_t length) { return read_brick_input(in, length, nullptr); }
 
+namespace {
+
+/// A stream buffer over bytes held elsewhere, without a copy.
+struct ByteView : std::streambuf {
+  explicit ByteView(std::string_view v) {
+    char* p = const_cast<char*>(v.data());
+    setg(p, p, p + v.size());
+  }
+};
+
+}  // namespace
+
 BrickInput read_brick_input(std::string_view bytes) {
-  // A stream over the bytes, without a copy.
-  struct View : std::streambuf {
-    explicit View(std::string_view v) {
-      char* p = const_cast<char*>(v.data());
-      setg(p, p, p + v.size());
-    }
-  } view(bytes);
+  ByteView view(bytes);
   std::istream in(&view);
   return read_brick_input(in, bytes.size());
 }
@@ -1493,6 +1499,12 @@ BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOp
   });
 }
 
+BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code) {
+  ByteView view(bytes);
+  std::istream in(&view);
+  return read_brick_share(in, bytes.size(), options, level, code);
+}
+
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,
                        const RunHooks& hooks) {
   validate(options);
@@ -1520,6 +1532,19 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
   return std::move(step.part);
 }
 
+namespace {
+
+/// The stitch's step: the parts of a plan's bricks at `level`.
+detail::BrickStep stitch_step(int level, std::vector<std::string> parts) {
+  detail::BrickStep step;
+  step.step = detail::BrickStep::Step::stitch;
+  step.level = level;
+  step.parts = std::move(parts);
+  return step;
+}
+
+}  // namespace
+
 MeshResult stitch_bricks(BrickInput prepared, const MeshOptions& options, int level, std::vector<std::string> parts,
                          const RunHooks& hooks) {
   validate(options);
@@ -1529,11 +1554,8 @@ MeshResult stitch_bricks(BrickInput prepared, const MeshOptions& options, int le
                 "stitch needs the input itself");
   if (options.sources)
     throw Error(ErrorKind::invalid_options, "the sources name the input's triangles as given: the stitch needs the input itself");
-  detail::BrickStep step;
-  step.step = detail::BrickStep::Step::stitch;
-  step.level = level;
-  const std::size_t count = parts.size();
-  step.parts = std::move(parts);
+  const std::size_t count = parts.size();  // (the stitch frees the parts as it joins them)
+  detail::BrickStep step = stitch_step(level, std::move(parts));
   MeshResult result;
   Run run(hooks);
   in_arena(options.threads, [&] {
@@ -1553,11 +1575,8 @@ MeshResult stitch_bricks(BrickInput prepared, const MeshOptions& options, int le
 
 MeshResult stitch_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
                          std::vector<std::string> parts, const RunHooks& hooks) {
-  detail::BrickStep step;
-  step.step = detail::BrickStep::Step::stitch;
-  step.level = level;
-  const std::size_t count = parts.size();
-  step.parts = std::move(parts);
+  const std::size_t count = parts.size();  // (the stitch frees the parts as it joins them)
+  detail::BrickStep step = stitch_step(level, std::move(parts));
   MeshResult r = mesh_input(input, options, hooks, &step);
   r.stats["bricks"] = {{"level", level}, {"parts", count}};
   return r;

@@ -13,8 +13,6 @@
 #include <condition_variable>
 #include <deque>
 #include <exception>
-#include <istream>
-#include <streambuf>
 #include <mutex>
 #include <optional>
 #include <string_view>
@@ -355,17 +353,10 @@ PYBIND11_MODULE(_octomesh, m) {
         // Only the brick's share of the prepared input is kept as it is read (as the command
         // line's brick does), from the bytes where they are: no copy of the whole.
         const std::string_view bytes(prepared);
-        struct View : std::streambuf {
-          explicit View(std::string_view v) {
-            char* p = const_cast<char*>(v.data());
-            setg(p, p, p + v.size());
-          }
-        } view(bytes);
-        std::istream in(&view);
         std::string part = run_released<std::string>(
             [&](const octomesh::RunHooks& hooks) {
-              return octomesh::mesh_brick(octomesh::read_brick_share(in, bytes.size(), options, level, code), options,
-                                          level, code, hooks);
+              return octomesh::mesh_brick(octomesh::read_brick_share(bytes, options, level, code), options, level, code,
+                                          hooks);
             },
             py::none());
         return py::bytes(part);

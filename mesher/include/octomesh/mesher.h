@@ -212,6 +212,7 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length);
 /// vertices and the share are all it holds.
 BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
                             std::uint64_t code);
+BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code);
 
 /// The bricks of a run (octree codes at `level`, in code order), and with `prepared` the
 /// input every brick takes its share of. Throws Error: invalid_options for a level out of
