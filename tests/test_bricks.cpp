@@ -229,6 +229,9 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
     EXPECT_EQ(read.solid.tri, share.tri) << c;
     EXPECT_EQ(read.solid.xyz, share.xyz) << c;
     EXPECT_EQ(read.bounds.hi, prepared.bounds.hi);
+    // Tagged as the share of its brick's box, so mesh_brick takes it as it is.
+    ASSERT_TRUE(read.share_box.has_value());
+    for (int a = 0; a < 3; ++a) EXPECT_LT(read.share_box->lo[a], read.share_box->hi[a]);
     EXPECT_GT(planned[i].bytes, 12.0 * all + 24.0 * share.triangle_count()) << c;
     ASSERT_GT(share.triangle_count(), 0u);
     EXPECT_LT(share.triangle_count(), all) << c;

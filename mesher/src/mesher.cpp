@@ -1045,7 +1045,7 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
     if (!bottom_up) {
       if (step && step->prepared)
         *step->prepared = {prepared->solid(), bounds_of(prepared->solid()), prepared->open(),
-                           !prepared->closed && !prepared->without_sheets, result.stats["input"]};
+                           !prepared->closed && !prepared->without_sheets, result.stats["input"], std::nullopt};
       mesh_top_down(prepared->solid(), bounds_of(prepared->solid()), prepared->open(), options, run, result, step);
       if (step && step->step != detail::BrickStep::Step::stitch) return;
       finish(prepared.get(), options, run, result, exact);
@@ -1280,27 +1280,41 @@ std::string brick_input_bytes(const BrickInput& input) {
 
 namespace {
 
-/// The mesh of triangles `tri` (indices into `xyz`) with only the vertices they use, in
-/// the order of first use.
-TriangleMesh with_used_vertices(const std::vector<double>& xyz, std::vector<std::uint32_t> tri) {
+/// The mesh of triangles `tri` (indices into the `nv` vertices at `xyz`) with only the
+/// vertices they use, in the order of first use.
+TriangleMesh with_used_vertices(const double* xyz, std::size_t nv, std::vector<std::uint32_t> tri) {
   TriangleMesh m;
-  std::vector<std::uint32_t> index(xyz.size() / 3, UINT32_MAX);
+  std::vector<std::uint32_t> index(nv, UINT32_MAX);
+  std::uint32_t used = 0;
   for (std::uint32_t& v : tri) {
-    if (index[v] == UINT32_MAX) {
-      index[v] = static_cast<std::uint32_t>(m.xyz.size() / 3);
-      m.xyz.insert(m.xyz.end(), xyz.begin() + 3 * v, xyz.begin() + 3 * v + 3);
-    }
+    if (index[v] == UINT32_MAX) index[v] = used++;
     v = index[v];
   }
+  m.xyz.resize(3 * static_cast<std::size_t>(used));
+  for (std::size_t v = 0; v < nv; ++v)
+    if (index[v] != UINT32_MAX) std::copy_n(xyz + 3 * v, 3, m.xyz.data() + 3 * static_cast<std::size_t>(index[v]));
   m.tri = std::move(tri);
   return m;
+}
+
+/// The bounds of the triangle of vertices t[0], t[1], t[2] (indices into `xyz`).
+Box triangle_bounds(const double* xyz, const std::uint32_t* t) {
+  Box b;
+  for (int a = 0; a < 3; ++a) {
+    b.lo[a] = b.hi[a] = xyz[3 * static_cast<std::size_t>(t[0]) + a];
+    for (int c = 1; c < 3; ++c) {
+      const double x = xyz[3 * static_cast<std::size_t>(t[c]) + a];
+      b.lo[a] = std::min(b.lo[a], x), b.hi[a] = std::max(b.hi[a], x);
+    }
+  }
+  return b;
 }
 
 /// Reads a brick input from `in` (the next `length` bytes); with `keep`, called with the
 /// input's bounds and open flag once they are read, only the triangles it keeps (in their
 /// order) and the vertices they use: the rest is read past in blocks, never held.
 BrickInput read_brick_input(std::istream& in, std::uint64_t length,
-                            const std::function<std::function<bool(const TriangleMesh&, std::size_t)>(const BrickInput&)>& keep) {
+                            const std::function<std::function<bool(const Box&)>(const BrickInput&)>& keep) {
   auto bad = [](const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); };
   std::uint64_t left = length;
   auto take = [&](void* to, std::uint64_t n) {
@@ -1324,30 +1338,36 @@ BrickInput read_brick_input(std::istream& in, std::uint64_t length,
   const std::uint64_t stats_length = left - 3 * sizeof(double) * nv - 3 * sizeof(std::uint32_t) * nt - sizeof(std::uint64_t);
   b.open = (head[0] & 1) != 0;
   b.is_input = (head[0] & 2) != 0;
-  b.solid.xyz.resize(3 * nv);
-  take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
   const auto kept = keep ? keep(b) : nullptr;
+  // All of the vertices: into the input's own array, or (keeping a share) into a buffer
+  // the share's vertices are taken from (not zeroed first: the read fills it).
+  std::unique_ptr<double[]> passing;
+  double* xyz = nullptr;
+  if (kept) {
+    passing.reset(new double[3 * nv]);
+    xyz = passing.get();
+  } else {
+    b.solid.xyz.resize(3 * nv);
+    xyz = b.solid.xyz.data();
+  }
+  take(xyz, 3 * nv * sizeof(double));
   // The triangles, a block at a time: each checked, and kept or passed over.
-  TriangleMesh block;
-  block.xyz.swap(b.solid.xyz);
   constexpr std::uint64_t per_block = 1 << 18;
-  std::vector<std::uint32_t> out;
+  std::vector<std::uint32_t> block, out;
   if (!kept) out.reserve(3 * nt);
   for (std::uint64_t t0 = 0; t0 < nt; t0 += per_block) {
     const std::uint64_t n = std::min(per_block, nt - t0);
-    block.tri.resize(3 * n);
-    take(block.tri.data(), block.tri.size() * sizeof(std::uint32_t));
-    for (const std::uint32_t v : block.tri)
+    block.resize(3 * n);
+    take(block.data(), block.size() * sizeof(std::uint32_t));
+    for (const std::uint32_t v : block)
       if (v >= nv) throw bad("a triangle names a vertex it does not have");
     for (std::size_t t = 0; t < n; ++t)
-      if (!kept || kept(block, t)) out.insert(out.end(), block.tri.begin() + 3 * t, block.tri.begin() + 3 * t + 3);
+      if (!kept || kept(triangle_bounds(xyz, block.data() + 3 * t)))
+        out.insert(out.end(), block.begin() + 3 * t, block.begin() + 3 * t + 3);
   }
-  if (kept) {
-    b.solid = with_used_vertices(block.xyz, std::move(out));
-  } else {
-    b.solid.xyz.swap(block.xyz);
-    b.solid.tri = std::move(out);
-  }
+  if (kept) b.solid = with_used_vertices(xyz, nv, std::move(out));
+  else b.solid.tri = std::move(out);
+  passing.reset();
   std::string stats(stats_length, '\0');
   take(stats.data(), stats.size());
   std::uint64_t stated = 0;
@@ -1408,18 +1428,10 @@ Box brick_box(const Frame& frame, const Bounds& bounds, const MeshOptions& o, in
   return box;
 }
 
+Bounds as_bounds(const Box& b) { return {{b.lo[0], b.lo[1], b.lo[2]}, {b.hi[0], b.hi[1], b.hi[2]}}; }
+
 /// Triangle t's bounds.
-Box triangle_bounds(const TriangleMesh& m, std::size_t t) {
-  Box b;
-  for (int a = 0; a < 3; ++a) {
-    b.lo[a] = b.hi[a] = m.xyz[3 * m.tri[3 * t] + a];
-    for (int c = 1; c < 3; ++c) {
-      const double x = m.xyz[3 * m.tri[3 * t + c] + a];
-      b.lo[a] = std::min(b.lo[a], x), b.hi[a] = std::max(b.hi[a], x);
-    }
-  }
-  return b;
-}
+Box triangle_bounds(const TriangleMesh& m, std::size_t t) { return triangle_bounds(m.xyz.data(), m.tri.data() + 3 * t); }
 
 /// Whether bounds `t` meet one of the three slabs through `box` (across axis a: the box's
 /// extent on the other two axes, all of axis a).
@@ -1441,7 +1453,7 @@ TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, in
   std::vector<std::uint32_t> tri;
   for (std::size_t t = 0; t < nt; ++t)
     if (keep[t]) tri.insert(tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
-  return with_used_vertices(m.xyz, std::move(tri));
+  return with_used_vertices(m.xyz.data(), m.vertex_count(), std::move(tri));
 }
 
 namespace {
@@ -1492,11 +1504,14 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
 
 BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
                             std::uint64_t code) {
-  return read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const TriangleMesh&, std::size_t)> {
-    const Box box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
+  Box box;
+  BrickInput share = read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const Box&)> {
+    box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
     if (b.open || level == 0) return nullptr;
-    return [box](const TriangleMesh& m, std::size_t t) { return in_slabs(triangle_bounds(m, t), box); };
+    return [box](const Box& triangle) { return in_slabs(triangle, box); };
   });
+  share.share_box = as_bounds(box);
+  return share;
 }
 
 BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code) {
@@ -1518,7 +1533,12 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
   Run run(hooks);
   in_arena(options.threads, [&] {
     run.stage("prepare");
-    TriangleMesh share = brick_share(input, options, level, code);
+    // (A share read_brick_share kept for this brick's box is the brick's: its share is
+    // itself.)
+    const Bounds box = as_bounds(brick_box(top_down_frame(input.bounds, options).frame, input.bounds, options, level, code));
+    TriangleMesh share = input.share_box && input.share_box->lo == box.lo && input.share_box->hi == box.hi
+                             ? std::move(input.solid)
+                             : brick_share(input, options, level, code);
     input.solid = TriangleMesh();  // freed before the BVH
     // What the plan predicted beyond the share's arrays (brick_shares), before any of it
     // is taken; the tree's levels are checked as they come.

@@ -201,6 +201,10 @@ struct BrickInput {
   bool is_input = false;
   /// The run's stats of its input (the stats' "input" section), as the plan found them.
   Json input_stats;
+  /// Set by read_brick_share: `solid` is already the share of a brick whose box (grown
+  /// by what its steps look at beyond it) is this one; mesh_brick does not cut it again
+  /// where its brick's box is the same. Not part of brick_input_bytes.
+  std::optional<Bounds> share_box;
 };
 /// BrickInput as bytes (host byte order, for the machines of one cluster), and back
 /// (from bytes, or the next `length` bytes of a stream: no copy of the whole);
