@@ -2,8 +2,11 @@
 // the pipeline call (mesher/), writing and printing; exit codes from the error's kind
 // (octomesh::exit_code): 0 ok, 1 usage, 2 unreadable or invalid input, 3 output not
 // written, 4 a --require failed, 5 out of memory or internal error, 130 interrupted.
+#include <fcntl.h>
 #include <malloc.h>
+#include <sys/mman.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -575,6 +578,45 @@ std::optional<std::uint64_t> open_headed(std::ifstream& in, const std::filesyste
   return length;
 }
 
+/// A file's bytes, mapped read-only (or read, where it cannot be mapped): a brick takes
+/// its share of the prepared input from them without a copy of the whole. The plan
+/// writes its files by renaming a new one over the old, so a mapping stays whole.
+class FileBytes {
+ public:
+  explicit FileBytes(const std::filesystem::path& f) {
+    const int fd = ::open(f.c_str(), O_RDONLY | O_CLOEXEC);
+    struct stat st {};
+    if (fd >= 0 && ::fstat(fd, &st) == 0 && st.st_size > 0) {
+      void* p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
+      if (p != MAP_FAILED) map_ = p, size_ = static_cast<std::size_t>(st.st_size);
+    }
+    if (fd >= 0) ::close(fd);
+    if (!map_) {
+      std::ifstream in(f, std::ios::binary);
+      copy_.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+  }
+  ~FileBytes() {
+    if (map_) ::munmap(map_, size_);
+  }
+  FileBytes(const FileBytes&) = delete;
+  FileBytes& operator=(const FileBytes&) = delete;
+  std::string_view view() const { return map_ ? std::string_view(static_cast<const char*>(map_), size_) : copy_; }
+  /// Lets the pages wholly inside bytes [offset, offset + length) go from this process
+  /// (they are the file's: read again from it if touched).
+  void release(std::size_t offset, std::size_t length) const {
+    if (!map_) return;
+    const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    const std::size_t lo = (offset + page - 1) / page * page, hi = (offset + length) / page * page;
+    if (hi > lo) ::madvise(static_cast<char*>(map_) + lo, hi - lo, MADV_DONTNEED);
+  }
+
+ private:
+  void* map_ = nullptr;
+  std::size_t size_ = 0;
+  std::string copy_;
+};
+
 void add_plan_options(CLI::App* cmd, PlanArgs& p) {
   cmd->add_option("input", p.mesh.input, "input mesh (STL, OBJ, PLY, OFF)")->required();
   cmd->add_option("-o,--output", p.plan, "the plan (JSON); the bricks' parts go to PLAN.parts/ beside it")->required();
@@ -762,9 +804,16 @@ int run_brick(const BrickArgs& b) {
                     ": make the plan again",
                 prepared_path.string());
   const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
-  octomesh::BrickInput prepared = naming_the_input(
-      prepared_path.string(), [&] { return octomesh::read_brick_share(file, *length, a.options, p.level, code); });
+  const auto header = static_cast<std::size_t>(file.tellg());
   file.close();
+  octomesh::BrickInput prepared = naming_the_input(prepared_path.string(), [&] {
+    const FileBytes bytes(prepared_path);
+    const std::string_view all = bytes.view();
+    if (all.size() != header + *length)
+      throw Error(ErrorKind::invalid_input, "changed while it was read: make the plan again", prepared_path.string());
+    return octomesh::read_brick_share(all.substr(header), a.options, p.level, code,
+                                      [&](std::size_t at, std::size_t n) { bytes.release(header + at, n); });
+  });
   std::string part = naming_the_input(
       prepared_path.string(), [&] { return octomesh::mesh_brick(std::move(prepared), a.options, p.level, code, hooks); });
   throw_if_interrupted();

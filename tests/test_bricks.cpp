@@ -223,9 +223,14 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
     // The plan's count is the brick's; its bytes hold at least the input it reads and
     // the share's arrays.
     EXPECT_EQ(planned[i].triangles, share.triangle_count()) << c;
-    // Kept as the file is read: the same share.
-    std::istringstream file(brick_input_bytes(prepared));
-    const BrickInput read = read_brick_share(file, file.str().size(), o, level, c);
+    // Taken from the bytes where they lie: the same share, also from bytes that are not
+    // aligned for the vertices' and triangles' types (then copied first).
+    const std::string bytes = brick_input_bytes(prepared);
+    const BrickInput read = read_brick_share(bytes, o, level, c);
+    const std::string shifted = " " + bytes;
+    const BrickInput unaligned = read_brick_share(std::string_view(shifted).substr(1), o, level, c);
+    EXPECT_EQ(unaligned.solid.tri, share.tri) << c;
+    EXPECT_EQ(unaligned.solid.xyz, share.xyz) << c;
     EXPECT_EQ(read.solid.tri, share.tri) << c;
     EXPECT_EQ(read.solid.xyz, share.xyz) << c;
     EXPECT_EQ(read.bounds.hi, prepared.bounds.hi);
@@ -264,6 +269,12 @@ TEST(Bricks, EachBrickKeepsItsShareOfTheInput) {
     try {
       read_brick_input(bad);
       ADD_FAILURE() << "accepted bytes that are not a brick input";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::invalid_input) << e.what();
+    }
+    try {
+      read_brick_share(bad, o, level, codes[0]);
+      ADD_FAILURE() << "took a share of bytes that are not a brick input";
     } catch (const Error& e) {
       EXPECT_EQ(e.kind(), ErrorKind::invalid_input) << e.what();
     }

@@ -1310,77 +1310,74 @@ Box triangle_bounds(const double* xyz, const std::uint32_t* t) {
   return b;
 }
 
-/// Reads a brick input from `in` (the next `length` bytes); with `keep`, called with the
-/// input's bounds and open flag once they are read, only the triangles it keeps (in their
-/// order) and the vertices they use: the rest is read past in blocks, never held.
-BrickInput read_brick_input(std::istream& in, std::uint64_t length,
-                            const std::function<std::function<bool(const Box&)>(const BrickInput&)>& keep) {
-  auto bad = [](const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); };
-  std::uint64_t left = length;
-  auto take = [&](void* to, std::uint64_t n) {
-    if (n > left || (n > 0 && !in.read(static_cast<char*>(to), static_cast<std::streamsize>(n)))) throw bad("it ends early");
-    left -= n;
-  };
+Error not_a_brick_input(const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); }
+
+/// A brick input's counts, after its head.
+struct BrickCounts {
+  std::uint64_t vertices = 0, triangles = 0, stats = 0;  // stats: its JSON text's length
+};
+
+/// The head of a brick input (its magic, flags, counts and bounds) through `take(to, n)`,
+/// into `b`; `left` is the bytes from there to the end, checked against the counts.
+template <class Take>
+BrickCounts read_brick_head(Take& take, std::uint64_t left, BrickInput& b) {
   char magic[sizeof brick_input_magic];
-  take(magic, sizeof magic);
-  if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw bad("another kind of file");
   std::uint64_t head[3];
+  constexpr std::uint64_t head_bytes = sizeof magic + sizeof head + 6 * sizeof(double);
+  if (left < head_bytes) throw not_a_brick_input("it ends early");
+  take(magic, sizeof magic);
+  if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw not_a_brick_input("another kind of file");
   take(head, sizeof head);
-  BrickInput b;
   take(b.bounds.lo.data(), 3 * sizeof(double));
   take(b.bounds.hi.data(), 3 * sizeof(double));
+  left -= head_bytes;
   const std::uint64_t nv = head[1], nt = head[2];
   if (nv > left / (3 * sizeof(double)) || nt > left / (3 * sizeof(std::uint32_t)) ||
       left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt + sizeof(std::uint64_t))
-    throw bad("it ends early");
-  if (head[0] > 3) throw bad("unknown flags");
-  // What follows the triangles: the stats' text, then its length.
-  const std::uint64_t stats_length = left - 3 * sizeof(double) * nv - 3 * sizeof(std::uint32_t) * nt - sizeof(std::uint64_t);
+    throw not_a_brick_input("it ends early");
+  if (head[0] > 3) throw not_a_brick_input("unknown flags");
   b.open = (head[0] & 1) != 0;
   b.is_input = (head[0] & 2) != 0;
-  const auto kept = keep ? keep(b) : nullptr;
-  // All of the vertices: into the input's own array, or (keeping a share) into a buffer
-  // the share's vertices are taken from (not zeroed first: the read fills it).
-  std::unique_ptr<double[]> passing;
-  double* xyz = nullptr;
-  if (kept) {
-    passing.reset(new double[3 * nv]);
-    xyz = passing.get();
-  } else {
-    b.solid.xyz.resize(3 * nv);
-    xyz = b.solid.xyz.data();
-  }
-  take(xyz, 3 * nv * sizeof(double));
-  // The triangles, a block at a time: each checked, and kept or passed over.
-  constexpr std::uint64_t per_block = 1 << 18;
-  std::vector<std::uint32_t> block, out;
-  if (!kept) out.reserve(3 * nt);
-  for (std::uint64_t t0 = 0; t0 < nt; t0 += per_block) {
-    const std::uint64_t n = std::min(per_block, nt - t0);
-    block.resize(3 * n);
-    take(block.data(), block.size() * sizeof(std::uint32_t));
-    for (const std::uint32_t v : block)
-      if (v >= nv) throw bad("a triangle names a vertex it does not have");
-    for (std::size_t t = 0; t < n; ++t)
-      if (!kept || kept(triangle_bounds(xyz, block.data() + 3 * t)))
-        out.insert(out.end(), block.begin() + 3 * t, block.begin() + 3 * t + 3);
-  }
-  if (kept) b.solid = with_used_vertices(xyz, nv, std::move(out));
-  else b.solid.tri = std::move(out);
-  passing.reset();
-  std::string stats(stats_length, '\0');
+  // What follows the triangles: the stats' text, then its length.
+  return {nv, nt, left - 3 * sizeof(double) * nv - 3 * sizeof(std::uint32_t) * nt - sizeof(std::uint64_t)};
+}
+
+/// The stats that end a brick input, through `take`, into `b`.
+template <class Take>
+void read_brick_stats(Take& take, const BrickCounts& n, BrickInput& b) {
+  std::string stats(n.stats, '\0');
   take(stats.data(), stats.size());
   std::uint64_t stated = 0;
   take(&stated, sizeof stated);
-  if (stated != stats_length) throw bad("its stats' length is not theirs");
+  if (stated != n.stats) throw not_a_brick_input("its stats' length is not theirs");
   b.input_stats = Json::parse(stats, nullptr, false);
-  if (b.input_stats.is_discarded() || !b.input_stats.is_object()) throw bad("its stats are not a JSON object");
-  return b;
+  if (b.input_stats.is_discarded() || !b.input_stats.is_object()) throw not_a_brick_input("its stats are not a JSON object");
+}
+
+void check_indices(const std::uint32_t* tri, std::size_t count, std::uint64_t nv) {
+  for (std::size_t i = 0; i < count; ++i)
+    if (tri[i] >= nv) throw not_a_brick_input("a triangle names a vertex it does not have");
 }
 
 }  // namespace
 
-BrickInput read_brick_input(std::istream& in, std::uint64_t length) { return read_brick_input(in, length, nullptr); }
+BrickInput read_brick_input(std::istream& in, std::uint64_t length) {
+  std::uint64_t left = length;
+  auto take = [&](void* to, std::uint64_t n) {
+    if (n > left || (n > 0 && !in.read(static_cast<char*>(to), static_cast<std::streamsize>(n))))
+      throw not_a_brick_input("it ends early");
+    left -= n;
+  };
+  BrickInput b;
+  const BrickCounts n = read_brick_head(take, left, b);
+  b.solid.xyz.resize(3 * n.vertices);
+  b.solid.tri.resize(3 * n.triangles);
+  take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
+  take(b.solid.tri.data(), b.solid.tri.size() * sizeof(std::uint32_t));
+  check_indices(b.solid.tri.data(), b.solid.tri.size(), n.vertices);
+  read_brick_stats(take, n, b);
+  return b;
+}
 
 namespace {
 
@@ -1492,32 +1489,72 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
           for (std::size_t i = 0; i < a.size(); ++i) a[i] += b[i];
           return a;
         });
-  // The prepared input's vertices as read (its triangles pass a block at a time), then
-  // the share (its triangles and about as many vertices), its BVH and lists, and the
-  // frame's planes.
-  const double read = 24.0 * static_cast<double>(input.solid.vertex_count()) + 12.0 * (1 << 18);
+  // The prepared input's vertices and triangles (read_brick_share takes the share from
+  // them where they lie: a mapped file's pages are resident as they are read), then the
+  // share (its triangles and about as many vertices), its BVH and lists, and the frame's
+  // planes.
+  const double read = 24.0 * static_cast<double>(input.solid.vertex_count()) +
+                      12.0 * static_cast<double>(input.solid.triangle_count());
   std::vector<BrickShare> shares;
   for (const std::size_t c : count)
     shares.push_back({c, read + (24 + share_bytes_per_triangle) * static_cast<double>(c) + frame_bytes(frame)});
   return shares;
 }
 
-BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
-                            std::uint64_t code) {
-  Box box;
-  BrickInput share = read_brick_input(in, length, [&](const BrickInput& b) -> std::function<bool(const Box&)> {
-    box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
-    if (b.open || level == 0) return nullptr;
-    return [box](const Box& triangle) { return in_slabs(triangle, box); };
-  });
-  share.share_box = as_bounds(box);
-  return share;
-}
-
-BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code) {
-  ByteView view(bytes);
-  std::istream in(&view);
-  return read_brick_share(in, bytes.size(), options, level, code);
+BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code,
+                            const std::function<void(std::size_t, std::size_t)>& passed) {
+  const char* at = bytes.data();
+  std::uint64_t left = bytes.size();
+  auto take = [&](void* to, std::uint64_t n) {
+    if (n > left) throw not_a_brick_input("it ends early");
+    if (n > 0) std::memcpy(to, at, n);
+    at += n, left -= n;
+  };
+  BrickInput b;
+  const BrickCounts n = read_brick_head(take, left, b);
+  const Box box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
+  // The vertices and triangles where they lie (a copy only where they are not aligned for
+  // their type), and only the share's taken from them.
+  const char* const xyz_at = at;
+  const char* const tri_at = at + 3 * sizeof(double) * n.vertices;
+  std::unique_ptr<double[]> xyz_copy;
+  std::unique_ptr<std::uint32_t[]> tri_copy;
+  const double* xyz = reinterpret_cast<const double*>(xyz_at);
+  const std::uint32_t* tri = reinterpret_cast<const std::uint32_t*>(tri_at);
+  if (reinterpret_cast<std::uintptr_t>(xyz_at) % alignof(double) != 0) {
+    xyz_copy.reset(new double[3 * n.vertices]);
+    std::memcpy(xyz_copy.get(), xyz_at, 3 * sizeof(double) * n.vertices);
+    xyz = xyz_copy.get();
+  }
+  if (reinterpret_cast<std::uintptr_t>(tri_at) % alignof(std::uint32_t) != 0) {
+    tri_copy.reset(new std::uint32_t[3 * n.triangles]);
+    std::memcpy(tri_copy.get(), tri_at, 3 * sizeof(std::uint32_t) * n.triangles);
+    tri = tri_copy.get();
+  }
+  at += 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
+  left -= 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
+  check_indices(tri, 3 * n.triangles, n.vertices);
+  if (b.open || level == 0) {
+    // All of it (brick_share's rule).
+    b.solid.xyz.assign(xyz, xyz + 3 * n.vertices);
+    b.solid.tri.assign(tri, tri + 3 * n.triangles);
+  } else {
+    // A block of triangles at a time, each block's bytes passed once it is done with.
+    constexpr std::uint64_t per_block = 1 << 18;
+    std::vector<std::uint32_t> kept;
+    for (std::uint64_t t0 = 0; t0 < n.triangles; t0 += per_block) {
+      const std::uint64_t t1 = std::min(n.triangles, t0 + per_block);
+      for (std::uint64_t t = t0; t < t1; ++t)
+        if (in_slabs(triangle_bounds(xyz, tri + 3 * t), box)) kept.insert(kept.end(), tri + 3 * t, tri + 3 * t + 3);
+      if (passed && !tri_copy)
+        passed(static_cast<std::size_t>(tri_at - bytes.data()) + 3 * sizeof(std::uint32_t) * t0,
+               3 * sizeof(std::uint32_t) * (t1 - t0));
+    }
+    b.solid = with_used_vertices(xyz, n.vertices, std::move(kept));
+  }
+  read_brick_stats(take, n, b);
+  b.share_box = as_bounds(box);
+  return b;
 }
 
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,

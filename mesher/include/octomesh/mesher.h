@@ -212,11 +212,12 @@ struct BrickInput {
 std::string brick_input_bytes(const BrickInput& input);
 BrickInput read_brick_input(std::string_view bytes);
 BrickInput read_brick_input(std::istream& in, std::uint64_t length);
-/// The same, keeping only a brick's share (brick_share) as it reads: the input's
-/// vertices and the share are all it holds.
-BrickInput read_brick_share(std::istream& in, std::uint64_t length, const MeshOptions& options, int level,
-                            std::uint64_t code);
-BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code);
+/// The same, keeping only a brick's share (brick_share), taken from the bytes where they
+/// lie (a mapped file, a Python bytes object): the share is all it holds beyond them.
+/// `passed(offset, length)`, where given, is told of each range of the bytes it has read
+/// for the last time (the triangles, a block at a time: a mapping's pages can go).
+BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code,
+                            const std::function<void(std::size_t, std::size_t)>& passed = {});
 
 /// The bricks of a run (octree codes at `level`, in code order), and with `prepared` the
 /// input every brick takes its share of. Throws Error: invalid_options for a level out of
