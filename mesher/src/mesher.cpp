@@ -1489,12 +1489,11 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
           for (std::size_t i = 0; i < a.size(); ++i) a[i] += b[i];
           return a;
         });
-  // The prepared input's vertices and triangles (read_brick_share takes the share from
-  // them where they lie: a mapped file's pages are resident as they are read), then the
-  // share (its triangles and about as many vertices), its BVH and lists, and the frame's
-  // planes.
-  const double read = 24.0 * static_cast<double>(input.solid.vertex_count()) +
-                      12.0 * static_cast<double>(input.solid.triangle_count());
+  // The prepared input's vertices (read_brick_share takes the share from them where they
+  // lie: a mapped file's pages are resident once read) and a block of its triangles (the
+  // command line's brick lets each block's pages go once passed), then the share (its
+  // triangles and about as many vertices), its BVH and lists, and the frame's planes.
+  const double read = 24.0 * static_cast<double>(input.solid.vertex_count()) + 12.0 * (1 << 18);
   std::vector<BrickShare> shares;
   for (const std::size_t c : count)
     shares.push_back({c, read + (24 + share_bytes_per_triangle) * static_cast<double>(c) + frame_bytes(frame)});
