@@ -547,13 +547,11 @@ std::string hex(std::uint64_t v) {
   return b;
 }
 
-/// A step's file: its magic, the plan's hash and the length of what follows, then that.
-std::string headed(const char (&magic)[16], const std::string& hash, std::string_view payload) {
+/// A step's file's head: its magic, the plan's hash and the length of what follows.
+std::string step_head(const char (&magic)[16], const std::string& hash, std::uint64_t length) {
   std::string bytes(magic, sizeof magic);
   bytes += hash;
-  const std::uint64_t length = payload.size();
   bytes.append(reinterpret_cast<const char*>(&length), sizeof length);
-  bytes += payload;
   return bytes;
 }
 
@@ -766,8 +764,10 @@ int run_plan(PlanArgs& p, const std::vector<std::string>& raw_args) {
   const std::filesystem::path prepared_path = std::filesystem::path(p.plan).parent_path() / plan["prepared"].get<std::string>();
   std::error_code ec;
   std::filesystem::create_directories(prepared_path.parent_path(), ec);
-  octomesh::write_file(prepared_path, headed(prepared_magic, plan["hash"].get<std::string>(),
-                                             octomesh::brick_input_bytes(prepared)));
+  {
+    const std::string bytes = octomesh::brick_input_bytes(prepared);
+    octomesh::write_file(prepared_path, step_head(prepared_magic, plan["hash"].get<std::string>(), bytes.size()), bytes);
+  }
   octomesh::write_file(p.plan, plan.dump(2) + "\n");
   if (!p.slurm.empty()) octomesh::write_file(p.slurm, slurm_script(plan, p.plan, p.slurm, a.options.memory_limit, base_mb));
   if (!a.quiet)
@@ -823,10 +823,10 @@ int run_brick(const BrickArgs& b) {
   std::error_code ec;
   std::filesystem::create_directories(out.parent_path(), ec);
   // Headed by the plan's hash and the part's length (a part cut short is refused by name).
-  const std::string bytes = headed(part_magic, plan["hash"].get<std::string>(), part);
-  octomesh::write_file(out, bytes);
+  const std::string head = step_head(part_magic, plan["hash"].get<std::string>(), part.size());
+  octomesh::write_file(out, head, part);
   if (!a.quiet)
-    std::fprintf(stderr, "octomesh brick %d: %zu bytes -> %s in %.2f s, peak memory %.1f MB\n", b.id, bytes.size(),
+    std::fprintf(stderr, "octomesh brick %d: %zu bytes -> %s in %.2f s, peak memory %.1f MB\n", b.id, head.size() + part.size(),
                  out.c_str(), std::chrono::duration<double>(std::chrono::steady_clock::now() - clock).count(),
                  octomesh::peak_memory_mb());
   return ok;

@@ -201,8 +201,11 @@ void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, con
   f.commit();
 }
 
-void write_file(const std::filesystem::path& path, std::string_view contents) {
+void write_file(const std::filesystem::path& path, std::string_view contents) { write_file(path, {}, contents); }
+
+void write_file(const std::filesystem::path& path, std::string_view head, std::string_view contents) {
   TempFile f(path);
+  f.write(head);
   f.write(contents);
   f.commit();
 }

@@ -1262,7 +1262,11 @@ constexpr char brick_input_magic[16] = "octomesh-input2";
 }  // namespace
 
 std::string brick_input_bytes(const BrickInput& input) {
-  std::string out(brick_input_magic, sizeof brick_input_magic);
+  const std::string stats = input.input_stats.dump();
+  std::string out;
+  out.reserve(sizeof brick_input_magic + 9 * sizeof(std::uint64_t) + sizeof(double) * input.solid.xyz.size() +
+              sizeof(std::uint32_t) * input.solid.tri.size() + stats.size() + sizeof(std::uint64_t));
+  out.append(brick_input_magic, sizeof brick_input_magic);
   const std::uint64_t head[3] = {(input.open ? 1u : 0u) | (input.is_input ? 2u : 0u), input.solid.vertex_count(),
                                  input.solid.triangle_count()};
   append_bytes(out, head, 3);
@@ -1271,7 +1275,6 @@ std::string brick_input_bytes(const BrickInput& input) {
   append_bytes(out, input.solid.xyz.data(), input.solid.xyz.size());
   append_bytes(out, input.solid.tri.data(), input.solid.tri.size());
   // Then the input's stats (JSON text) and their length.
-  const std::string stats = input.input_stats.dump();
   out += stats;
   const std::uint64_t length = stats.size();
   append_bytes(out, &length, 1);

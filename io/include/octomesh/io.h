@@ -91,6 +91,9 @@ void write_mesh(const std::filesystem::path& path, const TriangleMesh& mesh, con
 
 /// Writes bytes (a JSON or HTML report) the same safe way: temporary file, then rename.
 void write_file(const std::filesystem::path& path, std::string_view contents);
+/// The same for a head and the contents after it (a large payload is not copied to
+/// prepend its head).
+void write_file(const std::filesystem::path& path, std::string_view head, std::string_view contents);
 
 namespace detail {
 /// Removes degenerate and duplicate triangles and unused vertices, counting them; a cap
