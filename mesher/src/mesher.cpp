@@ -1535,9 +1535,9 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
   }
   at += 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
   left -= 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
-  check_indices(tri, 3 * n.triangles, n.vertices);
   if (b.open || level == 0) {
     // All of it (brick_share's rule).
+    check_indices(tri, 3 * n.triangles, n.vertices);
     b.solid.xyz.assign(xyz, xyz + 3 * n.vertices);
     b.solid.tri.assign(tri, tri + 3 * n.triangles);
   } else {
@@ -1546,6 +1546,7 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
     std::vector<std::uint32_t> kept;
     for (std::uint64_t t0 = 0; t0 < n.triangles; t0 += per_block) {
       const std::uint64_t t1 = std::min(n.triangles, t0 + per_block);
+      check_indices(tri + 3 * t0, 3 * (t1 - t0), n.vertices);
       for (std::uint64_t t = t0; t < t1; ++t)
         if (in_slabs(triangle_bounds(xyz, tri + 3 * t), box)) kept.insert(kept.end(), tri + 3 * t, tri + 3 * t + 3);
       if (passed && !tri_copy)
