@@ -882,8 +882,13 @@ int run_stitch(const BrickArgs& b) {
     std::ifstream file;
     bool gone = false;
     if (const auto length = open_headed(file, prepared_path, prepared_magic, hash, &gone)) try {
-        octomesh::BrickInput prepared = octomesh::read_brick_input(file, *length);
-        if (prepared.is_input) a.stitch_input = std::move(prepared);
+        const auto header = static_cast<std::size_t>(file.tellg());
+        file.close();
+        const FileBytes bytes(prepared_path);
+        if (bytes.view().size() == header + *length) {
+          octomesh::BrickInput prepared = octomesh::read_brick_input(bytes.view().substr(header));
+          if (prepared.is_input) a.stitch_input = std::move(prepared);
+        }
       } catch (const Error&) {
         // Damaged: the input is read instead.
       }

@@ -12,7 +12,6 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <istream>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -1362,45 +1361,6 @@ void check_indices(const std::uint32_t* tri, std::size_t count, std::uint64_t nv
     if (tri[i] >= nv) throw not_a_brick_input("a triangle names a vertex it does not have");
 }
 
-}  // namespace
-
-BrickInput read_brick_input(std::istream& in, std::uint64_t length) {
-  std::uint64_t left = length;
-  auto take = [&](void* to, std::uint64_t n) {
-    if (n > left || (n > 0 && !in.read(static_cast<char*>(to), static_cast<std::streamsize>(n))))
-      throw not_a_brick_input("it ends early");
-    left -= n;
-  };
-  BrickInput b;
-  const BrickCounts n = read_brick_head(take, left, b);
-  b.solid.xyz.resize(3 * n.vertices);
-  b.solid.tri.resize(3 * n.triangles);
-  take(b.solid.xyz.data(), b.solid.xyz.size() * sizeof(double));
-  take(b.solid.tri.data(), b.solid.tri.size() * sizeof(std::uint32_t));
-  check_indices(b.solid.tri.data(), b.solid.tri.size(), n.vertices);
-  read_brick_stats(take, n, b);
-  return b;
-}
-
-namespace {
-
-/// A stream buffer over bytes held elsewhere, without a copy.
-struct ByteView : std::streambuf {
-  explicit ByteView(std::string_view v) {
-    char* p = const_cast<char*>(v.data());
-    setg(p, p, p + v.size());
-  }
-};
-
-}  // namespace
-
-BrickInput read_brick_input(std::string_view bytes) {
-  ByteView view(bytes);
-  std::istream in(&view);
-  return read_brick_input(in, bytes.size());
-}
-
-namespace {
 
 /// A brick's box, in coordinates, grown on every side by what its steps look at beyond
 /// it: a cell of the grid (the lines on its faces, and the perturbation of every line off
@@ -1503,8 +1463,12 @@ std::vector<BrickShare> brick_shares(const BrickInput& input, const MeshOptions&
   return shares;
 }
 
-BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code,
-                            const std::function<void(std::size_t, std::size_t)>& passed) {
+namespace {
+
+/// A brick input from bytes: all of it (without `options`), or the share of the brick at
+/// `level` and `code` for those options, tagged with its box.
+BrickInput from_bytes(std::string_view bytes, const MeshOptions* options, int level, std::uint64_t code,
+                      const std::function<void(std::size_t, std::size_t)>& passed) {
   const char* at = bytes.data();
   std::uint64_t left = bytes.size();
   auto take = [&](void* to, std::uint64_t n) {
@@ -1514,7 +1478,7 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
   };
   BrickInput b;
   const BrickCounts n = read_brick_head(take, left, b);
-  const Box box = brick_box(brick_frame(b, options), b.bounds, options, level, code);
+  const Box box = options ? brick_box(brick_frame(b, *options), b.bounds, *options, level, code) : Box{};
   // The vertices and triangles where they lie (a copy only where they are not aligned for
   // their type), and only the share's taken from them.
   const char* const xyz_at = at;
@@ -1535,8 +1499,8 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
   }
   at += 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
   left -= 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
-  if (b.open || level == 0) {
-    // All of it (brick_share's rule).
+  if (!options || b.open || level == 0) {
+    // All of it (also brick_share's rule for these).
     check_indices(tri, 3 * n.triangles, n.vertices);
     b.solid.xyz.assign(xyz, xyz + 3 * n.vertices);
     b.solid.tri.assign(tri, tri + 3 * n.triangles);
@@ -1556,8 +1520,17 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
     b.solid = with_used_vertices(xyz, n.vertices, std::move(kept));
   }
   read_brick_stats(take, n, b);
-  b.share_box = as_bounds(box);
+  if (options) b.share_box = as_bounds(box);
   return b;
+}
+
+}  // namespace
+
+BrickInput read_brick_input(std::string_view bytes) { return from_bytes(bytes, nullptr, 0, 0, nullptr); }
+
+BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, int level, std::uint64_t code,
+                            const std::function<void(std::size_t, std::size_t)>& passed) {
+  return from_bytes(bytes, &options, level, code, passed);
 }
 
 std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, std::uint64_t code,

@@ -207,11 +207,10 @@ struct BrickInput {
   std::optional<Bounds> share_box;
 };
 /// BrickInput as bytes (host byte order, for the machines of one cluster), and back
-/// (from bytes, or the next `length` bytes of a stream: no copy of the whole);
-/// read_brick_input throws Error(invalid_input) on bytes that are not one.
+/// (from bytes where they lie: a mapped file, a Python bytes object); read_brick_input
+/// throws Error(invalid_input) on bytes that are not one.
 std::string brick_input_bytes(const BrickInput& input);
 BrickInput read_brick_input(std::string_view bytes);
-BrickInput read_brick_input(std::istream& in, std::uint64_t length);
 /// The same, keeping only a brick's share (brick_share), taken from the bytes where they
 /// lie (a mapped file, a Python bytes object): the share is all it holds beyond them.
 /// `passed(offset, length)`, where given, is told of each range of the bytes it has read
