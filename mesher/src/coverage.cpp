@@ -48,26 +48,22 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
   const Scene out(output, centre);
   const std::size_t nt = input.triangle_count();
   const std::vector<std::uint32_t> owner = sample_owners(input);
-  std::vector<std::size_t> first(nt + 1, 0);
-  {
-    // Each triangle's count (in parallel), then their running sum.
-    tbb::enumerable_thread_specific<std::vector<Vec3>> scratch;
-    tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
-      std::vector<Vec3>& pts = scratch.local();
-      triangle_samples(input, t, spacing, owner, pts);
-      first[t + 1] = pts.size();
-    });
-    for (std::size_t t = 0; t < nt; ++t) first[t + 1] += first[t];
-  }
-  cov.points = first[nt];
-  std::vector<float> distance(cov.points, 0);  // 0: covered; else the distance (capped)
-  std::atomic<std::size_t> blocks{0};
+  // Each block of triangles: its samples' count, and its lost samples (where, how far), in
+  // the order of its triangles and their samples; the blocks then joined in order.
+  struct Lost {
+    Vec3 where;
+    float distance;
+  };
   const std::size_t block = 1024, nblocks = (nt + block - 1) / block;
+  std::vector<std::size_t> counts(nblocks, 0);
+  std::vector<std::vector<Lost>> lost_in(nblocks);
+  std::atomic<std::size_t> blocks{0};
   tbb::parallel_for(std::size_t(0), nblocks, [&](std::size_t b) {
     std::vector<Vec3> pts;
     std::uint32_t last = Scene::none;
     for (std::size_t t = b * block; t < std::min(nt, (b + 1) * block); ++t) {
       triangle_samples(input, t, spacing, owner, pts);
+      counts[b] += pts.size();
       const Vec3 a = vertex(input, input.tri[3 * t]);
       const Vec3 n = (vertex(input, input.tri[3 * t + 1]) - a).cross(vertex(input, input.tri[3 * t + 2]) - a).normalized();
       for (std::size_t i = 0; i < pts.size(); ++i) {
@@ -82,43 +78,34 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
           continue;
         if (out.any_facing_within(p, bound, n, &last)) continue;
         last = Scene::none;
-        distance[first[t] + i] = static_cast<float>(std::min(out.distance_facing(p, cov.cap, n), cov.cap));
+        const auto d = static_cast<float>(std::min(out.distance_facing(p, cov.cap, n), cov.cap));
+        if (d > 0) lost_in[b].push_back({pts[i], d});
       }
     }
     if (tick) tick(++blocks, nblocks);
   });
   // The lost samples, joined into places through the cells of a grid two spacings wide.
-  std::vector<std::size_t> lost;
   std::vector<Vec3> where;
-  {
-    std::vector<Vec3> pts;
-    for (std::size_t t = 0; t < nt; ++t) {
-      bool any = false;
-      for (std::size_t k = first[t]; k < first[t + 1] && !any; ++k) any = distance[k] > 0;
-      if (!any) continue;
-      triangle_samples(input, t, spacing, owner, pts);
-      for (std::size_t i = 0; i < pts.size(); ++i)
-        if (distance[first[t] + i] > 0) {
-          lost.push_back(first[t] + i);
-          where.push_back(pts[i]);
-        }
-    }
+  std::vector<float> distance;
+  for (std::size_t b = 0; b < nblocks; ++b) {
+    cov.points += counts[b];
+    for (const Lost& l : lost_in[b]) where.push_back(l.where), distance.push_back(l.distance);
   }
-  cov.lost_points = lost.size();
-  if (lost.empty()) return cov;
+  cov.lost_points = where.size();
+  if (where.empty()) return cov;
   const double cell = 2 * spacing;
   auto key = [&](const Vec3& p, int dx, int dy, int dz) {
     const auto q = [&](int a, int d) { return static_cast<std::int64_t>(std::floor((p[a] - centre[a]) / cell)) + d; };
     return (q(0, dx) & 0x1FFFFF) | (q(1, dy) & 0x1FFFFF) << 21 | (q(2, dz) & 0x1FFFFF) << 42;
   };
   std::unordered_map<std::int64_t, std::size_t> cell_of;  // a cell's first lost sample
-  Parent sets{std::vector<std::size_t>(lost.size())};
+  Parent sets{std::vector<std::size_t>(where.size())};
   std::iota(sets.p.begin(), sets.p.end(), std::size_t(0));
-  for (std::size_t i = 0; i < lost.size(); ++i) {
+  for (std::size_t i = 0; i < where.size(); ++i) {
     const auto [it, fresh] = cell_of.emplace(key(where[i], 0, 0, 0), i);
     if (!fresh) sets.join(i, it->second);
   }
-  for (std::size_t i = 0; i < lost.size(); ++i)
+  for (std::size_t i = 0; i < where.size(); ++i)
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
@@ -126,14 +113,14 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
           if (it != cell_of.end()) sets.join(i, it->second);
         }
   std::unordered_map<std::size_t, std::size_t> place_of;  // set root -> place
-  for (std::size_t i = 0; i < lost.size(); ++i) {
+  for (std::size_t i = 0; i < where.size(); ++i) {
     const auto [it, fresh] = place_of.emplace(sets.find(i), cov.places.size());
     if (fresh) cov.places.push_back({where[i], 0, 0, {where[i], where[i]}});
     LostPlace& pl = cov.places[it->second];
     ++pl.points;
     pl.box.lo = pl.box.lo.cwiseMin(where[i]);
     pl.box.hi = pl.box.hi.cwiseMax(where[i]);
-    if (distance[lost[i]] > pl.distance) pl.distance = distance[lost[i]], pl.farthest = where[i];
+    if (distance[i] > pl.distance) pl.distance = distance[i], pl.farthest = where[i];
   }
   std::stable_sort(cov.places.begin(), cov.places.end(),
                    [](const LostPlace& a, const LostPlace& b) { return a.distance > b.distance; });
