@@ -233,6 +233,12 @@ Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options,
   // of codes), as the tree finish() takes leaves and vertices from.
   tree.levels_.assign(D + 1, Octree::Level{});
   std::vector<std::size_t> offset(read.size(), 0);  // into each part's vertex arrays
+  std::size_t all_vertices = tree.positions_.size();
+  for (const Part& p : read) all_vertices += p.positions.size();
+  tree.positions_.reserve(all_vertices);
+  tree.normals_.reserve(all_vertices);
+  tree.errors_.reserve(all_vertices);
+  tree.qefs_.reserve(all_vertices);
   for (int L = 0; L <= D; ++L) {
     Octree::Level& d = tree.decided_[L];
     Octree::Level& l = tree.levels_[L];
