@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <string>
 
 #include "octomesh/sample.h"
@@ -14,6 +15,9 @@ struct Scene::Impl {
   RTCScene scene = nullptr;
   std::string error;  // first error reported by the device callback
   std::vector<Vec3> normals;
+  // The bounds of the vertices, less the centre, in double (as local_vertex gives them).
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+  Vec3 hi = Vec3::Constant(-std::numeric_limits<double>::infinity());
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -171,7 +175,12 @@ Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre
   impl_->check("allocating buffers");
   if (!v) throw SceneError("Embree: cannot allocate geometry buffers");
   for (std::size_t i = 0; i < nv; ++i)
-    for (int a = 0; a < 3; ++a) v[3 * i + a] = static_cast<float>(mesh.xyz[3 * i + a] - centre[a]);
+    for (int a = 0; a < 3; ++a) {
+      const double x = mesh.xyz[3 * i + a] - centre[a];
+      v[3 * i + a] = static_cast<float>(x);
+      impl_->lo[a] = std::min(impl_->lo[a], x);
+      impl_->hi[a] = std::max(impl_->hi[a], x);
+    }
   rtcCommitGeometry(geom);
   rtcAttachGeometry(impl_->scene, geom);
   rtcReleaseGeometry(geom);
@@ -317,6 +326,14 @@ bool collect_in_box(RTCPointQueryFunctionArguments* args) {
 }  // namespace
 
 void Scene::triangles_in_box(const Vec3& lo, const Vec3& hi, std::vector<std::uint32_t>& out) const {
+  if ((lo.array() <= impl_->lo.array()).all() && (hi.array() >= impl_->hi.array()).all()) {
+    // Every triangle lies in the box (the root of an octree): all of them, in order,
+    // without walking the BVH.
+    const std::size_t at = out.size();
+    out.resize(at + mesh_.triangle_count());
+    std::iota(out.begin() + static_cast<std::ptrdiff_t>(at), out.end(), std::uint32_t(0));
+    return;
+  }
   BoxQuery q{this, lo, hi, &out};
   const double radius = 0.5 * (hi - lo).norm();
   point_query(impl_->scene, 0.5 * (lo + hi), radius * (1 + 1e-5) + 1e-7 * radius, collect_in_box, &q);
