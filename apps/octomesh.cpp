@@ -555,6 +555,20 @@ std::string step_head(const char (&magic)[16], const std::string& hash, std::uin
   return bytes;
 }
 
+/// The length of what follows a step's file's head, where `head` (the file's first
+/// bytes) is of this magic and plan and the file's `size` bytes hold that much after it.
+std::optional<std::uint64_t> head_length(std::string_view head, const char (&magic)[16], const std::string& hash,
+                                         std::uintmax_t size) {
+  const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
+  if (head.size() < header || size < header) return std::nullopt;
+  std::uint64_t length = 0;
+  std::memcpy(&length, head.data() + header - sizeof length, sizeof length);
+  if (head.compare(0, sizeof magic, magic, sizeof magic) != 0 || head.compare(sizeof magic, hash.size(), hash) != 0 ||
+      length != size - header)
+    return std::nullopt;
+  return length;
+}
+
 /// Opens a step's file and reads its header; the length of what follows, with the stream
 /// there; nullopt when it is missing (`*missing` set) or not of this plan (another
 /// plan's, damaged or cut short).
@@ -565,15 +579,9 @@ std::optional<std::uint64_t> open_headed(std::ifstream& in, const std::filesyste
   if (!in) return std::nullopt;
   std::error_code ec;
   const std::uintmax_t size = std::filesystem::file_size(f, ec);
-  const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
-  std::string head(header, '\0');
-  if (ec || size < header || !in.read(head.data(), static_cast<std::streamsize>(header))) return std::nullopt;
-  std::uint64_t length = 0;
-  std::memcpy(&length, head.data() + header - sizeof length, sizeof length);
-  if (head.compare(0, sizeof magic, magic, sizeof magic) != 0 || head.compare(sizeof magic, hash.size(), hash) != 0 ||
-      length != size - header)
-    return std::nullopt;
-  return length;
+  std::string head(sizeof magic + hash.size() + sizeof(std::uint64_t), '\0');
+  if (ec || size < head.size() || !in.read(head.data(), static_cast<std::streamsize>(head.size()))) return std::nullopt;
+  return head_length(head, magic, hash, size);
 }
 
 /// A file's bytes, mapped read-only (or read, where it cannot be mapped): a brick takes
@@ -583,6 +591,7 @@ class FileBytes {
  public:
   explicit FileBytes(const std::filesystem::path& f) {
     const int fd = ::open(f.c_str(), O_RDONLY | O_CLOEXEC);
+    missing_ = fd < 0;
     struct stat st {};
     if (fd >= 0 && ::fstat(fd, &st) == 0 && st.st_size > 0) {
       void* p = ::mmap(nullptr, static_cast<std::size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
@@ -600,6 +609,13 @@ class FileBytes {
   FileBytes(const FileBytes&) = delete;
   FileBytes& operator=(const FileBytes&) = delete;
   std::string_view view() const { return map_ ? std::string_view(static_cast<const char*>(map_), size_) : copy_; }
+  bool missing() const { return missing_; }
+  /// What follows a step's head of this magic and plan (nullopt where the file is not one).
+  std::optional<std::string_view> payload(const char (&magic)[16], const std::string& hash) const {
+    const std::string_view all = view();
+    if (!head_length(all, magic, hash, all.size())) return std::nullopt;
+    return all.substr(sizeof magic + hash.size() + sizeof(std::uint64_t));
+  }
   /// Lets the pages wholly inside bytes [offset, offset + length) go from this process
   /// (they are the file's: read again from it if touched).
   void release(std::size_t offset, std::size_t length) const {
@@ -612,6 +628,7 @@ class FileBytes {
  private:
   void* map_ = nullptr;
   std::size_t size_ = 0;
+  bool missing_ = false;
   std::string copy_;
 };
 
@@ -795,23 +812,17 @@ int run_brick(const BrickArgs& b) {
   const auto clock = std::chrono::steady_clock::now();
   const std::filesystem::path prepared_path =
       std::filesystem::path(b.plan).parent_path() / plan["prepared"].get<std::string>();
-  bool missing = false;
-  std::ifstream file;
-  const auto length = open_headed(file, prepared_path, prepared_magic, plan["hash"].get<std::string>(), &missing);
-  if (!length)
-    throw Error(ErrorKind::invalid_input,
-                std::string(missing ? "is missing" : "is not of this plan (another plan's, or damaged)") +
-                    ": make the plan again",
-                prepared_path.string());
   const std::uint64_t code = plan["bricks"][b.id]["code"].get<std::uint64_t>();
-  const auto header = static_cast<std::size_t>(file.tellg());
-  file.close();
   octomesh::BrickInput prepared = naming_the_input(prepared_path.string(), [&] {
     const FileBytes bytes(prepared_path);
-    const std::string_view all = bytes.view();
-    if (all.size() != header + *length)
-      throw Error(ErrorKind::invalid_input, "changed while it was read: make the plan again", prepared_path.string());
-    return octomesh::read_brick_share(all.substr(header), a.options, p.level, code,
+    const auto payload = bytes.payload(prepared_magic, plan["hash"].get<std::string>());
+    if (!payload)
+      throw Error(ErrorKind::invalid_input,
+                  std::string(bytes.missing() ? "is missing" : "is not of this plan (another plan's, or damaged)") +
+                      ": make the plan again",
+                  prepared_path.string());
+    const std::size_t header = bytes.view().size() - payload->size();
+    return octomesh::read_brick_share(*payload, a.options, p.level, code,
                                       [&](std::size_t at, std::size_t n) { bytes.release(header + at, n); });
   });
   std::string part = naming_the_input(
@@ -879,16 +890,10 @@ int run_stitch(const BrickArgs& b) {
   if (!a.options.sources && a.report.empty()) {
     const std::filesystem::path prepared_path =
         std::filesystem::path(b.plan).parent_path() / plan["prepared"].get<std::string>();
-    std::ifstream file;
-    bool gone = false;
-    if (const auto length = open_headed(file, prepared_path, prepared_magic, hash, &gone)) try {
-        const auto header = static_cast<std::size_t>(file.tellg());
-        file.close();
-        const FileBytes bytes(prepared_path);
-        if (bytes.view().size() == header + *length) {
-          octomesh::BrickInput prepared = octomesh::read_brick_input(bytes.view().substr(header));
-          if (prepared.is_input) a.stitch_input = std::move(prepared);
-        }
+    const FileBytes bytes(prepared_path);
+    if (const auto payload = bytes.payload(prepared_magic, hash)) try {
+        octomesh::BrickInput prepared = octomesh::read_brick_input(*payload);
+        if (prepared.is_input) a.stitch_input = std::move(prepared);
       } catch (const Error&) {
         // Damaged: the input is read instead.
       }
