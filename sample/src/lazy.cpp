@@ -334,7 +334,8 @@ void LazyHermite::meeting(const std::array<std::uint32_t, 3>& o, std::uint32_t s
   const Box b = box(o, s);
   out.clear();
   scene_.triangles_in_box(b.lo - frame_.centre(), b.hi - frame_.centre(), out);
-  std::sort(out.begin(), out.end());
+  // (All of them come in order, from a box around the whole scene.)
+  if (!std::is_sorted(out.begin(), out.end())) std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
