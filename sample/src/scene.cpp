@@ -1,4 +1,7 @@
 #include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -174,13 +177,25 @@ Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre
                              3 * sizeof(unsigned), nt);
   impl_->check("allocating buffers");
   if (!v) throw SceneError("Embree: cannot allocate geometry buffers");
-  for (std::size_t i = 0; i < nv; ++i)
-    for (int a = 0; a < 3; ++a) {
-      const double x = mesh.xyz[3 * i + a] - centre[a];
-      v[3 * i + a] = static_cast<float>(x);
-      impl_->lo[a] = std::min(impl_->lo[a], x);
-      impl_->hi[a] = std::max(impl_->hi[a], x);
-    }
+  // The vertices as floats, and their bounds (minima and maxima: the same in any order).
+  tbb::combinable<std::pair<Vec3, Vec3>> bounds([] {
+    return std::pair<Vec3, Vec3>(Vec3::Constant(std::numeric_limits<double>::infinity()),
+                                 Vec3::Constant(-std::numeric_limits<double>::infinity()));
+  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv), [&](const tbb::blocked_range<std::size_t>& r) {
+    auto& [lo, hi] = bounds.local();
+    for (std::size_t i = r.begin(); i < r.end(); ++i)
+      for (int a = 0; a < 3; ++a) {
+        const double x = mesh.xyz[3 * i + a] - centre[a];
+        v[3 * i + a] = static_cast<float>(x);
+        lo[a] = std::min(lo[a], x);
+        hi[a] = std::max(hi[a], x);
+      }
+  });
+  bounds.combine_each([&](const std::pair<Vec3, Vec3>& b) {
+    impl_->lo = impl_->lo.cwiseMin(b.first);
+    impl_->hi = impl_->hi.cwiseMax(b.second);
+  });
   rtcCommitGeometry(geom);
   rtcAttachGeometry(impl_->scene, geom);
   rtcReleaseGeometry(geom);
@@ -188,12 +203,12 @@ Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre
   impl_->check("building the BVH");
 
   impl_->normals.resize(nt);
-  for (std::size_t i = 0; i < nt; ++i) {
+  tbb::parallel_for(std::size_t(0), nt, [&](std::size_t i) {
     const Vec3 a = local_vertex(static_cast<std::uint32_t>(i), 0);
     const Vec3 n = (local_vertex(static_cast<std::uint32_t>(i), 1) - a).cross(local_vertex(static_cast<std::uint32_t>(i), 2) - a);
     const double len = n.norm();
     impl_->normals[i] = len > 0 ? Vec3(n / len) : Vec3::Zero();
-  }
+  });
 }
 
 Scene::~Scene() = default;
