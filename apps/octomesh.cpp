@@ -555,38 +555,10 @@ std::string step_head(const char (&magic)[16], const std::string& hash, std::uin
   return bytes;
 }
 
-/// The length of what follows a step's file's head, where `head` (the file's first
-/// bytes) is of this magic and plan and the file's `size` bytes hold that much after it.
-std::optional<std::uint64_t> head_length(std::string_view head, const char (&magic)[16], const std::string& hash,
-                                         std::uintmax_t size) {
-  const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
-  if (head.size() < header || size < header) return std::nullopt;
-  std::uint64_t length = 0;
-  std::memcpy(&length, head.data() + header - sizeof length, sizeof length);
-  if (head.compare(0, sizeof magic, magic, sizeof magic) != 0 || head.compare(sizeof magic, hash.size(), hash) != 0 ||
-      length != size - header)
-    return std::nullopt;
-  return length;
-}
-
-/// Opens a step's file and reads its header; the length of what follows, with the stream
-/// there; nullopt when it is missing (`*missing` set) or not of this plan (another
-/// plan's, damaged or cut short).
-std::optional<std::uint64_t> open_headed(std::ifstream& in, const std::filesystem::path& f, const char (&magic)[16],
-                                         const std::string& hash, bool* missing) {
-  in.open(f, std::ios::binary);
-  *missing = !in;
-  if (!in) return std::nullopt;
-  std::error_code ec;
-  const std::uintmax_t size = std::filesystem::file_size(f, ec);
-  std::string head(sizeof magic + hash.size() + sizeof(std::uint64_t), '\0');
-  if (ec || size < head.size() || !in.read(head.data(), static_cast<std::streamsize>(head.size()))) return std::nullopt;
-  return head_length(head, magic, hash, size);
-}
-
-/// A file's bytes, mapped read-only (or read, where it cannot be mapped): a brick takes
-/// its share of the prepared input from them without a copy of the whole. The plan
-/// writes its files by renaming a new one over the old, so a mapping stays whole.
+/// A step's file (the prepared input, a brick's part), mapped read-only (or read, where
+/// it cannot be mapped): a brick takes its share of the prepared input from it without a
+/// copy of the whole. The steps write their files by renaming a new one over the old, so
+/// a mapping stays whole.
 class FileBytes {
  public:
   explicit FileBytes(const std::filesystem::path& f) {
@@ -610,11 +582,19 @@ class FileBytes {
   FileBytes& operator=(const FileBytes&) = delete;
   std::string_view view() const { return map_ ? std::string_view(static_cast<const char*>(map_), size_) : copy_; }
   bool missing() const { return missing_; }
-  /// What follows a step's head of this magic and plan (nullopt where the file is not one).
+  /// What follows the file's head (step_head: this magic, the plan's hash, the length of
+  /// the rest); nullopt where it is missing or not of this plan (another plan's, damaged or
+  /// cut short).
   std::optional<std::string_view> payload(const char (&magic)[16], const std::string& hash) const {
     const std::string_view all = view();
-    if (!head_length(all, magic, hash, all.size())) return std::nullopt;
-    return all.substr(sizeof magic + hash.size() + sizeof(std::uint64_t));
+    const std::size_t header = sizeof magic + hash.size() + sizeof(std::uint64_t);
+    if (all.size() < header || all.compare(0, sizeof magic, std::string_view(magic, sizeof magic)) != 0 ||
+        all.compare(sizeof magic, hash.size(), hash) != 0)
+      return std::nullopt;
+    std::uint64_t length = 0;
+    std::memcpy(&length, all.data() + header - sizeof length, sizeof length);
+    if (length != all.size() - header) return std::nullopt;
+    return all.substr(header);
   }
   /// Lets the pages wholly inside bytes [offset, offset + length) go from this process
   /// (they are the file's: read again from it if touched).
@@ -852,15 +832,9 @@ int run_stitch(const BrickArgs& b) {
   const std::string hash = plan["hash"].get<std::string>();
   for (std::size_t i = 0; i < plan["bricks"].size(); ++i) {
     const std::filesystem::path f = part_path(plan, b.plan, i);
-    bool gone = false;
-    std::ifstream in;
-    const auto length = open_headed(in, f, part_magic, hash, &gone);
-    std::string bytes(length.value_or(0), '\0');
-    if (!length || !in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()))) {
-      (gone ? missing : stale).push_back(f.string());
-      continue;
-    }
-    parts.push_back(std::move(bytes));
+    const FileBytes bytes(f);
+    if (const auto payload = bytes.payload(part_magic, hash)) parts.emplace_back(*payload);
+    else (bytes.missing() ? missing : stale).push_back(f.string());
   }
   if (!missing.empty() || !stale.empty()) {
     std::string what;

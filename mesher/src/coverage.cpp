@@ -85,42 +85,41 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
     if (tick) tick(++blocks, nblocks);
   });
   // The lost samples, joined into places through the cells of a grid two spacings wide.
-  std::vector<Vec3> where;
-  std::vector<float> distance;
+  std::vector<Lost> lost;
   for (std::size_t b = 0; b < nblocks; ++b) {
     cov.points += counts[b];
-    for (const Lost& l : lost_in[b]) where.push_back(l.where), distance.push_back(l.distance);
+    lost.insert(lost.end(), lost_in[b].begin(), lost_in[b].end());
   }
-  cov.lost_points = where.size();
-  if (where.empty()) return cov;
+  cov.lost_points = lost.size();
+  if (lost.empty()) return cov;
   const double cell = 2 * spacing;
   auto key = [&](const Vec3& p, int dx, int dy, int dz) {
     const auto q = [&](int a, int d) { return static_cast<std::int64_t>(std::floor((p[a] - centre[a]) / cell)) + d; };
     return (q(0, dx) & 0x1FFFFF) | (q(1, dy) & 0x1FFFFF) << 21 | (q(2, dz) & 0x1FFFFF) << 42;
   };
   std::unordered_map<std::int64_t, std::size_t> cell_of;  // a cell's first lost sample
-  Parent sets{std::vector<std::size_t>(where.size())};
+  Parent sets{std::vector<std::size_t>(lost.size())};
   std::iota(sets.p.begin(), sets.p.end(), std::size_t(0));
-  for (std::size_t i = 0; i < where.size(); ++i) {
-    const auto [it, fresh] = cell_of.emplace(key(where[i], 0, 0, 0), i);
+  for (std::size_t i = 0; i < lost.size(); ++i) {
+    const auto [it, fresh] = cell_of.emplace(key(lost[i].where, 0, 0, 0), i);
     if (!fresh) sets.join(i, it->second);
   }
-  for (std::size_t i = 0; i < where.size(); ++i)
+  for (std::size_t i = 0; i < lost.size(); ++i)
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
-          const auto it = cell_of.find(key(where[i], dx, dy, dz));
+          const auto it = cell_of.find(key(lost[i].where, dx, dy, dz));
           if (it != cell_of.end()) sets.join(i, it->second);
         }
   std::unordered_map<std::size_t, std::size_t> place_of;  // set root -> place
-  for (std::size_t i = 0; i < where.size(); ++i) {
+  for (std::size_t i = 0; i < lost.size(); ++i) {
     const auto [it, fresh] = place_of.emplace(sets.find(i), cov.places.size());
-    if (fresh) cov.places.push_back({where[i], 0, 0, {where[i], where[i]}});
+    if (fresh) cov.places.push_back({lost[i].where, 0, 0, {lost[i].where, lost[i].where}});
     LostPlace& pl = cov.places[it->second];
     ++pl.points;
-    pl.box.lo = pl.box.lo.cwiseMin(where[i]);
-    pl.box.hi = pl.box.hi.cwiseMax(where[i]);
-    if (distance[i] > pl.distance) pl.distance = distance[i], pl.farthest = where[i];
+    pl.box.lo = pl.box.lo.cwiseMin(lost[i].where);
+    pl.box.hi = pl.box.hi.cwiseMax(lost[i].where);
+    if (lost[i].distance > pl.distance) pl.distance = lost[i].distance, pl.farthest = lost[i].where;
   }
   std::stable_sort(cov.places.begin(), cov.places.end(),
                    [](const LostPlace& a, const LostPlace& b) { return a.distance > b.distance; });

@@ -1314,47 +1314,22 @@ Box triangle_bounds(const double* xyz, const std::uint32_t* t) {
 
 Error not_a_brick_input(const std::string& why) { return Error(ErrorKind::invalid_input, "not a brick input: " + why); }
 
-/// A brick input's counts, after its head.
-struct BrickCounts {
-  std::uint64_t vertices = 0, triangles = 0, stats = 0;  // stats: its JSON text's length
+/// Bytes read from the front, each read checked against what is left.
+struct ByteCursor {
+  const char* at;
+  std::uint64_t left;
+  /// The next n bytes, where they lie.
+  const char* skip(std::uint64_t n) {
+    if (n > left) throw not_a_brick_input("it ends early");
+    const char* p = at;
+    at += n, left -= n;
+    return p;
+  }
+  void take(void* to, std::uint64_t n) {
+    const char* p = skip(n);
+    if (n > 0) std::memcpy(to, p, n);
+  }
 };
-
-/// The head of a brick input (its magic, flags, counts and bounds) through `take(to, n)`,
-/// into `b`; `left` is the bytes from there to the end, checked against the counts.
-template <class Take>
-BrickCounts read_brick_head(Take& take, std::uint64_t left, BrickInput& b) {
-  char magic[sizeof brick_input_magic];
-  std::uint64_t head[3];
-  constexpr std::uint64_t head_bytes = sizeof magic + sizeof head + 6 * sizeof(double);
-  if (left < head_bytes) throw not_a_brick_input("it ends early");
-  take(magic, sizeof magic);
-  if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw not_a_brick_input("another kind of file");
-  take(head, sizeof head);
-  take(b.bounds.lo.data(), 3 * sizeof(double));
-  take(b.bounds.hi.data(), 3 * sizeof(double));
-  left -= head_bytes;
-  const std::uint64_t nv = head[1], nt = head[2];
-  if (nv > left / (3 * sizeof(double)) || nt > left / (3 * sizeof(std::uint32_t)) ||
-      left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt + sizeof(std::uint64_t))
-    throw not_a_brick_input("it ends early");
-  if (head[0] > 3) throw not_a_brick_input("unknown flags");
-  b.open = (head[0] & 1) != 0;
-  b.is_input = (head[0] & 2) != 0;
-  // What follows the triangles: the stats' text, then its length.
-  return {nv, nt, left - 3 * sizeof(double) * nv - 3 * sizeof(std::uint32_t) * nt - sizeof(std::uint64_t)};
-}
-
-/// The stats that end a brick input, through `take`, into `b`.
-template <class Take>
-void read_brick_stats(Take& take, const BrickCounts& n, BrickInput& b) {
-  std::string stats(n.stats, '\0');
-  take(stats.data(), stats.size());
-  std::uint64_t stated = 0;
-  take(&stated, sizeof stated);
-  if (stated != n.stats) throw not_a_brick_input("its stats' length is not theirs");
-  b.input_stats = Json::parse(stats, nullptr, false);
-  if (b.input_stats.is_discarded() || !b.input_stats.is_object()) throw not_a_brick_input("its stats are not a JSON object");
-}
 
 void check_indices(const std::uint32_t* tri, std::size_t count, std::uint64_t nv) {
   for (std::size_t i = 0; i < count; ++i)
@@ -1469,57 +1444,71 @@ namespace {
 /// `level` and `code` for those options, tagged with its box.
 BrickInput from_bytes(std::string_view bytes, const MeshOptions* options, int level, std::uint64_t code,
                       const std::function<void(std::size_t, std::size_t)>& passed) {
-  const char* at = bytes.data();
-  std::uint64_t left = bytes.size();
-  auto take = [&](void* to, std::uint64_t n) {
-    if (n > left) throw not_a_brick_input("it ends early");
-    if (n > 0) std::memcpy(to, at, n);
-    at += n, left -= n;
-  };
+  ByteCursor in{bytes.data(), bytes.size()};
   BrickInput b;
-  const BrickCounts n = read_brick_head(take, left, b);
+  // The head: magic, flags, counts, bounds.
+  char magic[sizeof brick_input_magic];
+  std::uint64_t head[3];
+  if (in.left < sizeof magic + sizeof head + 6 * sizeof(double)) throw not_a_brick_input("it ends early");
+  in.take(magic, sizeof magic);
+  if (std::memcmp(magic, brick_input_magic, sizeof magic) != 0) throw not_a_brick_input("another kind of file");
+  in.take(head, sizeof head);
+  in.take(b.bounds.lo.data(), 3 * sizeof(double));
+  in.take(b.bounds.hi.data(), 3 * sizeof(double));
+  const std::uint64_t nv = head[1], nt = head[2];
+  if (nv > in.left / (3 * sizeof(double)) || nt > in.left / (3 * sizeof(std::uint32_t)) ||
+      in.left < 3 * sizeof(double) * nv + 3 * sizeof(std::uint32_t) * nt + sizeof(std::uint64_t))
+    throw not_a_brick_input("it ends early");
+  if (head[0] > 3) throw not_a_brick_input("unknown flags");
+  b.open = (head[0] & 1) != 0;
+  b.is_input = (head[0] & 2) != 0;
   const Box box = options ? brick_box(brick_frame(b, *options), b.bounds, *options, level, code) : Box{};
   // The vertices and triangles where they lie (a copy only where they are not aligned for
   // their type), and only the share's taken from them.
-  const char* const xyz_at = at;
-  const char* const tri_at = at + 3 * sizeof(double) * n.vertices;
+  const char* const xyz_at = in.skip(3 * sizeof(double) * nv);
+  const char* const tri_at = in.skip(3 * sizeof(std::uint32_t) * nt);
   std::unique_ptr<double[]> xyz_copy;
   std::unique_ptr<std::uint32_t[]> tri_copy;
   const double* xyz = reinterpret_cast<const double*>(xyz_at);
   const std::uint32_t* tri = reinterpret_cast<const std::uint32_t*>(tri_at);
   if (reinterpret_cast<std::uintptr_t>(xyz_at) % alignof(double) != 0) {
-    xyz_copy.reset(new double[3 * n.vertices]);
-    std::memcpy(xyz_copy.get(), xyz_at, 3 * sizeof(double) * n.vertices);
+    xyz_copy.reset(new double[3 * nv]);
+    std::memcpy(xyz_copy.get(), xyz_at, 3 * sizeof(double) * nv);
     xyz = xyz_copy.get();
   }
   if (reinterpret_cast<std::uintptr_t>(tri_at) % alignof(std::uint32_t) != 0) {
-    tri_copy.reset(new std::uint32_t[3 * n.triangles]);
-    std::memcpy(tri_copy.get(), tri_at, 3 * sizeof(std::uint32_t) * n.triangles);
+    tri_copy.reset(new std::uint32_t[3 * nt]);
+    std::memcpy(tri_copy.get(), tri_at, 3 * sizeof(std::uint32_t) * nt);
     tri = tri_copy.get();
   }
-  at += 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
-  left -= 3 * sizeof(double) * n.vertices + 3 * sizeof(std::uint32_t) * n.triangles;
   if (!options || b.open || level == 0) {
     // All of it (also brick_share's rule for these).
-    check_indices(tri, 3 * n.triangles, n.vertices);
-    b.solid.xyz.assign(xyz, xyz + 3 * n.vertices);
-    b.solid.tri.assign(tri, tri + 3 * n.triangles);
+    check_indices(tri, 3 * nt, nv);
+    b.solid.xyz.assign(xyz, xyz + 3 * nv);
+    b.solid.tri.assign(tri, tri + 3 * nt);
   } else {
     // A block of triangles at a time, each block's bytes passed once it is done with.
     constexpr std::uint64_t per_block = 1 << 18;
     std::vector<std::uint32_t> kept;
-    for (std::uint64_t t0 = 0; t0 < n.triangles; t0 += per_block) {
-      const std::uint64_t t1 = std::min(n.triangles, t0 + per_block);
-      check_indices(tri + 3 * t0, 3 * (t1 - t0), n.vertices);
+    for (std::uint64_t t0 = 0; t0 < nt; t0 += per_block) {
+      const std::uint64_t t1 = std::min(nt, t0 + per_block);
+      check_indices(tri + 3 * t0, 3 * (t1 - t0), nv);
       for (std::uint64_t t = t0; t < t1; ++t)
         if (in_slabs(triangle_bounds(xyz, tri + 3 * t), box)) kept.insert(kept.end(), tri + 3 * t, tri + 3 * t + 3);
       if (passed && !tri_copy)
         passed(static_cast<std::size_t>(tri_at - bytes.data()) + 3 * sizeof(std::uint32_t) * t0,
                3 * sizeof(std::uint32_t) * (t1 - t0));
     }
-    b.solid = with_used_vertices(xyz, n.vertices, std::move(kept));
+    b.solid = with_used_vertices(xyz, nv, std::move(kept));
   }
-  read_brick_stats(take, n, b);
+  // The input's stats (JSON text), then their length.
+  std::string stats(in.left - sizeof(std::uint64_t), '\0');
+  in.take(stats.data(), stats.size());
+  std::uint64_t stated = 0;
+  in.take(&stated, sizeof stated);
+  if (stated != stats.size()) throw not_a_brick_input("its stats' length is not theirs");
+  b.input_stats = Json::parse(stats, nullptr, false);
+  if (b.input_stats.is_discarded() || !b.input_stats.is_object()) throw not_a_brick_input("its stats are not a JSON object");
   if (options) b.share_box = as_bounds(box);
   return b;
 }

@@ -178,10 +178,7 @@ Scene::Scene(const TriangleMesh& mesh, const Vec3& centre) : mesh_(mesh), centre
   impl_->check("allocating buffers");
   if (!v) throw SceneError("Embree: cannot allocate geometry buffers");
   // The vertices as floats, and their bounds (minima and maxima: the same in any order).
-  tbb::combinable<std::pair<Vec3, Vec3>> bounds([] {
-    return std::pair<Vec3, Vec3>(Vec3::Constant(std::numeric_limits<double>::infinity()),
-                                 Vec3::Constant(-std::numeric_limits<double>::infinity()));
-  });
+  tbb::combinable<std::pair<Vec3, Vec3>> bounds([&] { return std::pair<Vec3, Vec3>(impl_->lo, impl_->hi); });
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nv), [&](const tbb::blocked_range<std::size_t>& r) {
     auto& [lo, hi] = bounds.local();
     for (std::size_t i = r.begin(); i < r.end(); ++i)
