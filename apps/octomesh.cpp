@@ -368,6 +368,18 @@ int run_mesh(MeshArgs& args) {
                  at[0].get<double>(), at[1].get<double>(), at[2].get<double>(),
                  o.method == octomesh::Method::dmc ? "" : " or --method dmc");
   }
+  // Walls meshed thicker than they are: the output leaves the input there, said even when
+  // quiet.
+  if (stats.contains("thickening")) {
+    const Json& th = stats["thickening"];
+    std::fprintf(stderr,
+                 "octomesh: warning: %s: parts thinner than the finest cell the fine budget allows (%zu input "
+                 "triangles, area %.6g) were meshed thickened, joined with their offset at %.2g cells: the output "
+                 "lies up to that far from the input there (--no-thicken: leave them as they come out; stats: "
+                 "thickening)\n",
+                 args.input.c_str(), th["triangles"].get<std::size_t>(), th["area"].get<double>(),
+                 th["distance_cells"].get<double>());
+  }
   // Surface the output has where the input has none, said unless quiet.
   if (!args.quiet && stats["input"].contains("holes") && stats["input"]["holes"]["filled"].get<std::size_t>() > 0) {
     const Json& h = stats["input"]["holes"];
@@ -1096,6 +1108,9 @@ void add_mesh_options(CLI::App* cmd, MeshArgs& m) {
   cmd->add_flag("!--no-fill-holes", m.options.fill_holes,
                  "open input: leave its holes to the winding number instead of closing each loop of boundary "
                  "edges with a patch of its own vertices");
+  cmd->add_flag("!--no-thicken", m.options.thicken,
+                 "closed input: leave walls thinner than the finest cell the fine budget allows as they come out "
+                 "(lost or in pieces, reported) instead of meshing them thickened to about a cell");
   cmd->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
                                                                     {"top-down", octomesh::MeshOptions::Build::top_down},

@@ -322,6 +322,7 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
     const TriangleMesh plate = test::rotated(test::make_box({0, 0, 0}, {1, 0.6, 0.1 / n}), turn, Vec3::Zero());
     MeshOptions o;
     o.frame.resolution = n;
+    o.thicken = false;  // the budget's leaves (what runs in bricks do); thickened below
     const MeshResult r = mesh(plate, o);
     EXPECT_GT(r.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     const MeshCheck c = check_mesh(r.mesh);
@@ -808,16 +809,42 @@ TEST(Mesher, PartsTheOutputLostAreReported) {
     EXPECT_EQ(t.euler(), 4);
     EXPECT_EQ(r.stats["octree"]["build"]["fine_budget_stopped_level"].get<int>(), -1);
   }
-  // Walls of 1/10 and 1/20 of a cell over the whole box need more than the budget: DC
-  // fuses their two sides (the cavity is gone, Euler 2 instead of 4), so the cavity's faces
-  // lie far from any output sheet facing their way, and that is reported.
+  // Walls of 1/10 and 1/20 of a cell over the whole box need more than the budget. By
+  // default they are meshed thickened (MeshOptions::thicken): joined with their offset at
+  // half a cell, they come out as two closed sheets (Euler 4), within a cell both ways.
   for (const double f : {0.1, 0.05}) {
-    const MeshResult r = mesh(hollow_box(f * h), o);
-    const Json& c = r.stats["coverage"];
-    EXPECT_GE(c["lost_places"].get<std::size_t>(), 1u) << f;
-    EXPECT_GT(c["max_distance_cells"].get<double>(), 8.0) << f;
-    EXPECT_EQ(test::topology(r.mesh).euler(), 2) << f;
-    EXPECT_GE(r.stats["octree"]["build"]["fine_budget_stopped_level"].get<int>(), 0) << f;
+    SCOPED_TRACE(f);
+    const TriangleMesh box = hollow_box(f * h);
+    const MeshResult r = mesh(box, o);
+    ASSERT_TRUE(r.stats.contains("thickening"));
+    const Json& th = r.stats["thickening"];
+    EXPECT_DOUBLE_EQ(th["distance_cells"].get<double>(), 0.5);
+    EXPECT_EQ(th["triangles"].get<std::size_t>(), 24u);  // every face of both boxes
+    EXPECT_GT(th["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed && c.manifold);
+    EXPECT_EQ(c.welded_vertices, 0u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(c.components, 2u);
+    EXPECT_EQ(test::topology(r.mesh).euler(), 4);
+    DistanceOptions d;
+    d.sample_spacing = h / 4;
+    const DistanceReport dr = measure_distance(r.mesh, box, d);
+    EXPECT_LE(dr.mesh_to_ref, h);
+    EXPECT_LE(dr.ref_to_mesh, h);
+    // Without it DC fuses the walls' two sides (the cavity is gone, Euler 2 instead of
+    // 4), so the cavity's faces lie far from any output sheet facing their way, and that
+    // is reported.
+    MeshOptions as_they_come = o;
+    as_they_come.thicken = false;
+    const MeshResult lost = mesh(box, as_they_come);
+    EXPECT_FALSE(lost.stats.contains("thickening"));
+    const Json& cov = lost.stats["coverage"];
+    EXPECT_GE(cov["lost_places"].get<std::size_t>(), 1u);
+    EXPECT_GT(cov["max_distance_cells"].get<double>(), 8.0);
+    EXPECT_EQ(test::topology(lost.mesh).euler(), 2);
+    EXPECT_GE(lost.stats["octree"]["build"]["fine_budget_stopped_level"].get<int>(), 0);
   }
   // A wall of four cells is kept: nothing lost.
   const MeshResult thick = mesh(hollow_box(4 * h), o);

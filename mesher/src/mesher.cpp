@@ -223,12 +223,17 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
 /// (repair_surface) whose new triangles stay within `tol` of the surface contoured (the
 /// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
 /// Returns the repair's stats.
-Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs) {
+Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs,
+                       const Thickening* thickening = nullptr) {
   if (rs.intersecting_pairs == 0 && rs.nonmanifold_vertices == 0) return {{"pairs_after_rounds", 0}};
   RepairOptions ro = exact_repair_options();
-  ro.near = [&scene, offset, tol](const Vec3& q) {
+  ro.near = [&scene, offset, tol, thickening](const Vec3& q) {
     const double d = scene.distance_within(q - scene.centre(), offset + tol);
-    return d <= offset + tol && d >= offset - tol;
+    if (d <= offset + tol && d >= offset - tol) return true;
+    // A thickening's surface, its distance from its triangles.
+    if (!thickening) return false;
+    const double dt = thickening->distance_to(q - scene.centre(), thickening->distance() + tol);
+    return dt <= thickening->distance() + tol && dt >= thickening->distance() - tol;
   };
   RepairStats st;
   repair_surface(out, ro, &st);
@@ -812,7 +817,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     winding = std::make_shared<WindingNumber>(solid, frame.centre());
   }
   run.stage("octree");
-  const LazyHermite grid(scene, frame, o.sampling, winding);
+  LazyHermite grid(scene, frame, o.sampling, winding);
   OctreeOptions oo = o.octree;
   oo.fine_levels = fine;
   oo.tick = run.tick();
@@ -842,6 +847,12 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           return;
         case detail::BrickStep::Step::brick: {
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
+          if (o.thicken && !winding && !tree.unresolved_triangles().empty())
+            throw Error(ErrorKind::invalid_options,
+                        "brick " + std::to_string(step->code) +
+                            " holds walls thinner than the finest cell the fine budget allows, which one process "
+                            "meshes thickened; runs in bricks do not thicken yet: mesh in one process, or pass "
+                            "--no-thicken (thicken=False) to the plan");
           const Octree::BuildStats built = tree.build_stats();
           run.stage("contour");
           if (two_passes) region_rounds(tree, grid, scene, oo, refine, regions, seed);
@@ -866,6 +877,45 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     }
   } else {
     tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : build_octree(grid, oo);
+  }
+  // What the tree cannot show (walls thinner than the finest cell or than the fine budget
+  // lets it refine to): built again with those triangles' offset at half a cell joined to
+  // the solid, so they come out as slabs about a cell thick (MeshOptions::thicken).
+  Json thickening_stats;
+  if (!dmc && !step && o.thicken && !winding) {
+    std::vector<std::uint32_t> thin = tree.unresolved_triangles();
+    if (!thin.empty()) {
+      const Octree::BuildStats before = tree.build_stats();
+      auto th = std::make_shared<const Thickening>(scene, std::move(thin), 0.5 * h);
+      thickening_stats = {{"triangles", th->triangles().size()},
+                          {"area", th->area()},
+                          {"distance", th->distance()},
+                          {"distance_cells", th->distance() / h},
+                          {"first_build",
+                           {{"fine_budget_stopped_regions", before.stopped_regions},
+                            {"fine_budget_stopped_nodes", before.stopped_nodes},
+                            {"blind_finest_cells", before.blind_cells},
+                            {"lines_cast", grid.line_count()}}}};
+      grid.thicken(th);
+      // The QEF of the thickening's tangent planes puts a vertex beyond its round parts
+      // (a slab's corner, √3 times the distance out): a vertex outside the offset whose
+      // nearest input is a thickened triangle goes onto the offset, where that stays in
+      // its leaf.
+      oo.place = [th, &scene](const Vec3& p, const Box& box) {
+        const Vec3 local = p - scene.centre();
+        Vec3 c;
+        if (!th->closest(local, std::min(4 * th->distance(), th->distance() + (box.hi - box.lo).norm()), c)) return p;
+        const double d = (local - c).norm();
+        if (!(d > th->distance()) || scene.distance_within(local, d) < d * (1 - 1e-9)) return p;
+        const Vec3 on = c + (local - c) * (th->distance() / d) + scene.centre();
+        return Vec3(on.cwiseMax(box.lo).cwiseMin(box.hi));
+      };
+      tree = build_octree(grid, oo);
+      // The thickening's surface lies its distance from the input: the rounds measure it
+      // as the closure of open input is measured (not against the tolerance).
+      const double reach = th->distance() + tolerance;
+      refine.on_closure = [th, reach](const Vec3& local) { return th->distance_to(local, reach) <= reach; };
+    }
   }
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
@@ -926,7 +976,8 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     rs.moved_vertices += first.moved_vertices;
   }
   const std::optional<std::size_t> nonmanifold = clean_after_rounds(refine, rs);
-  const Json repaired = refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs) : Json();
+  const Json repaired =
+      refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs, grid.thickening()) : Json();
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();
@@ -958,6 +1009,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   }
   grid_stats();
   stats["octree"] = octree_stats;
+  if (!thickening_stats.is_null()) stats["thickening"] = thickening_stats;
   stats["output"] = output_json(o, true, out, cs, nonmanifold);
   result.mesh = std::move(out);
   result.cell = h;

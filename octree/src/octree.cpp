@@ -668,6 +668,9 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     for (const auto& l : lists) pool.insert(pool.end(), l.begin(), l.end());
   }
   std::atomic<std::size_t> blind{0};  // grid-level leaves whose corners cannot see the input in them
+  // Per candidate: 1, a solid part its corners cannot see; 2, so left a leaf by the fine
+  // budget (it cannot show the part).
+  std::vector<std::uint8_t> unresolved;
   auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
     const std::uint32_t s = 1u << (D - L);
@@ -678,7 +681,21 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (cc == 0 || cc == 255) {
       // One sign at every corner: empty unless input reaches into the box (a part its
       // corners cannot see: a thin wall, a blade, a small part), which splits it.
-      if (!grid.holds_input(o, s, triangles)) return absent;
+      if (grid.thickened(o, s)) {
+        // Near a thickening, whose surface lies off the input: the input's triangles in the
+        // box no longer say whether surface passes through it (it may pass through its
+        // faces between its corners, where finer leaves beside it need its vertex), so
+        // the node splits down to the target cell and is a leaf there, unless the input is
+        // in it with every corner outside (the slab passes through it unseen): hidden.
+        if (L < target) return split;
+        if (cc == 255 || !grid.holds_input(o, s, triangles)) return leaf;
+      } else if (!grid.holds_input(o, s, triangles)) {
+        return absent;
+      }
+      // A part every corner sees outside (a solid thinner than the node): unresolved where
+      // the fine budget stops it (Octree::unresolved_triangles). At the finest level it is
+      // not: a sharp convex edge or a tip passes there (a sixteenth of a cell at most lost).
+      if (cc == 0) unresolved[n] = 1;
       if (L < D) return hidden;
       blind.fetch_add(1, std::memory_order_relaxed);
       return leaf;
@@ -697,6 +714,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       return topology_safe(grid, o, s, cc) ? hidden : split;
     if (!topology_safe(grid, o, s, cc)) return split;
     if (L >= target) return leaf;
+    // A thickening's surface is seen by its crossings, at the target cell.
+    if (grid.thickened(o, s)) return split;
     // Above the target cell: the input's pieces in the box must fit one vertex.
     if (grid.winding()) {
       // Open input: a hole's rim (input pieces and the surface that closes the hole)
@@ -762,6 +781,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
                            static_cast<double>(pool.size()) * (2 * sizeof(std::uint32_t) + 1));
     }
     std::vector<std::uint8_t> state(candidates.size());
+    unresolved.assign(candidates.size(), 0);
     tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t n) { state[n] = decide(L, n, candidates[n]); });
     build_stats_.blind_cells += blind.exchange(0);
     if (L >= target) {
@@ -797,6 +817,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
           for (std::size_t k = n; k < end; ++k)
             if (state[k] == hidden) {
               state[k] = leaf;
+              unresolved[k] = unresolved[k] == 1 ? 2 : 0;
               ++build_stats_.stopped_nodes;
             }
         n = end;
@@ -817,6 +838,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         leaf_lists.code.push_back(candidates[n].code);
         leaf_lists.triangles.insert(leaf_lists.triangles.end(), pool.begin() + first[n], pool.begin() + first[n + 1]);
         leaf_lists.first.push_back(leaf_lists.triangles.size());
+        if (budget && unresolved[n] == 2)
+          unresolved_triangles_.insert(unresolved_triangles_.end(), pool.begin() + first[n], pool.begin() + first[n + 1]);
       }
     }
     // The children's triangle lists, split from their parents': one mask byte per

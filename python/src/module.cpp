@@ -213,6 +213,7 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   else if (rounds == "regions") o.rounds = octomesh::MeshOptions::Rounds::regions;
   else throw py::value_error("rounds: 'global' or 'regions' (got '" + rounds + "')");
   get("fill_holes", o.fill_holes);
+  get("thicken", o.thicken);
   get("near", o.dmc.near);
   get("snap", o.dmc.snap);
   get("max_leaf", o.dmc.max_leaf_cells);

@@ -187,6 +187,7 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
     sum += c.sign;
   }
   line.consistent = sum == 0;
+  if (thickening_) join_thickening(axis, local, line.crossings);
   const std::size_t n = line.crossings.size();
   auto [at, inserted] = impl_->lines.emplace(key, std::move(line));
   slot = {impl_->id, key, &at->second};
@@ -198,6 +199,82 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
     impl_->inconsistent[axis] += !at->second.consistent;
   }
   return at->second;
+}
+
+void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Crossing>& crossings) const {
+  std::vector<Thickening::Stretch> stretches;
+  thickening_->line_stretches(axis, local, stretches);
+  if (stretches.empty()) return;
+  // The solid's stretches on the line (where the crossings' sum is at least 1) and the
+  // thickening's, joined: the ends of the union are the line's crossings, each with its
+  // own normal. A stretch of the solid left open (a line that does not pair up) runs on.
+  struct End {
+    double t;
+    bool open;  // no crossing ends it
+    float n[3];
+  };
+  struct Run {
+    double t0;
+    float n0[3];
+    End end;
+  };
+  auto to_float = [](const Vec3& n, float (&f)[3]) {
+    for (int k = 0; k < 3; ++k) f[k] = static_cast<float>(n[k]);
+  };
+  std::vector<Run> runs;
+  int w = 0;
+  for (const Crossing& c : crossings) {
+    const int before = w;
+    w += c.sign;
+    if (before < 1 && w >= 1) runs.push_back({c.t, {c.n[0], c.n[1], c.n[2]}, {0, true, {0, 0, 0}}});
+    else if (before >= 1 && w < 1 && !runs.empty()) runs.back().end = {c.t, false, {c.n[0], c.n[1], c.n[2]}};
+  }
+  const double shift = frame_.centre()[axis];
+  for (const Thickening::Stretch& st : stretches) {
+    Run r;
+    r.t0 = st.s0 + shift;
+    to_float(st.n0, r.n0);
+    r.end.t = st.s1 + shift;
+    r.end.open = false;
+    to_float(st.n1, r.end.n);
+    runs.push_back(r);
+  }
+  std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.t0 < b.t0; });
+  // Not on a grid vertex (x_i + d): the edges own their ends exclusively.
+  const auto& planes = frame_.planes(axis);
+  const double d = frame_.perturbation();
+  auto off_vertex = [&](double t) {
+    const auto it = std::lower_bound(planes.begin(), planes.end(), t - d);
+    if (it != planes.end() && std::abs(*it + d - t) < 1e-3 * d) return *it + d + 1e-3 * d;
+    return t;
+  };
+  std::vector<Crossing> out;
+  for (std::size_t k = 0; k < runs.size();) {
+    const Run& first = runs[k];
+    End end = first.end;
+    std::size_t j = k + 1;
+    while (j < runs.size() && (end.open || runs[j].t0 <= end.t)) {
+      if (!end.open && (runs[j].end.open || runs[j].end.t > end.t)) end = runs[j].end;
+      ++j;
+    }
+    out.push_back({off_vertex(first.t0), {first.n0[0], first.n0[1], first.n0[2]}, 1});
+    if (!end.open) out.push_back({off_vertex(end.t), {end.n[0], end.n[1], end.n[2]}, -1});
+    k = j;
+  }
+  crossings = std::move(out);
+}
+
+void LazyHermite::thicken(std::shared_ptr<const Thickening> thickening) {
+  thickening_ = std::move(thickening);
+  auto fresh = std::make_unique<Impl>();
+  fresh->boundary = std::move(impl_->boundary);
+  impl_ = std::move(fresh);
+}
+
+bool LazyHermite::thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  if (!thickening_) return false;
+  const Box b = box(o, s);
+  return thickening_->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
 }
 
 std::span<const Crossing> LazyHermite::line(int axis, std::uint32_t u, std::uint32_t v) const {
@@ -439,7 +516,7 @@ void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::ui
 void LazyHermite::accumulate_leaf(const std::array<std::uint32_t, 3>& o, std::uint32_t s,
                                   std::span<const std::uint32_t> triangles, Qef& qef, Vec3& normal_sum) const {
   std::vector<SurfacePiece> found;
-  pieces(o, s, triangles, found);
+  if (!thickened(o, s)) pieces(o, s, triangles, found);
   if (!found.empty()) {
     add_pieces(found, box(o, s), qef, normal_sum);
     if (!winding_) return;

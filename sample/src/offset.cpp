@@ -11,6 +11,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <span>
 #include <vector>
 
 #include "octomesh/sample.h"
@@ -206,6 +207,166 @@ struct Interval {
 };
 
 }  // namespace
+
+struct Thickening::Impl {
+  std::vector<Tri> tris;             // local coordinates (the scene's)
+  std::vector<Vec3> lo, hi;          // their bounds grown by `reach`
+  double reach = 0, bucket = 0;
+  Vec3 origin = Vec3::Zero();        // the least grown bound
+  Vec3 all_lo = Vec3::Zero(), all_hi = Vec3::Zero();
+  // Per axis: (bucket key across the axis, triangle), sorted.
+  std::array<std::vector<std::pair<std::uint64_t, std::uint32_t>>, 3> buckets;
+  std::uint64_t cell(double x, int k) const {
+    return static_cast<std::uint64_t>(std::max(0.0, std::floor((x - origin[k]) / bucket)));
+  }
+  std::uint64_t key(int axis, double u, double v) const {
+    return cell(u, (axis + 1) % 3) << 32 | cell(v, (axis + 2) % 3);
+  }
+  /// The triangles registered in the bucket of the point across the axis.
+  std::span<const std::pair<std::uint64_t, std::uint32_t>> at(int axis, const Vec3& p) const {
+    const auto& b = buckets[axis];
+    const std::uint64_t k = key(axis, p[(axis + 1) % 3], p[(axis + 2) % 3]);
+    const auto first = std::lower_bound(b.begin(), b.end(), std::make_pair(k, std::uint32_t(0)));
+    auto last = first;
+    while (last != b.end() && last->first == k) ++last;
+    return {first, last};
+  }
+};
+
+Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles, double distance)
+    : triangles_(std::move(triangles)), distance_(distance), impl_(std::make_unique<Impl>()) {
+  if (!(distance > 0) || !std::isfinite(distance)) throw GridError("a thickening needs a distance > 0");
+  std::sort(triangles_.begin(), triangles_.end());
+  triangles_.erase(std::unique(triangles_.begin(), triangles_.end()), triangles_.end());
+  Impl& m = *impl_;
+  const std::size_t n = triangles_.size();
+  m.tris.resize(n);
+  m.lo.resize(n);
+  m.hi.resize(n);
+  m.reach = 4 * distance;
+  m.all_lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+  m.all_hi = -m.all_lo;
+  for (std::size_t i = 0; i < n; ++i) {
+    Tri& x = m.tris[i];
+    x.a = scene.local_vertex(triangles_[i], 0);
+    x.b = scene.local_vertex(triangles_[i], 1);
+    x.c = scene.local_vertex(triangles_[i], 2);
+    const double scale = std::max({(x.b - x.a).squaredNorm(), (x.c - x.a).squaredNorm(), (x.c - x.b).squaredNorm()});
+    x.flat = !((x.b - x.a).cross(x.c - x.a).squaredNorm() > 1e-24 * scale * scale);
+    x.prepare();
+    m.lo[i] = x.a.cwiseMin(x.b).cwiseMin(x.c) - Vec3::Constant(m.reach);
+    m.hi[i] = x.a.cwiseMax(x.b).cwiseMax(x.c) + Vec3::Constant(m.reach);
+    m.all_lo = m.all_lo.cwiseMin(m.lo[i]);
+    m.all_hi = m.all_hi.cwiseMax(m.hi[i]);
+  }
+  if (n == 0) return;
+  m.origin = m.all_lo;
+  // Buckets of four reaches, or coarser where the triangles spread far (at most 256 a side).
+  m.bucket = std::max(4 * m.reach, (m.all_hi - m.all_lo).maxCoeff() / 256);
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    auto& b = m.buckets[axis];
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint64_t u = m.cell(m.lo[i][au], au); u <= m.cell(m.hi[i][au], au); ++u)
+        for (std::uint64_t v = m.cell(m.lo[i][av], av); v <= m.cell(m.hi[i][av], av); ++v)
+          b.push_back({u << 32 | v, static_cast<std::uint32_t>(i)});
+    std::sort(b.begin(), b.end());
+  }
+}
+
+Thickening::~Thickening() = default;
+
+double Thickening::area() const {
+  double a = 0;
+  for (const Tri& x : impl_->tris) a += 0.5 * (x.b - x.a).cross(x.c - x.a).norm();
+  return a;
+}
+
+void Thickening::line_stretches(int axis, const Vec3& from, std::vector<Stretch>& out) const {
+  out.clear();
+  const Impl& m = *impl_;
+  if (m.tris.empty()) return;
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  if (from[au] < m.all_lo[au] || from[au] > m.all_hi[au] || from[av] < m.all_lo[av] || from[av] > m.all_hi[av]) return;
+  Vec3 p = from;
+  p[axis] = 0;
+  struct Found {
+    double s0, s1;
+    std::uint32_t tri;
+  };
+  std::vector<Found> found;
+  for (const auto& [key, i] : m.at(axis, p)) {
+    if (p[au] < m.lo[i][au] || p[au] > m.hi[i][au] || p[av] < m.lo[i][av] || p[av] > m.hi[i][av]) continue;
+    double s0, s1;
+    if (line_interval(m.tris[i], p, axis, distance_, s0, s1)) found.push_back({s0, s1, i});
+  }
+  std::sort(found.begin(), found.end(),
+            [](const Found& a, const Found& b) { return a.s0 != b.s0 ? a.s0 < b.s0 : a.tri < b.tri; });
+  auto normal = [&](std::uint32_t i, double s, double away) {
+    Vec3 q = p;
+    q[axis] = s;
+    Vec3 n = q - m.tris[i].closest(q);
+    if (n.norm() > 0) return Vec3(n.normalized());
+    return Vec3(Vec3::Unit(axis) * away);
+  };
+  for (std::size_t k = 0; k < found.size();) {
+    Found start = found[k], end = found[k];
+    std::size_t j = k + 1;
+    while (j < found.size() && found[j].s0 <= end.s1) {
+      if (found[j].s1 > end.s1) end = found[j];
+      ++j;
+    }
+    out.push_back({start.s0, end.s1, normal(start.tri, start.s0, -1), normal(end.tri, end.s1, 1)});
+    k = j;
+  }
+}
+
+bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
+  const Impl& m = *impl_;
+  if (m.tris.empty()) return false;
+  // Within the distance of a triangle somewhere in the box: its centre within that plus
+  // half the box's diagonal (tight to the box's size).
+  const Vec3 centre = 0.5 * (lo + hi);
+  const double reach = distance_ + margin + 0.5 * (hi - lo).norm();
+  const Vec3 r = Vec3::Constant(reach - m.reach);  // the bounds were grown by m.reach
+  if ((lo.array() > (m.all_hi + r).array()).any() || (hi.array() < (m.all_lo - r).array()).any()) return false;
+  auto within = [&](std::uint32_t i) {
+    if (((m.lo[i] - r).array() > hi.array()).any() || ((m.hi[i] + r).array() < lo.array()).any()) return false;
+    return (m.tris[i].closest(centre) - centre).squaredNorm() <= reach * reach;
+  };
+  // Across axis 0: the triangles of the buckets the box covers (they hold every triangle
+  // whose bounds grown by m.reach meet it); all, for a large box or beyond that reach.
+  const std::uint64_t u0 = m.cell(lo[1], 1), u1 = m.cell(hi[1], 1), v0 = m.cell(lo[2], 2), v1 = m.cell(hi[2], 2);
+  if (r[0] > 0 || (u1 - u0 + 1) * (v1 - v0 + 1) > 64) {
+    for (std::uint32_t i = 0; i < m.tris.size(); ++i)
+      if (within(i)) return true;
+    return false;
+  }
+  const auto& b = m.buckets[0];
+  for (std::uint64_t u = u0; u <= u1; ++u)
+    for (auto it = std::lower_bound(b.begin(), b.end(), std::make_pair(u << 32 | v0, std::uint32_t(0)));
+         it != b.end() && it->first <= (u << 32 | v1); ++it)
+      if (within(it->second)) return true;
+  return false;
+}
+
+bool Thickening::closest(const Vec3& p, double most, Vec3& out) const {
+  const Impl& m = *impl_;
+  if (m.tris.empty() || (p.array() < m.all_lo.array()).any() || (p.array() > m.all_hi.array()).any()) return false;
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& [key, i] : m.at(0, p)) {
+    if ((p.array() < m.lo[i].array()).any() || (p.array() > m.hi[i].array()).any()) continue;
+    const Vec3 c = m.tris[i].closest(p);
+    const double d = (c - p).norm();
+    if (d < best) best = d, out = c;
+  }
+  return best <= most;
+}
+
+double Thickening::distance_to(const Vec3& p, double most) const {
+  Vec3 c;
+  return closest(p, most, c) ? (c - p).norm() : std::numeric_limits<double>::infinity();
+}
 
 double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance) {
   const double d = frame.perturbation();

@@ -452,6 +452,49 @@ struct SurfacePiece {
   std::uint32_t triangle;
 };
 
+/// Walls thinner than the octree can resolve, made thicker: the solid is joined with the
+/// points within `distance` of some of the scene's triangles (their outer offset), so a
+/// wall or plate thinner than the finest cell becomes a slab at least twice the distance
+/// thick, which the grid's vertices see. LazyHermite samples that union when given one
+/// (LazyHermite::thicken). Exact on a grid line as offset_hermite is (the distance to a
+/// triangle is convex along a line); the lines are found from buckets of the triangles'
+/// bounds across each axis. Safe to query from many threads.
+class Thickening {
+ public:
+  /// `triangles`: indices into the scene's mesh; `distance` absolute, > 0.
+  Thickening(const Scene& scene, std::vector<std::uint32_t> triangles, double distance);
+  ~Thickening();
+  Thickening(const Thickening&) = delete;
+  Thickening& operator=(const Thickening&) = delete;
+  double distance() const { return distance_; }
+  const std::vector<std::uint32_t>& triangles() const { return triangles_; }
+  /// The triangles' total area.
+  double area() const;
+  /// One stretch of a line within the distance: the line's coordinate s (local, along its
+  /// axis) at each end and the unit normal there, away from the nearest triangle.
+  struct Stretch {
+    double s0, s1;
+    Vec3 n0, n1;
+  };
+  /// The union of the stretches of the line through `from` (local coordinates; from[axis]
+  /// is ignored) along `axis`, sorted and disjoint. Replaces `out`.
+  void line_stretches(int axis, const Vec3& from, std::vector<Stretch>& out) const;
+  /// Whether the box [lo, hi] (local) may come within the distance plus `margin` of a
+  /// triangle (their bounds so grown meet it).
+  bool near(const Vec3& lo, const Vec3& hi, double margin) const;
+  /// The distance from p (local) to the nearest triangle when at most `most` (at most
+  /// four times the distance: farther triangles may not be found), else +inf.
+  double distance_to(const Vec3& p, double most) const;
+  /// The nearest triangle's closest point to p (local), when within `most` (as above).
+  bool closest(const Vec3& p, double most, Vec3& out) const;
+
+ private:
+  struct Impl;
+  std::vector<std::uint32_t> triangles_;
+  double distance_;
+  std::unique_ptr<Impl> impl_;
+};
+
 /// Hermite data cast where it is asked for, for an octree built top-down: a grid line
 /// is cast (in full, as sample_hermite casts it, so every query of it agrees) the first
 /// time a query needs it and kept; the inside/outside state of a grid vertex follows
@@ -559,6 +602,14 @@ class LazyHermite {
   bool closure_crossing(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s, Vec3& point,
                         Vec3& normal) const;
   const WindingNumber* winding() const { return winding_.get(); }
+  /// Samples the solid joined with the thickening from now on (nullptr: the solid alone):
+  /// the lines cast so far are forgotten (and their counts).
+  void thicken(std::shared_ptr<const Thickening> thickening);
+  const Thickening* thickening() const { return thickening_.get(); }
+  /// Whether the node's box comes within the thickening's distance of its triangles:
+  /// there the surface is the thickening's where it differs from the input's, so the
+  /// node's planes come from the crossings on its edges, not from the input's pieces.
+  bool thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
   /// Whether some edge of the node changes state with no input crossing on it: the
   /// surface that closes a hole passes through the node (open input only).
   bool holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
@@ -579,10 +630,14 @@ class LazyHermite {
   bool line_state(const Line& line, double x) const;
   struct Impl;
   bool winding_inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// The line's crossings joined with the thickening's stretches on it (`local`: the
+  /// line's start, local coordinates).
+  void join_thickening(int axis, const Vec3& local, std::vector<Crossing>& crossings) const;
   const Scene& scene_;
   Frame frame_;
   double merge_ = 0;
   std::shared_ptr<const WindingNumber> winding_;
+  std::shared_ptr<const Thickening> thickening_;
   std::unique_ptr<Impl> impl_;
 };
 
