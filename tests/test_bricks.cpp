@@ -91,11 +91,27 @@ TEST(Bricks, ThinWallsWhereTheFineBudgetStopsAreBuiltAsInOneProcess) {
         test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
     MeshOptions o;
     o.frame.resolution = 16;
+    o.thicken = false;  // not in bricks yet (below)
     const MeshResult one = mesh(box, o);
     if (f < 0.2) EXPECT_GT(one.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     for (const int level : {1, 2}) {
       SCOPED_TRACE("walls " + std::to_string(f) + " cell, level " + std::to_string(level));
       expect_same_mesh(one, in_bricks(box, o, level).result);
+    }
+    // One process thickens the thinner walls by default (MeshOptions::thicken); a brick
+    // that holds them says that runs in bricks do not yet, and names the way out.
+    if (f < 0.2) {
+      MeshOptions d = o;
+      d.thicken = true;
+      EXPECT_TRUE(mesh(box, d).stats.contains("thickening"));
+      try {
+        in_bricks(box, d, 1);
+        ADD_FAILURE() << "a brick with walls to thicken ran";
+      } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::invalid_options);
+        EXPECT_NE(std::string(e.what()).find("runs in bricks do not thicken yet"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("--no-thicken"), std::string::npos) << e.what();
+      }
     }
   }
 }

@@ -577,8 +577,19 @@ TEST(Cli, PiecesTheInputDoesNotHaveAreSaid) {
   }
   plate.tri = {0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5};
   octomesh::write_mesh(d / "plate.off", plate);
-  const CliRun r = octomesh_cli("mesh " + q(d / "plate.off") + " -o " + q(d / "out.ply") + " --resolution 16 -q");
+  // By default the plate is meshed thickened (one closed solid), and that is said even
+  // with -q: the output lies half a cell from the input there.
+  const CliRun thick = octomesh_cli("mesh " + q(d / "plate.off") + " -o " + q(d / "thick.ply") + " --resolution 16 -q");
+  EXPECT_EQ(thick.code, 0) << thick.output;
+  EXPECT_NE(thick.output.find("parts thinner than the finest cell the fine budget allows (12 input triangles"),
+            std::string::npos)
+      << thick.output;
+  EXPECT_NE(thick.output.find("joined with their offset at 0.5 cells"), std::string::npos) << thick.output;
+  EXPECT_EQ(thick.output.find("components where the input has"), std::string::npos) << thick.output;
+  // As it comes out without: in pieces, said.
+  const CliRun r = octomesh_cli("mesh " + q(d / "plate.off") + " -o " + q(d / "out.ply") + " --resolution 16 -q --no-thicken");
   EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(r.output.find("meshed thickened"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("components where the input has 1"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("finest cells (1/16 of a cell) hold input their corners cannot see"), std::string::npos)
       << r.output;

@@ -335,6 +335,29 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
     d.sample_spacing = r.cell / 4;
     EXPECT_LE(measure_distance(r.mesh, plate, d).hausdorff, r.cell);
   }
+  // By default (MeshOptions::thicken) the plate the budget stops on is meshed thickened:
+  // its offset at half a cell joined to it, one closed solid within a cell, in a few
+  // thousand triangles where the budget's leaves took 160K (and 2.5M at N = 64).
+  for (const int n : {16, 64}) {
+    SCOPED_TRACE(n);
+    const TriangleMesh plate = test::rotated(test::make_box({0, 0, 0}, {1, 0.6, 0.1 / n}), turn, Vec3::Zero());
+    MeshOptions o;
+    o.frame.resolution = n;
+    const MeshResult r = mesh(plate, o);
+    ASSERT_TRUE(r.stats.contains("thickening"));
+    EXPECT_GT(r.stats["thickening"]["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
+    EXPECT_EQ(r.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed && c.manifold);
+    EXPECT_EQ(c.welded_vertices, 0u);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    EXPECT_LE(measure_distance(r.mesh, plate, d).hausdorff, r.cell);
+    EXPECT_LT(r.mesh.triangle_count(), n == 16 ? 5000u : 40000u);
+  }
 }
 
 /// An offset's guarantees as a user's tools see them: closed, 2-manifold after welding
@@ -819,7 +842,8 @@ TEST(Mesher, PartsTheOutputLostAreReported) {
     ASSERT_TRUE(r.stats.contains("thickening"));
     const Json& th = r.stats["thickening"];
     EXPECT_DOUBLE_EQ(th["distance_cells"].get<double>(), 0.5);
-    EXPECT_EQ(th["triangles"].get<std::size_t>(), 24u);  // every face of both boxes
+    EXPECT_GE(th["triangles"].get<std::size_t>(), 12u);  // the faces of one box or both
+    EXPECT_LE(th["triangles"].get<std::size_t>(), 24u);
     EXPECT_GT(th["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
     const MeshCheck c = check_mesh(r.mesh);
@@ -900,6 +924,25 @@ TEST(Mesher, PartsThatComeApartBelowTheFinestCellAreReported) {
   const TriangleMesh plate = test::rotated(test::make_box({0, 0, 0}, {1, 0.6, 0.025 / n}), turn, Vec3::Zero());
   MeshOptions o;
   o.frame.resolution = n;
+  // By default such a plate is meshed thickened: one closed solid half a cell from it.
+  {
+    const MeshResult r = mesh(plate, o);
+    ASSERT_TRUE(r.stats.contains("thickening"));
+    EXPECT_EQ(r.stats["thickening"]["triangles"].get<std::size_t>(), 12u);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed && c.manifold);
+    EXPECT_EQ(c.welded_vertices, 0u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(test::topology(r.mesh).euler(), 2);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    const DistanceReport dr = measure_distance(r.mesh, plate, d);
+    EXPECT_LE(dr.hausdorff, r.cell);
+    EXPECT_GE(dr.ref_to_mesh, 0.4 * r.cell);  // the plate's faces: half a cell inside
+    EXPECT_LT(r.mesh.triangle_count(), 10000u);
+  }
+  o.thicken = false;
   const MeshResult r = mesh(plate, o);
   const MeshCheck c = check_mesh(r.mesh);
   EXPECT_TRUE(c.closed) << c.boundary_edges << " boundary edges";

@@ -333,6 +333,30 @@ def test_offset_of_an_open_sheet_is_a_closed_solid_about_it():
     assert np.all(np.abs(np.linalg.norm(v - nearest, axis=1) - 2 * h) <= h)
 
 
+def test_a_plate_thinner_than_the_finest_cell_is_meshed_thickened_unless_asked_not_to():
+    # A plate a fortieth of a cell thick at N = 16 (the finest cell is a sixteenth), turned
+    # so that no face lies along a grid plane.
+    flat, f = box((0, 0, 0), (1, 0.6, 0.025 / 16))
+    c, s = np.cos(0.4), np.sin(0.4)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    v = flat @ turn.T
+    r = octomesh.mesh(v, f, resolution=16, check=True)
+    assert r.stats["thickening"]["distance_cells"] == pytest.approx(0.5)
+    assert r.stats["thickening"]["triangles"] == 12
+    mesh = r.stats["check"]["mesh"]
+    assert mesh["closed"] and mesh["manifold"] and mesh["components"] == 1
+    assert mesh["self_intersecting_pairs"] == 0
+    # Every output vertex within a cell of the plate, and about half a cell off it.
+    h = (v.max(axis=0) - v.min(axis=0)).max() / 16
+    out = np.asarray(r.vertices) @ turn  # back into the plate's frame
+    nearest = np.stack([np.clip(out[:, 0], 0, 1), np.clip(out[:, 1], 0, 0.6),
+                        np.clip(out[:, 2], 0, 0.025 / 16)], axis=1)
+    d = np.linalg.norm(out - nearest, axis=1)
+    assert d.max() <= h and d.max() >= 0.4 * h
+    as_it_comes = octomesh.mesh(v, f, resolution=16, thicken=False)
+    assert "thickening" not in as_it_comes.stats
+
+
 def test_inward_offset_of_a_cube_is_the_smaller_cube():
     # The inner offset keeps the points farther than D from the surface: a cube's is the
     # cube shrunk by D on every side, its edges and corners sharp.
