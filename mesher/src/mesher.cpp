@@ -876,7 +876,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
                   e.what());
     }
   } else {
-    tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : build_octree(grid, oo);
+    tree = dmc ? build_dmc_octree(grid, scene, oo, dmc_opt, &ds) : grown_octree(grid, oo);
   }
   // What the tree cannot show (walls thinner than the finest cell or than the fine budget
   // lets it refine to): built again with those triangles' offset at half a cell joined to
@@ -910,13 +910,14 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
         const Vec3 on = c + (local - c) * (th->distance() / d) + scene.centre();
         return Vec3(on.cwiseMax(box.lo).cwiseMin(box.hi));
       };
-      tree = build_octree(grid, oo);
+      tree = grown_octree(grid, oo);
       // The thickening's surface lies its distance from the input: the rounds measure it
       // as the closure of open input is measured (not against the tolerance).
       const double reach = th->distance() + tolerance;
       refine.on_closure = [th, reach](const Vec3& local) { return th->distance_to(local, reach) <= reach; };
     }
   }
+  if (!dmc && !step) finish_octree(tree, grid, oo);
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
                        {"leaves_per_level", tree.leaves_per_level()},

@@ -891,12 +891,19 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   }
 }
 
-Octree build_octree(const LazyHermite& grid, const OctreeOptions& options) {
+Octree grown_octree(const LazyHermite& grid, const OctreeOptions& options) {
   Octree tree;
   tree.depth_ = octree_depth(grid.frame());
   tree.decided_.resize(tree.depth_ + 1);
   tree.grow(grid, options, 0, {{0, 0}}, true);
-  tree.finish(grid, options);
+  return tree;
+}
+
+void finish_octree(Octree& tree, const LazyHermite& grid, const OctreeOptions& options) { tree.finish(grid, options); }
+
+Octree build_octree(const LazyHermite& grid, const OctreeOptions& options) {
+  Octree tree = grown_octree(grid, options);
+  finish_octree(tree, grid, options);
   return tree;
 }
 

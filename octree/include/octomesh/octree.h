@@ -166,6 +166,8 @@ class Octree {
  private:
   friend Octree build_octree(const HermiteGrid&, const OctreeOptions&);
   friend Octree build_octree(const LazyHermite&, const OctreeOptions&);
+  friend Octree grown_octree(const LazyHermite&, const OctreeOptions&);
+  friend void finish_octree(Octree&, const LazyHermite&, const OctreeOptions&);
   friend std::vector<std::uint64_t> octree_bricks(const LazyHermite&, const OctreeOptions&, int);
   friend Octree build_octree_brick_tree(const LazyHermite&, const OctreeOptions&, int, std::uint64_t);
   friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t, const BuildStats*);
@@ -237,6 +239,11 @@ Octree build_octree(const HermiteGrid& grid, const OctreeOptions& options = {});
 /// max_residual_cells. Grid-level nodes are leaves. Parallel over the nodes of a level;
 /// deterministic. Leaves' vertices fit the planes of the input pieces in their box.
 Octree build_octree(const LazyHermite& grid, const OctreeOptions& options = {});
+/// build_octree in two steps: the decisions (the nodes, and what unresolved_triangles()
+/// says), then the leaves' vertices; between them a caller may look at the tree and
+/// build it again instead (MeshOptions::thicken).
+Octree grown_octree(const LazyHermite& grid, const OctreeOptions& options = {});
+void finish_octree(Octree& tree, const LazyHermite& grid, const OctreeOptions& options = {});
 
 // ---- Bricks: one top-down build spread over processes ----
 //
