@@ -849,8 +849,9 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
           if (o.thicken && !winding && !tree.unresolved_triangles().empty())
             throw Error(ErrorKind::invalid_options,
-                        "brick " + std::to_string(step->code) +
-                            " holds walls thinner than the finest cell the fine budget allows, which one process "
+                        "this brick (octree node " + std::to_string(step->code) + " at level " +
+                            std::to_string(step->level) +
+                            ") holds walls thinner than the finest cell the fine budget allows, which one process "
                             "meshes thickened; runs in bricks do not thicken yet: mesh in one process, or pass "
                             "--no-thicken (thicken=False) to the plan");
           const Octree::BuildStats built = tree.build_stats();

@@ -334,10 +334,13 @@ bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
     if (((m.lo[i] - r).array() > hi.array()).any() || ((m.hi[i] + r).array() < lo.array()).any()) return false;
     return (m.tris[i].closest(centre) - centre).squaredNorm() <= reach * reach;
   };
-  // Across axis 0: the triangles of the buckets the box covers (they hold every triangle
-  // whose bounds grown by m.reach meet it); all, for a large box or beyond that reach.
-  const std::uint64_t u0 = m.cell(lo[1], 1), u1 = m.cell(hi[1], 1), v0 = m.cell(lo[2], 2), v1 = m.cell(hi[2], 2);
-  if (r[0] > 0 || (u1 - u0 + 1) * (v1 - v0 + 1) > 64) {
+  // Across axis 0: the triangles of the buckets the box covers, grown by what the reach
+  // exceeds m.reach (they hold every triangle whose bounds grown by m.reach meet a
+  // bucket); all, for a box over very many buckets.
+  const double g = std::max(0.0, r[0]);
+  const std::uint64_t u0 = m.cell(lo[1] - g, 1), u1 = m.cell(hi[1] + g, 1), v0 = m.cell(lo[2] - g, 2),
+                      v1 = m.cell(hi[2] + g, 2);
+  if ((u1 - u0 + 1) * (v1 - v0 + 1) > 1024) {
     for (std::uint32_t i = 0; i < m.tris.size(); ++i)
       if (within(i)) return true;
     return false;
