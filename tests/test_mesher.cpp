@@ -307,6 +307,25 @@ TriangleMesh hollow_box(double w) {
   return test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
 }
 
+/// A run meshed thickened (MeshOptions::thicken), judged as a user's tools judge it: the
+/// stats say so, the output is closed and 2-manifold after welding by position, free of
+/// intersecting pairs, in `components` pieces of Euler characteristic `euler`; returns
+/// its distances to the input (sampled a quarter cell apart).
+DistanceReport expect_thickened_solid(const MeshResult& r, const TriangleMesh& input, std::size_t components, int euler) {
+  EXPECT_TRUE(r.stats.contains("thickening"));
+  if (r.stats.contains("thickening")) EXPECT_DOUBLE_EQ(r.stats["thickening"]["distance_cells"].get<double>(), 0.5);
+  EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_TRUE(c.closed && c.manifold);
+  EXPECT_EQ(c.welded_vertices, 0u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  EXPECT_EQ(c.components, components);
+  EXPECT_EQ(test::topology(r.mesh).euler(), euler);
+  DistanceOptions d;
+  d.sample_spacing = r.cell / 4;
+  return measure_distance(r.mesh, input, d);
+}
+
 // A plate a tenth of a cell thick, tilted against the axes: the top-down build refines
 // below the cell until its vertices see both faces, and where its budget stops it (here
 // at N = 16 and 20, where the plate's area is large against the count of nodes at the
@@ -344,18 +363,10 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
     MeshOptions o;
     o.frame.resolution = n;
     const MeshResult r = mesh(plate, o);
+    EXPECT_LE(expect_thickened_solid(r, plate, 1, 2).hausdorff, r.cell);
     ASSERT_TRUE(r.stats.contains("thickening"));
     EXPECT_GT(r.stats["thickening"]["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     EXPECT_EQ(r.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed && c.manifold);
-    EXPECT_EQ(c.welded_vertices, 0u);
-    EXPECT_EQ(c.components, 1u);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
-    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
-    DistanceOptions d;
-    d.sample_spacing = r.cell / 4;
-    EXPECT_LE(measure_distance(r.mesh, plate, d).hausdorff, r.cell);
     EXPECT_LT(r.mesh.triangle_count(), n == 16 ? 5000u : 40000u);
   }
 }
@@ -839,24 +850,14 @@ TEST(Mesher, PartsTheOutputLostAreReported) {
     SCOPED_TRACE(f);
     const TriangleMesh box = hollow_box(f * h);
     const MeshResult r = mesh(box, o);
+    const DistanceReport dr = expect_thickened_solid(r, box, 2, 4);
+    EXPECT_LE(dr.mesh_to_ref, h);
+    EXPECT_LE(dr.ref_to_mesh, h);
     ASSERT_TRUE(r.stats.contains("thickening"));
     const Json& th = r.stats["thickening"];
-    EXPECT_DOUBLE_EQ(th["distance_cells"].get<double>(), 0.5);
     EXPECT_GE(th["triangles"].get<std::size_t>(), 12u);  // the faces of one box or both
     EXPECT_LE(th["triangles"].get<std::size_t>(), 24u);
     EXPECT_GT(th["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
-    EXPECT_EQ(r.stats["coverage"]["lost_places"].get<std::size_t>(), 0u);
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed && c.manifold);
-    EXPECT_EQ(c.welded_vertices, 0u);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
-    EXPECT_EQ(c.components, 2u);
-    EXPECT_EQ(test::topology(r.mesh).euler(), 4);
-    DistanceOptions d;
-    d.sample_spacing = h / 4;
-    const DistanceReport dr = measure_distance(r.mesh, box, d);
-    EXPECT_LE(dr.mesh_to_ref, h);
-    EXPECT_LE(dr.ref_to_mesh, h);
     // Without it DC fuses the walls' two sides (the cavity is gone, Euler 2 instead of
     // 4), so the cavity's faces lie far from any output sheet facing their way, and that
     // is reported.
@@ -927,17 +928,9 @@ TEST(Mesher, PartsThatComeApartBelowTheFinestCellAreReported) {
   // By default such a plate is meshed thickened: one closed solid half a cell from it.
   {
     const MeshResult r = mesh(plate, o);
+    const DistanceReport dr = expect_thickened_solid(r, plate, 1, 2);
     ASSERT_TRUE(r.stats.contains("thickening"));
     EXPECT_EQ(r.stats["thickening"]["triangles"].get<std::size_t>(), 12u);
-    const MeshCheck c = check_mesh(r.mesh);
-    EXPECT_TRUE(c.closed && c.manifold);
-    EXPECT_EQ(c.welded_vertices, 0u);
-    EXPECT_EQ(c.self_intersecting_pairs, 0u);
-    EXPECT_EQ(c.components, 1u);
-    EXPECT_EQ(test::topology(r.mesh).euler(), 2);
-    DistanceOptions d;
-    d.sample_spacing = r.cell / 4;
-    const DistanceReport dr = measure_distance(r.mesh, plate, d);
     EXPECT_LE(dr.hausdorff, r.cell);
     EXPECT_GE(dr.ref_to_mesh, 0.4 * r.cell);  // the plate's faces: half a cell inside
     EXPECT_LT(r.mesh.triangle_count(), 10000u);
