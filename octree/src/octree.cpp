@@ -838,8 +838,16 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         leaf_lists.code.push_back(candidates[n].code);
         leaf_lists.triangles.insert(leaf_lists.triangles.end(), pool.begin() + first[n], pool.begin() + first[n + 1]);
         leaf_lists.first.push_back(leaf_lists.triangles.size());
-        if (budget && unresolved[n] == 2)
-          unresolved_triangles_.insert(unresolved_triangles_.end(), pool.begin() + first[n], pool.begin() + first[n + 1]);
+        if (budget && unresolved[n] == 2) {
+          // The triangles with a piece in the box (the list holds those whose bounds meet it).
+          const std::uint32_t s = 1u << (D - L);
+          const auto p = demorton(candidates[n].code);
+          const Box b = grid.box({p[0] * s, p[1] * s, p[2] * s}, s);
+          const Vec3 lo = b.lo - frame.centre(), hi = b.hi - frame.centre();
+          SurfacePiece piece;
+          for (std::size_t i = first[n]; i < first[n + 1]; ++i)
+            if (grid.piece_of(pool[i], lo, hi, piece)) unresolved_triangles_.push_back(pool[i]);
+        }
       }
     }
     // The children's triangle lists, split from their parents': one mask byte per

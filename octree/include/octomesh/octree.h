@@ -151,9 +151,9 @@ class Octree {
     std::size_t blind_cells = 0;
   };
   const BuildStats& build_stats() const { return build_stats_; }
-  /// Top-down build: the input triangles in the leaves every corner of which is outside
-  /// though input is in them, where the fine budget stopped the split (a solid part
-  /// thinner than the finest cell the budget allows), sorted, each once.
+  /// Top-down build: the input triangles with a piece in the leaves every corner of which
+  /// is outside though input is in them, where the fine budget stopped the split (a solid
+  /// part thinner than the finest cell the budget allows), sorted, each once.
   std::vector<std::uint32_t> unresolved_triangles() const {
     std::vector<std::uint32_t> t = unresolved_triangles_;
     std::sort(t.begin(), t.end());
