@@ -884,10 +884,9 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   // the solid, so they come out as slabs about a cell thick (MeshOptions::thicken).
   Json thickening_stats;
   if (!dmc && !step && o.thicken && !winding) {
-    std::vector<std::uint32_t> thin = tree.unresolved_triangles();
-    if (!thin.empty()) {
+    if (!tree.unresolved_triangles().empty()) {
       const Octree::BuildStats before = tree.build_stats();
-      auto th = std::make_shared<const Thickening>(scene, std::move(thin), 0.5 * h);
+      auto th = std::make_shared<const Thickening>(scene, tree.unresolved_triangles(), 0.5 * h);
       thickening_stats = {{"triangles", th->triangles().size()},
                           {"area", th->area()},
                           {"distance", th->distance()},

@@ -766,6 +766,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         const int cc = grid.corner_case({p[0] * s, p[1] * s, p[2] * s}, s);
         if (first[n + 1] > first[n] || (cc != 0 && cc != 255)) cut->push_back(candidates[n]);
       }
+      sort_unresolved();
       return;
     }
     if (options.memory_check) {
@@ -897,6 +898,13 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     // Progress of the build only (split_leaves runs within the contouring's rounds).
     if (budget && options.tick) options.tick(static_cast<std::size_t>(L + 1), static_cast<std::size_t>(D + 1));
   }
+  sort_unresolved();
+}
+
+void Octree::sort_unresolved() {
+  std::sort(unresolved_triangles_.begin(), unresolved_triangles_.end());
+  unresolved_triangles_.erase(std::unique(unresolved_triangles_.begin(), unresolved_triangles_.end()),
+                              unresolved_triangles_.end());
 }
 
 Octree grown_octree(const LazyHermite& grid, const OctreeOptions& options) {

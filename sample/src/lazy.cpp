@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "octomesh/sample.h"
 #include "octomesh/solid.h"
@@ -207,60 +208,43 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
   if (stretches.empty()) return;
   // The solid's stretches on the line (where the crossings' sum is at least 1) and the
   // thickening's, joined: the ends of the union are the line's crossings, each with its
-  // own normal. A stretch of the solid left open (a line that does not pair up) runs on.
-  struct End {
-    double t;
-    bool open;  // no crossing ends it
-    float n[3];
-  };
+  // own normal. A stretch of the solid left open (a line that does not pair up) runs on
+  // (its end at infinity).
   struct Run {
-    double t0;
-    float n0[3];
-    End end;
+    Crossing start, end;
   };
-  auto to_float = [](const Vec3& n, float (&f)[3]) {
-    for (int k = 0; k < 3; ++k) f[k] = static_cast<float>(n[k]);
-  };
+  constexpr double open = std::numeric_limits<double>::infinity();
   std::vector<Run> runs;
   int w = 0;
   for (const Crossing& c : crossings) {
     const int before = w;
     w += c.sign;
-    if (before < 1 && w >= 1) runs.push_back({c.t, {c.n[0], c.n[1], c.n[2]}, {0, true, {0, 0, 0}}});
-    else if (before >= 1 && w < 1 && !runs.empty()) runs.back().end = {c.t, false, {c.n[0], c.n[1], c.n[2]}};
+    if (before < 1 && w >= 1) runs.push_back({c, {open, {0, 0, 0}, -1}});
+    else if (before >= 1 && w < 1 && !runs.empty()) runs.back().end = c;
   }
   const double shift = frame_.centre()[axis];
-  for (const Thickening::Stretch& st : stretches) {
-    Run r;
-    r.t0 = st.s0 + shift;
-    to_float(st.n0, r.n0);
-    r.end.t = st.s1 + shift;
-    r.end.open = false;
-    to_float(st.n1, r.end.n);
-    runs.push_back(r);
-  }
-  std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.t0 < b.t0; });
+  auto crossing = [](double t, const Vec3& n, std::int8_t sign) {
+    return Crossing{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
+  };
+  for (const Thickening::Stretch& st : stretches)
+    runs.push_back({crossing(st.s0 + shift, st.n0, 1), crossing(st.s1 + shift, st.n1, -1)});
+  std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.start.t < b.start.t; });
   // Not on a grid vertex (x_i + d): the edges own their ends exclusively.
   const auto& planes = frame_.planes(axis);
   const double d = frame_.perturbation();
-  auto off_vertex = [&](double t) {
-    const auto it = std::lower_bound(planes.begin(), planes.end(), t - d);
-    if (it != planes.end() && std::abs(*it + d - t) < 1e-3 * d) return *it + d + 1e-3 * d;
-    return t;
+  auto off_vertex = [&](Crossing c) {
+    const auto it = std::lower_bound(planes.begin(), planes.end(), c.t - d);
+    if (it != planes.end() && std::abs(*it + d - c.t) < 1e-3 * d) c.t = *it + d + 1e-3 * d;
+    c.sign = c.sign > 0 ? 1 : -1;
+    return c;
   };
   std::vector<Crossing> out;
-  for (std::size_t k = 0; k < runs.size();) {
-    const Run& first = runs[k];
-    End end = first.end;
-    std::size_t j = k + 1;
-    while (j < runs.size() && (end.open || runs[j].t0 <= end.t)) {
-      if (!end.open && (runs[j].end.open || runs[j].end.t > end.t)) end = runs[j].end;
-      ++j;
-    }
-    out.push_back({off_vertex(first.t0), {first.n0[0], first.n0[1], first.n0[2]}, 1});
-    if (!end.open) out.push_back({off_vertex(end.t), {end.n[0], end.n[1], end.n[2]}, -1});
-    k = j;
-  }
+  detail::each_union(
+      runs.begin(), runs.end(), [](const Run& r) { return r.start.t; }, [](const Run& r) { return r.end.t; },
+      [&](const Run& first, const Run& last) {
+        out.push_back(off_vertex(first.start));
+        if (last.end.t != open) out.push_back(off_vertex(last.end));
+      });
   crossings = std::move(out);
 }
 

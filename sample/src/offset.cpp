@@ -42,6 +42,15 @@ struct Tri {
   /// What line_interval needs of the triangle whatever the line, computed once.
   double len[3];
   Vec3 dir[3], in[3], n;
+  /// The triangle a, b, c (flat when its area is negligible against its sides), prepared.
+  static Tri of(const Vec3& a, const Vec3& b, const Vec3& c) {
+    Tri x;
+    x.a = a, x.b = b, x.c = c;
+    const double scale = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
+    x.flat = !((b - a).cross(c - a).squaredNorm() > 1e-24 * scale * scale);
+    x.prepare();
+    return x;
+  }
   void prepare() {
     const Vec3* v[3] = {&a, &b, &c};
     if (!flat) {
@@ -247,13 +256,8 @@ Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles,
   m.all_lo = Vec3::Constant(std::numeric_limits<double>::infinity());
   m.all_hi = -m.all_lo;
   for (std::size_t i = 0; i < n; ++i) {
-    Tri& x = m.tris[i];
-    x.a = scene.local_vertex(triangles_[i], 0);
-    x.b = scene.local_vertex(triangles_[i], 1);
-    x.c = scene.local_vertex(triangles_[i], 2);
-    const double scale = std::max({(x.b - x.a).squaredNorm(), (x.c - x.a).squaredNorm(), (x.c - x.b).squaredNorm()});
-    x.flat = !((x.b - x.a).cross(x.c - x.a).squaredNorm() > 1e-24 * scale * scale);
-    x.prepare();
+    const Tri& x = m.tris[i] = Tri::of(scene.local_vertex(triangles_[i], 0), scene.local_vertex(triangles_[i], 1),
+                                       scene.local_vertex(triangles_[i], 2));
     m.lo[i] = x.a.cwiseMin(x.b).cwiseMin(x.c) - Vec3::Constant(m.reach);
     m.hi[i] = x.a.cwiseMax(x.b).cwiseMax(x.c) + Vec3::Constant(m.reach);
     m.all_lo = m.all_lo.cwiseMin(m.lo[i]);
@@ -309,16 +313,11 @@ void Thickening::line_stretches(int axis, const Vec3& from, std::vector<Stretch>
     if (n.norm() > 0) return Vec3(n.normalized());
     return Vec3(Vec3::Unit(axis) * away);
   };
-  for (std::size_t k = 0; k < found.size();) {
-    Found start = found[k], end = found[k];
-    std::size_t j = k + 1;
-    while (j < found.size() && found[j].s0 <= end.s1) {
-      if (found[j].s1 > end.s1) end = found[j];
-      ++j;
-    }
-    out.push_back({start.s0, end.s1, normal(start.tri, start.s0, -1), normal(end.tri, end.s1, 1)});
-    k = j;
-  }
+  detail::each_union(
+      found.begin(), found.end(), [](const Found& f) { return f.s0; }, [](const Found& f) { return f.s1; },
+      [&](const Found& start, const Found& end) {
+        out.push_back({start.s0, end.s1, normal(start.tri, start.s0, -1), normal(end.tri, end.s1, 1)});
+      });
 }
 
 bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
@@ -398,13 +397,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
   const double d = frame.perturbation();
   std::vector<Tri> tris(nt);
   tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
-    Tri& x = tris[t];
-    x.a = corner(mesh, t, 0) - origin;
-    x.b = corner(mesh, t, 1) - origin;
-    x.c = corner(mesh, t, 2) - origin;
-    const double scale = std::max({(x.b - x.a).squaredNorm(), (x.c - x.a).squaredNorm(), (x.c - x.b).squaredNorm()});
-    x.flat = !((x.b - x.a).cross(x.c - x.a).squaredNorm() > 1e-24 * scale * scale);
-    x.prepare();
+    tris[t] = Tri::of(corner(mesh, t, 0) - origin, corner(mesh, t, 1) - origin, corner(mesh, t, 2) - origin);
   });
   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings;
   std::size_t evaluated = 0, gaps_filled = 0;
@@ -526,17 +519,10 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         std::size_t end_of_line = l;
         while (end_of_line < found.size() && found[end_of_line].line == line) ++end_of_line;
         merged.clear();
-        for (std::size_t i = l; i < end_of_line;) {
-          const Interval start = found[i];
-          Interval end = found[i];
-          std::size_t j = i + 1;
-          while (j < end_of_line && found[j].x0 <= end.x1) {
-            if (found[j].x1 > end.x1) end = found[j];
-            ++j;
-          }
-          merged.push_back({start, end});
-          i = j;
-        }
+        detail::each_union(
+            found.begin() + static_cast<std::ptrdiff_t>(l), found.begin() + static_cast<std::ptrdiff_t>(end_of_line),
+            [](const Interval& iv) { return iv.x0; }, [](const Interval& iv) { return iv.x1; },
+            [&](const Interval& start, const Interval& end) { merged.push_back({start, end}); });
         l = end_of_line;
         auto middle = [&](double a, double b) {
           Vec3 p;

@@ -2,7 +2,6 @@
 // vertices.
 #pragma once
 
-#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -154,12 +153,7 @@ class Octree {
   /// Top-down build: the input triangles with a piece in the leaves every corner of which
   /// is outside though input is in them, where the fine budget stopped the split (a solid
   /// part thinner than the finest cell the budget allows), sorted, each once.
-  std::vector<std::uint32_t> unresolved_triangles() const {
-    std::vector<std::uint32_t> t = unresolved_triangles_;
-    std::sort(t.begin(), t.end());
-    t.erase(std::unique(t.begin(), t.end()), t.end());
-    return t;
-  }
+  const std::vector<std::uint32_t>& unresolved_triangles() const { return unresolved_triangles_; }
   /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
   void release_decisions() { std::vector<Level>().swap(decided_); }
 
@@ -203,7 +197,8 @@ class Octree {
     std::vector<std::uint32_t> triangles;
   };
   std::vector<LeafTriangles> leaf_triangles_;
-  std::vector<std::uint32_t> unresolved_triangles_;
+  std::vector<std::uint32_t> unresolved_triangles_;  // sorted, each once, when grow() returns
+  void sort_unresolved();
   struct Level {
     UninitializedVector<std::uint64_t> code;
     std::vector<std::uint8_t> leaf;

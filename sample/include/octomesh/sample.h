@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <memory>
 #include <functional>
+#include <iterator>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -407,6 +408,21 @@ class HermiteGrid {
 };
 
 namespace detail {
+/// Walks intervals sorted by their starts (lo(x)) and calls f(first, last) once per
+/// stretch of their union: `first` the interval that starts it, `last` the one that ends
+/// it (the greatest hi(x) of those joined, the earliest on a tie). The offset's lines and
+/// the thickening's join their stretches so.
+template <class It, class Lo, class Hi, class F>
+void each_union(It begin, It end, Lo lo, Hi hi, F&& f) {
+  for (It i = begin; i != end;) {
+    It last = i, j = std::next(i);
+    for (; j != end && lo(*j) <= hi(*last); ++j)
+      if (hi(*j) > hi(*last)) last = j;
+    f(*i, *last);
+    i = j;
+  }
+}
+
 /// Calls f(point, normal) for every crossing on the grid edges in the closed box lo..hi
 /// (grid vertex indices) of a grid with lines (HermiteGrid, LazyHermite).
 template <class G, class F>
