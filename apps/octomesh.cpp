@@ -372,13 +372,21 @@ int run_mesh(MeshArgs& args) {
   // quiet.
   if (stats.contains("thickening")) {
     const Json& th = stats["thickening"];
-    std::fprintf(stderr,
-                 "octomesh: warning: %s: parts thinner than the finest cell the fine budget allows (%zu input "
-                 "triangles, area %.6g) were meshed thickened, joined with their offset at %.2g cells: the output "
-                 "lies up to that far from the input there (--no-thicken: leave them as they come out; stats: "
-                 "thickening)\n",
-                 args.input.c_str(), th["triangles"].get<std::size_t>(), th["area"].get<double>(),
-                 th["distance_cells"].get<double>());
+    const std::size_t walls = th["triangles"].get<std::size_t>(), gaps = th["gaps"]["triangles"].get<std::size_t>();
+    if (walls > 0)
+      std::fprintf(stderr,
+                   "octomesh: warning: %s: parts thinner than the finest cell the fine budget allows (%zu input "
+                   "triangles, area %.6g) were meshed thickened, joined with their offset at %.2g cells: the output "
+                   "lies up to that far from the input there (--no-thicken: leave them as they come out; stats: "
+                   "thickening)\n",
+                   args.input.c_str(), walls, th["area"].get<double>(), th["distance_cells"].get<double>());
+    if (gaps > 0)
+      std::fprintf(stderr,
+                   "octomesh: warning: %s: gaps thinner than the finest cell the fine budget allows (slots, cracks; "
+                   "walls of %zu input triangles, area %.6g) were meshed widened, the solid within %.2g cells of their "
+                   "walls taken out: the output lies up to that far from the input there (--no-thicken: leave them as "
+                   "they come out, filled; stats: thickening.gaps)\n",
+                   args.input.c_str(), gaps, th["gaps"]["area"].get<double>(), th["distance_cells"].get<double>());
   }
   // Surface the output has where the input has none, said unless quiet.
   if (!args.quiet && stats["input"].contains("holes") && stats["input"]["holes"]["filled"].get<std::size_t>() > 0) {

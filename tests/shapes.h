@@ -26,6 +26,24 @@ inline TriangleMesh make_box(const Vec3& lo, const Vec3& hi) {
   return m;
 }
 
+/// The block [0, 1]^3 with a slot `width` wide across it: x from `at` to at + width, every
+/// y, z from `bottom` to the top face, outward-facing (a prism over its profile in xz).
+inline TriangleMesh slotted_block(double width, double at = 0.4537, double bottom = 0.3) {
+  const double profile[8][2] = {{0, 0}, {1, 0}, {1, 1}, {at + width, 1}, {at + width, bottom}, {at, bottom}, {at, 1}, {0, 1}};
+  TriangleMesh m;
+  for (const double y : {0.0, 1.0})
+    for (const auto& p : profile) m.xyz.insert(m.xyz.end(), {p[0], y, p[1]});
+  // The profile runs counter-clockwise seen from -y (x right, z up): its side faces, then
+  // its caps in three convex parts (below the slot, left and right of it).
+  for (std::uint32_t i = 0; i < 8; ++i) {
+    const std::uint32_t j = (i + 1) % 8;
+    m.tri.insert(m.tri.end(), {i, 8 + j, j, i, 8 + i, 8 + j});
+  }
+  const std::uint32_t cap[6][3] = {{0, 1, 4}, {0, 4, 5}, {1, 2, 3}, {1, 3, 4}, {0, 5, 6}, {0, 6, 7}};
+  for (const auto& c : cap) m.tri.insert(m.tri.end(), {c[0], c[1], c[2], 8 + c[0], 8 + c[2], 8 + c[1]});
+  return m;
+}
+
 /// A latitude-longitude sphere, outward-facing: nu segments around, nv rows from pole
 /// to pole. Its first nu triangles are the fan around the +z pole (drop them for a hole).
 inline TriangleMesh make_sphere(const Vec3& c, double r, int nu = 48, int nv = 24) {

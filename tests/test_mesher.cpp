@@ -371,6 +371,61 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
   }
 }
 
+// A slot a tenth of a cell wide, cut into a block (N = 64), straight and tilted: its two
+// walls lie closer than the finest cell the fine budget allows, so the nodes between them
+// see the solid at every corner. By default the solid within half a cell of the slot's
+// walls is taken out (a carving, the thickening's dual): the slot comes out about a cell
+// wide, open (a point on its mid-plane outside the output), one closed solid within a
+// cell of the input both ways (tilted: 11K triangles, 0.8 s; as it comes 1.3M, 12 s).
+// Without it the straight slot is filled, and that is reported.
+TEST(Mesher, GapsThinnerThanTheFinestCellAreMeshedWidened) {
+  const double h = 1.0 / 64;
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.3, Vec3::UnitX()) * Eigen::AngleAxisd(0.3, Vec3::UnitZ())).toRotationMatrix();
+  const double at = 0.4537, width = 0.1 * h;
+  for (const bool tilted : {false, true}) {
+    SCOPED_TRACE(tilted);
+    const Eigen::Matrix3d r_of = tilted ? turn : Eigen::Matrix3d::Identity();
+    const TriangleMesh block = test::rotated(test::slotted_block(width, at), r_of, Vec3::Zero());
+    // On the slot's mid-plane, half way down it, and at a quarter of its depth.
+    const std::array<Vec3, 2> in_slot = {r_of * Vec3(at + width / 2, 0.5, 0.65), r_of * Vec3(at + width / 2, 0.3, 0.4)};
+    MeshOptions o;
+    o.frame.resolution = 64;
+    const MeshResult r = mesh(block, o);
+    const DistanceReport dr = expect_thickened_solid(r, block, 1, 2);
+    EXPECT_LE(dr.mesh_to_ref, h);
+    EXPECT_LE(dr.ref_to_mesh, h);
+    ASSERT_TRUE(r.stats.contains("thickening"));
+    const Json& th = r.stats["thickening"];
+    EXPECT_EQ(th["triangles"].get<std::size_t>(), 0u);  // nothing thickened
+    EXPECT_GE(th["gaps"]["triangles"].get<std::size_t>(), 4u);  // the slot's walls (and bottom)
+    EXPECT_LE(th["gaps"]["triangles"].get<std::size_t>(), 6u);
+    EXPECT_NEAR(th["gaps"]["area"].get<double>(), 2 * 0.7 + (th["gaps"]["triangles"].get<std::size_t>() == 6 ? width : 0), 1e-9);
+    const WindingNumber w(r.mesh, Vec3::Zero());
+    for (const Vec3& p : in_slot) EXPECT_LT(w.exact(p), 0.5) << p.transpose();
+    // The block's inside stays inside: half a cell and more from the slot's walls.
+    for (const double dx : {-1.5 * h, 1.5 * h + width}) EXPECT_GT(w.exact(r_of * Vec3(at + dx, 0.5, 0.65)), 0.5) << dx;
+    if (tilted) continue;  // as it comes, the tilted slot takes the budget's 1.3M triangles
+    MeshOptions as_they_come = o;
+    as_they_come.thicken = false;
+    const MeshResult filled = mesh(block, as_they_come);
+    EXPECT_FALSE(filled.stats.contains("thickening"));
+    EXPECT_GE(filled.stats["coverage"]["lost_places"].get<std::size_t>(), 1u);
+    const WindingNumber wf(filled.mesh, Vec3::Zero());
+    EXPECT_GT(wf.exact(in_slot[0]), 0.5);
+  }
+  // Faces inside the solid where two solids overlap (each cube's faces within the other)
+  // bound no gap: nothing is carved, the output is their union.
+  const TriangleMesh two = test::joined(test::make_box({0, 0, 0}, {0.6, 0.6, 0.6}), test::make_box({0.3, 0.3, 0.3}, {1, 1, 1}));
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult r = mesh(two, o);
+  EXPECT_FALSE(r.stats.contains("thickening"));
+  const MeshCheck c = check_mesh(r.mesh);
+  EXPECT_TRUE(c.closed && c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+}
+
 /// An offset's guarantees as a user's tools see them: closed, 2-manifold after welding
 /// vertices by position, no intersecting pairs (exact predicates), and its components when
 /// given. The check, for what a test asserts beyond that.

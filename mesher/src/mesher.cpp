@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <iterator>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -219,21 +220,42 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
   return refine;
 }
 
+/// Of the triangles where the fine budget stopped the build (Octree::unresolved_triangles),
+/// those that bound a thin part (`solid`: the solid behind them ends within 4 cells `h`)
+/// or a thin gap (the outside in front of them ends so). A slot's wall is the second, not
+/// the first; a face inside the solid where solids overlap, or one across which a sharp
+/// edge passes between a node's corners, neither.
+std::vector<std::uint32_t> thin_sides(const LazyHermite& grid, const std::vector<std::uint32_t>& triangles, bool solid,
+                                      double h) {
+  std::vector<std::uint8_t> keep(triangles.size());
+  tbb::parallel_for(std::size_t(0), triangles.size(), [&](std::size_t i) {
+    const double run = grid.side_run(triangles[i], !solid, solid);
+    keep[i] = run > 0 && run <= 4 * h;
+  });
+  std::vector<std::uint32_t> out;
+  for (std::size_t i = 0; i < triangles.size(); ++i)
+    if (keep[i]) out.push_back(triangles[i]);
+  return out;
+}
+
 /// What DC's rounds left of its intersections, removed by local operations
 /// (repair_surface) whose new triangles stay within `tol` of the surface contoured (the
 /// input, or its offset at `offset`); the pairs left are then rs.intersecting_pairs.
 /// Returns the repair's stats.
 Json repair_left_pairs(TriangleMesh& out, const Scene& scene, double offset, double tol, DcRefineStats& rs,
-                       const Thickening* thickening = nullptr) {
+                       std::array<const Thickening*, 2> thickenings = {}) {
   if (rs.intersecting_pairs == 0 && rs.nonmanifold_vertices == 0) return {{"pairs_after_rounds", 0}};
   RepairOptions ro = exact_repair_options();
-  ro.near = [&scene, offset, tol, thickening](const Vec3& q) {
+  ro.near = [&scene, offset, tol, thickenings](const Vec3& q) {
     const double d = scene.distance_within(q - scene.centre(), offset + tol);
     if (d <= offset + tol && d >= offset - tol) return true;
-    // A thickening's surface, its distance from its triangles.
-    if (!thickening) return false;
-    const double dt = thickening->distance_to(q - scene.centre(), thickening->distance() + tol);
-    return dt <= thickening->distance() + tol && dt >= thickening->distance() - tol;
+    // A thickening's or a carving's surface, its distance from its triangles.
+    for (const Thickening* t : thickenings) {
+      if (!t) continue;
+      const double dt = t->distance_to(q - scene.centre(), t->distance() + tol);
+      if (dt <= t->distance() + tol && dt >= t->distance() - tol) return true;
+    }
+    return false;
   };
   RepairStats st;
   repair_surface(out, ro, &st);
@@ -847,7 +869,9 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           return;
         case detail::BrickStep::Step::brick: {
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
-          if (o.thicken && !winding && !tree.unresolved_triangles().empty())
+          if (o.thicken && !winding &&
+              (!thin_sides(grid, tree.unresolved_triangles(), true, h).empty() ||
+               !thin_sides(grid, tree.unresolved_triangles(), false, h).empty()))
             throw Error(ErrorKind::invalid_options,
                         "this brick (octree node " + std::to_string(step->code) + " at level " +
                             std::to_string(step->level) +
@@ -881,40 +905,75 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   }
   // What the tree cannot show (walls thinner than the finest cell or than the fine budget
   // lets it refine to): built again with those triangles' offset at half a cell joined to
-  // the solid, so they come out as slabs about a cell thick (MeshOptions::thicken).
+  // the solid, so they come out as slabs about a cell thick; and gaps as thin (slots,
+  // cracks) built again with the points within half a cell of their walls taken out of
+  // the solid, so they come out about a cell wide (MeshOptions::thicken).
   Json thickening_stats;
   if (!dmc && !step && o.thicken && !winding) {
-    if (!tree.unresolved_triangles().empty()) {
-      const Octree::BuildStats before = tree.build_stats();
-      auto th = std::make_shared<const Thickening>(scene, tree.unresolved_triangles(), 0.5 * h);
-      thickening_stats = {{"triangles", th->triangles().size()},
-                          {"area", th->area()},
-                          {"distance", th->distance()},
-                          {"distance_cells", th->distance() / h},
-                          {"first_build",
-                           {{"fine_budget_stopped_regions", before.stopped_regions},
-                            {"fine_budget_stopped_nodes", before.stopped_nodes},
-                            {"blind_finest_cells", before.blind_cells},
-                            {"lines_cast", grid.line_count()}}}};
-      grid.thicken(th);
-      // The QEF of the thickening's tangent planes puts a vertex beyond its round parts
-      // (a slab's corner, √3 times the distance out): a vertex outside the offset whose
-      // nearest input is a thickened triangle goes onto the offset, where that stays in
-      // its leaf.
-      oo.place = [th, &scene](const Vec3& p, const Box& box) {
+    // Built again while the last build stopped at thin parts or gaps not yet thickened or
+    // carved (a wall whose other triangles the budget reached only once the first were
+    // thickened), at most max_builds times in all.
+    constexpr int max_builds = 4;
+    std::vector<std::uint32_t> walls, gaps;  // sorted
+    std::shared_ptr<const Thickening> th, carve;
+    const Octree::BuildStats first = tree.build_stats();
+    const std::size_t first_lines = grid.line_count();
+    int builds = 1;
+    for (; builds < max_builds; ++builds) {
+      auto grown = [](const std::vector<std::uint32_t>& had, const std::vector<std::uint32_t>& more) {
+        std::vector<std::uint32_t> all;
+        std::set_union(had.begin(), had.end(), more.begin(), more.end(), std::back_inserter(all));
+        return all;
+      };
+      std::vector<std::uint32_t> w = grown(walls, thin_sides(grid, tree.unresolved_triangles(), true, h)),
+                                 g = grown(gaps, thin_sides(grid, tree.unresolved_triangles(), false, h));
+      if (w.size() == walls.size() && g.size() == gaps.size()) break;
+      walls = std::move(w);
+      gaps = std::move(g);
+      th = walls.empty() ? nullptr : std::make_shared<const Thickening>(scene, walls, 0.5 * h);
+      carve = gaps.empty() ? nullptr : std::make_shared<const Thickening>(scene, gaps, 0.5 * h);
+      grid.thicken(th, carve);
+      // The QEF of tangent planes of a round part puts a vertex beyond it (tangent planes
+      // meet outside a cylinder or a ball; a slab's corner √3 times the distance out),
+      // for the thickening in the air, for the carving in the solid: a vertex farther
+      // than the distance from either's triangles, the nearest input one of them, goes
+      // onto its surface, where that stays in its leaf.
+      oo.place = [th, carve, &scene](const Vec3& p, const Box& box) {
         const Vec3 local = p - scene.centre();
-        Vec3 c;
-        if (!th->closest(local, std::min(4 * th->distance(), th->distance() + (box.hi - box.lo).norm()), c)) return p;
-        const double d = (local - c).norm();
-        if (!(d > th->distance()) || scene.distance_within(local, d) < d * (1 - 1e-9)) return p;
-        const Vec3 on = c + (local - c) * (th->distance() / d) + scene.centre();
-        return Vec3(on.cwiseMax(box.lo).cwiseMin(box.hi));
+        const double most = 0.5 * (box.hi - box.lo).norm();
+        for (const Thickening* t : {th.get(), carve.get()}) {
+          if (!t) continue;
+          Vec3 c;
+          if (!t->closest(local, std::min(4 * t->distance(), t->distance() + 2 * most), c)) continue;
+          const double d = (local - c).norm();
+          if (!(d > t->distance()) || scene.distance_within(local, d) < d * (1 - 1e-9)) continue;
+          const Vec3 on = c + (local - c) * (t->distance() / d) + scene.centre();
+          return Vec3(on.cwiseMax(box.lo).cwiseMin(box.hi));
+        }
+        return p;
       };
       tree = grown_octree(grid, oo);
-      // The thickening's surface lies its distance from the input: the rounds measure it
-      // as the closure of open input is measured (not against the tolerance).
-      const double reach = th->distance() + tolerance;
-      refine.on_closure = [th, reach](const Vec3& local) { return th->distance_to(local, reach) <= reach; };
+    }
+    if (th || carve) {
+      auto part = [](const std::shared_ptr<const Thickening>& t) {
+        return Json{{"triangles", t ? t->triangles().size() : 0}, {"area", t ? t->area() : 0.0}};
+      };
+      thickening_stats = part(th);
+      thickening_stats["gaps"] = part(carve);
+      thickening_stats["distance"] = 0.5 * h;
+      thickening_stats["distance_cells"] = 0.5;
+      thickening_stats["builds"] = builds;
+      thickening_stats["first_build"] = {{"fine_budget_stopped_regions", first.stopped_regions},
+                                         {"fine_budget_stopped_nodes", first.stopped_nodes},
+                                         {"blind_finest_cells", first.blind_cells},
+                                         {"lines_cast", first_lines}};
+      // The thickening's and the carving's surfaces lie their distance from the input:
+      // the rounds measure them as the closure of open input is measured (not against
+      // the tolerance).
+      const double reach = 0.5 * h + tolerance;
+      refine.on_closure = [th, carve, reach](const Vec3& local) {
+        return (th && th->distance_to(local, reach) <= reach) || (carve && carve->distance_to(local, reach) <= reach);
+      };
     }
   }
   if (!dmc && !step) finish_octree(tree, grid, oo);
@@ -978,7 +1037,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   }
   const std::optional<std::size_t> nonmanifold = clean_after_rounds(refine, rs);
   const Json repaired =
-      refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs, grid.thickening()) : Json();
+      refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs, {grid.thickening(), grid.carving()}) : Json();
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();

@@ -668,8 +668,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     for (const auto& l : lists) pool.insert(pool.end(), l.begin(), l.end());
   }
   std::atomic<std::size_t> blind{0};  // grid-level leaves whose corners cannot see the input in them
-  // Per candidate: 1, a solid part its corners cannot see; 2, so left a leaf by the fine
-  // budget (it cannot show the part).
+  // Per candidate: 1, input its corners cannot see (they all agree); 2, so left a leaf by
+  // the fine budget (it cannot show it).
   std::vector<std::uint8_t> unresolved;
   auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
@@ -682,20 +682,25 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       // One sign at every corner: empty unless input reaches into the box (a part its
       // corners cannot see: a thin wall, a blade, a small part), which splits it.
       if (grid.thickened(o, s)) {
-        // Near a thickening, whose surface lies off the input: the input's triangles in the
-        // box no longer say whether surface passes through it (it may pass through its
-        // faces between its corners, where finer leaves beside it need its vertex), so
-        // the node splits down to the target cell and is a leaf there, unless the input is
-        // in it with every corner outside (the slab passes through it unseen): hidden.
+        // Near a thickening or a carving, whose surface lies off the input: the input's
+        // triangles in the box no longer say whether surface passes through it (it may
+        // pass through its faces between its corners, where finer leaves beside it need
+        // its vertex), so the node splits down to the target cell and is a leaf there,
+        // unless the input is in it and the slab (every corner outside, near a
+        // thickening) or the carved gap (every corner inside, near a carving) may pass
+        // through it unseen: hidden. Input inside a slab or a carved gap is no surface.
         if (L < target) return split;
-        if (cc == 255 || !grid.holds_input(o, s, triangles)) return leaf;
+        if ((cc == 255 && !grid.near_carving(o, s)) || (cc == 0 && !grid.near_thickening(o, s)) ||
+            !grid.holds_input(o, s, triangles))
+          return leaf;
       } else if (!grid.holds_input(o, s, triangles)) {
         return absent;
       }
-      // A part every corner sees outside (a solid thinner than the node): unresolved where
-      // the fine budget stops it (Octree::unresolved_triangles). At the finest level it is
-      // not: a sharp convex edge or a tip passes there (a sixteenth of a cell at most lost).
-      if (cc == 0) unresolved[n] = 1;
+      // A part every corner sees outside (a solid thinner than the node), or a gap every
+      // corner sees inside: unresolved where the fine budget stops it
+      // (Octree::unresolved_triangles). At the finest level it is not: a sharp edge or a
+      // tip passes there (a sixteenth of a cell at most lost).
+      unresolved[n] = 1;
       if (L < D) return hidden;
       blind.fetch_add(1, std::memory_order_relaxed);
       return leaf;

@@ -188,7 +188,7 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
     sum += c.sign;
   }
   line.consistent = sum == 0;
-  if (thickening_) join_thickening(axis, local, line.crossings);
+  if (thickening_ || carving_) join_thickening(axis, local, line.crossings);
   const std::size_t n = line.crossings.size();
   auto [at, inserted] = impl_->lines.emplace(key, std::move(line));
   slot = {impl_->id, key, &at->second};
@@ -203,13 +203,15 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
 }
 
 void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Crossing>& crossings) const {
-  std::vector<Thickening::Stretch> stretches;
-  thickening_->line_stretches(axis, local, stretches);
-  if (stretches.empty()) return;
+  std::vector<Thickening::Stretch> added, cut;
+  if (thickening_) thickening_->line_stretches(axis, local, added);
+  if (carving_) carving_->line_stretches(axis, local, cut);
+  if (added.empty() && cut.empty()) return;
   // The solid's stretches on the line (where the crossings' sum is at least 1) and the
-  // thickening's, joined: the ends of the union are the line's crossings, each with its
-  // own normal. A stretch of the solid left open (a line that does not pair up) runs on
-  // (its end at infinity).
+  // thickening's, joined, less the carving's: the ends of what is left are the line's
+  // crossings, each with its own normal (out of the solid: at a carved stretch's end,
+  // towards the carved walls). A stretch of the solid left open (a line that does not pair
+  // up) runs on (its end at infinity).
   struct Run {
     Crossing start, end;
   };
@@ -226,9 +228,35 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
   auto crossing = [](double t, const Vec3& n, std::int8_t sign) {
     return Crossing{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
   };
-  for (const Thickening::Stretch& st : stretches)
+  for (const Thickening::Stretch& st : added)
     runs.push_back({crossing(st.s0 + shift, st.n0, 1), crossing(st.s1 + shift, st.n1, -1)});
   std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.start.t < b.start.t; });
+  std::vector<Run> joined;
+  detail::each_union(
+      runs.begin(), runs.end(), [](const Run& r) { return r.start.t; }, [](const Run& r) { return r.end.t; },
+      [&](const Run& first, const Run& last) { joined.push_back({first.start, last.end}); });
+  if (!cut.empty()) {
+    // Each joined run less the carved stretches (sorted, disjoint) that meet it.
+    std::vector<Run> left;
+    std::size_t k = 0;
+    for (Run r : joined) {
+      while (k < cut.size() && cut[k].s1 + shift <= r.start.t) ++k;
+      std::size_t j = k;
+      for (; j < cut.size() && cut[j].s0 + shift < r.end.t; ++j) {
+        const double c0 = cut[j].s0 + shift, c1 = cut[j].s1 + shift;
+        if (c0 > r.start.t) left.push_back({r.start, crossing(c0, -cut[j].n0, -1)});
+        if (c1 >= r.end.t) {
+          r.start.t = open;  // nothing of the run is left past this stretch
+          break;
+        }
+        r.start = crossing(c1, -cut[j].n1, 1);
+      }
+      if (r.start.t != open) left.push_back(r);
+      // A carved stretch past this run's end may meet the next run too.
+      if (j > k) k = j - 1;
+    }
+    joined = std::move(left);
+  }
   // Not on a grid vertex (x_i + d): the edges own their ends exclusively.
   const auto& planes = frame_.planes(axis);
   const double d = frame_.perturbation();
@@ -239,26 +267,78 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
     return c;
   };
   std::vector<Crossing> out;
-  detail::each_union(
-      runs.begin(), runs.end(), [](const Run& r) { return r.start.t; }, [](const Run& r) { return r.end.t; },
-      [&](const Run& first, const Run& last) {
-        out.push_back(off_vertex(first.start));
-        if (last.end.t != open) out.push_back(off_vertex(last.end));
-      });
+  for (const Run& r : joined) {
+    out.push_back(off_vertex(r.start));
+    if (r.end.t != open) out.push_back(off_vertex(r.end));
+  }
   crossings = std::move(out);
 }
 
-void LazyHermite::thicken(std::shared_ptr<const Thickening> thickening) {
+void LazyHermite::thicken(std::shared_ptr<const Thickening> thickening, std::shared_ptr<const Thickening> carving) {
   thickening_ = std::move(thickening);
+  carving_ = std::move(carving);
   auto fresh = std::make_unique<Impl>();
   fresh->boundary = std::move(impl_->boundary);
   impl_ = std::move(fresh);
 }
 
-bool LazyHermite::thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+bool LazyHermite::near_thickening(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
   if (!thickening_) return false;
   const Box b = box(o, s);
   return thickening_->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
+}
+
+bool LazyHermite::near_carving(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  if (!carving_) return false;
+  const Box b = box(o, s);
+  return carving_->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
+}
+
+bool LazyHermite::thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  return near_thickening(o, s) || near_carving(o, s);
+}
+
+double LazyHermite::side_run(std::uint32_t triangle, bool front, bool inside) const {
+  const Vec3 a = scene_.local_vertex(triangle, 0), b = scene_.local_vertex(triangle, 1),
+             c = scene_.local_vertex(triangle, 2);
+  const Vec3 n = (b - a).cross(c - a);
+  if (!(n.squaredNorm() > 0)) return 0;
+  int axis = 0;
+  for (int k = 1; k < 3; ++k)
+    if (std::abs(n[k]) > std::abs(n[axis])) axis = k;
+  // The line along that axis through the centroid, cast and merged as a grid line is;
+  // the crossing of the triangle is the one nearest the centroid.
+  const Vec3 centroid = (a + b + c) / 3;
+  const double start = frame_.plane(axis, 0) - frame_.centre()[axis];
+  const double length = frame_.plane(axis, frame_.cells(axis)) - frame_.plane(axis, 0);
+  Vec3 from = centroid;
+  from[axis] = start;
+  std::vector<RawHit> raw;
+  scene_.line_hits(axis, from, length, raw);
+  std::vector<detail::RayHit> scratch;
+  std::vector<detail::RayCrossing> merged;
+  detail::merge_hits(scene_, from, Vec3::Unit(axis), raw, merge_, scratch, merged);
+  if (merged.empty()) return 0;
+  const double at = centroid[axis] - start;
+  std::size_t k = 0;
+  for (std::size_t i = 1; i < merged.size(); ++i)
+    if (std::abs(merged[i].t - at) < std::abs(merged[k].t - at)) k = i;
+  // w[i]: the crossings' sum before crossing i, the state between crossings i - 1 and i.
+  std::vector<int> w(merged.size() + 1, 0);
+  for (std::size_t i = 0; i < merged.size(); ++i) w[i + 1] = w[i] + merged[i].sign;
+  auto in = [&](std::size_t i) { return w[i] >= 1; };
+  constexpr double open = std::numeric_limits<double>::infinity();
+  // The side the normal points to lies past the crossing along the axis when n[axis] > 0.
+  if (front == (n[axis] > 0)) {
+    if (in(k + 1) != inside) return 0;
+    for (std::size_t i = k + 1; i < merged.size(); ++i)
+      if (in(i + 1) != inside) return merged[i].t - merged[k].t;
+    return open;
+  }
+  if (in(k) != inside) return 0;
+  for (std::size_t i = k; i-- > 0;)
+    if (in(i) != inside) return merged[k].t - merged[i].t;
+  return open;
 }
 
 std::span<const Crossing> LazyHermite::line(int axis, std::uint32_t u, std::uint32_t v) const {

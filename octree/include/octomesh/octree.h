@@ -150,9 +150,12 @@ class Octree {
     std::size_t blind_cells = 0;
   };
   const BuildStats& build_stats() const { return build_stats_; }
-  /// Top-down build: the input triangles with a piece in the leaves every corner of which
-  /// is outside though input is in them, where the fine budget stopped the split (a solid
-  /// part thinner than the finest cell the budget allows), sorted, each once.
+  /// Top-down build: the input triangles with a piece in the leaves whose corners all
+  /// agree though input is in them, where the fine budget stopped the split, sorted, each
+  /// once. A solid part thinner than the finest cell the budget allows is there (every
+  /// corner outside; or, every corner inside, a gap as thin: a slot, a crack, a small
+  /// void), or a sharp edge passing between the corners, or faces inside the solid
+  /// where solids overlap.
   const std::vector<std::uint32_t>& unresolved_triangles() const { return unresolved_triangles_; }
   /// Frees what split_leaves needs (every node the build decided on, below the leaves too).
   void release_decisions() { std::vector<Level>().swap(decided_); }

@@ -618,14 +618,28 @@ class LazyHermite {
   bool closure_crossing(int axis, const std::array<std::uint32_t, 3>& p, std::uint32_t s, Vec3& point,
                         Vec3& normal) const;
   const WindingNumber* winding() const { return winding_.get(); }
-  /// Samples the solid joined with the thickening from now on (nullptr: the solid alone):
-  /// the lines cast so far are forgotten (and their counts).
-  void thicken(std::shared_ptr<const Thickening> thickening);
+  /// Samples the solid joined with the thickening, less the carving, from now on
+  /// (nullptr: neither): the lines cast so far are forgotten (and their counts). A
+  /// carving holds the walls of gaps thinner than a cell (slots, cracks): the points
+  /// within its distance of them are taken out of the solid, so the gap opens to about
+  /// a cell.
+  void thicken(std::shared_ptr<const Thickening> thickening, std::shared_ptr<const Thickening> carving = nullptr);
   const Thickening* thickening() const { return thickening_.get(); }
-  /// Whether the node's box comes within the thickening's distance of its triangles:
-  /// there the surface is the thickening's where it differs from the input's, so the
-  /// node's planes come from the crossings on its edges, not from the input's pieces.
+  const Thickening* carving() const { return carving_.get(); }
+  /// Whether the node's box comes within the thickening's or the carving's distance of
+  /// their triangles: there the surface is theirs where it differs from the input's, so
+  /// the node's planes come from the crossings on its edges, not from the input's pieces.
   bool thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+  /// The same for the thickening alone, and for the carving alone.
+  bool near_thickening(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+  bool near_carving(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+  /// On the line along the grid axis nearest the triangle's normal through its centroid
+  /// (cast as a grid line is), the length of the stretch that starts at the triangle on
+  /// its `front` side (where its normal points) or behind it, when that stretch is inside
+  /// the solid (`inside`) or outside it as asked; else 0; +inf where it does not end.
+  /// A thin part's walls have a short inside stretch behind them, a thin gap's a short
+  /// outside stretch in front; a face inside the solid (where solids overlap) has none.
+  double side_run(std::uint32_t triangle, bool front, bool inside) const;
   /// Whether some edge of the node changes state with no input crossing on it: the
   /// surface that closes a hole passes through the node (open input only).
   bool holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
@@ -646,14 +660,14 @@ class LazyHermite {
   bool line_state(const Line& line, double x) const;
   struct Impl;
   bool winding_inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
-  /// The line's crossings joined with the thickening's stretches on it (`local`: the
-  /// line's start, local coordinates).
+  /// The line's crossings joined with the thickening's stretches on it, less the
+  /// carving's (`local`: the line's start, local coordinates).
   void join_thickening(int axis, const Vec3& local, std::vector<Crossing>& crossings) const;
   const Scene& scene_;
   Frame frame_;
   double merge_ = 0;
   std::shared_ptr<const WindingNumber> winding_;
-  std::shared_ptr<const Thickening> thickening_;
+  std::shared_ptr<const Thickening> thickening_, carving_;
   std::unique_ptr<Impl> impl_;
 };
 
