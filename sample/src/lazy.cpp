@@ -207,11 +207,12 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
   if (thickening_) thickening_->line_stretches(axis, local, added);
   if (carving_) carving_->line_stretches(axis, local, cut);
   if (added.empty() && cut.empty()) return;
-  // The solid's stretches on the line (where the crossings' sum is at least 1) and the
-  // thickening's, joined, less the carving's: the ends of what is left are the line's
-  // crossings, each with its own normal (out of the solid: at a carved stretch's end,
-  // towards the carved walls). A stretch of the solid left open (a line that does not pair
-  // up) runs on (its end at infinity).
+  // The solid's stretches on the line (where the crossings' sum is at least 1) less the
+  // carving's, joined with the thickening's (which wins: a thin part beside a thin gap is
+  // kept, not cut away): the ends of the union are the line's crossings, each with its
+  // own normal (out of the solid: at a carved stretch's end, towards the carved walls). A
+  // stretch of the solid left open (a line that does not pair up) runs on (its end at
+  // infinity).
   struct Run {
     Crossing start, end;
   };
@@ -228,21 +229,13 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
   auto crossing = [](double t, const Vec3& n, std::int8_t sign) {
     return Crossing{t, {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])}, sign};
   };
-  for (const Thickening::Stretch& st : added)
-    runs.push_back({crossing(st.s0 + shift, st.n0, 1), crossing(st.s1 + shift, st.n1, -1)});
-  std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.start.t < b.start.t; });
-  std::vector<Run> joined;
-  detail::each_union(
-      runs.begin(), runs.end(), [](const Run& r) { return r.start.t; }, [](const Run& r) { return r.end.t; },
-      [&](const Run& first, const Run& last) { joined.push_back({first.start, last.end}); });
   if (!cut.empty()) {
-    // Each joined run less the carved stretches (sorted, disjoint) that meet it.
+    // Each run less the carved stretches (sorted, disjoint) that meet it.
     std::vector<Run> left;
     std::size_t k = 0;
-    for (Run r : joined) {
+    for (Run r : runs) {
       while (k < cut.size() && cut[k].s1 + shift <= r.start.t) ++k;
-      std::size_t j = k;
-      for (; j < cut.size() && cut[j].s0 + shift < r.end.t; ++j) {
+      for (std::size_t j = k; j < cut.size() && cut[j].s0 + shift < r.end.t; ++j) {
         const double c0 = cut[j].s0 + shift, c1 = cut[j].s1 + shift;
         if (c0 > r.start.t) left.push_back({r.start, crossing(c0, -cut[j].n0, -1)});
         if (c1 >= r.end.t) {
@@ -252,11 +245,16 @@ void LazyHermite::join_thickening(int axis, const Vec3& local, std::vector<Cross
         r.start = crossing(c1, -cut[j].n1, 1);
       }
       if (r.start.t != open) left.push_back(r);
-      // A carved stretch past this run's end may meet the next run too.
-      if (j > k) k = j - 1;
     }
-    joined = std::move(left);
+    runs = std::move(left);
   }
+  for (const Thickening::Stretch& st : added)
+    runs.push_back({crossing(st.s0 + shift, st.n0, 1), crossing(st.s1 + shift, st.n1, -1)});
+  std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.start.t < b.start.t; });
+  std::vector<Run> joined;
+  detail::each_union(
+      runs.begin(), runs.end(), [](const Run& r) { return r.start.t; }, [](const Run& r) { return r.end.t; },
+      [&](const Run& first, const Run& last) { joined.push_back({first.start, last.end}); });
   // Not on a grid vertex (x_i + d): the edges own their ends exclusively.
   const auto& planes = frame_.planes(axis);
   const double d = frame_.perturbation();
@@ -325,7 +323,12 @@ double LazyHermite::side_run(std::uint32_t triangle, bool front, bool inside) co
     if (std::abs(merged[i].t - at) < std::abs(merged[k].t - at)) k = i;
   // w[i]: the crossings' sum before crossing i, the state between crossings i - 1 and i.
   std::vector<int> w(merged.size() + 1, 0);
-  for (std::size_t i = 0; i < merged.size(); ++i) w[i + 1] = w[i] + merged[i].sign;
+  for (std::size_t i = 0; i < merged.size(); ++i) {
+    w[i + 1] = w[i] + merged[i].sign;
+    // A line on which the solid overlaps itself or turns inside out (input that crosses
+    // itself) says nothing sure about how thin a part or a gap is.
+    if (w[i + 1] < 0 || w[i + 1] > 1) return 0;
+  }
   auto in = [&](std::size_t i) { return w[i] >= 1; };
   constexpr double open = std::numeric_limits<double>::infinity();
   // The side the normal points to lies past the crossing along the axis when n[axis] > 0.

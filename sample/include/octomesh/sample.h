@@ -636,7 +636,8 @@ class LazyHermite {
   /// On the line along the grid axis nearest the triangle's normal through its centroid
   /// (cast as a grid line is), the length of the stretch that starts at the triangle on
   /// its `front` side (where its normal points) or behind it, when that stretch is inside
-  /// the solid (`inside`) or outside it as asked; else 0; +inf where it does not end.
+  /// the solid (`inside`) or outside it as asked; else 0; +inf where it does not end; 0
+  /// where the line's crossings' sum leaves 0 and 1 (the solid overlaps itself there).
   /// A thin part's walls have a short inside stretch behind them, a thin gap's a short
   /// outside stretch in front; a face inside the solid (where solids overlap) has none.
   double side_run(std::uint32_t triangle, bool front, bool inside) const;
