@@ -1117,8 +1117,9 @@ void add_mesh_options(CLI::App* cmd, MeshArgs& m) {
                  "open input: leave its holes to the winding number instead of closing each loop of boundary "
                  "edges with a patch of its own vertices");
   cmd->add_flag("!--no-thicken", m.options.thicken,
-                 "closed input: leave walls thinner than the finest cell the fine budget allows as they come out "
-                 "(lost or in pieces, reported) instead of meshing them thickened to about a cell");
+                 "closed input: leave walls and gaps thinner than the finest cell the fine budget allows as they "
+                 "come out (walls lost or in pieces, reported; gaps filled) instead of meshing the walls thickened "
+                 "and the gaps widened to about a cell");
   cmd->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
                                                                     {"top-down", octomesh::MeshOptions::Build::top_down},

@@ -10,6 +10,7 @@
 #include "mesh_checks.h"
 #include "octomesh/io.h"
 #include "octomesh/vdb.h"
+#include "shapes.h"
 #include "test_support.h"
 
 using octomesh::test::TempDir;
@@ -594,6 +595,17 @@ TEST(Cli, PiecesTheInputDoesNotHaveAreSaid) {
   EXPECT_NE(r.output.find("finest cells (1/16 of a cell) hold input their corners cannot see"), std::string::npos)
       << r.output;
   EXPECT_NE(r.output.find("a smaller --finest or --method dmc"), std::string::npos) << r.output;
+  // A slot a tenth of a cell wide (N = 64) is meshed widened, said even with -q; the
+  // thickening's message is not given (nothing was thickened).
+  octomesh::write_mesh(d / "slot.off", octomesh::test::slotted_block(0.1 / 64));
+  const CliRun slot = octomesh_cli("mesh " + q(d / "slot.off") + " -o " + q(d / "slot.ply") + " --resolution 64 -q");
+  EXPECT_EQ(slot.code, 0) << slot.output;
+  EXPECT_NE(slot.output.find("slot.off: gaps thinner than the finest cell the fine budget allows (slots, cracks; walls of "),
+            std::string::npos)
+      << slot.output;
+  EXPECT_NE(slot.output.find("the solid within 0.5 cells of their walls taken out"), std::string::npos) << slot.output;
+  EXPECT_EQ(slot.output.find("meshed thickened"), std::string::npos) << slot.output;
+  EXPECT_EQ(slot.output.find("farther than 1 cell from the output"), std::string::npos) << slot.output;
   // A whole output says nothing.
   const CliRun whole = octomesh_cli("mesh " + q(cube) + " -o " + q(d / "cube.ply") + " --resolution 32 -q");
   EXPECT_EQ(whole.code, 0);

@@ -56,7 +56,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     boundary edges of open input from its own vertices before meshing (stats["input"]["holes"]);
     False leaves the holes to the winding number. thicken (default True): walls thinner
     than the finest cell the fine budget allows come out thickened to about a cell (within
-    half a cell of the input; stats["thickening"]) instead of lost or in pieces. sources: also tag each output triangle
+    half a cell of the input; stats["thickening"]) instead of lost or in pieces, and gaps as thin
+    (slots, cracks) widened to about a cell (stats["thickening"]["gaps"]) instead of filled. sources: also tag each output triangle
     with the input triangle it lies on (Result.source_triangle). tolerance
     (top-down): the Hausdorff distance the output may have, in cells (default 0.5), or
     tolerance_absolute in the model's units. offset: mesh the input's outer offset instead

@@ -357,6 +357,33 @@ def test_a_plate_thinner_than_the_finest_cell_is_meshed_thickened_unless_asked_n
     assert "thickening" not in as_it_comes.stats
 
 
+def test_a_slot_thinner_than_the_finest_cell_is_meshed_widened():
+    # The block [0, 1]^3 with a slot a tenth of a cell wide at N = 64: x from a to a + w,
+    # every y, z from 0.3 to the top (a prism over its profile in xz).
+    a, w, b = 0.4537, 0.1 / 64, 0.3
+    profile = [(0, 0), (1, 0), (1, 1), (a + w, 1), (a + w, b), (a, b), (a, 1), (0, 1)]
+    v = np.array([(x, y, z) for y in (0.0, 1.0) for x, z in profile])
+    f = []
+    for i in range(8):
+        j = (i + 1) % 8
+        f += [(i, 8 + j, j), (i, 8 + i, 8 + j)]
+    for p, q, t in [(0, 1, 4), (0, 4, 5), (1, 2, 3), (1, 3, 4), (0, 5, 6), (0, 6, 7)]:
+        f += [(p, q, t), (8 + p, 8 + t, 8 + q)]
+    r = octomesh.mesh(v, np.array(f), resolution=64, check=True)
+    gaps = r.stats["thickening"]["gaps"]
+    assert r.stats["thickening"]["triangles"] == 0 and 4 <= gaps["triangles"] <= 6
+    mesh = r.stats["check"]["mesh"]
+    assert mesh["closed"] and mesh["manifold"] and mesh["components"] == 1
+    assert mesh["self_intersecting_pairs"] == 0
+    # Open: no output vertex within half a cell (less the contouring's slack) of the slot's
+    # mid-plane below its mouth and above its bottom, and some beside it.
+    out = np.asarray(r.vertices)
+    inside = (out[:, 2] > b + 2 / 64) & (out[:, 2] < 1 - 2 / 64)
+    dx = np.abs(out[inside, 0] - (a + w / 2))
+    assert dx.min() >= 0.25 / 64 and np.count_nonzero(dx < 1 / 64) > 0
+    assert "thickening" not in octomesh.mesh(v, np.array(f), resolution=64, thicken=False).stats
+
+
 def test_inward_offset_of_a_cube_is_the_smaller_cube():
     # The inner offset keeps the points farther than D from the surface: a cube's is the
     # cube shrunk by D on every side, its edges and corners sharp.

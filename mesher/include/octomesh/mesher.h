@@ -81,11 +81,13 @@ struct MeshOptions {
   /// The checks still measure against the input as it was.
   bool fill_holes = true;
   /// Top-down DC on closed input: where the octree cannot show what a leaf holds (a wall
-  /// or plate thinner than the finest cell, or than the fine budget lets it refine to:
-  /// Octree::unresolved_triangles), the tree is built again with those triangles'
-  /// outer offset at half a cell joined to the solid (Thickening), so the part comes out
-  /// as a slab about a cell thick, within half a cell of the input, instead of lost or in
-  /// pieces. Reported in the stats ("thickening") and on stderr. Not in runs in bricks yet.
+  /// or plate thinner than the finest cell, or than the fine budget lets it refine to, or
+  /// a slot or crack as thin: Octree::unresolved_triangles), the tree is built again with
+  /// the thin parts' triangles' outer offset at half a cell joined to the solid and the
+  /// points within half a cell of the thin gaps' walls taken out (Thickening), so a part
+  /// comes out as a slab and a gap as a slot about a cell across, within half a cell of
+  /// the input, instead of lost, in pieces or filled. Reported in the stats ("thickening")
+  /// and on stderr. Not in runs in bricks yet.
   bool thicken = true;
   SamplingOptions sampling;
   OctreeOptions octree;
