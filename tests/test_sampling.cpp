@@ -189,6 +189,40 @@ TEST(Scene, AnyWithinAgreesWithTheDistance) {
   EXPECT_GT(near, 500);
 }
 
+// A thickening's memory is predicted before it is made (the mesher checks it against the
+// limit): the prediction counts what it then holds, bucket entries and all, for small
+// triangles and large, near and far apart. Its distances are exact: a point's distance
+// to the nearest of its triangles, and its lines' stretches end at the distance.
+TEST(Thickening, PredictsItsMemoryAndMeasuresExactDistances) {
+  const TriangleMesh sphere = test::make_sphere(Vec3(0.1, -0.2, 0.3), 0.7);
+  const TriangleMesh parts = test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::make_box({5, 0, 0}, {5.1, 0.1, 3}));
+  for (const TriangleMesh* m : {&sphere, &parts}) {
+    const Scene scene(*m, Vec3::Zero());
+    std::vector<std::uint32_t> all(m->triangle_count());
+    for (std::uint32_t t = 0; t < all.size(); ++t) all[t] = t;
+    for (const double distance : {0.001, 0.05, 0.3}) {
+      SCOPED_TRACE(distance);
+      const double predicted = Thickening::bytes(scene, all, distance);
+      const Thickening th(scene, all, distance);
+      EXPECT_NEAR(predicted, static_cast<double>(th.memory_bytes()), 1e-9 * predicted);
+      std::mt19937 rng(3);
+      std::uniform_real_distribution<double> u(-1, 6);
+      for (int i = 0; i < 200; ++i) {
+        const Vec3 p(u(rng), u(rng) * 0.3, u(rng) * 0.5);
+        const double d = scene.distance_within(p, 4 * distance);
+        const double dt = th.distance_to(p, 4 * distance);
+        if (d <= 4 * distance) EXPECT_NEAR(dt, d, 1e-12);
+        else EXPECT_TRUE(std::isinf(dt));
+      }
+      std::vector<Thickening::Stretch> st;
+      th.line_stretches(0, Vec3(0, 0.05, 0.05), st);
+      for (const auto& s : st)
+        for (const double x : {s.s0, s.s1}) EXPECT_NEAR(scene.distance_within(Vec3(x, 0.05, 0.05), 1), distance, 1e-9);
+      EXPECT_FALSE(st.empty());
+    }
+  }
+}
+
 TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
   // Every cell with an edge that holds a crossing or changes sign, flagged when one of its
   // sign-changing edges holds none; from the bitmap per slab and from sorting alike.

@@ -930,6 +930,12 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
       if (w.size() == walls.size() && g.size() == gaps.size()) break;
       walls = std::move(w);
       gaps = std::move(g);
+      th.reset();
+      carve.reset();
+      detail::check_memory(memory_limit(o),
+                           Thickening::bytes(scene, walls, 0.5 * h) + Thickening::bytes(scene, gaps, 0.5 * h) +
+                               static_cast<double>(tree.memory_bytes()),
+                           "the thickening's triangles and buckets");
       th = walls.empty() ? nullptr : std::make_shared<const Thickening>(scene, walls, 0.5 * h);
       carve = gaps.empty() ? nullptr : std::make_shared<const Thickening>(scene, gaps, 0.5 * h);
       grid.thicken(th, carve);
@@ -994,8 +1000,12 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
                          {"fine_budget_stopped_level", tree.build_stats().stopped_level},
                          {"fine_budget_stopped_regions", tree.build_stats().stopped_regions},
                          {"fine_budget_stopped_nodes", tree.build_stats().stopped_nodes}}}};
-  detail::check_memory(memory_limit(o), static_cast<double>(tree.memory_bytes() + grid.memory_bytes()),
-                       "the octree and the lines it cast");
+  {
+    std::size_t thickenings = 0;
+    for (const Thickening* t : {grid.thickening(), grid.carving()}) thickenings += t ? t->memory_bytes() : 0;
+    detail::check_memory(memory_limit(o), static_cast<double>(tree.memory_bytes() + grid.memory_bytes() + thickenings),
+                         "the octree and the lines it cast");
+  }
   run.stage("contour");
   ContourStats cs;
   Json& stats = result.stats;

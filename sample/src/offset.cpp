@@ -242,6 +242,49 @@ struct Thickening::Impl {
   }
 };
 
+namespace {
+/// The bucket side of a thickening of triangles whose bounds, grown by `reach`, span
+/// lo..hi: four reaches, or coarser where they spread far (at most 256 a side).
+double bucket_side(double reach, const Vec3& lo, const Vec3& hi) { return std::max(4 * reach, (hi - lo).maxCoeff() / 256); }
+}  // namespace
+
+double Thickening::bytes(const Scene& scene, const std::vector<std::uint32_t>& triangles, double distance) {
+  if (triangles.empty()) return 0;
+  const double reach = 4 * distance;
+  Vec3 all_lo = Vec3::Constant(std::numeric_limits<double>::infinity()), all_hi = -all_lo;
+  auto bounds = [&](std::uint32_t t, Vec3& lo, Vec3& hi) {
+    const Vec3 a = scene.local_vertex(t, 0), b = scene.local_vertex(t, 1), c = scene.local_vertex(t, 2);
+    lo = a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(reach);
+    hi = a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(reach);
+  };
+  for (const std::uint32_t t : triangles) {
+    Vec3 lo, hi;
+    bounds(t, lo, hi);
+    all_lo = all_lo.cwiseMin(lo);
+    all_hi = all_hi.cwiseMax(hi);
+  }
+  const double side = bucket_side(reach, all_lo, all_hi);
+  double entries = 0;
+  for (const std::uint32_t t : triangles) {
+    Vec3 lo, hi;
+    bounds(t, lo, hi);
+    Vec3 cells;
+    for (int k = 0; k < 3; ++k) cells[k] = std::floor((hi[k] - all_lo[k]) / side) - std::floor((lo[k] - all_lo[k]) / side) + 1;
+    entries += cells[1] * cells[2] + cells[2] * cells[0] + cells[0] * cells[1];
+  }
+  // The triangles' copies (the list, a prepared triangle and its bounds each) and the
+  // buckets (one entry per axis and bucket a triangle's bounds meet).
+  const double per_triangle = sizeof(std::uint32_t) + sizeof(Tri) + 2 * sizeof(Vec3);
+  return static_cast<double>(triangles.size()) * per_triangle + entries * sizeof(std::pair<std::uint64_t, std::uint32_t>);
+}
+
+std::size_t Thickening::memory_bytes() const {
+  std::size_t b = triangles_.capacity() * sizeof(std::uint32_t) + impl_->tris.capacity() * sizeof(Tri) +
+                  (impl_->lo.capacity() + impl_->hi.capacity()) * sizeof(Vec3);
+  for (const auto& bucket : impl_->buckets) b += bucket.capacity() * sizeof(bucket[0]);
+  return b;
+}
+
 Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles, double distance)
     : triangles_(std::move(triangles)), distance_(distance), impl_(std::make_unique<Impl>()) {
   if (!(distance > 0) || !std::isfinite(distance)) throw GridError("a thickening needs a distance > 0");
@@ -265,11 +308,14 @@ Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles,
   }
   if (n == 0) return;
   m.origin = m.all_lo;
-  // Buckets of four reaches, or coarser where the triangles spread far (at most 256 a side).
-  m.bucket = std::max(4 * m.reach, (m.all_hi - m.all_lo).maxCoeff() / 256);
+  m.bucket = bucket_side(m.reach, m.all_lo, m.all_hi);
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
     auto& b = m.buckets[axis];
+    std::size_t entries = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      entries += (m.cell(m.hi[i][au], au) - m.cell(m.lo[i][au], au) + 1) * (m.cell(m.hi[i][av], av) - m.cell(m.lo[i][av], av) + 1);
+    b.reserve(entries);
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint64_t u = m.cell(m.lo[i][au], au); u <= m.cell(m.hi[i][au], au); ++u)
         for (std::uint64_t v = m.cell(m.lo[i][av], av); v <= m.cell(m.hi[i][av], av); ++v)

@@ -484,6 +484,9 @@ class Thickening {
   Thickening& operator=(const Thickening&) = delete;
   double distance() const { return distance_; }
   const std::vector<std::uint32_t>& triangles() const { return triangles_; }
+  /// What one made of these triangles (each once) will hold, before it is made.
+  static double bytes(const Scene& scene, const std::vector<std::uint32_t>& triangles, double distance);
+  std::size_t memory_bytes() const;
   /// The triangles' total area.
   double area() const;
   /// One stretch of a line within the distance: the line's coordinate s (local, along its
