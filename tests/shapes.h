@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cmath>
+#include <vector>
 #include <tbb/global_control.h>
 
 #include "octomesh/contour.h"
@@ -26,22 +27,38 @@ inline TriangleMesh make_box(const Vec3& lo, const Vec3& hi) {
   return m;
 }
 
-/// The block [0, 1]^3 with a slot `width` wide across it: x from `at` to at + width, every
-/// y, z from `bottom` to the top face, outward-facing (a prism over its profile in xz).
-inline TriangleMesh slotted_block(double width, double at = 0.4537, double bottom = 0.3) {
-  const double profile[8][2] = {{0, 0}, {1, 0}, {1, 1}, {at + width, 1}, {at + width, bottom}, {at, bottom}, {at, 1}, {0, 1}};
+/// The prism over a profile in xz (counter-clockwise seen from -y: x right, z up) from
+/// y = 0 to 1, outward-facing; its caps the given triangles of profile points
+/// (counter-clockwise in the profile).
+inline TriangleMesh prism(const std::vector<std::array<double, 2>>& profile,
+                          const std::vector<std::array<std::uint32_t, 3>>& caps) {
   TriangleMesh m;
+  const auto k = static_cast<std::uint32_t>(profile.size());
   for (const double y : {0.0, 1.0})
     for (const auto& p : profile) m.xyz.insert(m.xyz.end(), {p[0], y, p[1]});
-  // The profile runs counter-clockwise seen from -y (x right, z up): its side faces, then
-  // its caps in three convex parts (below the slot, left and right of it).
-  for (std::uint32_t i = 0; i < 8; ++i) {
-    const std::uint32_t j = (i + 1) % 8;
-    m.tri.insert(m.tri.end(), {i, 8 + j, j, i, 8 + i, 8 + j});
+  for (std::uint32_t i = 0; i < k; ++i) {
+    const std::uint32_t j = (i + 1) % k;
+    m.tri.insert(m.tri.end(), {i, k + j, j, i, k + i, k + j});
   }
-  const std::uint32_t cap[6][3] = {{0, 1, 4}, {0, 4, 5}, {1, 2, 3}, {1, 3, 4}, {0, 5, 6}, {0, 6, 7}};
-  for (const auto& c : cap) m.tri.insert(m.tri.end(), {c[0], c[1], c[2], 8 + c[0], 8 + c[2], 8 + c[1]});
+  for (const auto& c : caps) m.tri.insert(m.tri.end(), {c[0], c[1], c[2], k + c[0], k + c[2], k + c[1]});
   return m;
+}
+
+/// The block [0, 1]^3 with a slot `width` wide across it: x from `at` to at + width, every
+/// y, z from `bottom` to the top face.
+inline TriangleMesh slotted_block(double width, double at = 0.4537, double bottom = 0.3) {
+  return prism({{0, 0}, {1, 0}, {1, 1}, {at + width, 1}, {at + width, bottom}, {at, bottom}, {at, 1}, {0, 1}},
+               {{0, 1, 4}, {0, 4, 5}, {1, 2, 3}, {1, 3, 4}, {0, 5, 6}, {0, 6, 7}});
+}
+
+/// The same block with two slots `width` wide and a plate as thick between them, from x =
+/// `at` on.
+inline TriangleMesh comb_block(double width, double at = 0.4537, double bottom = 0.3) {
+  const double a1 = at, a2 = at + width, a3 = at + 2 * width, a4 = at + 3 * width;
+  return prism({{0, 0}, {1, 0}, {1, 1}, {a4, 1}, {a4, bottom}, {a3, bottom}, {a3, 1}, {a2, 1}, {a2, bottom},
+                {a1, bottom}, {a1, 1}, {0, 1}},
+               {{0, 1, 4}, {0, 4, 5}, {0, 5, 8}, {0, 8, 9}, {1, 2, 3}, {1, 3, 4}, {0, 9, 10}, {0, 10, 11}, {5, 6, 7},
+                {5, 7, 8}});
 }
 
 /// A latitude-longitude sphere, outward-facing: nu segments around, nv rows from pole

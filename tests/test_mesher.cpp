@@ -413,6 +413,34 @@ TEST(Mesher, GapsThinnerThanTheFinestCellAreMeshedWidened) {
     const WindingNumber wf(filled.mesh, Vec3::Zero());
     EXPECT_GT(wf.exact(in_slot[0]), 0.5);
   }
+  // A plate a tenth of a cell thick between two slots as wide, tilted: the plate's sides
+  // have a thin part behind and a thin gap before them, so they are neither thickened nor
+  // carved, and its top and ends (a thin part behind) lie within twice the distance of
+  // the gaps' walls, where the carving wins; the slots' outer walls are carved and take
+  // the plate in (one gap about 1.3 cells wide). Thickening the plate (the carving's
+  // slivers beside its slab) gave 2.1M triangles in 250 pieces; its top alone, a bridge
+  // across the gap (genus 1).
+  {
+    const TriangleMesh comb = test::rotated(test::comb_block(0.1 * h), turn, Vec3::Zero());
+    MeshOptions o;
+    o.frame.resolution = 64;
+    const MeshResult r = mesh(comb, o);
+    const MeshCheck c = check_mesh(r.mesh);
+    EXPECT_TRUE(c.closed && c.manifold);
+    EXPECT_EQ(c.welded_vertices, 0u);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.self_intersecting_pairs, 0u);
+    EXPECT_EQ(test::topology(r.mesh).euler(), 2);
+    ASSERT_TRUE(r.stats.contains("thickening"));
+    EXPECT_EQ(r.stats["thickening"]["triangles"].get<std::size_t>(), 0u);
+    EXPECT_EQ(r.stats["thickening"]["gaps"]["triangles"].get<std::size_t>(), 8u);  // outer walls, bottoms
+    EXPECT_LT(r.mesh.triangle_count(), 20000u);
+    DistanceOptions d;
+    d.sample_spacing = r.cell / 4;
+    const DistanceReport dr = measure_distance(r.mesh, comb, d);
+    EXPECT_LE(dr.ref_to_mesh, r.cell);
+    EXPECT_LE(dr.mesh_to_ref, r.cell);
+  }
   // Faces inside the solid where two solids overlap (each cube's faces within the other)
   // bound no gap: nothing is carved, the output is their union.
   const TriangleMesh two = test::joined(test::make_box({0, 0, 0}, {0.6, 0.6, 0.6}), test::make_box({0.3, 0.3, 0.3}, {1, 1, 1}));

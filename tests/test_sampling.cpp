@@ -223,6 +223,24 @@ TEST(Thickening, PredictsItsMemoryAndMeasuresExactDistances) {
   }
 }
 
+// Whether a thickening's triangles come within a distance of a triangle, exactly: a
+// corner over the other's face, and two skew edges (closest between their interiors).
+TEST(Thickening, WithinIsTheExactDistanceBetweenTriangles) {
+  TriangleMesh one;
+  one.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  one.tri = {0, 1, 2};
+  const Scene scene(one, Vec3::Zero());
+  const Thickening th(scene, {0}, 0.01);
+  // A corner 0.3 over the face.
+  const Vec3 a(0.2, 0.2, 0.3), b(0.2, 0.2, 2), c(0.5, 0.3, 2);
+  EXPECT_TRUE(th.within(a, b, c, 0.3 + 1e-12));
+  EXPECT_FALSE(th.within(a, b, c, 0.3 - 1e-9));
+  // An edge above the hypotenuse x + y = 1, across it at height 0.25, its corners far off.
+  const Vec3 p(0.5 - 2, 0.5 - 2, 0.25), q(0.5 + 2, 0.5 + 2, 0.25), r(0.5, 0.5, 3);
+  EXPECT_TRUE(th.within(p, q, r, 0.25 + 1e-12));
+  EXPECT_FALSE(th.within(p, q, r, 0.25 - 1e-9));
+}
+
 TEST(Sampling, SurfaceCellsAreTheCellsAroundCrossingsAndSignChanges) {
   // Every cell with an edge that holds a crossing or changes sign, flagged when one of its
   // sign-changing edges holds none; from the bitmap per slab and from sorting alike.

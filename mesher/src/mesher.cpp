@@ -925,9 +925,36 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
         std::set_union(had.begin(), had.end(), more.begin(), more.end(), std::back_inserter(all));
         return all;
       };
-      std::vector<std::uint32_t> w = grown(walls, thin_sides(grid, tree.unresolved_triangles(), true, h)),
-                                 g = grown(gaps, thin_sides(grid, tree.unresolved_triangles(), false, h));
+      // A triangle with a thin part behind it and a thin gap before it (a plate thinner
+      // than a cell between two slots as thin) is neither: thickened, its slab would fill
+      // the gaps but for slivers the carving cuts, themselves thinner than a cell; left
+      // alone, the gaps' carvings take it in.
+      std::vector<std::uint32_t> part = thin_sides(grid, tree.unresolved_triangles(), true, h),
+                                 gap = thin_sides(grid, tree.unresolved_triangles(), false, h), both;
+      std::set_intersection(part.begin(), part.end(), gap.begin(), gap.end(), std::back_inserter(both));
+      auto less_both = [&both](const std::vector<std::uint32_t>& from) {
+        std::vector<std::uint32_t> out;
+        std::set_difference(from.begin(), from.end(), both.begin(), both.end(), std::back_inserter(out));
+        return out;
+      };
+      std::vector<std::uint32_t> w = grown(walls, less_both(part)), g = grown(gaps, less_both(gap));
       if (w.size() == walls.size() && g.size() == gaps.size()) break;
+      // Where a thin part comes within twice the distance of a thin gap's wall (the top
+      // and ends of such a plate), its slab would bridge the widened gap: the carving
+      // wins there, and the part is left to it.
+      if (!g.empty() && !w.empty()) {
+        const Thickening gap_walls(scene, g, 0.5 * h);
+        std::vector<std::uint8_t> keep(w.size());
+        tbb::parallel_for(std::size_t(0), w.size(), [&](std::size_t i) {
+          keep[i] = !gap_walls.within(scene.local_vertex(w[i], 0), scene.local_vertex(w[i], 1),
+                                      scene.local_vertex(w[i], 2), 2 * gap_walls.distance());
+        });
+        std::size_t kept = 0;
+        for (std::size_t i = 0; i < w.size(); ++i)
+          if (keep[i]) w[kept++] = w[i];
+        w.resize(kept);
+        if (w.size() == walls.size() && g.size() == gaps.size()) break;
+      }
       walls = std::move(w);
       gaps = std::move(g);
       th.reset();

@@ -209,6 +209,44 @@ std::pair<std::size_t, std::size_t> lines_between(const std::vector<double>& pla
   return {at(lo), at(hi)};
 }
 
+/// The squared distance between the segments p0-p1 and q0-q1: the closest points'
+/// parameters from the stationary point of the distance, clamped to [0, 1] each in turn.
+double segments_distance2(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1) {
+  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  if (!(a > 0) && !(e > 0)) return r.squaredNorm();
+  double s = 0, t = 0;
+  if (!(a > 0)) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (!(e > 0)) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), denom = a * e - b * b;
+      s = denom > 0 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0) t = 0, s = std::clamp(-c / a, 0.0, 1.0);
+      else if (t > 1) t = 1, s = std::clamp((b - c) / a, 0.0, 1.0);
+    }
+  }
+  return (p0 + s * d1 - (q0 + t * d2)).squaredNorm();
+}
+
+/// The distance between two triangles that do not cross each other: the least of their
+/// corners' distances to the other and their edges' distances to each other's.
+double triangles_distance(const Tri& x, const Tri& y) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Vec3* p : {&x.a, &x.b, &x.c}) best = std::min(best, y.distance(*p));
+  for (const Vec3* p : {&y.a, &y.b, &y.c}) best = std::min(best, x.distance(*p));
+  const Vec3* u[3] = {&x.a, &x.b, &x.c};
+  const Vec3* v[3] = {&y.a, &y.b, &y.c};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      best = std::min(best, std::sqrt(segments_distance2(*u[i], *u[(i + 1) % 3], *v[j], *v[(j + 1) % 3])));
+  return best;
+}
+
 struct Interval {
   std::uint64_t line;
   double x0, x1;      // the line's points within the distance (relative to the origin)
@@ -395,6 +433,19 @@ bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
     for (auto it = std::lower_bound(b.begin(), b.end(), std::make_pair(u << 32 | v0, std::uint32_t(0)));
          it != b.end() && it->first <= (u << 32 | v1); ++it)
       if (within(it->second)) return true;
+  return false;
+}
+
+bool Thickening::within(const Vec3& a, const Vec3& b, const Vec3& c, double most) const {
+  const Impl& m = *impl_;
+  const Tri x = Tri::of(a, b, c);
+  const Vec3 lo = a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(most), hi = a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(most);
+  for (std::uint32_t i = 0; i < m.tris.size(); ++i) {
+    // Bounds grown by m.reach: shrunk back, then against the triangle's grown by `most`.
+    const Vec3 r = Vec3::Constant(m.reach);
+    if (((m.lo[i] + r).array() > hi.array()).any() || ((m.hi[i] - r).array() < lo.array()).any()) continue;
+    if (triangles_distance(x, m.tris[i]) <= most) return true;
+  }
   return false;
 }
 

@@ -504,6 +504,10 @@ class Thickening {
   /// The distance from p (local) to the nearest triangle when at most `most` (at most
   /// four times the distance: farther triangles may not be found), else +inf.
   double distance_to(const Vec3& p, double most) const;
+  /// Whether one of its triangles comes within `most` of the triangle a, b, c (local),
+  /// the two not crossing each other (exact: corners against triangles, edges against
+  /// edges; every triangle whose bounds come so near is looked at).
+  bool within(const Vec3& a, const Vec3& b, const Vec3& c, double most) const;
   /// The nearest triangle's closest point to p (local), when within `most` (as above).
   bool closest(const Vec3& p, double most, Vec3& out) const;
 
