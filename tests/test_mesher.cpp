@@ -309,8 +309,9 @@ TriangleMesh hollow_box(double w) {
 
 /// A run meshed thickened (MeshOptions::thicken), judged as a user's tools judge it: the
 /// stats say so, the output is closed and 2-manifold after welding by position, free of
-/// intersecting pairs, in `components` pieces of Euler characteristic `euler`; returns
-/// its distances to the input (sampled a quarter cell apart).
+/// intersecting pairs, in `components` pieces of Euler characteristic `euler`, within a
+/// cell of the input both ways; returns its distances to the input (sampled a quarter
+/// cell apart).
 DistanceReport expect_thickened_solid(const MeshResult& r, const TriangleMesh& input, std::size_t components, int euler) {
   EXPECT_TRUE(r.stats.contains("thickening"));
   if (r.stats.contains("thickening")) EXPECT_DOUBLE_EQ(r.stats["thickening"]["distance_cells"].get<double>(), 0.5);
@@ -323,7 +324,10 @@ DistanceReport expect_thickened_solid(const MeshResult& r, const TriangleMesh& i
   EXPECT_EQ(test::topology(r.mesh).euler(), euler);
   DistanceOptions d;
   d.sample_spacing = r.cell / 4;
-  return measure_distance(r.mesh, input, d);
+  const DistanceReport dr = measure_distance(r.mesh, input, d);
+  EXPECT_LE(dr.mesh_to_ref, r.cell);
+  EXPECT_LE(dr.ref_to_mesh, r.cell);
+  return dr;
 }
 
 // A plate a tenth of a cell thick, tilted against the axes: the top-down build refines
@@ -363,7 +367,7 @@ TEST(Mesher, ATiltedPlateATenthOfACellThickIsOneClosedSolid) {
     MeshOptions o;
     o.frame.resolution = n;
     const MeshResult r = mesh(plate, o);
-    EXPECT_LE(expect_thickened_solid(r, plate, 1, 2).hausdorff, r.cell);
+    expect_thickened_solid(r, plate, 1, 2);
     ASSERT_TRUE(r.stats.contains("thickening"));
     EXPECT_GT(r.stats["thickening"]["first_build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     EXPECT_EQ(r.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
@@ -391,9 +395,7 @@ TEST(Mesher, GapsThinnerThanTheFinestCellAreMeshedWidened) {
     MeshOptions o;
     o.frame.resolution = 64;
     const MeshResult r = mesh(block, o);
-    const DistanceReport dr = expect_thickened_solid(r, block, 1, 2);
-    EXPECT_LE(dr.mesh_to_ref, h);
-    EXPECT_LE(dr.ref_to_mesh, h);
+    expect_thickened_solid(r, block, 1, 2);
     ASSERT_TRUE(r.stats.contains("thickening"));
     const Json& th = r.stats["thickening"];
     EXPECT_EQ(th["triangles"].get<std::size_t>(), 0u);  // nothing thickened
@@ -933,9 +935,7 @@ TEST(Mesher, PartsTheOutputLostAreReported) {
     SCOPED_TRACE(f);
     const TriangleMesh box = hollow_box(f * h);
     const MeshResult r = mesh(box, o);
-    const DistanceReport dr = expect_thickened_solid(r, box, 2, 4);
-    EXPECT_LE(dr.mesh_to_ref, h);
-    EXPECT_LE(dr.ref_to_mesh, h);
+    expect_thickened_solid(r, box, 2, 4);
     ASSERT_TRUE(r.stats.contains("thickening"));
     const Json& th = r.stats["thickening"];
     EXPECT_GE(th["triangles"].get<std::size_t>(), 12u);  // the faces of one box or both
@@ -1014,7 +1014,6 @@ TEST(Mesher, PartsThatComeApartBelowTheFinestCellAreReported) {
     const DistanceReport dr = expect_thickened_solid(r, plate, 1, 2);
     ASSERT_TRUE(r.stats.contains("thickening"));
     EXPECT_EQ(r.stats["thickening"]["triangles"].get<std::size_t>(), 12u);
-    EXPECT_LE(dr.hausdorff, r.cell);
     EXPECT_GE(dr.ref_to_mesh, 0.4 * r.cell);  // the plate's faces: half a cell inside
     EXPECT_LT(r.mesh.triangle_count(), 10000u);
   }

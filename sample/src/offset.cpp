@@ -404,49 +404,53 @@ void Thickening::line_stretches(int axis, const Vec3& from, std::vector<Stretch>
       });
 }
 
-bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
+template <class F>
+bool Thickening::any_meeting(const Vec3& lo, const Vec3& hi, F&& f) const {
   const Impl& m = *impl_;
   if (m.tris.empty()) return false;
-  // Within the distance of a triangle somewhere in the box: its centre within that plus
-  // half the box's diagonal (tight to the box's size).
-  const Vec3 centre = 0.5 * (lo + hi);
-  const double reach = distance_ + margin + 0.5 * (hi - lo).norm();
-  const Vec3 r = Vec3::Constant(reach - m.reach);  // the bounds were grown by m.reach
-  if ((lo.array() > (m.all_hi + r).array()).any() || (hi.array() < (m.all_lo - r).array()).any()) return false;
-  auto within = [&](std::uint32_t i) {
-    if (((m.lo[i] - r).array() > hi.array()).any() || ((m.hi[i] + r).array() < lo.array()).any()) return false;
-    return (m.tris[i].closest(centre) - centre).squaredNorm() <= reach * reach;
+  // The triangles whose bounds grown by m.reach meet the box, from the buckets across
+  // axis 0 (each holds every triangle whose grown bounds meet it); all are looked at for a
+  // box over very many buckets.
+  if ((lo.array() > m.all_hi.array()).any() || (hi.array() < m.all_lo.array()).any()) return false;
+  auto meets = [&](std::uint32_t i) {
+    if ((m.lo[i].array() > hi.array()).any() || (m.hi[i].array() < lo.array()).any()) return false;
+    return f(i);
   };
-  // Across axis 0: the triangles of the buckets the box covers, grown by what the reach
-  // exceeds m.reach (they hold every triangle whose bounds grown by m.reach meet a
-  // bucket); all, for a box over very many buckets.
-  const double g = std::max(0.0, r[0]);
-  const std::uint64_t u0 = m.cell(lo[1] - g, 1), u1 = m.cell(hi[1] + g, 1), v0 = m.cell(lo[2] - g, 2),
-                      v1 = m.cell(hi[2] + g, 2);
+  const std::uint64_t u0 = m.cell(lo[1], 1), u1 = m.cell(hi[1], 1), v0 = m.cell(lo[2], 2), v1 = m.cell(hi[2], 2);
   if ((u1 - u0 + 1) * (v1 - v0 + 1) > 1024) {
     for (std::uint32_t i = 0; i < m.tris.size(); ++i)
-      if (within(i)) return true;
+      if (meets(i)) return true;
     return false;
   }
   const auto& b = m.buckets[0];
   for (std::uint64_t u = u0; u <= u1; ++u)
     for (auto it = std::lower_bound(b.begin(), b.end(), std::make_pair(u << 32 | v0, std::uint32_t(0)));
          it != b.end() && it->first <= (u << 32 | v1); ++it)
-      if (within(it->second)) return true;
+      if (meets(it->second)) return true;
   return false;
+}
+
+bool Thickening::near(const Vec3& lo, const Vec3& hi, double margin) const {
+  const Impl& m = *impl_;
+  if (m.tris.empty()) return false;
+  // Within the distance of a triangle somewhere in the box: its centre within that plus
+  // half the box's diagonal (tight to the box's size). The triangles' bounds are grown
+  // by m.reach; the box is grown by what the reach exceeds it.
+  const Vec3 centre = 0.5 * (lo + hi);
+  const double reach = distance_ + margin + 0.5 * (hi - lo).norm();
+  const Vec3 g = Vec3::Constant(std::max(0.0, reach - m.reach));
+  return any_meeting(lo - g, hi + g, [&](std::uint32_t i) {
+    return (m.tris[i].closest(centre) - centre).squaredNorm() <= reach * reach;
+  });
 }
 
 bool Thickening::within(const Vec3& a, const Vec3& b, const Vec3& c, double most) const {
   const Impl& m = *impl_;
   const Tri x = Tri::of(a, b, c);
-  const Vec3 lo = a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(most), hi = a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(most);
-  for (std::uint32_t i = 0; i < m.tris.size(); ++i) {
-    // Bounds grown by m.reach: shrunk back, then against the triangle's grown by `most`.
-    const Vec3 r = Vec3::Constant(m.reach);
-    if (((m.lo[i] + r).array() > hi.array()).any() || ((m.hi[i] - r).array() < lo.array()).any()) continue;
-    if (triangles_distance(x, m.tris[i]) <= most) return true;
-  }
-  return false;
+  // The triangle's bounds grown by `most`, beyond what the triangles' own are grown by.
+  const Vec3 g = Vec3::Constant(std::max(0.0, most - m.reach));
+  return any_meeting(a.cwiseMin(b).cwiseMin(c) - g, a.cwiseMax(b).cwiseMax(c) + g,
+                     [&](std::uint32_t i) { return triangles_distance(x, m.tris[i]) <= most; });
 }
 
 bool Thickening::closest(const Vec3& p, double most, Vec3& out) const {

@@ -506,13 +506,17 @@ class Thickening {
   double distance_to(const Vec3& p, double most) const;
   /// Whether one of its triangles comes within `most` of the triangle a, b, c (local),
   /// the two not crossing each other (exact: corners against triangles, edges against
-  /// edges; every triangle whose bounds come so near is looked at).
+  /// edges, for every triangle whose bounds come so near).
   bool within(const Vec3& a, const Vec3& b, const Vec3& c, double most) const;
   /// The nearest triangle's closest point to p (local), when within `most` (as above).
   bool closest(const Vec3& p, double most, Vec3& out) const;
 
  private:
   struct Impl;
+  /// Whether f(i) holds for one of the triangles whose bounds grown by four times the
+  /// distance meet the box [lo, hi] (local).
+  template <class F>
+  bool any_meeting(const Vec3& lo, const Vec3& hi, F&& f) const;
   std::vector<std::uint32_t> triangles_;
   double distance_;
   std::unique_ptr<Impl> impl_;
