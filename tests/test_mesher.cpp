@@ -307,11 +307,21 @@ TriangleMesh hollow_box(double w) {
   return test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
 }
 
+/// The spacing of the samples that distances to the input are measured at, in cells: a
+/// quarter of a cell; half in the sanitized build (scripts/sanitize), whose point is the
+/// memory and undefined behaviour of the same runs, where CGAL's sampling of the
+/// thin-wall and gap tests was most of their time (134 s of one).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr double distance_spacing = 0.5;
+#else
+constexpr double distance_spacing = 0.25;
+#endif
+
 /// A run meshed thickened (MeshOptions::thicken), judged as a user's tools judge it: the
 /// stats say so, the output is closed and 2-manifold after welding by position, free of
 /// intersecting pairs, in `components` pieces of Euler characteristic `euler`, within a
-/// cell of the input both ways; returns its distances to the input (sampled a quarter
-/// cell apart).
+/// cell of the input both ways; returns its distances to the input (sampled
+/// distance_spacing cells apart).
 DistanceReport expect_thickened_solid(const MeshResult& r, const TriangleMesh& input, std::size_t components, int euler) {
   EXPECT_TRUE(r.stats.contains("thickening"));
   if (r.stats.contains("thickening")) EXPECT_DOUBLE_EQ(r.stats["thickening"]["distance_cells"].get<double>(), 0.5);
@@ -323,7 +333,7 @@ DistanceReport expect_thickened_solid(const MeshResult& r, const TriangleMesh& i
   EXPECT_EQ(c.components, components);
   EXPECT_EQ(test::topology(r.mesh).euler(), euler);
   DistanceOptions d;
-  d.sample_spacing = r.cell / 4;
+  d.sample_spacing = r.cell * distance_spacing;
   const DistanceReport dr = measure_distance(r.mesh, input, d);
   EXPECT_LE(dr.mesh_to_ref, r.cell);
   EXPECT_LE(dr.ref_to_mesh, r.cell);
@@ -438,7 +448,7 @@ TEST(Mesher, GapsThinnerThanTheFinestCellAreMeshedWidened) {
     EXPECT_EQ(r.stats["thickening"]["gaps"]["triangles"].get<std::size_t>(), 8u);  // outer walls, bottoms
     EXPECT_LT(r.mesh.triangle_count(), 20000u);
     DistanceOptions d;
-    d.sample_spacing = r.cell / 4;
+    d.sample_spacing = r.cell * distance_spacing;
     const DistanceReport dr = measure_distance(r.mesh, comb, d);
     EXPECT_LE(dr.ref_to_mesh, r.cell);
     EXPECT_LE(dr.mesh_to_ref, r.cell);
