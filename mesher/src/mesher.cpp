@@ -221,20 +221,26 @@ DcRefineOptions refine_options(const MeshOptions& o, Run& run) {
 }
 
 /// Of the triangles where the fine budget stopped the build (Octree::unresolved_triangles),
-/// those that bound a thin part (`solid`: the solid behind them ends within 4 cells `h`)
-/// or a thin gap (the outside in front of them ends so). A slot's wall is the second, not
-/// the first; a face inside the solid where solids overlap, or one across which a sharp
-/// edge passes between a node's corners, neither.
-std::vector<std::uint32_t> thin_sides(const LazyHermite& grid, const std::vector<std::uint32_t>& triangles, bool solid,
-                                      double h) {
-  std::vector<std::uint8_t> keep(triangles.size());
+/// each judged once: those that bound a thin part (the solid behind them ends within 4
+/// cells `h`) and those that bound a thin gap (the outside before them ends so), each
+/// sorted. A slot's wall is the second, not the first; a face inside the solid where
+/// solids overlap, or one across which a sharp edge passes between a node's corners, is
+/// neither; so is one that is both (a plate thinner than a cell between two slots as
+/// thin: thickened, its slab would fill the gaps but for slivers the carving cuts,
+/// themselves thinner than a cell; left alone, the gaps' carvings take it in).
+struct ThinSides {
+  std::vector<std::uint32_t> parts, gaps;
+};
+ThinSides thin_sides(const LazyHermite& grid, const std::vector<std::uint32_t>& triangles, double h) {
+  std::vector<std::uint8_t> kind(triangles.size());  // 1 part, 2 gap
   tbb::parallel_for(std::size_t(0), triangles.size(), [&](std::size_t i) {
-    const double run = grid.side_run(triangles[i], !solid, solid);
-    keep[i] = run > 0 && run <= 4 * h;
+    const LazyHermite::SideRuns r = grid.side_runs(triangles[i]);
+    const bool part = r.solid_behind > 0 && r.solid_behind <= 4 * h, gap = r.gap_before > 0 && r.gap_before <= 4 * h;
+    kind[i] = part == gap ? 0 : part ? 1 : 2;
   });
-  std::vector<std::uint32_t> out;
+  ThinSides out;
   for (std::size_t i = 0; i < triangles.size(); ++i)
-    if (keep[i]) out.push_back(triangles[i]);
+    if (kind[i]) (kind[i] == 1 ? out.parts : out.gaps).push_back(triangles[i]);
   return out;
 }
 
@@ -869,9 +875,8 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           return;
         case detail::BrickStep::Step::brick: {
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
-          if (o.thicken && !winding &&
-              (!thin_sides(grid, tree.unresolved_triangles(), true, h).empty() ||
-               !thin_sides(grid, tree.unresolved_triangles(), false, h).empty()))
+          const ThinSides thin = o.thicken && !winding ? thin_sides(grid, tree.unresolved_triangles(), h) : ThinSides{};
+          if (!thin.parts.empty() || !thin.gaps.empty())
             throw Error(ErrorKind::invalid_options,
                         "this brick (octree node " + std::to_string(step->code) + " at level " +
                             std::to_string(step->level) +
@@ -914,40 +919,39 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     // carved (a wall whose other triangles the budget reached only once the first were
     // thickened), at most max_builds times in all.
     constexpr int max_builds = 4;
-    std::vector<std::uint32_t> walls, gaps;  // sorted
+    std::vector<std::uint32_t> walls, gaps, judged;  // sorted
     std::shared_ptr<const Thickening> th, carve;
     const Octree::BuildStats first = tree.build_stats();
     const std::size_t first_lines = grid.line_count();
+    auto with = [](const std::vector<std::uint32_t>& had, const std::vector<std::uint32_t>& more) {
+      std::vector<std::uint32_t> all;
+      std::set_union(had.begin(), had.end(), more.begin(), more.end(), std::back_inserter(all));
+      return all;
+    };
     int builds = 1;
     for (; builds < max_builds; ++builds) {
-      auto grown = [](const std::vector<std::uint32_t>& had, const std::vector<std::uint32_t>& more) {
-        std::vector<std::uint32_t> all;
-        std::set_union(had.begin(), had.end(), more.begin(), more.end(), std::back_inserter(all));
-        return all;
-      };
-      // A triangle with a thin part behind it and a thin gap before it (a plate thinner
-      // than a cell between two slots as thin) is neither: thickened, its slab would fill
-      // the gaps but for slivers the carving cuts, themselves thinner than a cell; left
-      // alone, the gaps' carvings take it in.
-      std::vector<std::uint32_t> part = thin_sides(grid, tree.unresolved_triangles(), true, h),
-                                 gap = thin_sides(grid, tree.unresolved_triangles(), false, h), both;
-      std::set_intersection(part.begin(), part.end(), gap.begin(), gap.end(), std::back_inserter(both));
-      auto less_both = [&both](const std::vector<std::uint32_t>& from) {
-        std::vector<std::uint32_t> out;
-        std::set_difference(from.begin(), from.end(), both.begin(), both.end(), std::back_inserter(out));
-        return out;
-      };
-      std::vector<std::uint32_t> w = grown(walls, less_both(part)), g = grown(gaps, less_both(gap));
+      // The triangles not judged in an earlier build (a triangle's sides do not change).
+      std::vector<std::uint32_t> fresh;
+      std::set_difference(tree.unresolved_triangles().begin(), tree.unresolved_triangles().end(), judged.begin(),
+                          judged.end(), std::back_inserter(fresh));
+      const ThinSides thin = thin_sides(grid, fresh, h);
+      judged = with(judged, fresh);
+      std::vector<std::uint32_t> w = with(walls, thin.parts), g = with(gaps, thin.gaps);
       if (w.size() == walls.size() && g.size() == gaps.size()) break;
+      std::shared_ptr<const Thickening> next_carve = carve;
+      if (g.size() != gaps.size()) {
+        detail::check_memory(memory_limit(o), Thickening::bytes(scene, g, 0.5 * h) + static_cast<double>(tree.memory_bytes()),
+                             "the thickening's triangles and buckets");
+        next_carve = std::make_shared<const Thickening>(scene, g, 0.5 * h);
+      }
       // Where a thin part comes within twice the distance of a thin gap's wall (the top
       // and ends of such a plate), its slab would bridge the widened gap: the carving
       // wins there, and the part is left to it.
-      if (!g.empty() && !w.empty()) {
-        const Thickening gap_walls(scene, g, 0.5 * h);
+      if (next_carve && !w.empty()) {
         std::vector<std::uint8_t> keep(w.size());
         tbb::parallel_for(std::size_t(0), w.size(), [&](std::size_t i) {
-          keep[i] = !gap_walls.within(scene.local_vertex(w[i], 0), scene.local_vertex(w[i], 1),
-                                      scene.local_vertex(w[i], 2), 2 * gap_walls.distance());
+          keep[i] = !next_carve->within(scene.local_vertex(w[i], 0), scene.local_vertex(w[i], 1),
+                                        scene.local_vertex(w[i], 2), 2 * next_carve->distance());
         });
         std::size_t kept = 0;
         for (std::size_t i = 0; i < w.size(); ++i)
@@ -955,16 +959,14 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
         w.resize(kept);
         if (w.size() == walls.size() && g.size() == gaps.size()) break;
       }
-      walls = std::move(w);
-      gaps = std::move(g);
-      th.reset();
-      carve.reset();
       detail::check_memory(memory_limit(o),
-                           Thickening::bytes(scene, walls, 0.5 * h) + Thickening::bytes(scene, gaps, 0.5 * h) +
+                           Thickening::bytes(scene, w, 0.5 * h) + Thickening::bytes(scene, g, 0.5 * h) +
                                static_cast<double>(tree.memory_bytes()),
                            "the thickening's triangles and buckets");
-      th = walls.empty() ? nullptr : std::make_shared<const Thickening>(scene, walls, 0.5 * h);
-      carve = gaps.empty() ? nullptr : std::make_shared<const Thickening>(scene, gaps, 0.5 * h);
+      if (w != walls) th = w.empty() ? nullptr : std::make_shared<const Thickening>(scene, w, 0.5 * h);
+      walls = std::move(w);
+      gaps = std::move(g);
+      carve = std::move(next_carve);
       grid.thicken(th, carve);
       // The QEF of tangent planes of a round part puts a vertex beyond it (tangent planes
       // meet outside a cylinder or a ball; a slab's corner √3 times the distance out),

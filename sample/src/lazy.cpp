@@ -142,6 +142,17 @@ bool LazyHermite::holds_rim(const std::array<std::uint32_t, 3>& o, std::uint32_t
   return false;
 }
 
+void LazyHermite::cast(int axis, Vec3 local, std::vector<detail::RayCrossing>& merged, std::size_t* raw_hits,
+                       std::size_t* tangent) const {
+  local[axis] = frame_.plane(axis, 0) - frame_.centre()[axis];
+  const double length = frame_.plane(axis, frame_.cells(axis)) - frame_.plane(axis, 0);
+  std::vector<RawHit> raw;
+  scene_.line_hits(axis, local, length, raw);
+  if (raw_hits) *raw_hits = raw.size();
+  std::vector<detail::RayHit> scratch;
+  detail::merge_hits(scene_, local, Vec3::Unit(axis), raw, merge_, scratch, merged, tangent);
+}
+
 const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32_t v) const {
   const std::uint64_t key = line_key(axis, u, v);
   // Each thread keeps the lines it used last, direct-mapped: a node's corners and edges
@@ -163,20 +174,14 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
   const int au = (axis + 1) % 3, av = (axis + 2) % 3;
   const double d = frame_.perturbation();
   const double start = frame_.plane(axis, 0);
-  const double length = frame_.plane(axis, frame_.cells(axis)) - start;
   Vec3 o;
   o[axis] = start;
   o[au] = frame_.plane(au, u) + d;
   o[av] = frame_.plane(av, v) + d;
   const Vec3 local = o - frame_.centre();
-  std::vector<RawHit> raw;
-  scene_.line_hits(axis, local, length, raw);
-  std::vector<detail::RayHit> scratch;
   std::vector<detail::RayCrossing> merged;
-  Vec3 dir = Vec3::Zero();
-  dir[axis] = 1;
-  std::size_t tangent = 0;
-  detail::merge_hits(scene_, local, dir, raw, merge_, scratch, merged, &tangent);
+  std::size_t raw = 0, tangent = 0;
+  cast(axis, local, merged, &raw, &tangent);
   Line line;
   line.crossings.reserve(merged.size());
   int sum = 0;
@@ -194,7 +199,7 @@ const LazyHermite::Line& LazyHermite::get(int axis, std::uint32_t u, std::uint32
   slot = {impl_->id, key, &at->second};
   if (inserted) {  // counted once per line, whichever thread cast it first
     impl_->cast[axis] += 1;
-    impl_->raw[axis] += raw.size();
+    impl_->raw[axis] += raw;
     impl_->crossings[axis] += n;
     impl_->tangent[axis] += tangent;
     impl_->inconsistent[axis] += !at->second.consistent;
@@ -280,44 +285,31 @@ void LazyHermite::thicken(std::shared_ptr<const Thickening> thickening, std::sha
   impl_ = std::move(fresh);
 }
 
-bool LazyHermite::near_thickening(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
-  if (!thickening_) return false;
+bool LazyHermite::near(const Thickening* t, const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
+  if (!t) return false;
   const Box b = box(o, s);
-  return thickening_->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
-}
-
-bool LazyHermite::near_carving(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
-  if (!carving_) return false;
-  const Box b = box(o, s);
-  return carving_->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
+  return t->near(b.lo - frame_.centre(), b.hi - frame_.centre(), 0);
 }
 
 bool LazyHermite::thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const {
   return near_thickening(o, s) || near_carving(o, s);
 }
 
-double LazyHermite::side_run(std::uint32_t triangle, bool front, bool inside) const {
+LazyHermite::SideRuns LazyHermite::side_runs(std::uint32_t triangle) const {
   const Vec3 a = scene_.local_vertex(triangle, 0), b = scene_.local_vertex(triangle, 1),
              c = scene_.local_vertex(triangle, 2);
   const Vec3 n = (b - a).cross(c - a);
-  if (!(n.squaredNorm() > 0)) return 0;
+  if (!(n.squaredNorm() > 0)) return {};
   int axis = 0;
   for (int k = 1; k < 3; ++k)
     if (std::abs(n[k]) > std::abs(n[axis])) axis = k;
   // The line along that axis through the centroid, cast and merged as a grid line is;
   // the crossing of the triangle is the one nearest the centroid.
   const Vec3 centroid = (a + b + c) / 3;
-  const double start = frame_.plane(axis, 0) - frame_.centre()[axis];
-  const double length = frame_.plane(axis, frame_.cells(axis)) - frame_.plane(axis, 0);
-  Vec3 from = centroid;
-  from[axis] = start;
-  std::vector<RawHit> raw;
-  scene_.line_hits(axis, from, length, raw);
-  std::vector<detail::RayHit> scratch;
   std::vector<detail::RayCrossing> merged;
-  detail::merge_hits(scene_, from, Vec3::Unit(axis), raw, merge_, scratch, merged);
-  if (merged.empty()) return 0;
-  const double at = centroid[axis] - start;
+  cast(axis, centroid, merged);
+  if (merged.empty()) return {};
+  const double at = centroid[axis] - (frame_.plane(axis, 0) - frame_.centre()[axis]);
   std::size_t k = 0;
   for (std::size_t i = 1; i < merged.size(); ++i)
     if (std::abs(merged[i].t - at) < std::abs(merged[k].t - at)) k = i;
@@ -327,21 +319,25 @@ double LazyHermite::side_run(std::uint32_t triangle, bool front, bool inside) co
     w[i + 1] = w[i] + merged[i].sign;
     // A line on which the solid overlaps itself or turns inside out (input that crosses
     // itself) says nothing sure about how thin a part or a gap is.
-    if (w[i + 1] < 0 || w[i + 1] > 1) return 0;
+    if (w[i + 1] < 0 || w[i + 1] > 1) return {};
   }
   auto in = [&](std::size_t i) { return w[i] >= 1; };
   constexpr double open = std::numeric_limits<double>::infinity();
-  // The side the normal points to lies past the crossing along the axis when n[axis] > 0.
-  if (front == (n[axis] > 0)) {
-    if (in(k + 1) != inside) return 0;
-    for (std::size_t i = k + 1; i < merged.size(); ++i)
-      if (in(i + 1) != inside) return merged[i].t - merged[k].t;
+  // The stretch on one side of the triangle's crossing when it is inside (or outside) as
+  // asked. The side the normal points to lies past the crossing when n[axis] > 0.
+  auto run = [&](bool front, bool inside) {
+    if (front == (n[axis] > 0)) {
+      if (in(k + 1) != inside) return 0.0;
+      for (std::size_t i = k + 1; i < merged.size(); ++i)
+        if (in(i + 1) != inside) return merged[i].t - merged[k].t;
+      return open;
+    }
+    if (in(k) != inside) return 0.0;
+    for (std::size_t i = k; i-- > 0;)
+      if (in(i) != inside) return merged[k].t - merged[i].t;
     return open;
-  }
-  if (in(k) != inside) return 0;
-  for (std::size_t i = k; i-- > 0;)
-    if (in(i) != inside) return merged[k].t - merged[i].t;
-  return open;
+  };
+  return {run(false, true), run(true, false)};
 }
 
 std::span<const Crossing> LazyHermite::line(int axis, std::uint32_t u, std::uint32_t v) const {

@@ -255,6 +255,27 @@ struct Interval {
 
 }  // namespace
 
+namespace {
+/// The bucket side of a thickening of triangles whose bounds, grown by `reach`, span
+/// lo..hi: four reaches, or coarser where they spread far (at most 256 a side).
+double bucket_side(double reach, const Vec3& lo, const Vec3& hi) { return std::max(4 * reach, (hi - lo).maxCoeff() / 256); }
+/// The bucket of coordinate x, buckets `side` wide from `origin`.
+std::uint64_t bucket_of(double x, double origin, double side) {
+  return static_cast<std::uint64_t>(std::max(0.0, std::floor((x - origin) / side)));
+}
+/// A triangle's bounds grown by `reach`.
+void grown_bounds(const Vec3& a, const Vec3& b, const Vec3& c, double reach, Vec3& lo, Vec3& hi) {
+  lo = a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(reach);
+  hi = a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(reach);
+}
+/// The buckets across `axis` that the bounds lo..hi meet.
+std::uint64_t buckets_met(int axis, const Vec3& lo, const Vec3& hi, const Vec3& origin, double side) {
+  const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+  return (bucket_of(hi[au], origin[au], side) - bucket_of(lo[au], origin[au], side) + 1) *
+         (bucket_of(hi[av], origin[av], side) - bucket_of(lo[av], origin[av], side) + 1);
+}
+}  // namespace
+
 struct Thickening::Impl {
   std::vector<Tri> tris;             // local coordinates (the scene's)
   std::vector<Vec3> lo, hi;          // their bounds grown by `reach`
@@ -263,9 +284,7 @@ struct Thickening::Impl {
   Vec3 all_lo = Vec3::Zero(), all_hi = Vec3::Zero();
   // Per axis: (bucket key across the axis, triangle), sorted.
   std::array<std::vector<std::pair<std::uint64_t, std::uint32_t>>, 3> buckets;
-  std::uint64_t cell(double x, int k) const {
-    return static_cast<std::uint64_t>(std::max(0.0, std::floor((x - origin[k]) / bucket)));
-  }
+  std::uint64_t cell(double x, int k) const { return bucket_of(x, origin[k], bucket); }
   std::uint64_t key(int axis, double u, double v) const {
     return cell(u, (axis + 1) % 3) << 32 | cell(v, (axis + 2) % 3);
   }
@@ -280,36 +299,21 @@ struct Thickening::Impl {
   }
 };
 
-namespace {
-/// The bucket side of a thickening of triangles whose bounds, grown by `reach`, span
-/// lo..hi: four reaches, or coarser where they spread far (at most 256 a side).
-double bucket_side(double reach, const Vec3& lo, const Vec3& hi) { return std::max(4 * reach, (hi - lo).maxCoeff() / 256); }
-}  // namespace
-
 double Thickening::bytes(const Scene& scene, const std::vector<std::uint32_t>& triangles, double distance) {
   if (triangles.empty()) return 0;
   const double reach = 4 * distance;
+  std::vector<Vec3> lo(triangles.size()), hi(triangles.size());
   Vec3 all_lo = Vec3::Constant(std::numeric_limits<double>::infinity()), all_hi = -all_lo;
-  auto bounds = [&](std::uint32_t t, Vec3& lo, Vec3& hi) {
-    const Vec3 a = scene.local_vertex(t, 0), b = scene.local_vertex(t, 1), c = scene.local_vertex(t, 2);
-    lo = a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(reach);
-    hi = a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(reach);
-  };
-  for (const std::uint32_t t : triangles) {
-    Vec3 lo, hi;
-    bounds(t, lo, hi);
-    all_lo = all_lo.cwiseMin(lo);
-    all_hi = all_hi.cwiseMax(hi);
+  for (std::size_t i = 0; i < triangles.size(); ++i) {
+    const std::uint32_t t = triangles[i];
+    grown_bounds(scene.local_vertex(t, 0), scene.local_vertex(t, 1), scene.local_vertex(t, 2), reach, lo[i], hi[i]);
+    all_lo = all_lo.cwiseMin(lo[i]);
+    all_hi = all_hi.cwiseMax(hi[i]);
   }
   const double side = bucket_side(reach, all_lo, all_hi);
   double entries = 0;
-  for (const std::uint32_t t : triangles) {
-    Vec3 lo, hi;
-    bounds(t, lo, hi);
-    Vec3 cells;
-    for (int k = 0; k < 3; ++k) cells[k] = std::floor((hi[k] - all_lo[k]) / side) - std::floor((lo[k] - all_lo[k]) / side) + 1;
-    entries += cells[1] * cells[2] + cells[2] * cells[0] + cells[0] * cells[1];
-  }
+  for (std::size_t i = 0; i < triangles.size(); ++i)
+    for (int axis = 0; axis < 3; ++axis) entries += static_cast<double>(buckets_met(axis, lo[i], hi[i], all_lo, side));
   // The triangles' copies (the list, a prepared triangle and its bounds each) and the
   // buckets (one entry per axis and bucket a triangle's bounds meet).
   const double per_triangle = sizeof(std::uint32_t) + sizeof(Tri) + 2 * sizeof(Vec3);
@@ -339,8 +343,7 @@ Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles,
   for (std::size_t i = 0; i < n; ++i) {
     const Tri& x = m.tris[i] = Tri::of(scene.local_vertex(triangles_[i], 0), scene.local_vertex(triangles_[i], 1),
                                        scene.local_vertex(triangles_[i], 2));
-    m.lo[i] = x.a.cwiseMin(x.b).cwiseMin(x.c) - Vec3::Constant(m.reach);
-    m.hi[i] = x.a.cwiseMax(x.b).cwiseMax(x.c) + Vec3::Constant(m.reach);
+    grown_bounds(x.a, x.b, x.c, m.reach, m.lo[i], m.hi[i]);
     m.all_lo = m.all_lo.cwiseMin(m.lo[i]);
     m.all_hi = m.all_hi.cwiseMax(m.hi[i]);
   }
@@ -351,8 +354,7 @@ Thickening::Thickening(const Scene& scene, std::vector<std::uint32_t> triangles,
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
     auto& b = m.buckets[axis];
     std::size_t entries = 0;
-    for (std::size_t i = 0; i < n; ++i)
-      entries += (m.cell(m.hi[i][au], au) - m.cell(m.lo[i][au], au) + 1) * (m.cell(m.hi[i][av], av) - m.cell(m.lo[i][av], av) + 1);
+    for (std::size_t i = 0; i < n; ++i) entries += buckets_met(axis, m.lo[i], m.hi[i], m.origin, m.bucket);
     b.reserve(entries);
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint64_t u = m.cell(m.lo[i][au], au); u <= m.cell(m.hi[i][au], au); ++u)

@@ -522,6 +522,10 @@ class Thickening {
   std::unique_ptr<Impl> impl_;
 };
 
+namespace detail {
+struct RayCrossing;
+}  // namespace detail
+
 /// Hermite data cast where it is asked for, for an octree built top-down: a grid line
 /// is cast (in full, as sample_hermite casts it, so every query of it agrees) the first
 /// time a query needs it and kept; the inside/outside state of a grid vertex follows
@@ -642,16 +646,20 @@ class LazyHermite {
   /// the node's planes come from the crossings on its edges, not from the input's pieces.
   bool thickened(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
   /// The same for the thickening alone, and for the carving alone.
-  bool near_thickening(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
-  bool near_carving(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
+  bool near_thickening(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const { return near(thickening_.get(), o, s); }
+  bool near_carving(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const { return near(carving_.get(), o, s); }
   /// On the line along the grid axis nearest the triangle's normal through its centroid
-  /// (cast as a grid line is), the length of the stretch that starts at the triangle on
-  /// its `front` side (where its normal points) or behind it, when that stretch is inside
-  /// the solid (`inside`) or outside it as asked; else 0; +inf where it does not end; 0
-  /// where the line's crossings' sum leaves 0 and 1 (the solid overlaps itself there).
-  /// A thin part's walls have a short inside stretch behind them, a thin gap's a short
-  /// outside stretch in front; a face inside the solid (where solids overlap) has none.
-  double side_run(std::uint32_t triangle, bool front, bool inside) const;
+  /// (cast as a grid line is), the lengths of the stretch inside the solid behind the
+  /// triangle and of the stretch outside it before the triangle (where its normal
+  /// points), each starting at the triangle; 0 where that side is not so, +inf where the
+  /// stretch does not end, both 0 where the line's crossings' sum leaves 0 and 1 (the
+  /// solid overlaps itself there). A thin part's walls have a short solid behind them, a
+  /// thin gap's a short outside before them; a face inside the solid (where solids
+  /// overlap) has neither.
+  struct SideRuns {
+    double solid_behind = 0, gap_before = 0;
+  };
+  SideRuns side_runs(std::uint32_t triangle) const;
   /// Whether some edge of the node changes state with no input crossing on it: the
   /// surface that closes a hole passes through the node (open input only).
   bool holds_closure(const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
@@ -672,6 +680,11 @@ class LazyHermite {
   bool line_state(const Line& line, double x) const;
   struct Impl;
   bool winding_inside(std::uint32_t i, std::uint32_t j, std::uint32_t k) const;
+  /// The whole line along `axis` through `local` (local coordinates; local[axis] is
+  /// ignored), from the first plane to the last, its hits merged: t from the first plane.
+  void cast(int axis, Vec3 local, std::vector<detail::RayCrossing>& merged, std::size_t* raw_hits = nullptr,
+            std::size_t* tangent = nullptr) const;
+  bool near(const Thickening* t, const std::array<std::uint32_t, 3>& o, std::uint32_t s) const;
   /// The line's crossings joined with the thickening's stretches on it, less the
   /// carving's (`local`: the line's start, local coordinates).
   void join_thickening(int axis, const Vec3& local, std::vector<Crossing>& crossings) const;
