@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <tuple>
 
 #include <cmath>
 
@@ -362,12 +363,72 @@ TEST(LazySampling, PiecesInABoxHaveTheAreaOfTheSurfaceInIt) {
 namespace octomesh {
 namespace {
 
-// The offset's crossings are exact: every one lies at the distance from the nearest
-// triangle (brute force, in double) to 1e-9 of it, its normal points from that triangle's
-// closest point, and the point halfway between two crossings of a line that enter and
-// leave is within the distance. Random triangles, slivers, a segment and a point, which
-// meet every piece of a triangle's offset (prism, edge cylinders, corner balls), from
-// every axis.
+/// The distance from p to the nearest triangle of m (brute force, in double), its closest
+/// point into `at`.
+double nearest_distance(const TriangleMesh& m, const Vec3& p, Vec3& at) {
+  double best = 1e300;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    Vec3 c[3];
+    for (int k = 0; k < 3; ++k) c[k] = Vec3(&m.xyz[3 * m.tri[3 * t + k]]);
+    Vec3 q;
+    if ((c[1] - c[0]).cross(c[2] - c[0]).squaredNorm() > 1e-24) {
+      q = closest_point_on_triangle(p, c[0], c[1], c[2]);
+    } else {  // no area: the nearest of its edges' points
+      q = c[0];
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 e = c[(k + 1) % 3] - c[k];
+        const double l2 = e.squaredNorm();
+        const Vec3 r = l2 > 0 ? Vec3(c[k] + std::clamp((p - c[k]).dot(e) / l2, 0.0, 1.0) * e) : c[k];
+        if ((r - p).squaredNorm() < (q - p).squaredNorm()) q = r;
+      }
+    }
+    if ((q - p).norm() < best) best = (q - p).norm(), at = q;
+  }
+  return best;
+}
+
+/// Checks every line of an offset's grid against brute force: each crossing lies at the
+/// distance D from the nearest triangle to 1e-9 of it, its normal points from that
+/// triangle's closest point, and `samples` points evenly spread over each stretch between
+/// two crossings (and before the first, after the last, within 2 D of them) lie within
+/// the distance where the line is inside and beyond it where outside. Counts into
+/// `crossings` and `stretches`.
+void expect_exact_offset(const TriangleMesh& m, const Frame& frame, const HermiteGrid& grid, double D, int samples,
+                         std::size_t& crossings, std::size_t& stretches) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    for (std::uint32_t i = 0; i < frame.plane_count(au); ++i)
+      for (std::uint32_t j = 0; j < frame.plane_count(av); ++j) {
+        const auto line = grid.line(axis, i, j);
+        for (std::size_t k = 0; k < line.size(); ++k) {
+          const Vec3 p = grid.point(axis, i, j, line[k]);
+          Vec3 at;
+          EXPECT_NEAR(nearest_distance(m, p, at), D, 1e-9 * D);
+          const Vec3 n(line[k].n[0], line[k].n[1], line[k].n[2]);
+          EXPECT_GT(n.dot((p - at).normalized()), 1 - 1e-5);
+          ++crossings;
+          // The stretch after crossing k (entered: inside), and the one before the first.
+          const double from = line[k].t, to = k + 1 < line.size() ? line[k + 1].t : from + 2 * D;
+          for (const auto& [a, b, in] : {std::tuple(from, to, line[k].sign > 0),
+                                         std::tuple(k == 0 ? from - 2 * D : from, from, false)}) {
+            if (!(b > a)) continue;
+            for (int s = 1; s <= samples; ++s) {
+              Vec3 q = p;
+              q[axis] = a + (b - a) * s / (samples + 1);
+              const double dq = nearest_distance(m, q, at);
+              if (in) EXPECT_LT(dq, D) << "axis " << axis << " line " << i << ", " << j;
+              else EXPECT_GT(dq, D) << "axis " << axis << " line " << i << ", " << j;
+            }
+            ++stretches;
+          }
+        }
+      }
+  }
+}
+
+// The offset's crossings are exact (expect_exact_offset, the midpoint of each stretch).
+// Random triangles, slivers, a segment and a point, which meet every piece of a
+// triangle's offset (prism, edge cylinders, corner balls), from every axis.
 TEST(Sampling, OffsetCrossingsLieExactlyAtTheDistance) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -388,51 +449,43 @@ TEST(Sampling, OffsetCrossingsLieExactlyAtTheDistance) {
   const Frame frame = Frame::uniform(bounds_of(m), fo);
   const double D = 1.5 * frame.min_spacing();
   const HermiteGrid grid = offset_hermite(m, frame, D);
-  auto nearest = [&](const Vec3& p, Vec3& at) {
-    double best = 1e300;
-    for (std::size_t t = 0; t < m.triangle_count(); ++t) {
-      Vec3 c[3];
-      for (int k = 0; k < 3; ++k) c[k] = Vec3(&m.xyz[3 * m.tri[3 * t + k]]);
-      Vec3 q;
-      if ((c[1] - c[0]).cross(c[2] - c[0]).squaredNorm() > 1e-24) {
-        q = closest_point_on_triangle(p, c[0], c[1], c[2]);
-      } else {  // no area: the nearest of its edges' points
-        q = c[0];
-        for (int k = 0; k < 3; ++k) {
-          const Vec3 e = c[(k + 1) % 3] - c[k];
-          const double l2 = e.squaredNorm();
-          const Vec3 r = l2 > 0 ? Vec3(c[k] + std::clamp((p - c[k]).dot(e) / l2, 0.0, 1.0) * e) : c[k];
-          if ((r - p).squaredNorm() < (q - p).squaredNorm()) q = r;
-        }
-      }
-      if ((q - p).norm() < best) best = (q - p).norm(), at = q;
-    }
-    return best;
-  };
-  std::size_t crossings = 0, midpoints = 0;
-  for (int axis = 0; axis < 3; ++axis) {
-    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
-    for (std::uint32_t i = 0; i < frame.plane_count(au); ++i)
-      for (std::uint32_t j = 0; j < frame.plane_count(av); ++j) {
-        const auto line = grid.line(axis, i, j);
-        for (std::size_t k = 0; k < line.size(); ++k) {
-          const Vec3 p = grid.point(axis, i, j, line[k]);
-          Vec3 at;
-          EXPECT_NEAR(nearest(p, at), D, 1e-9 * D);
-          const Vec3 n(line[k].n[0], line[k].n[1], line[k].n[2]);
-          EXPECT_GT(n.dot((p - at).normalized()), 1 - 1e-5);
-          ++crossings;
-          if (k + 1 < line.size() && line[k].sign > 0) {
-            Vec3 q = p;
-            q[axis] = 0.5 * (line[k].t + line[k + 1].t);
-            EXPECT_LT(nearest(q, at), D);
-            ++midpoints;
-          }
-        }
-      }
-  }
+  std::size_t crossings = 0, stretches = 0;
+  expect_exact_offset(m, frame, grid, D, 1, crossings, stretches);
   EXPECT_GT(crossings, 1000u);
-  EXPECT_GT(midpoints, 500u);
+  EXPECT_GT(stretches, 1000u);
+}
+
+// Where many triangles reach a line (a finely cut sheet, seen from along it and across
+// it), many of their intervals lie inside the union of the nearest ones' and are left out
+// (OffsetStats): the crossings are as exact, and the stretches between them (three points
+// each) as right, as with every interval computed.
+TEST(Sampling, OffsetIntervalsLeftOutChangeNoCrossing) {
+  // A wavy sheet over [-1, 1]^2, 2 x 36 x 36 triangles (two thirds of a cell a side),
+  // tilted against the axes.
+  const int n = 36;
+  TriangleMesh m;
+  const Eigen::Matrix3d r = (Eigen::AngleAxisd(0.3, Vec3::UnitX()) * Eigen::AngleAxisd(0.2, Vec3::UnitY())).toRotationMatrix();
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const double x = -1 + 2.0 * i / n, y = -1 + 2.0 * j / n;
+      const Vec3 p = r * Vec3(x, y, 0.15 * std::sin(3 * x) * std::cos(2 * y));
+      m.xyz.insert(m.xyz.end(), {p.x(), p.y(), p.z()});
+    }
+  for (std::uint32_t j = 0; j < n; ++j)
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const std::uint32_t a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      m.tri.insert(m.tri.end(), {a, b, d, a, d, c});
+    }
+  FrameOptions fo{24, 0, 4};
+  const Frame frame = Frame::uniform(bounds_of(m), fo);
+  const double D = 1.2 * frame.min_spacing();
+  OffsetStats stats;
+  const HermiteGrid grid = offset_hermite(m, frame, D, &stats);
+  EXPECT_GT(2 * stats.intervals_left_out, stats.intervals) << "a third of the pairs or more left out";
+  std::size_t crossings = 0, stretches = 0;
+  expect_exact_offset(m, frame, grid, D, 3, crossings, stretches);
+  EXPECT_GT(crossings, 1000u);
+  EXPECT_GT(stretches, 1000u);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
@@ -1298,7 +1299,30 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
                              2 * expected_crossings(input, frame) * (32 + bytes_after_sampling(o)),
                          what);
   }
-  const Scene scene(input, frame.centre());
+  // The scene (for the vertices' placement and the rounds) and the input's shells (is
+  // it closed?) at once: neither needs the other.
+  std::unique_ptr<const Scene> scene_ptr;
+  std::unique_ptr<WindingNumber> winding;
+  std::size_t open_edges = 0;
+  tbb::parallel_invoke([&] { scene_ptr = std::make_unique<const Scene>(input, frame.centre()); },
+                       [&] {
+                         // A closed input's shell has a cavity (the inside farther than the
+                         // distance): where the input is closed, a gap on a line inside it
+                         // (winding number 1/2 or more) is filled, so the cavity is never
+                         // sampled nor contoured.
+                         TriangleMesh oriented = input;
+                         open_edges = orient_shells(oriented).open_edges;
+                         if (open_edges > 0) return;
+                         orient_outward(oriented);
+                         // Its midpoints lie at least the distance from the surface, where the
+                         // winding number of a closed part is near 0 or 1: a coarse expansion
+                         // (1.2 radii) tells them apart.
+                         winding = std::make_unique<WindingNumber>(oriented, frame.centre(), 1.2);
+                       });
+  const Scene& scene = *scene_ptr;
+  if (inward && open_edges > 0)
+    throw Error(ErrorKind::invalid_input, "--inward needs a closed solid: the input has " +
+                                              std::to_string(open_edges) + " open edges (its outer offset has none)");
   // The QEF of an offset's tangent planes puts a vertex beyond its round parts (up to 0.4
   // cells where a sheet's edge is rounded at one cell): each leaf vertex goes onto the
   // offset (a crease's vertex is on it already), where that stays in its leaf.
@@ -1307,21 +1331,6 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
     if (!scene.onto_offset(p - scene.centre(), distance, distance + (box.hi - box.lo).norm(), on)) return p;
     return Vec3((on + scene.centre()).cwiseMax(box.lo).cwiseMin(box.hi));
   };
-  // A closed input's shell has a cavity (the inside farther than the distance): where the
-  // input is closed, a gap on a line inside it (winding number 1/2 or more) is filled, so
-  // the cavity is never sampled nor contoured.
-  TriangleMesh oriented = input;
-  std::unique_ptr<WindingNumber> winding;
-  const std::size_t open_edges = orient_shells(oriented).open_edges;
-  if (inward && open_edges > 0)
-    throw Error(ErrorKind::invalid_input, "--inward needs a closed solid: the input has " +
-                                              std::to_string(open_edges) + " open edges (its outer offset has none)");
-  if (open_edges == 0) {
-    orient_outward(oriented);
-    // Its midpoints lie at least the distance from the surface, where the winding number
-    // of a closed part is near 0 or 1: a coarse expansion (1.2 radii) tells them apart.
-    winding = std::make_unique<WindingNumber>(oriented, frame.centre(), 1.2);
-  }
   run.stage("sample");
   OffsetStats os;
   std::function<bool(const Vec3&)> enclosed;
@@ -1338,7 +1347,7 @@ void mesh_offset(const TriangleMesh& input, const MeshOptions& options, Run& run
   }
   result.stats["input"] = {{"triangles", input.triangle_count()}, {"vertices", input.vertex_count()}};
   result.stats["offset"] = {{"distance", distance}, {"distance_cells", distance / frame.min_spacing()},
-                            {"intervals", os.intervals}, {"input_closed", winding != nullptr},
+                            {"intervals", os.intervals}, {"intervals_left_out", os.intervals_left_out}, {"input_closed", winding != nullptr},
                             {"inward", inward}, {"gaps_filled", os.gaps_filled}};
   contour(grid, &scene, o, run, result);
   // The envelope: components that face inward (negative volume: the inner side of a

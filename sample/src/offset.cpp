@@ -3,12 +3,15 @@
 // the distance of it form one interval; the line's crossings are the ends of the union of
 // those intervals, each with the normal from its triangle's closest point.
 #include <tbb/enumerable_thread_specific.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <span>
@@ -37,11 +40,12 @@ Vec3 closest_on_segment(const Vec3& p, const Vec3& a, const Vec3& b) {
 struct Tri {
   Vec3 a, b, c;
   bool flat;
-  /// Per edge i (corner i to corner i + 1): its length, its unit direction, and (when not
-  /// flat) the in-plane normal n x edge pointing into the triangle; n the unit normal.
-  /// What line_interval needs of the triangle whatever the line, computed once.
+  /// Per edge i (corner i to corner i + 1) its length, and (when not flat) n the unit
+  /// normal: what line_interval needs of the triangle whatever the line, computed once
+  /// (the edges' directions and in-plane normals, three times the memory, it computes as
+  /// it goes: a triangle's are needed on few lines, and fresh memory is slow to touch).
   double len[3];
-  Vec3 dir[3], in[3], n;
+  Vec3 n;
   /// The triangle a, b, c (flat when its area is negligible against its sides), prepared.
   static Tri of(const Vec3& a, const Vec3& b, const Vec3& c) {
     Tri x;
@@ -57,12 +61,7 @@ struct Tri {
       n = (b - a).cross(c - a);
       n.normalize();
     }
-    for (int i = 0; i < 3; ++i) {
-      const Vec3 edge = *v[(i + 1) % 3] - *v[i];
-      len[i] = edge.norm();
-      if (len[i] > 0) dir[i] = edge / len[i];
-      if (!flat) in[i] = n.cross(edge);
-    }
+    for (int i = 0; i < 3; ++i) len[i] = (*v[(i + 1) % 3] - *v[i]).norm();
   }
   Vec3 closest(const Vec3& p) const {
     if (!flat) return closest_point_on_triangle(p, a, b, c);
@@ -132,7 +131,7 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
     // The cylinder about the edge u -> w, between the planes through its ends.
     const double len = x.len[i];
     if (!(len > 0)) continue;
-    const Vec3& t = x.dir[i];
+    const Vec3 t = (*v[(i + 1) % 3] - *v[i]) / len;
     const Vec3 A = e - e.dot(t) * t, B = q - q.dot(t) * t;  // q = p - u
     double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
     const double aa = A.squaredNorm();
@@ -153,7 +152,7 @@ bool line_interval(const Tri& x, const Vec3& p, int axis, double distance, doubl
     clip(distance - h, -dn, lo, hi);  // n . (x - a) <= D
     clip(distance + h, dn, lo, hi);   // n . (x - a) >= -D
     for (int i = 0; i < 3 && lo < hi; ++i) {
-      const Vec3& m = x.in[i];  // in the plane, into the triangle
+      const Vec3 m = n.cross(*v[(i + 1) % 3] - *v[i]);  // in the plane, into the triangle
       clip(m.dot(p - *v[i]), m[axis], lo, hi);
     }
     add(lo, hi);
@@ -203,8 +202,29 @@ bool row_range(const Eigen::Vector2d (&c)[3], double y, double distance, double&
 /// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
 /// axis: indices [first, second) of `planes`.
 std::pair<std::size_t, std::size_t> lines_between(const std::vector<double>& planes, double lo, double hi, double d) {
+  // The first plane not below x - d (lower_bound's answer): guessed from the mean
+  // spacing, then stepped to; a search where the guess is more than a few planes off
+  // (planes spaced unevenly).
+  const std::size_t n = planes.size();
+  const double step = n > 1 ? (planes.back() - planes.front()) / static_cast<double>(n - 1) : 0;
   const auto at = [&](double x) {
-    return static_cast<std::size_t>(std::lower_bound(planes.begin(), planes.end(), x - d) - planes.begin());
+    const double value = x - d;
+    if (n > 1 && step > 0) {
+      const double guess = std::ceil((value - planes.front()) / step);
+      if (guess <= 0) {
+        if (!(planes.front() < value)) return std::size_t(0);
+      } else if (guess < static_cast<double>(n)) {
+        std::size_t i = static_cast<std::size_t>(guess);
+        for (int k = 0; k < 4; ++k) {
+          if (i > 0 && !(planes[i - 1] < value)) --i;
+          else if (i < n && planes[i] < value) ++i;
+          else return i;  // planes[i - 1] < value <= planes[i]
+        }
+      } else if (planes.back() < value) {
+        return n;
+      }
+    }
+    return static_cast<std::size_t>(std::lower_bound(planes.begin(), planes.end(), value) - planes.begin());
   };
   return {at(lo), at(hi)};
 }
@@ -251,6 +271,36 @@ struct Interval {
   std::uint64_t line;
   double x0, x1;      // the line's points within the distance (relative to the origin)
   std::uint32_t tri;  // the triangle
+};
+
+/// A triangle's shadow across an axis (its corners' other two coordinates, in axis order)
+/// as the bounds of its intervals on that axis's lines need it: the corners' extent along
+/// the axis, and each edge's outward unit normal and offset (out . x <= off inside), when
+/// the shadow has area.
+struct Shadow {
+  double lo, hi;
+  Eigen::Vector2d out[3];
+  double off[3];
+  bool area;
+  static Shadow of(const Tri& x, int axis, double lo, double hi) {
+    Shadow s;
+    s.lo = lo, s.hi = hi;
+    s.area = false;
+    const int au = (axis + 1) % 3, av = (axis + 2) % 3;
+    const Eigen::Vector2d c[3] = {{x.a[au], x.a[av]}, {x.b[au], x.b[av]}, {x.c[au], x.c[av]}};
+    const double twice = (c[1] - c[0]).x() * (c[2] - c[0]).y() - (c[1] - c[0]).y() * (c[2] - c[0]).x();
+    const double scale = std::max({(c[1] - c[0]).squaredNorm(), (c[2] - c[0]).squaredNorm(), (c[2] - c[1]).squaredNorm()});
+    if (!(std::abs(twice) > 1e-12 * scale)) return s;
+    for (int i = 0; i < 3; ++i) {
+      const Eigen::Vector2d e = c[(i + 1) % 3] - c[i];
+      const double len = e.norm();
+      if (!(len > 0)) return s;
+      s.out[i] = (twice > 0 ? Eigen::Vector2d(e.y(), -e.x()) : Eigen::Vector2d(-e.y(), e.x())) / len;
+      s.off[i] = s.out[i].dot(c[i]);
+    }
+    s.area = true;
+    return s;
+  }
 };
 
 }  // namespace
@@ -475,20 +525,26 @@ double Thickening::distance_to(const Vec3& p, double most) const {
 
 double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance) {
   const double d = frame.perturbation();
-  double pairs = 0;
-  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
-    const Vec3 a = corner(mesh, t, 0), b = corner(mesh, t, 1), c = corner(mesh, t, 2);
-    const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
-    for (int axis = 0; axis < 3; ++axis) {
-      double lines = 1;
-      for (const int k : {(axis + 1) % 3, (axis + 2) % 3}) {
-        const auto [first, last] = lines_between(frame.planes(k), lo[k] - distance, hi[k] + distance, d);
-        lines *= static_cast<double>(last - first);
-      }
-      pairs += lines;
-    }
-  }
-  return pairs;
+  // Counted in integers (the same sum in any order), in parallel.
+  const std::uint64_t pairs = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, mesh.triangle_count()), std::uint64_t(0),
+      [&](const tbb::blocked_range<std::size_t>& r, std::uint64_t sum) {
+        for (std::size_t t = r.begin(); t < r.end(); ++t) {
+          const Vec3 a = corner(mesh, t, 0), b = corner(mesh, t, 1), c = corner(mesh, t, 2);
+          const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+          for (int axis = 0; axis < 3; ++axis) {
+            std::uint64_t lines = 1;
+            for (const int k : {(axis + 1) % 3, (axis + 2) % 3}) {
+              const auto [first, last] = lines_between(frame.planes(k), lo[k] - distance, hi[k] + distance, d);
+              lines *= last - first;
+            }
+            sum += lines;
+          }
+        }
+        return sum;
+      },
+      std::plus<>());
+  return static_cast<double>(pairs);
 }
 
 HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double distance, OffsetStats* stats,
@@ -498,29 +554,40 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
   const std::size_t nt = mesh.triangle_count();
   const Vec3 origin = frame.centre();
   const double d = frame.perturbation();
-  std::vector<Tri> tris(nt);
+  UninitializedVector<Tri> tris(nt);  // filled in parallel, not first zeroed by one thread
   tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
     tris[t] = Tri::of(corner(mesh, t, 0) - origin, corner(mesh, t, 1) - origin, corner(mesh, t, 2) - origin);
   });
   std::array<std::vector<std::pair<std::uint64_t, Crossing>>, 3> crossings;
-  std::size_t evaluated = 0, gaps_filled = 0;
+  std::size_t evaluated = 0, left_out = 0, gaps_filled = 0;
   for (int axis = 0; axis < 3; ++axis) {
     const int au = (axis + 1) % 3, av = (axis + 2) % 3;
     const auto& pu = frame.planes(au);
     const auto& pv = frame.planes(av);
     const std::uint64_t nu = pu.size();
-    // The rows of lines (v) each triangle's bounds reach within the distance, and its
-    // lines (u) there; then the triangles of each row, in triangle order.
-    std::vector<std::array<std::uint32_t, 4>> reach(nt);  // u0, u1, v0, v1
+    // The lines in rows across the other axis with more planes (`ra`, the rows along it;
+    // `ca` the columns, a row's lines), so that there are many rows to share out, each
+    // with few lines; a line's key stays u + nu v.
+    const int ra = pv.size() >= pu.size() ? av : au, ca = ra == av ? au : av;
+    const auto& pr = frame.planes(ra);
+    const auto& pc = frame.planes(ca);
+    const std::uint64_t nc = pc.size();
+    auto key = [&](std::uint64_t row, std::uint64_t col) { return ra == av ? col + nu * row : row + nu * col; };
+    auto column = [&](std::uint64_t line) { return ra == av ? line % nu : line / nu; };
+    // The rows each triangle's bounds reach within the distance, and its columns there;
+    // then the triangles of each row, in triangle order.
+    std::vector<std::array<std::uint32_t, 4>> reach(nt);  // c0, c1, r0, r1
+    UninitializedVector<Shadow> shadows(nt);
     tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) {
       const Tri& x = tris[t];
       const Vec3 lo = x.a.cwiseMin(x.b).cwiseMin(x.c), hi = x.a.cwiseMax(x.b).cwiseMax(x.c);
-      const auto [u0, u1] = lines_between(pu, lo[au] - distance + origin[au], hi[au] + distance + origin[au], d);
-      const auto [v0, v1] = lines_between(pv, lo[av] - distance + origin[av], hi[av] + distance + origin[av], d);
-      reach[t] = {static_cast<std::uint32_t>(u0), static_cast<std::uint32_t>(u1), static_cast<std::uint32_t>(v0),
-                  static_cast<std::uint32_t>(v1)};
+      shadows[t] = Shadow::of(x, axis, lo[axis], hi[axis]);
+      const auto [c0, c1] = lines_between(pc, lo[ca] - distance + origin[ca], hi[ca] + distance + origin[ca], d);
+      const auto [r0, r1] = lines_between(pr, lo[ra] - distance + origin[ra], hi[ra] + distance + origin[ra], d);
+      reach[t] = {static_cast<std::uint32_t>(c0), static_cast<std::uint32_t>(c1), static_cast<std::uint32_t>(r0),
+                  static_cast<std::uint32_t>(r1)};
     });
-    const std::size_t rows = pv.size();
+    const std::size_t rows = pr.size();
     std::vector<std::size_t> row_first(rows + 1, 0);
     for (const auto& r : reach)
       for (std::uint32_t v = r[2]; v < r[3]; ++v) ++row_first[v + 1];
@@ -535,7 +602,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
     // and leaving at its end, the normal away from the triangle that ends it. Row by row
     // in parallel (each row's intervals made, sorted and joined on their own: no sort of
     // every interval, and the winding number at the gaps is most of the time on a closed
-    // part), joined in row order, so in line order.
+    // part), joined in row order (hermite_from_crossings puts them in line order).
     const auto& pa = frame.planes(axis);
     auto crossing = [&](std::vector<std::pair<std::uint64_t, Crossing>>& out, const Interval& iv, double s,
                         std::int8_t sign) {
@@ -558,75 +625,145 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       out.push_back({iv.line, c});
     };
     std::vector<std::vector<std::pair<std::uint64_t, Crossing>>> parts(rows);
-    std::vector<std::size_t> gaps(rows, 0), made(rows, 0);
+    std::vector<std::size_t> gaps(rows, 0), made(rows, 0), inside(rows, 0);
+    // A (triangle, line) pair of the row, with bounds of its interval (o0, o1: the
+    // corners' extent along the axis, grown by w, as far as a point within the distance of
+    // the triangle can lie beyond it at the line's distance from the shadow).
+    struct Pair {
+      std::uint64_t line;
+      double w, o0, o1;
+      std::uint32_t tri;
+    };
+    // Lines with fewer pairs have every interval computed.
+    constexpr std::size_t few = 8;
+    // Above the rounding of the bounds and of the intervals (a corner ball's half-width, a
+    // square root of a difference of squares of coordinates, is off by up to about 1e-8 of
+    // them).
+    double extent = 0;
+    for (int k = 0; k < 3; ++k)
+      extent = std::max({extent, std::abs(frame.planes(k).front() - origin[k]), std::abs(frame.planes(k).back() - origin[k])});
+    const double slack = 1e-5 * distance + 1e-7 * extent;
     struct Scratch {
-      std::vector<Interval> found, sorted;
-      std::vector<std::uint32_t> count;
+      std::vector<Pair> pairs;
+      std::vector<std::uint32_t> count, order;
+      std::vector<std::uint64_t> nearest;             // a line's pairs, the widest bounds first
+      std::vector<std::pair<double, double>> joined;  // the union of the intervals computed so far
+      std::vector<Interval> found;
       std::vector<std::pair<Interval, Interval>> merged;  // (start, end) per merged interval
     };
     tbb::enumerable_thread_specific<Scratch> scratch;
     tbb::parallel_for(std::size_t(0), rows, [&](std::size_t v) {
       if (row_first[v] == row_first[v + 1]) return;
       Scratch& sc = scratch.local();
-      auto& found = sc.found;
-      found.clear();
-      const double y = pv[v] + d - origin[av];
+      auto& pairs = sc.pairs;
+      pairs.clear();
+      const double y = pr[v] + d - origin[ra];
       for (std::size_t k = row_first[v]; k < row_first[v + 1]; ++k) {
         const std::uint32_t t = row_tris[k];
         const Tri& x = tris[t];
+        const Shadow& sh = shadows[t];
         // The triangle's shadow across the axis: a line is at least as far from the
         // triangle as its point is from the shadow, so in the row only the lines within
         // the distance of the shadow are looked at.
-        const Eigen::Vector2d shadow[3] = {{x.a[au], x.a[av]}, {x.b[au], x.b[av]}, {x.c[au], x.c[av]}};
+        const Eigen::Vector2d shadow[3] = {{x.a[ca], x.a[ra]}, {x.b[ca], x.b[ra]}, {x.c[ca], x.c[ra]}};
         double r0, r1;
         if (!row_range(shadow, y, distance, r0, r1)) continue;
-        const auto [first, last] = lines_between(pu, r0 + origin[au], r1 + origin[au], d);
+        const auto [first, last] = lines_between(pc, r0 + origin[ca], r1 + origin[ca], d);
         for (std::size_t u = std::max<std::size_t>(first, reach[t][0]); u < std::min<std::size_t>(last + 1, reach[t][1]); ++u) {
           Vec3 p;
-          p[au] = pu[u] + d - origin[au];
-          p[av] = y;
-          p[axis] = 0;
-          double x0, x1;
-          if (!line_interval(x, p, axis, distance, x0, x1)) continue;
-          found.push_back({static_cast<std::uint64_t>(u) + nu * static_cast<std::uint64_t>(v), x0, x1, t});
+          p[ca] = pc[u] + d - origin[ca];
+          p[ra] = y;
+          // The line's distance from the shadow is at least its distance from each edge's
+          // line it lies beyond; a point of the line within the distance of the triangle
+          // then lies within sqrt(D^2 - r^2) of the corners' extent along the axis.
+          double r = 0;
+          if (sh.area)
+            for (int i = 0; i < 3; ++i) r = std::max(r, sh.out[i].x() * p[au] + sh.out[i].y() * p[av] - sh.off[i]);
+          const double w = r > 0 ? std::sqrt(std::max(0.0, distance * distance - r * r)) : distance;
+          pairs.push_back({key(v, u), w, sh.lo - w - slack, sh.hi + w + slack, t});
         }
       }
-      made[v] = found.size();
-      // In (line, start, triangle) order: the row's lines by counting (the intervals
-      // come in triangle order, one per line and triangle, and stay so), then each
-      // line's few by their start.
+      // The pairs in line order, by counting (they come in triangle order, one per line
+      // and triangle, and stay so).
+      auto& order = sc.order;
       {
         auto& count = sc.count;
-        auto& sorted = sc.sorted;
-        count.assign(nu + 1, 0);
-        for (const Interval& iv : found) ++count[iv.line % nu + 1];
-        for (std::uint64_t u = 0; u < nu; ++u) count[u + 1] += count[u];
-        sorted.resize(found.size());
-        for (const Interval& iv : found) sorted[count[iv.line % nu]++] = iv;
-        found.swap(sorted);
-        for (std::size_t l = 0; l < found.size();) {
-          std::size_t e = l + 1;
-          while (e < found.size() && found[e].line == found[l].line) ++e;
-          if (e - l > 1)
-            std::sort(found.begin() + static_cast<std::ptrdiff_t>(l), found.begin() + static_cast<std::ptrdiff_t>(e),
-                      [](const Interval& p, const Interval& q) { return p.x0 != q.x0 ? p.x0 < q.x0 : p.tri < q.tri; });
-          l = e;
-        }
+        count.assign(nc + 1, 0);
+        for (const Pair& q : pairs) ++count[column(q.line) + 1];
+        for (std::uint64_t u = 0; u < nc; ++u) count[u + 1] += count[u];
+        order.resize(pairs.size());
+        for (std::uint32_t i = 0; i < pairs.size(); ++i) order[count[column(pairs[i].line)]++] = i;
       }
       auto& out = parts[v];
       // Per line: the merged intervals; a gap between two of them that `enclosed` says is
       // enclosed joins them (no crossings at its ends).
       auto& merged = sc.merged;
-      for (std::size_t l = 0; l < found.size();) {
-        const std::uint64_t line = found[l].line;
+      auto& found = sc.found;
+      auto& joined = sc.joined;
+      for (std::size_t l = 0; l < order.size();) {
+        const std::uint64_t line = pairs[order[l]].line;
         std::size_t end_of_line = l;
-        while (end_of_line < found.size() && found[end_of_line].line == line) ++end_of_line;
+        while (end_of_line < order.size() && pairs[order[end_of_line]].line == line) ++end_of_line;
+        Vec3 p;
+        p[ca] = pc[column(line)] + d - origin[ca];
+        p[ra] = y;
+        p[axis] = 0;
+        // The intervals, the nearest triangles' first (the widest bounds). A pair whose
+        // bounds lie strictly inside a stretch of the union of those computed before it
+        // adds nothing to the union of them all and starts or ends none of its stretches
+        // (each_union's first and last intervals are those of the computed ones): its
+        // interval is not computed.
+        const bool skipping = end_of_line - l >= few;
+        auto& nearest = sc.nearest;
+        nearest.clear();
+        for (std::size_t k = l; k < end_of_line; ++k) {
+          // By w, as float (w >= 0: its bits order it; the order is only how soon the
+          // union grows), the widest first, then by the pair.
+          const float w = static_cast<float>(pairs[order[k]].w);
+          std::uint32_t bits;
+          std::memcpy(&bits, &w, sizeof bits);
+          nearest.push_back(static_cast<std::uint64_t>(~bits) << 32 | order[k]);
+        }
+        if (skipping) std::sort(nearest.begin(), nearest.end());
+        found.clear();
+        joined.clear();
+        for (const std::uint64_t n : nearest) {
+          const Pair& q = pairs[static_cast<std::uint32_t>(n)];
+          if (skipping && !joined.empty()) {
+            auto s = std::upper_bound(joined.begin(), joined.end(), q.o0,
+                                      [](double x, const std::pair<double, double>& j) { return x < j.first; });
+            if (s != joined.begin() && std::prev(s)->first < q.o0 && q.o1 < std::prev(s)->second) {
+              ++inside[v];
+              continue;
+            }
+          }
+          double x0, x1;
+          if (!line_interval(tris[q.tri], p, axis, distance, x0, x1)) continue;
+          found.push_back({line, x0, x1, q.tri});
+          if (!skipping) continue;
+          // Into the union, as each_union joins (touching stretches are one).
+          auto lo = std::lower_bound(joined.begin(), joined.end(), x0,
+                                     [](const std::pair<double, double>& j, double x) { return j.second < x; });
+          auto hi = lo;
+          double a = x0, b = x1;
+          for (; hi != joined.end() && hi->first <= x1; ++hi) a = std::min(a, hi->first), b = std::max(b, hi->second);
+          if (lo == hi) {
+            joined.insert(lo, {a, b});
+          } else {
+            *lo = {a, b};
+            joined.erase(std::next(lo), hi);
+          }
+        }
+        made[v] += found.size();
+        if (found.size() > 1)
+          std::sort(found.begin(), found.end(),
+                    [](const Interval& a, const Interval& b) { return a.x0 != b.x0 ? a.x0 < b.x0 : a.tri < b.tri; });
+        l = end_of_line;
         merged.clear();
         detail::each_union(
-            found.begin() + static_cast<std::ptrdiff_t>(l), found.begin() + static_cast<std::ptrdiff_t>(end_of_line),
-            [](const Interval& iv) { return iv.x0; }, [](const Interval& iv) { return iv.x1; },
+            found.begin(), found.end(), [](const Interval& iv) { return iv.x0; },
+            [](const Interval& iv) { return iv.x1; },
             [&](const Interval& start, const Interval& end) { merged.push_back({start, end}); });
-        l = end_of_line;
         auto middle = [&](double a, double b) {
           Vec3 p;
           p[au] = pu[line % nu] + d;
@@ -673,10 +810,12 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       std::vector<std::pair<std::uint64_t, Crossing>>().swap(parts[v]);
       gaps_filled += gaps[v];
       evaluated += made[v];
+      left_out += inside[v];
     }
   }
   if (stats) {
     stats->intervals = evaluated;
+    stats->intervals_left_out = left_out;
     stats->gaps_filled = gaps_filled;
   }
   return hermite_from_crossings(frame, std::move(crossings));

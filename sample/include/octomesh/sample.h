@@ -707,7 +707,8 @@ double expected_crossings(const TriangleMesh& mesh, const Frame& frame);
 std::size_t line_array_bytes(const Frame& frame);
 
 struct OffsetStats {
-  std::size_t intervals = 0;    ///< (triangle, grid line) pairs within the distance
+  std::size_t intervals = 0;    ///< (triangle, grid line) pairs within the distance, computed
+  std::size_t intervals_left_out = 0;  ///< pairs inside the union of the line's prisms, not computed
   std::size_t gaps_filled = 0;  ///< gaps on lines between two intervals, joined as enclosed
                                 ///< (inward: the enclosed gaps, the inner offset's stretches)
 };
