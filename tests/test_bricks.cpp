@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <sstream>
+#include <tuple>
 
 #include "octomesh/check.h"
 #include "octomesh/error.h"
@@ -91,29 +92,48 @@ TEST(Bricks, ThinWallsWhereTheFineBudgetStopsAreBuiltAsInOneProcess) {
         test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
     MeshOptions o;
     o.frame.resolution = 16;
-    o.thicken = false;  // not in bricks yet (below)
+    o.thicken = false;  // the budget's leaves as they come
     const MeshResult one = mesh(box, o);
     if (f < 0.2) EXPECT_GT(one.stats["octree"]["build"]["fine_budget_stopped_nodes"].get<std::size_t>(), 0u);
     for (const int level : {1, 2}) {
       SCOPED_TRACE("walls " + std::to_string(f) + " cell, level " + std::to_string(level));
       expect_same_mesh(one, in_bricks(box, o, level).result);
     }
-    // One process thickens the thinner walls by default (MeshOptions::thicken); a brick
-    // that holds them says that runs in bricks do not yet, and names the way out.
-    if (f < 0.2) {
-      MeshOptions d = o;
-      d.thicken = true;
-      EXPECT_TRUE(mesh(box, d).stats.contains("thickening"));
-      try {
-        in_bricks(box, d, 1);
-        ADD_FAILURE() << "a brick with walls to thicken ran";
-      } catch (const Error& e) {
-        EXPECT_EQ(e.kind(), ErrorKind::invalid_options);
-        EXPECT_NE(std::string(e.what()).find("runs in bricks do not thicken yet"), std::string::npos) << e.what();
-        EXPECT_NE(std::string(e.what()).find("--no-thicken"), std::string::npos) << e.what();
+  }
+}
+
+// Walls and gaps thinner than the finest cell the budget allows, thickened and widened
+// (MeshOptions::thicken, the default): the bricks make the first build, the stitch judges
+// the triangles their budget left unresolved and builds again, as one process does: the
+// same mesh, with both kinds of rounds.
+TEST(Bricks, ThinWallsAndGapsAreThickenedAsInOneProcess) {
+  const double w = 0.1 / 16;
+  const TriangleMesh box =
+      test::joined(test::make_box({0, 0, 0}, {1, 1, 1}), test::reversed(test::make_box({w, w, w}, {1 - w, 1 - w, 1 - w})));
+  // A block with a slot a tenth of a cell wide (N = 64: a cell is 1/64).
+  const TriangleMesh slot = test::slotted_block(0.1 / 64);
+  for (const auto& [shape, n, what] : {std::tuple(&box, 16, "thin-walled box"), std::tuple(&slot, 64, "slotted block")})
+    for (const auto rounds : {MeshOptions::Rounds::global, MeshOptions::Rounds::regions}) {
+      MeshOptions o;
+      o.frame.resolution = n;
+      o.rounds = rounds;
+      const MeshResult one = mesh(*shape, o);
+      ASSERT_TRUE(one.stats.contains("thickening")) << what;
+      for (const int level : {1, 2}) {
+        SCOPED_TRACE(std::string(what) + ", level " + std::to_string(level) +
+                     (rounds == MeshOptions::Rounds::regions ? ", rounds per region" : ""));
+        const MeshResult stitched = in_bricks(*shape, o, level).result;
+        expect_same_mesh(one, stitched);
+        ASSERT_TRUE(stitched.stats.contains("thickening"));
+        for (const char* key : {"triangles", "area"}) {
+          EXPECT_EQ(one.stats["thickening"][key], stitched.stats["thickening"][key]);
+          EXPECT_EQ(one.stats["thickening"]["gaps"][key], stitched.stats["thickening"]["gaps"][key]);
+        }
+        EXPECT_EQ(one.stats["thickening"]["builds"], stitched.stats["thickening"]["builds"]);
+        EXPECT_EQ(stitched.stats["thickening"]["builds_in_stitch"].get<int>(),
+                  one.stats["thickening"]["builds"].get<int>() - 1);
       }
     }
-  }
 }
 
 TEST(Bricks, FacesOnTheBricksPlanesAndOpenInput) {

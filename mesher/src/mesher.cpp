@@ -875,19 +875,14 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           if (step->bricks.empty()) throw Error(ErrorKind::invalid_input, no_solid);
           return;
         case detail::BrickStep::Step::brick: {
+          // The first build only: the triangles its fine budget left unresolved go with the
+          // part, and the stitch, which holds the whole input, judges them and builds again
+          // where walls or gaps are thinner than it can show (MeshOptions::thicken).
           tree = build_octree_brick_tree(grid, oo, step->level, step->code);
-          const ThinSides thin = o.thicken && !winding ? thin_sides(grid, tree.unresolved_triangles(), h) : ThinSides{};
-          if (!thin.parts.empty() || !thin.gaps.empty())
-            throw Error(ErrorKind::invalid_options,
-                        "this brick (octree node " + std::to_string(step->code) + " at level " +
-                            std::to_string(step->level) +
-                            ") holds walls thinner than the finest cell the fine budget allows, which one process "
-                            "meshes thickened; runs in bricks do not thicken yet: mesh in one process, or pass "
-                            "--no-thicken (thicken=False) to the plan");
           const Octree::BuildStats built = tree.build_stats();
           run.stage("contour");
           if (two_passes) region_rounds(tree, grid, scene, oo, refine, regions, seed);
-          step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code, &built), seed);
+          step->part = with_rounds(octree_brick_bytes(tree, step->level, step->code, &built, step->share_triangles), seed);
           return;
         }
         case detail::BrickStep::Step::stitch: {
@@ -899,6 +894,8 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
           }
           std::vector<std::string>().swap(step->parts);
           tree = join_octree_bricks(grid, oo, step->level, parts);
+          if (!tree.unresolved_triangles().empty() && tree.unresolved_triangles().back() >= solid.triangle_count())
+            throw std::invalid_argument("a brick's part names a triangle beyond the input (malformed, or of another input)");
           break;
         }
       }
@@ -915,7 +912,8 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   // cracks) built again with the points within half a cell of their walls taken out of
   // the solid, so they come out about a cell wide (MeshOptions::thicken).
   Json thickening_stats;
-  if (!dmc && !step && o.thicken && !winding) {
+  bool rebuilt = false;  // (in the stitch: the tree is no longer the bricks')
+  if (!dmc && o.thicken && !winding && (!step || step->step == detail::BrickStep::Step::stitch)) {
     // Built again while the last build stopped at thin parts or gaps not yet thickened or
     // carved (a wall whose other triangles the budget reached only once the first were
     // thickened), at most max_builds times in all.
@@ -989,6 +987,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
         return p;
       };
       tree = grown_octree(grid, oo);
+      rebuilt = true;
     }
     if (th || carve) {
       auto part = [](const std::shared_ptr<const Thickening>& t) {
@@ -999,6 +998,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
       thickening_stats["distance"] = 0.5 * h;
       thickening_stats["distance_cells"] = 0.5;
       thickening_stats["builds"] = builds;
+      if (step) thickening_stats["builds_in_stitch"] = builds - 1;  // the bricks made the first
       thickening_stats["first_build"] = {{"fine_budget_stopped_regions", first.stopped_regions},
                                          {"fine_budget_stopped_nodes", first.stopped_nodes},
                                          {"blind_finest_cells", first.blind_cells},
@@ -1012,7 +1012,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
       };
     }
   }
-  if (!dmc && !step) finish_octree(tree, grid, oo);
+  if (!dmc && (!step || rebuilt)) finish_octree(tree, grid, oo);
   Json octree_stats = {{"depth", tree.depth()},
                        {"nodes", tree.node_count()},
                        {"leaves_per_level", tree.leaves_per_level()},
@@ -1062,7 +1062,10 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
     return;
   }
   DcRefineStats rs;
-  if (two_passes && !step) region_rounds(tree, grid, scene, oo, refine, regions, seed);
+  if (two_passes && (!step || rebuilt)) {
+    seed = RoundsSeed{};  // (the bricks' rounds were on their first build's tree)
+    region_rounds(tree, grid, scene, oo, refine, regions, seed);
+  }
   TriangleMesh out = two_passes ? refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs, seed, regions)
                                 : refined_dual_contour(tree, grid, scene, oo, refine, &cs, &rs);
   if (out.tri.empty()) throw Error(ErrorKind::invalid_input, no_solid);
@@ -1538,16 +1541,21 @@ bool in_slabs(const Box& t, const Box& box) {
 
 }  // namespace
 
-TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code) {
+TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code,
+                         std::vector<std::uint32_t>* triangles) {
   const TriangleMesh& m = input.solid;
   const Box box = brick_box(top_down_frame(input.bounds, options).frame, input.bounds, options, level, code);
+  if (triangles) triangles->clear();
   if (input.open || level == 0) return m;
   const std::size_t nt = m.triangle_count();
   std::vector<std::uint8_t> keep(nt);
   tbb::parallel_for(std::size_t(0), nt, [&](std::size_t t) { keep[t] = in_slabs(triangle_bounds(m, t), box); });
   std::vector<std::uint32_t> tri;
   for (std::size_t t = 0; t < nt; ++t)
-    if (keep[t]) tri.insert(tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
+    if (keep[t]) {
+      tri.insert(tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
+      if (triangles) triangles->push_back(static_cast<std::uint32_t>(t));
+    }
   return with_used_vertices(m.xyz.data(), m.vertex_count(), std::move(tri));
 }
 
@@ -1654,7 +1662,10 @@ BrickInput from_bytes(std::string_view bytes, const MeshOptions* options, int le
       const std::uint64_t t1 = std::min(nt, t0 + per_block);
       check_indices(tri + 3 * t0, 3 * (t1 - t0), nv);
       for (std::uint64_t t = t0; t < t1; ++t)
-        if (in_slabs(triangle_bounds(xyz, tri + 3 * t), box)) kept.insert(kept.end(), tri + 3 * t, tri + 3 * t + 3);
+        if (in_slabs(triangle_bounds(xyz, tri + 3 * t), box)) {
+          kept.insert(kept.end(), tri + 3 * t, tri + 3 * t + 3);
+          b.share_triangles.push_back(static_cast<std::uint32_t>(t));
+        }
       if (passed && !tri_copy)
         passed(static_cast<std::size_t>(tri_at - bytes.data()) + 3 * sizeof(std::uint32_t) * t0,
                3 * sizeof(std::uint32_t) * (t1 - t0));
@@ -1698,9 +1709,11 @@ std::string mesh_brick(BrickInput input, const MeshOptions& options, int level, 
     // (A share read_brick_share kept for this brick's box is the brick's: its share is
     // itself.)
     const Bounds box = as_bounds(brick_box(top_down_frame(input.bounds, options).frame, input.bounds, options, level, code));
-    TriangleMesh share = input.share_box && input.share_box->lo == box.lo && input.share_box->hi == box.hi
-                             ? std::move(input.solid)
-                             : brick_share(input, options, level, code);
+    std::vector<std::uint32_t> ids;  // the share's triangles' indices in the prepared input
+    const bool kept = input.share_box && input.share_box->lo == box.lo && input.share_box->hi == box.hi;
+    TriangleMesh share = kept ? std::move(input.solid) : brick_share(input, options, level, code, &ids);
+    if (kept) ids = std::move(input.share_triangles);
+    step.share_triangles = &ids;
     input.solid = TriangleMesh();  // freed before the BVH
     // What the plan predicted beyond the share's arrays (brick_shares), before any of it
     // is taken; the tree's levels are checked as they come.

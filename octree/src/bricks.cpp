@@ -13,7 +13,7 @@ namespace {
 
 // A part's bytes: a header, then flat arrays, each with its length. Written and read on
 // the same kind of machine (a cluster's nodes): host byte order, no conversion.
-constexpr char magic[16] = "octomesh-part-1";
+constexpr char magic[16] = "octomesh-part-2";
 
 struct Writer {
   std::string out;
@@ -109,7 +109,8 @@ Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& opt
   return tree;
 }
 
-std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code, const Octree::BuildStats* built) {
+std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code, const Octree::BuildStats* built,
+                               const std::vector<std::uint32_t>* triangle_ids) {
   const int D = tree.depth_;
   Writer w;
   w.out.append(magic, sizeof magic);
@@ -145,6 +146,15 @@ std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code
   w.put_array(tree.normals_);
   w.put_array(tree.errors_);
   w.put_array(tree.qefs_);
+  // The unresolved triangles in the run's numbering (a share keeps the run's order, so
+  // they stay sorted).
+  std::vector<std::uint32_t> unresolved = tree.unresolved_triangles_;
+  if (triangle_ids && !triangle_ids->empty())
+    for (std::uint32_t& t : unresolved) {
+      if (t >= triangle_ids->size()) throw std::invalid_argument("an unresolved triangle beyond the brick's share");
+      t = (*triangle_ids)[t];
+    }
+  w.put_array(unresolved);
   return std::move(w.out);
 }
 
@@ -210,6 +220,9 @@ Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options,
     r.get_array(p.normals);
     r.get_array(p.errors);
     r.get_array(p.qefs);
+    std::vector<std::uint32_t> unresolved;
+    r.get_array(unresolved);
+    tree.unresolved_triangles_.insert(tree.unresolved_triangles_.end(), unresolved.begin(), unresolved.end());
     std::size_t vertices = 0;
     for (const auto& l : p.levels)
       for (const std::uint32_t c : l.first_vertex) vertices += c;
@@ -267,6 +280,7 @@ Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options,
       offset[i] += count;
     }
   }
+  tree.sort_unresolved();
   tree.finish(grid, options);
   return tree;
 }

@@ -58,15 +58,17 @@ def test_bricks_on_a_local_cluster_of_two_processes():
     distributed = pytest.importorskip("distributed")
     # The issue's six shapes, as arrays sent to the workers or as a path the plan reads: a
     # sphere, the bracket, fandisk (CGAL's, where scripts/test fetched it), a thin-walled
-    # box (walls a quarter of a cell), an open part (a box without its top, its hole
-    # filled from its own vertices) and a cube whose faces lie on the bricks' planes.
+    # box (walls a quarter of a cell; and a tenth, which the stitch builds thickened), an
+    # open part (a box without its top, its hole filled from its own vertices) and a cube
+    # whose faces lie on the bricks' planes.
     v, f = box((0, 0, 0), (1, 1, 1))
-    w = 0.25 / 24
-    iv, if_ = box((w, w, w), (1 - w, 1 - w, 1 - w))
-    thin = (np.vstack([v, iv]), np.vstack([f, if_[:, ::-1] + len(v)]))
+
+    def walled(w):
+        iv, if_ = box((w, w, w), (1 - w, 1 - w, 1 - w))
+        return np.vstack([v, iv]), np.vstack([f, if_[:, ::-1] + len(v)])
     ov, of = box((0, 0, 0), (1, 0.7, 0.4))
-    shapes = [(os.path.join(MODELS, "sphere.stl"), 32), (os.path.join(MODELS, "bracket.stl"), 48), (thin, 24),
-              ((ov, of[:-2]), 32), (cube_on_brick_planes(), 32)]
+    shapes = [(os.path.join(MODELS, "sphere.stl"), 32), (os.path.join(MODELS, "bracket.stl"), 48),
+              (walled(0.25 / 24), 24), ((ov, of[:-2]), 32), (cube_on_brick_planes(), 32), (walled(0.1 / 16), 16)]
     fandisk = os.path.join(MODELS, "..", ".cache", "cgal-data", "meshes", "fandisk.off")
     if os.path.exists(fandisk):
         shapes.append((fandisk, 128))
@@ -79,6 +81,8 @@ def test_bricks_on_a_local_cluster_of_two_processes():
             one = octomesh.mesh(*arrays, resolution=n)
             if source is shapes[4][0]:
                 assert one.stats["grid"]["min_spacing"] == 1.0 / 32 / 16, "the test's frame is the run's"
+            if source is shapes[5][0]:
+                assert "thickening" in one.stats, "walls a tenth of a cell are thickened"
             for level in (0, 1, 2):
                 plan = od.plan(source, bricks=level, resolution=n)
                 assert 1 <= len(plan.bricks) <= 8 ** level

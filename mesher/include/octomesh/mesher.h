@@ -214,6 +214,9 @@ struct BrickInput {
   /// by what its steps look at beyond it) is this one; mesh_brick does not cut it again
   /// where its brick's box is the same. Not part of brick_input_bytes.
   std::optional<Bounds> share_box;
+  /// With share_box: the prepared input's index of each of the share's triangles (empty
+  /// where the share is all of it). Not part of brick_input_bytes.
+  std::vector<std::uint32_t> share_triangles;
 };
 /// BrickInput as bytes (host byte order, for the machines of one cluster), and back
 /// (from bytes where they lie: a mapped file, a Python bytes object); read_brick_input
@@ -234,8 +237,10 @@ BrickInput read_brick_share(std::string_view bytes, const MeshOptions& options, 
 std::vector<std::uint64_t> plan_bricks(const TriangleMesh& input, const MeshOptions& options, int level,
                                        const RunHooks& hooks = {}, BrickInput* prepared = nullptr);
 /// The triangles of `input` a brick keeps (its share, in their order, with the vertices
-/// they use), for options as plan_bricks was given.
-TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code);
+/// they use), for options as plan_bricks was given; with `triangles` their indices in
+/// `input` (left empty where the share is all of it).
+TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, int level, std::uint64_t code,
+                         std::vector<std::uint32_t>* triangles = nullptr);
 /// What the plan knows of a brick before it runs: the triangles of its share, and the
 /// bytes the brick takes before its tree (the prepared input as read, its share with the
 /// share's BVH, the frame's planes; beyond the process's own). The tree is not predicted:
@@ -277,6 +282,8 @@ struct BrickStep {
   BrickInput* prepared = nullptr;     // plan's result, when asked for
   std::string part;                   // brick's result
   std::vector<std::string> parts;     // stitch's input
+  // brick's: the prepared input's index of each triangle of its share (empty: all of it)
+  const std::vector<std::uint32_t>* share_triangles = nullptr;
 };
 }  // namespace detail
 

@@ -167,7 +167,8 @@ class Octree {
   friend void finish_octree(Octree&, const LazyHermite&, const OctreeOptions&);
   friend std::vector<std::uint64_t> octree_bricks(const LazyHermite&, const OctreeOptions&, int);
   friend Octree build_octree_brick_tree(const LazyHermite&, const OctreeOptions&, int, std::uint64_t);
-  friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t, const BuildStats*);
+  friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t, const BuildStats*,
+                                        const std::vector<std::uint32_t>*);
   friend Octree join_octree_bricks(const LazyHermite&, const OctreeOptions&, int, const std::vector<std::string>&);
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
   template <class Source>
@@ -265,18 +266,21 @@ std::vector<std::uint64_t> octree_bricks(const LazyHermite& grid, const OctreeOp
 /// refined further (split_leaves, moved vertices), then its bytes for join_octree_bricks:
 /// its nodes, its leaves' vertices and its build statistics as the tree is then, and with
 /// `built` the build's counts as they were after the build (the blind cells as they are:
-/// the rounds' splits count too).
+/// the rounds' splits count too), and its unresolved triangles (the triangle t of the
+/// brick's scene as `triangle_ids[t]`, the run's numbering, where a brick samples a share).
 /// octree_part_code: the brick code a part names; throws std::invalid_argument on bytes
 /// that do not begin as a part.
 std::uint64_t octree_part_code(const std::string& part);
 Octree build_octree_brick_tree(const LazyHermite& grid, const OctreeOptions& options, int level, std::uint64_t code);
 std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code,
-                               const Octree::BuildStats* built = nullptr);
+                               const Octree::BuildStats* built = nullptr,
+                               const std::vector<std::uint32_t>* triangle_ids = nullptr);
 
 /// The tree build_octree(grid, options) makes, from the parts octree_brick_bytes made for
 /// every brick octree_bricks names (any order): the levels above the bricks are decided
-/// again, the bricks' nodes and vertices taken as they are. Throws std::invalid_argument
-/// when a part is missing, repeated, malformed or of another level.
+/// again, the bricks' nodes and vertices taken as they are, the unresolved triangles those
+/// of every part. Throws std::invalid_argument when a part is missing, repeated, malformed
+/// or of another level.
 Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
                           const std::vector<std::string>& parts);
 
