@@ -986,6 +986,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
         }
         return p;
       };
+      tree = Octree();  // (the last build's tree is not needed: freed before the next)
       tree = grown_octree(grid, oo);
       rebuilt = true;
     }
@@ -1562,8 +1563,9 @@ TriangleMesh brick_share(const BrickInput& input, const MeshOptions& options, in
 namespace {
 /// Bytes a brick holds per triangle of its share beyond the share's arrays (24 bytes):
 /// Embree's BVH and the build's triangle lists (measured: 45 in all, arrays included, on
-/// fandisk cut into 1.3M triangles at N = 1024; with a margin).
-constexpr double share_bytes_per_triangle = 40;
+/// fandisk cut into 1.3M triangles at N = 1024; with a margin), and each triangle's index
+/// in the prepared input (4).
+constexpr double share_bytes_per_triangle = 44;
 
 double frame_bytes(const Frame& frame) {
   return 8.0 * (frame.plane_count(0) + frame.plane_count(1) + frame.plane_count(2));
