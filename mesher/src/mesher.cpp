@@ -893,7 +893,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
             seed.add(s);
           }
           std::vector<std::string>().swap(step->parts);
-          tree = join_octree_bricks(grid, oo, step->level, parts);
+          tree = join_octree_bricks(grid, oo, step->level, std::move(parts));
           if (!tree.unresolved_triangles().empty() && tree.unresolved_triangles().back() >= solid.triangle_count())
             throw std::invalid_argument("a brick's part names a triangle beyond the input (malformed, or of another input)");
           break;

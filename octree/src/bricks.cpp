@@ -159,7 +159,7 @@ std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code
 }
 
 Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
-                          const std::vector<std::string>& parts) {
+                          std::vector<std::string> parts) {
   check_level(grid.frame(), options, level);
   Octree tree;
   const int D = tree.depth_ = octree_depth(grid.frame());
@@ -229,6 +229,7 @@ Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options,
     if (p.normals.size() != p.positions.size() || p.errors.size() != p.positions.size() ||
         p.qefs.size() != p.positions.size() || vertices != p.positions.size() || r.at != parts[i].size())
       throw std::invalid_argument("the part of brick " + std::to_string(p.code) + " is malformed");
+    std::string().swap(parts[i]);  // read: its bytes are not needed again
   }
   std::sort(read.begin(), read.end(), [](const Part& a, const Part& b) { return a.code < b.code; });
   for (std::size_t i = 0; i < read.size(); ++i) {

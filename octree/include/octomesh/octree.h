@@ -169,7 +169,7 @@ class Octree {
   friend Octree build_octree_brick_tree(const LazyHermite&, const OctreeOptions&, int, std::uint64_t);
   friend std::string octree_brick_bytes(const Octree&, int, std::uint64_t, const BuildStats*,
                                         const std::vector<std::uint32_t>*);
-  friend Octree join_octree_bricks(const LazyHermite&, const OctreeOptions&, int, const std::vector<std::string>&);
+  friend Octree join_octree_bricks(const LazyHermite&, const OctreeOptions&, int, std::vector<std::string>);
   /// The tree (pruned to the nodes under internal nodes) and its vertices, from decided_.
   template <class Source>
   void finish(const Source& grid, const OctreeOptions& options);
@@ -279,10 +279,10 @@ std::string octree_brick_bytes(const Octree& tree, int level, std::uint64_t code
 /// The tree build_octree(grid, options) makes, from the parts octree_brick_bytes made for
 /// every brick octree_bricks names (any order): the levels above the bricks are decided
 /// again, the bricks' nodes and vertices taken as they are, the unresolved triangles those
-/// of every part. Throws std::invalid_argument when a part is missing, repeated, malformed
-/// or of another level.
+/// of every part (each part's bytes freed once read). Throws std::invalid_argument when a
+/// part is missing, repeated, malformed or of another level.
 Octree join_octree_bricks(const LazyHermite& grid, const OctreeOptions& options, int level,
-                          const std::vector<std::string>& parts);
+                          std::vector<std::string> parts);
 
 /// The box of the node with lowest grid vertex o and side s cells; beyond the grid's
 /// last plane it extends the last spacing.
