@@ -1200,7 +1200,7 @@ void mesh_soup(TriangleMesh input, const MeshOptions& options, Run& run, MeshRes
     if (!bottom_up) {
       if (step && step->prepared)
         *step->prepared = {prepared->solid(), bounds_of(prepared->solid()), prepared->open(),
-                           !prepared->closed && !prepared->without_sheets, result.stats["input"], std::nullopt};
+                           !prepared->closed && !prepared->without_sheets, result.stats["input"], std::nullopt, {}};
       mesh_top_down(prepared->solid(), bounds_of(prepared->solid()), prepared->open(), options, run, result, step);
       if (step && step->step != detail::BrickStep::Step::stitch) return;
       finish(prepared.get(), options, run, result, exact);

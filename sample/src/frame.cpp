@@ -96,6 +96,28 @@ Box Frame::cell_box(std::uint32_t i, std::uint32_t j, std::uint32_t k) const {
           Vec3(planes_[0][i + 1], planes_[1][j + 1], planes_[2][k + 1])};
 }
 
+std::uint32_t Frame::plane_at_or_above(int axis, double x) const {
+  const std::vector<double>& p = planes_[axis];
+  const std::size_t n = p.size();
+  const double step = n > 1 ? (p.back() - p.front()) / static_cast<double>(n - 1) : 0;
+  if (step > 0) {
+    const double guess = std::ceil((x - p.front()) / step);
+    if (guess <= 0) {
+      if (!(p.front() < x)) return 0;
+    } else if (guess < static_cast<double>(n)) {
+      auto i = static_cast<std::size_t>(guess);
+      for (int k = 0; k < 4; ++k) {
+        if (i > 0 && !(p[i - 1] < x)) --i;
+        else if (i < n && p[i] < x) ++i;
+        else return static_cast<std::uint32_t>(i);  // p[i - 1] < x <= p[i]
+      }
+    } else if (p.back() < x) {
+      return static_cast<std::uint32_t>(n);
+    }
+  }
+  return static_cast<std::uint32_t>(std::lower_bound(p.begin(), p.end(), x) - p.begin());
+}
+
 Bounds Frame::domain() const {
   Bounds b;
   for (int a = 0; a < 3; ++a) {

@@ -200,33 +200,10 @@ bool row_range(const Eigen::Vector2d (&c)[3], double y, double distance, double&
 }
 
 /// The grid lines (planes perturbed by d, as the grid's lines are) from lo to hi along an
-/// axis: indices [first, second) of `planes`.
-std::pair<std::size_t, std::size_t> lines_between(const std::vector<double>& planes, double lo, double hi, double d) {
-  // The first plane not below x - d (lower_bound's answer): guessed from the mean
-  // spacing, then stepped to; a search where the guess is more than a few planes off
-  // (planes spaced unevenly).
-  const std::size_t n = planes.size();
-  const double step = n > 1 ? (planes.back() - planes.front()) / static_cast<double>(n - 1) : 0;
-  const auto at = [&](double x) {
-    const double value = x - d;
-    if (n > 1 && step > 0) {
-      const double guess = std::ceil((value - planes.front()) / step);
-      if (guess <= 0) {
-        if (!(planes.front() < value)) return std::size_t(0);
-      } else if (guess < static_cast<double>(n)) {
-        std::size_t i = static_cast<std::size_t>(guess);
-        for (int k = 0; k < 4; ++k) {
-          if (i > 0 && !(planes[i - 1] < value)) --i;
-          else if (i < n && planes[i] < value) ++i;
-          else return i;  // planes[i - 1] < value <= planes[i]
-        }
-      } else if (planes.back() < value) {
-        return n;
-      }
-    }
-    return static_cast<std::size_t>(std::lower_bound(planes.begin(), planes.end(), value) - planes.begin());
-  };
-  return {at(lo), at(hi)};
+/// axis: plane indices [first, second).
+std::pair<std::size_t, std::size_t> lines_between(const Frame& frame, int axis, double lo, double hi) {
+  const double d = frame.perturbation();
+  return {frame.plane_at_or_above(axis, lo - d), frame.plane_at_or_above(axis, hi - d)};
 }
 
 /// The squared distance between the segments p0-p1 and q0-q1: the closest points'
@@ -524,7 +501,6 @@ double Thickening::distance_to(const Vec3& p, double most) const {
 }
 
 double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double distance) {
-  const double d = frame.perturbation();
   // Counted in integers (the same sum in any order), in parallel.
   const std::uint64_t pairs = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, mesh.triangle_count()), std::uint64_t(0),
@@ -535,7 +511,7 @@ double offset_line_pairs(const TriangleMesh& mesh, const Frame& frame, double di
           for (int axis = 0; axis < 3; ++axis) {
             std::uint64_t lines = 1;
             for (const int k : {(axis + 1) % 3, (axis + 2) % 3}) {
-              const auto [first, last] = lines_between(frame.planes(k), lo[k] - distance, hi[k] + distance, d);
+              const auto [first, last] = lines_between(frame, k, lo[k] - distance, hi[k] + distance);
               lines *= last - first;
             }
             sum += lines;
@@ -582,8 +558,8 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
       const Tri& x = tris[t];
       const Vec3 lo = x.a.cwiseMin(x.b).cwiseMin(x.c), hi = x.a.cwiseMax(x.b).cwiseMax(x.c);
       shadows[t] = Shadow::of(x, axis, lo[axis], hi[axis]);
-      const auto [c0, c1] = lines_between(pc, lo[ca] - distance + origin[ca], hi[ca] + distance + origin[ca], d);
-      const auto [r0, r1] = lines_between(pr, lo[ra] - distance + origin[ra], hi[ra] + distance + origin[ra], d);
+      const auto [c0, c1] = lines_between(frame, ca, lo[ca] - distance + origin[ca], hi[ca] + distance + origin[ca]);
+      const auto [r0, r1] = lines_between(frame, ra, lo[ra] - distance + origin[ra], hi[ra] + distance + origin[ra]);
       reach[t] = {static_cast<std::uint32_t>(c0), static_cast<std::uint32_t>(c1), static_cast<std::uint32_t>(r0),
                   static_cast<std::uint32_t>(r1)};
     });
@@ -668,7 +644,7 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         const Eigen::Vector2d shadow[3] = {{x.a[ca], x.a[ra]}, {x.b[ca], x.b[ra]}, {x.c[ca], x.c[ra]}};
         double r0, r1;
         if (!row_range(shadow, y, distance, r0, r1)) continue;
-        const auto [first, last] = lines_between(pc, r0 + origin[ca], r1 + origin[ca], d);
+        const auto [first, last] = lines_between(frame, ca, r0 + origin[ca], r1 + origin[ca]);
         for (std::size_t u = std::max<std::size_t>(first, reach[t][0]); u < std::min<std::size_t>(last + 1, reach[t][1]); ++u) {
           Vec3 p;
           p[ca] = pc[u] + d - origin[ca];
@@ -714,9 +690,13 @@ HermiteGrid offset_hermite(const TriangleMesh& mesh, const Frame& frame, double 
         // (each_union's first and last intervals are those of the computed ones): its
         // interval is not computed.
         const bool skipping = end_of_line - l >= few;
-        auto& nearest = sc.nearest;
+        auto& nearest = sc.nearest;  // the pairs' indices in the order they are computed
         nearest.clear();
         for (std::size_t k = l; k < end_of_line; ++k) {
+          if (!skipping) {
+            nearest.push_back(order[k]);
+            continue;
+          }
           // By w, as float (w >= 0: its bits order it; the order is only how soon the
           // union grows), the widest first, then by the pair.
           const float w = static_cast<float>(pairs[order[k]].w);

@@ -76,6 +76,10 @@ class Frame {
     return {planes_[0][i], planes_[1][j], planes_[2][k]};
   }
   Bounds domain() const;
+  /// The index of the first plane along `axis` not below x (std::lower_bound's answer, 0
+  /// to plane_count): guessed from the mean spacing and stepped to, a search where the
+  /// planes are spaced unevenly.
+  std::uint32_t plane_at_or_above(int axis, double x) const;
 
  private:
   void finish();
