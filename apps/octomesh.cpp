@@ -388,6 +388,18 @@ int run_mesh(MeshArgs& args) {
                    "they come out, filled; stats: thickening.gaps)\n",
                    args.input.c_str(), gaps, th["gaps"]["area"].get<double>(), th["distance_cells"].get<double>());
   }
+  // Tips cut off as fragments and left out: within the tolerance, said unless quiet.
+  if (!args.quiet && stats.contains("output") && stats["output"].contains("fragments_dropped") &&
+      stats["output"]["fragments_dropped"]["components"].get<std::size_t>() > 0) {
+    const Json& f = stats["output"]["fragments_dropped"];
+    const std::size_t n = f["components"].get<std::size_t>();
+    std::fprintf(stderr,
+                 "octomesh: note: %s: %zu fragment%s (%zu triangles, at most %.2g cells wide, every vertex within "
+                 "%.2g cells of the rest) left out: tips of parts thinner than the finest cell, cut off where a grid "
+                 "corner fell inside them (stats: output.fragments_dropped)\n",
+                 args.output.c_str(), n, n == 1 ? "" : "s", f["triangles"].get<std::size_t>(),
+                 f["widest_cells"].get<double>(), f["farthest_cells"].get<double>());
+  }
   // Surface the output has where the input has none, said unless quiet.
   if (!args.quiet && stats["input"].contains("holes") && stats["input"]["holes"]["filled"].get<std::size_t>() > 0) {
     const Json& h = stats["input"]["holes"];
@@ -1120,6 +1132,9 @@ void add_mesh_options(CLI::App* cmd, MeshArgs& m) {
                  "closed input: leave walls and gaps thinner than the finest cell the fine budget allows as they "
                  "come out (walls lost or in pieces, reported; gaps filled) instead of meshing the walls thickened "
                  "and the gaps widened to about a cell");
+  cmd->add_flag("--keep-fragments", m.options.keep_fragments,
+                 "dc: keep the output's fragments (components at most a cell wide, every vertex within the tolerance "
+                 "of the rest: tips of parts thinner than the finest cell, cut off) instead of leaving them out");
   cmd->add_flag("--uniform", m.options.uniform, "no adaptivity: dc on the uniform grid, dmc with every leaf at the grid level");
   const std::map<std::string, octomesh::MeshOptions::Build> builds{{"auto", octomesh::MeshOptions::Build::automatic},
                                                                     {"top-down", octomesh::MeshOptions::Build::top_down},

@@ -1050,6 +1050,56 @@ TEST(Mesher, PartsThatComeApartBelowTheFinestCellAreReported) {
   }
 }
 
+// A prism whose section is a wedge of 20 degrees (a knife's edge, a blade's trailing
+// edge), tilted against the axes, at N = 64. Near its edge the wedge is thinner than the
+// finest cell; where a grid corner falls inside it there, the corner's leaves close round
+// it: a fragment of a dozen triangles, cut off the edge (the output came out in dozens of
+// pieces). They are left out: one closed solid, within half a cell of the input both
+// ways, the fragments counted. With keep_fragments they stay, the rest the same. A small
+// part of its own, farther than the tolerance from the rest, is no fragment.
+TEST(Mesher, TipsCutOffBelowTheFinestCellAreLeftOut) {
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.3, Vec3::UnitZ()) * Eigen::AngleAxisd(0.5, Vec3::UnitY()) *
+                                Eigen::AngleAxisd(0.7, Vec3::UnitX()))
+                                   .toRotationMatrix();
+  const double c = std::cos(10 * M_PI / 180), s = std::sin(10 * M_PI / 180);
+  const TriangleMesh wedge = test::rotated(test::prism({{0, 0}, {c, -s}, {c, s}}, {{{0, 1, 2}}}), turn, Vec3::Zero());
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult r = mesh(wedge, o);
+  const MeshCheck mc = check_mesh(r.mesh);
+  EXPECT_TRUE(mc.closed) << mc.boundary_edges << " boundary edges";
+  EXPECT_TRUE(mc.manifold);
+  EXPECT_EQ(mc.components, 1u);
+  EXPECT_EQ(mc.self_intersecting_pairs, 0u);
+  EXPECT_EQ(r.stats["coverage"]["output_components"].get<std::size_t>(), 1u);
+  const Json& f = r.stats["output"]["fragments_dropped"];
+  const std::size_t dropped = f["components"].get<std::size_t>();
+  EXPECT_GE(dropped, 10u);
+  EXPECT_LE(f["widest_cells"].get<double>(), 1.0);
+  EXPECT_LE(f["farthest_cells"].get<double>(), 0.5);
+  DistanceOptions d;
+  d.sample_spacing = r.cell / 4;
+  const DistanceReport dr = measure_distance(r.mesh, wedge, d);
+  EXPECT_LE(dr.mesh_to_ref, 0.5 * r.cell);
+  EXPECT_LE(dr.ref_to_mesh, 0.5 * r.cell);
+  // Kept: the same mesh and the fragments beside it.
+  MeshOptions keep = o;
+  keep.keep_fragments = true;
+  const MeshResult k = mesh(wedge, keep);
+  EXPECT_EQ(check_mesh(k.mesh).components, 1 + dropped);
+  EXPECT_EQ(k.mesh.triangle_count(), r.mesh.triangle_count() + f["triangles"].get<std::size_t>());
+  EXPECT_EQ(k.stats["output"]["fragments_dropped"]["components"].get<std::size_t>(), 0u);
+  // A box and a cube 0.6 cells wide, 2 cells from it: two parts, both kept.
+  const double h = 1.0 / 32;
+  const TriangleMesh two = test::joined(test::make_box({0, 0, 0}, {1, 0.6, 0.4}),
+                                        test::make_box({1 + 2 * h, 0.3, 0.2}, {1 + 2.6 * h, 0.3 + 0.6 * h, 0.2 + 0.6 * h}));
+  MeshOptions o2;
+  o2.frame.resolution = 32;
+  const MeshResult t = mesh(two, o2);
+  EXPECT_EQ(check_mesh(t.mesh).components, 2u);
+  EXPECT_EQ(t.stats["output"]["fragments_dropped"]["components"].get<std::size_t>(), 0u);
+}
+
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
   MeshOptions o;
   o.frame.resolution = 128;

@@ -126,4 +126,84 @@ Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, c
   return cov;
 }
 
+Fragments drop_fragments(TriangleMesh& m, double widest, double within) {
+  Fragments f;
+  const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
+  if (nt == 0) return f;
+  // The components, numbered in the order of their first triangles, and their bounds.
+  const std::vector<std::uint32_t> root = vertex_components(m);
+  constexpr std::uint32_t unset = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> id(nv, unset);
+  std::vector<Vec3> lo, hi;
+  for (std::size_t t = 0; t < nt; ++t) {
+    std::uint32_t& k = id[root[m.tri[3 * t]]];
+    if (k == unset) {
+      k = static_cast<std::uint32_t>(lo.size());
+      lo.push_back(Vec3::Constant(std::numeric_limits<double>::infinity()));
+      hi.push_back(-lo.back());
+    }
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 p = vertex(m, m.tri[3 * t + c]);
+      lo[k] = lo[k].cwiseMin(p);
+      hi[k] = hi[k].cwiseMax(p);
+    }
+  }
+  const std::size_t nc = lo.size();
+  std::vector<std::uint8_t> small(nc, 0);
+  std::size_t smalls = 0;
+  for (std::size_t k = 0; k < nc; ++k) smalls += small[k] = (hi[k] - lo[k]).maxCoeff() <= widest;
+  if (smalls == 0 || smalls == nc) return f;
+  // The rest, as a scene; each small component's farthest vertex from it.
+  TriangleMesh rest;
+  rest.xyz = m.xyz;
+  for (std::size_t t = 0; t < nt; ++t)
+    if (!small[id[root[m.tri[3 * t]]]]) rest.tri.insert(rest.tri.end(), m.tri.begin() + 3 * t, m.tri.begin() + 3 * t + 3);
+  const Bounds b = bounds_of(rest);
+  const Vec3 centre(0.5 * (b.lo[0] + b.hi[0]), 0.5 * (b.lo[1] + b.hi[1]), 0.5 * (b.lo[2] + b.hi[2]));
+  const Scene scene(rest, centre);
+  std::vector<std::uint32_t> probe;  // the small components' vertices
+  std::vector<std::uint8_t> seen(nv, 0);
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = m.tri[3 * t + c];
+      if (small[id[root[v]]] && !seen[v]) seen[v] = 1, probe.push_back(v);
+    }
+  std::vector<double> distance(probe.size());
+  tbb::parallel_for(std::size_t(0), probe.size(), [&](std::size_t i) {
+    distance[i] = scene.distance_within(vertex(m, probe[i]) - centre, within);
+  });
+  std::vector<double> farthest(nc, 0);
+  for (std::size_t i = 0; i < probe.size(); ++i) {
+    double& d = farthest[id[root[probe[i]]]];
+    d = std::max(d, distance[i]);  // +infinity beyond `within`
+  }
+  std::vector<std::uint8_t> drop(nc, 0);
+  for (std::size_t k = 0; k < nc; ++k)
+    if (small[k] && farthest[k] <= within) {
+      drop[k] = 1;
+      ++f.count;
+      f.widest = std::max(f.widest, (hi[k] - lo[k]).maxCoeff());
+      f.farthest = std::max(f.farthest, farthest[k]);
+    }
+  if (f.count == 0) return f;
+  std::vector<std::uint32_t> index(nv, unset);
+  TriangleMesh kept;
+  for (std::size_t t = 0; t < nt; ++t) {
+    if (drop[id[root[m.tri[3 * t]]]]) {
+      ++f.triangles;
+      continue;
+    }
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t v = m.tri[3 * t + c];
+      if (index[v] == unset) {
+        index[v] = static_cast<std::uint32_t>(kept.vertex_count());
+        kept.xyz.insert(kept.xyz.end(), m.xyz.begin() + 3 * v, m.xyz.begin() + 3 * v + 3);
+      }
+      kept.tri.push_back(index[v]);
+    }
+  }
+  m = std::move(kept);
+  return f;
+}
+
 }  // namespace octomesh::detail

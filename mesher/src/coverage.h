@@ -40,4 +40,23 @@ double surface_area(const TriangleMesh& mesh);
 Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, const Vec3& centre, double bound,
                         double spacing, const Tick& tick = {});
 
+/// What drop_fragments left out.
+struct Fragments {
+  std::size_t count = 0;      ///< components dropped
+  std::size_t triangles = 0;  ///< their triangles
+  double widest = 0;          ///< the longest side of the widest one's bounds
+  double farthest = 0;        ///< the largest distance of one of their vertices from the rest
+};
+
+/// Drops the fragments of an output: components whose bounds are at most `widest` on
+/// every side and whose every vertex lies within `within` of the rest of the output (the
+/// components that are not that small), and the vertices left unused. They are the tips
+/// of parts thinner than the finest cell, cut off where a grid corner fell inside them
+/// (12 triangles round one corner, or a few more): CGAL's hand came out in 42 pieces at
+/// N = 256, a wedge of 20 degrees in 57. Small parts of their own, farther than `within`
+/// from the rest, stay. Deterministic (exact distances, Embree point queries in double);
+/// parallel over the small components' vertices. No small component: the mesh is left as
+/// it is, untouched.
+Fragments drop_fragments(TriangleMesh& mesh, double widest, double within);
+
 }  // namespace octomesh::detail

@@ -201,6 +201,12 @@ std::size_t component_count(const TriangleMesh& m) {
   return static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
 }
 
+/// What detail::drop_fragments left out, lengths in cells of `h`.
+Json fragments_json(const detail::Fragments& f, double h) {
+  return {{"components", f.count}, {"triangles", f.triangles}, {"widest_cells", f.widest / h},
+          {"farthest_cells", f.farthest / h}};
+}
+
 /// Vertices at the position of another vertex: where a mesh is 2-manifold by index but
 /// not once its vertices are welded by position (as downstream tools weld them).
 std::size_t coincident_vertices(const TriangleMesh& m) {
@@ -484,6 +490,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   TriangleMesh out;
   Json octree_stats, dmc_stats;
   std::optional<std::size_t> nonmanifold;  // counted by DC's rounds, where they did
+  std::optional<detail::Fragments> fragments;  // dropped by adaptive DC from a mesh
   if (o.method == Method::mc) {
     run.stage("contour");
     out = marching_cubes(grid, &cs);
@@ -521,6 +528,9 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
       if (scene && refine.intersections)
         repaired = repair_left_pairs(out, *scene, refine.offset,
                                      (refine.max_error > 0 ? refine.max_error : 0.5) * frame.min_spacing(), rs);
+      if (scene && refine.offset == 0 && !o.keep_fragments)
+        fragments = detail::drop_fragments(out, frame.min_spacing(),
+                                           (refine.max_error > 0 ? refine.max_error : 0.5) * frame.min_spacing());
       tree.release_decisions();
       octree_stats["leaves_per_level"] = tree.leaves_per_level();
       octree_stats["refinement"] = {{"max_error_cells", scene ? o.refine.max_error : 0.0},
@@ -544,6 +554,7 @@ void contour(const HermiteGrid& grid, const Scene* scene, const MeshOptions& o, 
   stats["sampling"]["vertex_signs"] = signs_json(ss);
   if (!octree_stats.is_null()) stats["octree"] = octree_stats;
   stats["output"] = output_json(o, o.method != Method::mc && !o.uniform, out, cs, nonmanifold);
+  if (fragments) stats["output"]["fragments_dropped"] = fragments_json(*fragments, frame.min_spacing());
   if (!dmc_stats.is_null()) stats["dmc"] = dmc_stats;
   result.mesh = std::move(out);
   result.cell = frame.min_spacing();
@@ -1082,6 +1093,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   const std::optional<std::size_t> nonmanifold = clean_after_rounds(refine, rs);
   const Json repaired =
       refine.intersections ? repair_left_pairs(out, scene, refine.offset, tolerance, rs, {grid.thickening(), grid.carving()}) : Json();
+  const detail::Fragments fragments = o.keep_fragments ? detail::Fragments{} : detail::drop_fragments(out, h, tolerance);
   tree.release_decisions();
   octree_stats["leaves_per_level"] = tree.leaves_per_level();
   octree_stats["leaves"] = tree.leaves().size();
@@ -1115,6 +1127,7 @@ void mesh_top_down(const TriangleMesh& solid, const Bounds& bounds, bool open, c
   stats["octree"] = octree_stats;
   if (!thickening_stats.is_null()) stats["thickening"] = thickening_stats;
   stats["output"] = output_json(o, true, out, cs, nonmanifold);
+  stats["output"]["fragments_dropped"] = fragments_json(fragments, h);
   result.mesh = std::move(out);
   result.cell = h;
 }

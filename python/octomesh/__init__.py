@@ -40,8 +40,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
          uniform=False, angle=None, error=None, min_depth=None, max_error=None, fix_intersections=None,
          near=None, snap=None, max_leaf=None, dmc_rounds=None, dmc_max_error=None, sign="auto",
          memory_limit=None, threads=None, eigen_threshold=None, check=False, lost_distance=None, build="auto",
-         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, thicken=None, sources=False,
-         offset=None, offset_absolute=None, inward=False, rounds="global", progress=None):
+         finest=None, tolerance=None, tolerance_absolute=None, fill_holes=None, thicken=None, keep_fragments=None,
+         sources=False, offset=None, offset_absolute=None, inward=False, rounds="global", progress=None):
     """Meshes a triangle soup; returns a Result (vertices, faces, stats).
 
     resolution: cells along the longest side (or voxel_size: the cell size; or mesh_lines:
@@ -57,7 +57,11 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
     False leaves the holes to the winding number. thicken (default True): walls thinner
     than the finest cell the fine budget allows come out thickened to about a cell (within
     half a cell of the input; stats["thickening"]) instead of lost or in pieces, and gaps as thin
-    (slots, cracks) widened to about a cell (stats["thickening"]["gaps"]) instead of filled. sources: also tag each output triangle
+    (slots, cracks) widened to about a cell (stats["thickening"]["gaps"]) instead of filled.
+    keep_fragments (default False): keep the output's fragments (components at most a cell
+    wide, every vertex within the tolerance of the rest: tips of parts thinner than the
+    finest cell, cut off) instead of leaving them out (stats["output"]["fragments_dropped"]).
+    sources: also tag each output triangle
     with the input triangle it lies on (Result.source_triangle). tolerance
     (top-down): the Hausdorff distance the output may have, in cells (default 0.5), or
     tolerance_absolute in the model's units. offset: mesh the input's outer offset instead
@@ -75,8 +79,8 @@ def mesh(vertices, faces, *, resolution=256, voxel_size=None, mesh_lines=None, m
                    max_leaf=max_leaf, dmc_rounds=dmc_rounds, dmc_max_error=dmc_max_error, sign=sign,
                    memory_limit=memory_limit, threads=threads, eigen_threshold=eigen_threshold, check=check,
                    lost_distance=lost_distance, build=build, finest=finest, tolerance=tolerance,
-                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, thicken=thicken, sources=sources,
-                   offset=offset,
+                   tolerance_absolute=tolerance_absolute, fill_holes=fill_holes, thicken=thicken,
+                   keep_fragments=keep_fragments, sources=sources, offset=offset,
                    offset_absolute=offset_absolute, inward=inward, rounds=rounds)
     if voxel_size is not None or mesh_lines is not None or max_depth is not None:
         options["resolution"] = None

@@ -214,6 +214,7 @@ octomesh::MeshOptions options_of(const py::dict& kw) {
   else throw py::value_error("rounds: 'global' or 'regions' (got '" + rounds + "')");
   get("fill_holes", o.fill_holes);
   get("thicken", o.thicken);
+  get("keep_fragments", o.keep_fragments);
   get("near", o.dmc.near);
   get("snap", o.dmc.snap);
   get("max_leaf", o.dmc.max_leaf_cells);

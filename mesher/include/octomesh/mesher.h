@@ -89,6 +89,12 @@ struct MeshOptions {
   /// the input, instead of lost, in pieces or filled. Reported in the stats ("thickening")
   /// and on stderr. Not in runs in bricks yet.
   bool thicken = true;
+  /// Adaptive DC from a mesh: keep the output's fragments (detail::drop_fragments) rather
+  /// than leave them out. A fragment is a component at most a cell wide whose every vertex
+  /// lies within the tolerance of the rest of the output: the tip of a part thinner than
+  /// the finest cell (a wedge's edge, a finger), cut off where a grid corner fell inside
+  /// it. Those left out are counted in the stats (output.fragments_dropped).
+  bool keep_fragments = false;
   SamplingOptions sampling;
   OctreeOptions octree;
   DcRefineOptions refine;  ///< refine.intersections is set by the pipeline (fix_intersections)
