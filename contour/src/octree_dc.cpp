@@ -288,8 +288,21 @@ Quads updated_quads(const Octree& tree, const Grid& grid, const std::vector<Node
 /// The mesh of a tree's quads: each split into two triangles (or one, where two of its
 /// corners are one vertex), the vertices numbered in their order of first use.
 /// (h: the grid's spacing, for the quads' split.)
+/// The input a contouring measures against, and its target cell: a long quad (a diagonal
+/// over two cells) whose diagonals' midpoints lie more than a quarter cell apart in their
+/// distance from the input is split along the nearer one, where that split does not fold.
+/// The tangent planes alone chose the other on an edge that lies in a grid plane (a
+/// regular tetrahedron's at N = 256: a quad between the corner and three vertices on or
+/// beside the edge, split under it, 33 cells off, which the error rounds then split their
+/// way out of in 88K triangles more).
+struct NearerDiagonal {
+  const Scene* input = nullptr;
+  double cell = 0;
+};
+
 TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, ContourStats* stats,
-                        std::vector<std::uint32_t>* tree_vertex, std::vector<std::uint32_t>* quad_of_triangle = nullptr) {
+                        std::vector<std::uint32_t>* tree_vertex, std::vector<std::uint32_t>* quad_of_triangle = nullptr,
+                        NearerDiagonal nearer = {}) {
   const std::vector<Vec3>& pos = tree.vertex_positions();
   const std::vector<Vec3>& nrm = tree.vertex_normals();
   std::vector<std::uint32_t> tri(6 * quads.size());
@@ -302,6 +315,22 @@ TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, Contou
     if (distinct == 4) {
       detail::split_quad(q.data(), pos, nrm, 1e-6 * h * h, t);
       kind[i] = 2;
+      const double longest = std::max((pos[q[0]] - pos[q[2]]).norm(), (pos[q[1]] - pos[q[3]]).norm());
+      if (nearer.input && longest > 2 * nearer.cell) {
+        // The chosen diagonal's midpoint within a quarter cell of the input: the other
+        // cannot be nearer by more (one quick query for most long quads).
+        const Vec3 c = nearer.input->centre();
+        const bool along02 = t[2] == q[2];
+        const Vec3 chosen = along02 ? 0.5 * (pos[q[0]] + pos[q[2]]) : 0.5 * (pos[q[1]] + pos[q[3]]);
+        const Vec3 other = along02 ? 0.5 * (pos[q[1]] + pos[q[3]]) : 0.5 * (pos[q[0]] + pos[q[2]]);
+        if (!nearer.input->any_within(chosen - c, 0.25 * nearer.cell) &&
+            nearer.input->distance_within(chosen - c, longest) - nearer.input->distance_within(other - c, longest) >
+                0.25 * nearer.cell) {
+          const Vec3* p[4] = {&pos[q[0]], &pos[q[1]], &pos[q[2]], &pos[q[3]]};
+          const Vec3* n[4] = {&nrm[q[0]], &nrm[q[1]], &nrm[q[2]], &nrm[q[3]]};
+          if (!detail::split_folds(p, n, true)[along02 ? 1 : 0]) detail::write_split(q.data(), !along02, t);
+        }
+      }
     } else if (distinct == 3) {
       int w = 0;
       for (int m = 0; m < 4; ++m)
@@ -336,8 +365,8 @@ TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, Contou
 
 template <class Grid>
 TriangleMesh contour_tree(const Octree& tree, const Grid& grid, ContourStats* stats,
-                          std::vector<std::uint32_t>* tree_vertex) {
-  return quads_mesh(tree, tree_quads(tree, grid), grid.frame().min_spacing(), stats, tree_vertex);
+                          std::vector<std::uint32_t>* tree_vertex, NearerDiagonal nearer = {}) {
+  return quads_mesh(tree, tree_quads(tree, grid), grid.frame().min_spacing(), stats, tree_vertex, nullptr, nearer);
 }
 
 /// The regions of the two passes (RoundsSeed): nodes at `level`; -1: none.
@@ -477,8 +506,9 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   }
   std::vector<std::uint32_t> quad_of;  // the second pass's first mesh: each triangle's quad
   Quads shown = band ? band_quads() : Quads();  // the band's quads, which its mesh is made of
+  const NearerDiagonal nearer{&scene, grid.frame().min_spacing() * double(1u << std::min(std::max(0, octree_options.fine_levels), 30))};
   TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids,
-                                 seed_in ? &quad_of : nullptr);
+                                 seed_in ? &quad_of : nullptr, nearer);
   bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
@@ -747,7 +777,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       std::sort(band_hashes.begin(), band_hashes.end());
       // The first pass's pairs left, with the band's (retested: its triangles are fresh).
       if (seed_in) previous_pairs.insert(previous_pairs.end(), seed_in->pairs.begin(), seed_in->pairs.end());
-      mesh = quads_mesh(tree, quads, spacing, stats, &ids);
+      mesh = quads_mesh(tree, quads, spacing, stats, &ids, nullptr, nearer);
     };
     verify = false;
     // The last round only checks (max_rounds rounds change the tree).
@@ -835,7 +865,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
       });
       shown = band_quads();
     }
-    mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids);
+    mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids, nullptr, nearer);
   }
   if (own) {
     seed_out->near = std::move(near);
@@ -843,7 +873,7 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
     seed_out->stats = rs;
     return {};
   }
-  if (updated) mesh = contour_tree(tree, grid, stats, &ids);
+  if (updated) mesh = contour_tree(tree, grid, stats, &ids, nearer);
   if (refine) *refine = rs;
   return mesh;
 }
