@@ -1100,6 +1100,32 @@ TEST(Mesher, TipsCutOffBelowTheFinestCellAreLeftOut) {
   EXPECT_EQ(t.stats["output"]["fragments_dropped"]["components"].get<std::size_t>(), 0u);
 }
 
+// A regular tetrahedron with two of its 70-degree edges in the frame's lowest and
+// highest planes (CGAL's tetra_intersected_by_triangle less its stray triangle). The quads
+// along such an edge were split by their vertices' tangent planes under the edge: 8.7
+// cells off at N = 64 out of the build, which the error rounds then split their way out
+// of. Split along the diagonal nearer the input, the build alone is within half a cell.
+TEST(Mesher, LongQuadsAreSplitAlongTheDiagonalNearerTheInput) {
+  TriangleMesh tet;
+  const double r = std::sqrt(0.5);
+  tet.xyz = {0, 0, r, 1, 1, r, 0, 1, 0, 1, 0, 0};
+  tet.tri = {1, 3, 0, 2, 1, 0, 3, 2, 0, 2, 3, 1};
+  MeshOptions o;
+  o.frame.resolution = 64;
+  o.refine.max_error = 0;  // the build's own mesh, no error rounds
+  const MeshResult m = mesh(tet, o);
+  const MeshCheck c = check_mesh(m.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  DistanceOptions d;
+  d.sample_spacing = m.cell / 4;
+  const DistanceReport dr = measure_distance(m.mesh, tet, d);
+  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
+  EXPECT_LE(dr.ref_to_mesh, 0.5 * m.cell);
+}
+
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
   MeshOptions o;
   o.frame.resolution = 128;
