@@ -295,6 +295,7 @@ Quads updated_quads(const Octree& tree, const Grid& grid, const std::vector<Node
 /// regular tetrahedron's at N = 256: a quad between the corner and three vertices on or
 /// beside the edge, split under it, 33 cells off, which the error rounds then split their
 /// way out of in 88K triangles more).
+/// Not for an offset's surface (DcRefineOptions::offset), which lies off the input.
 struct NearerDiagonal {
   const Scene* input = nullptr;
   double cell = 0;
@@ -506,7 +507,8 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   }
   std::vector<std::uint32_t> quad_of;  // the second pass's first mesh: each triangle's quad
   Quads shown = band ? band_quads() : Quads();  // the band's quads, which its mesh is made of
-  const NearerDiagonal nearer{&scene, grid.frame().min_spacing() * double(1u << std::min(std::max(0, octree_options.fine_levels), 30))};
+  const NearerDiagonal nearer{options.offset > 0 ? nullptr : &scene,
+                              grid.frame().min_spacing() * double(1u << std::min(std::max(0, octree_options.fine_levels), 30))};
   TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids,
                                  seed_in ? &quad_of : nullptr, nearer);
   bool updated = false;
