@@ -285,9 +285,6 @@ Quads updated_quads(const Octree& tree, const Grid& grid, const std::vector<Node
   return quads;
 }
 
-/// The mesh of a tree's quads: each split into two triangles (or one, where two of its
-/// corners are one vertex), the vertices numbered in their order of first use.
-/// (h: the grid's spacing, for the quads' split.)
 /// The input a contouring measures against, and its target cell: a long quad (a diagonal
 /// over two cells) whose diagonals' midpoints lie more than a quarter cell apart in their
 /// distance from the input is split along the nearer one, where that split does not fold.
@@ -301,6 +298,9 @@ struct NearerDiagonal {
   double cell = 0;
 };
 
+/// The mesh of a tree's quads: each split into two triangles (or one, where two of its
+/// corners are one vertex), the vertices numbered in their order of first use.
+/// (h: the grid's spacing, for the quads' split; `nearer`: see NearerDiagonal.)
 TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, ContourStats* stats,
                         std::vector<std::uint32_t>* tree_vertex, std::vector<std::uint32_t>* quad_of_triangle = nullptr,
                         NearerDiagonal nearer = {}) {
