@@ -186,11 +186,18 @@ Fragments drop_fragments(TriangleMesh& m, double widest, double within) {
       f.farthest = std::max(f.farthest, farthest[k]);
     }
   if (f.count == 0) return f;
-  std::vector<std::uint32_t> index(nv, unset);
+  f.triangles = keep_triangles(m, [&](std::size_t t) { return !drop[id[root[m.tri[3 * t]]]]; });
+  return f;
+}
+
+std::size_t keep_triangles(TriangleMesh& m, const std::function<bool(std::size_t)>& keep) {
+  constexpr std::uint32_t unset = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> index(m.vertex_count(), unset);
   TriangleMesh kept;
-  for (std::size_t t = 0; t < nt; ++t) {
-    if (drop[id[root[m.tri[3 * t]]]]) {
-      ++f.triangles;
+  std::size_t gone = 0;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t) {
+    if (!keep(t)) {
+      ++gone;
       continue;
     }
     for (int c = 0; c < 3; ++c) {
@@ -203,7 +210,7 @@ Fragments drop_fragments(TriangleMesh& m, double widest, double within) {
     }
   }
   m = std::move(kept);
-  return f;
+  return gone;
 }
 
 }  // namespace octomesh::detail

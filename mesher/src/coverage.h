@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "octomesh/mesh.h"
@@ -39,6 +40,10 @@ double surface_area(const TriangleMesh& mesh);
 /// Deterministic; parallel over the input's triangles.
 Coverage input_coverage(const TriangleMesh& input, const TriangleMesh& output, const Vec3& centre, double bound,
                         double spacing, const Tick& tick = {});
+
+/// Keeps the triangles `keep(t)` accepts and the vertices they use, numbered in their
+/// order of first use; returns how many triangles went.
+std::size_t keep_triangles(TriangleMesh& mesh, const std::function<bool(std::size_t)>& keep);
 
 /// What drop_fragments left out.
 struct Fragments {

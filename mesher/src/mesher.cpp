@@ -1259,20 +1259,7 @@ std::size_t drop_inward_components(TriangleMesh& m) {
   std::size_t dropped = 0;
   for (std::size_t v = 0; v < nv; ++v) dropped += root[v] == v && volume[v] < 0;
   if (dropped == 0) return 0;
-  std::vector<std::uint32_t> index(nv, std::numeric_limits<std::uint32_t>::max());
-  TriangleMesh kept;
-  for (std::size_t t = 0; t < nt; ++t) {
-    if (volume[root[m.tri[3 * t]]] < 0) continue;
-    for (int c = 0; c < 3; ++c) {
-      const std::uint32_t v = m.tri[3 * t + c];
-      if (index[v] == std::numeric_limits<std::uint32_t>::max()) {
-        index[v] = static_cast<std::uint32_t>(kept.vertex_count());
-        kept.xyz.insert(kept.xyz.end(), m.xyz.begin() + 3 * v, m.xyz.begin() + 3 * v + 3);
-      }
-      kept.tri.push_back(index[v]);
-    }
-  }
-  m = std::move(kept);
+  detail::keep_triangles(m, [&](std::size_t t) { return volume[root[m.tri[3 * t]]] >= 0; });
   return dropped;
 }
 
