@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
+#include <numbers>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -1124,6 +1126,40 @@ TEST(Mesher, LongQuadsAreSplitAlongTheDiagonalNearerTheInput) {
   const DistanceReport dr = measure_distance(m.mesh, tet, d);
   EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
   EXPECT_LE(dr.ref_to_mesh, 0.5 * m.cell);
+}
+
+TEST(Mesher, AnAcuteEdgeOnAGridLineRefinesNoLeafWithSignsBelowTheCell) {
+  // A 30-degree ramp lying on its base: the frame puts the bounds on grid planes, so its
+  // tip lies on a grid line. The perturbation cuts a sliver off the tip there, crossed
+  // twice within the perturbation of a corner: no split shows it (each child's edge
+  // holds the same two crossings). Every leaf along the tip used to split down to the
+  // finest cell for it: 7,076 triangles at N = 64 (1,308 now), 28,216 at N = 256 (5,168).
+  TriangleMesh ramp;
+  const double t = std::tan(std::numbers::pi / 6);
+  ramp.xyz = {0, 0, 0, 1, 0, 0, 1, 0, t, 0, 1, 0, 1, 1, 0, 1, 1, t};
+  ramp.tri = {0, 4, 1, 0, 3, 4, 1, 5, 2, 1, 4, 5, 2, 3, 0, 2, 5, 3, 0, 1, 2, 3, 5, 4};
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult m = mesh(ramp, o);
+  const MeshCheck c = check_mesh(m.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  DistanceOptions d;
+  d.sample_spacing = m.cell / 4;
+  const DistanceReport dr = measure_distance(m.mesh, ramp, d);
+  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
+  EXPECT_LE(dr.ref_to_mesh, 0.5 * m.cell);
+  // Below the target cell only the finest leaves that hold the sliver, with no sign.
+  const auto& tree = m.stats["octree"];
+  const int depth = tree["depth"].get<int>();
+  const int fine = tree["build"]["fine_levels"].get<int>();
+  const auto per_level = tree["leaves_per_level"].get<std::vector<std::size_t>>();
+  ASSERT_EQ(per_level.size(), static_cast<std::size_t>(depth + 1));
+  std::size_t below = 0;
+  for (int level = depth - fine + 1; level <= depth; ++level) below += per_level[level];
+  EXPECT_EQ(below, tree["build"]["blind_finest_cells"].get<std::size_t>());
 }
 
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {

@@ -73,6 +73,26 @@ struct Cone {
 /// segments there, which one vertex would pinch together.
 bool has_ambiguous_face(int cc) { return detail::ambiguous_faces(cc) != 0; }
 
+/// Whether a node's edge is crossed twice or more where finer corners can tell: its
+/// crossings less a run of an even number of them within the perturbation of one of its
+/// ends (a part's tip or face lying on a plane of the grid, cut off by the perturbation:
+/// a sliver no corner sees, at any level, and whose crossings the edge of every child
+/// there holds again, so no split shows it).
+bool crossed_twice(const LazyHermite& g, int a, const std::array<std::uint32_t, 3>& q, std::uint32_t s) {
+  std::span<const Crossing> on = g.segment(a, q, s);
+  if (on.size() < 2) return false;
+  const Frame& f = g.frame();
+  const double d = f.perturbation();
+  // The segment holds t in (lo + d, hi + d]: the runs in (lo + d, lo + 3d] and (hi - d, hi + d].
+  const double lo = f.plane(a, q[a]), hi = f.plane(a, std::min(q[a] + s, f.cells(a)));
+  std::size_t first = 0, last = on.size();
+  while (first < last && on[first].t <= lo + 3 * d) ++first;
+  if (first % 2) --first;
+  while (last > first && on[last - 1].t > hi - d) --last;
+  if ((on.size() - last) % 2) ++last;
+  return last - first >= 2;
+}
+
 /// Ju et al. 2002: one vertex can replace the node's children without changing the
 /// topology when its corner signs give a single sheet and the signs at the middle of
 /// every edge, face and of the cell agree with at least one of that element's corners.
@@ -715,7 +735,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
         std::binary_search(options.split.begin(), options.split.end(), (std::uint64_t(L) << 58) | c.code))
       return split;
     // An edge crossed twice or more: its ends' signs do not show the surface there.
-    if (detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& q) { return grid.segment(a, q, s).size() >= 2; }))
+    if (detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& q) { return crossed_twice(grid, a, q, s); }))
       return topology_safe(grid, o, s, cc) ? hidden : split;
     if (!topology_safe(grid, o, s, cc)) return split;
     if (L >= target) return leaf;
