@@ -1162,6 +1162,29 @@ TEST(Mesher, AnAcuteEdgeOnAGridLineRefinesNoLeafWithSignsBelowTheCell) {
   EXPECT_EQ(below, tree["build"]["blind_finest_cells"].get<std::size_t>());
 }
 
+TEST(Mesher, AnAcuteApexOnAGridVertexIsKept) {
+  // A square pyramid twice as tall as wide: the frame puts its apex (the top of the bounds,
+  // the middle of the base) on a grid vertex. No leaf holds it: the four below each hold
+  // two of its faces, a QEF of rank 2 whose vertex went to the mass point on the edge,
+  // 0.65 cells below the apex. The leaves whose vertex cuts such a corner now split.
+  TriangleMesh pyramid;
+  pyramid.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5, 0.5, 2};
+  pyramid.tri = {0, 2, 1, 0, 3, 2, 0, 1, 4, 1, 2, 4, 2, 3, 4, 3, 0, 4};
+  MeshOptions o;
+  o.frame.resolution = 64;
+  const MeshResult m = mesh(pyramid, o);
+  const MeshCheck c = check_mesh(m.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  DistanceOptions d;
+  d.sample_spacing = m.cell / 8;
+  const DistanceReport dr = measure_distance(m.mesh, pyramid, d);
+  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
+  EXPECT_LE(dr.ref_to_mesh, 0.25 * m.cell);
+}
+
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {
   MeshOptions o;
   o.frame.resolution = 128;

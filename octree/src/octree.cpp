@@ -9,6 +9,8 @@
 #include <type_traits>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+
 #include "octomesh/octree.h"
 
 namespace octomesh {
@@ -91,6 +93,46 @@ bool crossed_twice(const LazyHermite& g, int a, const std::array<std::uint32_t, 
   while (last > first && on[last - 1].t > hi - d) --last;
   if ((on.size() - last) % 2) ++last;
   return last - first >= 2;
+}
+
+/// The input's corners within `margin` of a face of a node's box, in it or beside it
+/// (local coordinates; a corner on a grid plane): the vertices of its triangles whose
+/// faces there (in the node's list, unweighted normals) face all three ways, the least eigenvalue of their normals' mean outer product at least
+/// 0.05 (a cube's corner 1/3; a sharp edge's points 0; a scan's noise of 10 degrees under
+/// 0.02). At most `most` of them.
+void corners_in(const LazyHermite& g, const Box& local, double margin, std::span<const std::uint32_t> triangles,
+                std::vector<Vec3>& out, std::size_t most = 8) {
+  out.clear();
+  const Scene& scene = g.scene();
+  for (const std::uint32_t t : triangles)
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 p = scene.local_vertex(t, c);
+      if ((p.array() < local.lo.array() - margin).any() || (p.array() > local.hi.array() + margin).any()) continue;
+      // Within the margin of a face of the box: a corner further in has all its faces'
+      // pieces in the box, whose QEF holds it.
+      if (!((p - local.lo).cwiseAbs().minCoeff() <= margin || (p - local.hi).cwiseAbs().minCoeff() <= margin)) continue;
+      if (std::find(out.begin(), out.end(), p) != out.end()) continue;
+      const std::uint32_t index = scene.mesh().tri[3 * t + c];
+      Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+      int k = 0;
+      Vec3 first = Vec3::Zero();
+      bool spread = false;  // a normal more than 18 degrees from the first (else at most 0.048)
+      for (const std::uint32_t u : triangles)
+        for (int d = 0; d < 3; ++d)
+          if (scene.mesh().tri[3 * u + d] == index) {
+            const Vec3 n = scene.normal(u);
+            if (!(n.allFinite() && n.squaredNorm() > 0.5)) continue;
+            if (k == 0) first = n;
+            spread = spread || n.dot(first) < 0.951;
+            m += n * n.transpose(), ++k;
+          }
+      if (k < 3 || !spread) continue;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m / k, Eigen::EigenvaluesOnly);
+      if (es.eigenvalues()[0] >= 0.05) {
+        out.push_back(p);
+        if (out.size() >= most) return;
+      }
+    }
 }
 
 /// Ju et al. 2002: one vertex can replace the node's children without changing the
@@ -670,6 +712,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   enum State : std::uint8_t { absent, leaf, split, hidden };
   struct Scratch {
     std::vector<SurfacePiece> pieces;
+    std::vector<Vec3> corners;
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
   // The candidates' triangle lists: candidate n's are pool[first[n]] … pool[first[n + 1]].
@@ -691,6 +734,27 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   // Per candidate: 1, input its corners cannot see (they all agree); 2, so left a leaf by
   // the fine budget (it cannot show it).
   std::vector<std::uint8_t> unresolved;
+  // An input corner in the box (or within twice the perturbation of it: one on a grid
+  // vertex lies in none of the boxes around it) that every piece's plane passes within the
+  // tolerance of, farther than the tolerance from the vertex v: the pieces' QEF has too
+  // low a rank to hold the corner (the leaves around a corner on a grid vertex each hold
+  // some of its faces: a pyramid's apex was 0.65 cells off), and its vertex went to the
+  // mass point instead.
+  const double corner_margin = 2 * frame.perturbation();
+  auto cuts_corner = [&](const Vec3& v, const std::vector<SurfacePiece>& pieces, const std::vector<Vec3>& corners) {
+    for (const Vec3& local : corners) {
+      const Vec3 p = local + frame.centre();
+      if ((p - v).norm() <= tol) continue;
+      bool on = true;
+      for (const SurfacePiece& piece : pieces)
+        if (std::abs(piece.normal.dot(p - piece.centroid)) > tol) {
+          on = false;
+          break;
+        }
+      if (on) return true;
+    }
+    return false;
+  };
   auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
     const std::uint32_t s = 1u << (D - L);
@@ -738,7 +802,23 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (detail::each_edge(o, s, [&](int a, const std::array<std::uint32_t, 3>& q) { return crossed_twice(grid, a, q, s); }))
       return topology_safe(grid, o, s, cc) ? hidden : split;
     if (!topology_safe(grid, o, s, cc)) return split;
-    if (L >= target) return leaf;
+    constexpr std::size_t kept_pieces = 4096;
+    if (L >= target) {
+      if (triangles.size() <= kept_pieces && !grid.thickened(o, s)) {
+        const Box box = grid.box(o, s);
+        corners_in(grid, {box.lo - frame.centre(), box.hi - frame.centre()}, corner_margin, triangles, sc.corners);
+        if (!sc.corners.empty()) {
+          grid.pieces(o, s, triangles, sc.pieces);
+          if (!sc.pieces.empty()) {
+            Qef qef;
+            Vec3 normal_sum = Vec3::Zero();
+            LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
+            if (cuts_corner(qef.solve(box, options.qef).point, sc.pieces, sc.corners)) return split;
+          }
+        }
+      }
+      return leaf;
+    }
     // A thickening's surface is seen by its crossings, at the target cell.
     if (grid.thickened(o, s)) return split;
     // Above the target cell: the input's pieces in the box must fit one vertex.
@@ -756,7 +836,6 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     Qef qef;
     Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);
-    constexpr std::size_t kept_pieces = 4096;
     const bool keep = triangles.size() <= kept_pieces;
     if (keep && !grid.winding()) grid.pieces(o, s, triangles, sc.pieces);
     bool far = false;
@@ -766,7 +845,8 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
       const Vec3 v = qef.solve(box, options.qef).point;
       for (const SurfacePiece& piece : sc.pieces)
         if (std::abs(piece.normal.dot(v - piece.centroid)) > tol) return split;
-      return leaf;
+      corners_in(grid, {box.lo - frame.centre(), box.hi - frame.centre()}, corner_margin, triangles, sc.corners);
+      return cuts_corner(v, sc.pieces, sc.corners) ? split : leaf;
     }
     bool any = false;
     grid.each_piece(o, s, triangles, [&](const SurfacePiece& piece) {
