@@ -1102,6 +1102,22 @@ TEST(Mesher, TipsCutOffBelowTheFinestCellAreLeftOut) {
   EXPECT_EQ(t.stats["output"]["fragments_dropped"]["components"].get<std::size_t>(), 0u);
 }
 
+// One closed, 2-manifold piece free of intersecting pairs, within `out_cells` of the
+// input (output -> input) and `in_cells` (input -> output), sampled every `spacing` cells.
+void expect_one_closed_piece_within(const MeshResult& m, const TriangleMesh& input, double out_cells, double in_cells,
+                                    double spacing = 0.25) {
+  const MeshCheck c = check_mesh(m.mesh);
+  EXPECT_TRUE(c.closed);
+  EXPECT_TRUE(c.manifold);
+  EXPECT_EQ(c.components, 1u);
+  EXPECT_EQ(c.self_intersecting_pairs, 0u);
+  DistanceOptions d;
+  d.sample_spacing = spacing * m.cell;
+  const DistanceReport dr = measure_distance(m.mesh, input, d);
+  EXPECT_LE(dr.mesh_to_ref, out_cells * m.cell);
+  EXPECT_LE(dr.ref_to_mesh, in_cells * m.cell);
+}
+
 // A regular tetrahedron with two of its 70-degree edges in the frame's lowest and
 // highest planes (CGAL's tetra_intersected_by_triangle less its stray triangle). The quads
 // along such an edge were split by their vertices' tangent planes under the edge: 8.7
@@ -1116,16 +1132,7 @@ TEST(Mesher, LongQuadsAreSplitAlongTheDiagonalNearerTheInput) {
   o.frame.resolution = 64;
   o.refine.max_error = 0;  // the build's own mesh, no error rounds
   const MeshResult m = mesh(tet, o);
-  const MeshCheck c = check_mesh(m.mesh);
-  EXPECT_TRUE(c.closed);
-  EXPECT_TRUE(c.manifold);
-  EXPECT_EQ(c.components, 1u);
-  EXPECT_EQ(c.self_intersecting_pairs, 0u);
-  DistanceOptions d;
-  d.sample_spacing = m.cell / 4;
-  const DistanceReport dr = measure_distance(m.mesh, tet, d);
-  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
-  EXPECT_LE(dr.ref_to_mesh, 0.5 * m.cell);
+  expect_one_closed_piece_within(m, tet, 0.5, 0.5);
 }
 
 TEST(Mesher, AnAcuteEdgeOnAGridLineRefinesNoLeafWithSignsBelowTheCell) {
@@ -1141,16 +1148,7 @@ TEST(Mesher, AnAcuteEdgeOnAGridLineRefinesNoLeafWithSignsBelowTheCell) {
   MeshOptions o;
   o.frame.resolution = 64;
   const MeshResult m = mesh(ramp, o);
-  const MeshCheck c = check_mesh(m.mesh);
-  EXPECT_TRUE(c.closed);
-  EXPECT_TRUE(c.manifold);
-  EXPECT_EQ(c.components, 1u);
-  EXPECT_EQ(c.self_intersecting_pairs, 0u);
-  DistanceOptions d;
-  d.sample_spacing = m.cell / 4;
-  const DistanceReport dr = measure_distance(m.mesh, ramp, d);
-  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
-  EXPECT_LE(dr.ref_to_mesh, 0.5 * m.cell);
+  expect_one_closed_piece_within(m, ramp, 0.5, 0.5);
   // Below the target cell only the finest leaves that hold the sliver, with no sign.
   const auto& tree = m.stats["octree"];
   const int depth = tree["depth"].get<int>();
@@ -1173,16 +1171,7 @@ TEST(Mesher, AnAcuteApexOnAGridVertexIsKept) {
   MeshOptions o;
   o.frame.resolution = 64;
   const MeshResult m = mesh(pyramid, o);
-  const MeshCheck c = check_mesh(m.mesh);
-  EXPECT_TRUE(c.closed);
-  EXPECT_TRUE(c.manifold);
-  EXPECT_EQ(c.components, 1u);
-  EXPECT_EQ(c.self_intersecting_pairs, 0u);
-  DistanceOptions d;
-  d.sample_spacing = m.cell / 8;
-  const DistanceReport dr = measure_distance(m.mesh, pyramid, d);
-  EXPECT_LE(dr.mesh_to_ref, 0.5 * m.cell);
-  EXPECT_LE(dr.ref_to_mesh, 0.25 * m.cell);
+  expect_one_closed_piece_within(m, pyramid, 0.5, 0.25, 0.125);
 }
 
 TEST(Mesher, CoincidentOutputVerticesAreCountedAsTheCheckWeldsThem) {

@@ -97,9 +97,9 @@ bool crossed_twice(const LazyHermite& g, int a, const std::array<std::uint32_t, 
 
 /// The input's corners within `margin` of a face of a node's box, in it or beside it
 /// (local coordinates; a corner on a grid plane): the vertices of its triangles whose
-/// faces there (in the node's list, unweighted normals) face all three ways, the least eigenvalue of their normals' mean outer product at least
-/// 0.05 (a cube's corner 1/3; a sharp edge's points 0; a scan's noise of 10 degrees under
-/// 0.02). At most `most` of them.
+/// faces there (in the node's list, unweighted normals) face all three ways, the least
+/// eigenvalue of their normals' mean outer product at least 0.05 (a cube's corner 1/3; a
+/// sharp edge's points 0; a scan's noise of 10 degrees under 0.02). At most `most`.
 void corners_in(const LazyHermite& g, const Box& local, double margin, std::span<const std::uint32_t> triangles,
                 std::vector<Vec3>& out, std::size_t most = 8) {
   out.clear();
