@@ -316,8 +316,9 @@ TriangleMesh quads_mesh(const Octree& tree, const Quads& quads, double h, Contou
     if (distinct == 4) {
       detail::split_quad(q.data(), pos, nrm, 1e-6 * h * h, t);
       kind[i] = 2;
-      const double longest = std::max((pos[q[0]] - pos[q[2]]).norm(), (pos[q[1]] - pos[q[3]]).norm());
-      if (nearer.input && longest > 2 * nearer.cell) {
+      const double longest =
+          nearer.input ? std::max((pos[q[0]] - pos[q[2]]).norm(), (pos[q[1]] - pos[q[3]]).norm()) : 0.0;
+      if (longest > 2 * nearer.cell) {
         // The chosen diagonal's midpoint within a quarter cell of the input: the other
         // cannot be nearer by more (one quick query for most long quads).
         const Vec3 c = nearer.input->centre();
@@ -507,16 +508,15 @@ TriangleMesh refine_tree(Octree& tree, const Grid& grid, const Scene& scene, con
   }
   std::vector<std::uint32_t> quad_of;  // the second pass's first mesh: each triangle's quad
   Quads shown = band ? band_quads() : Quads();  // the band's quads, which its mesh is made of
-  const NearerDiagonal nearer{options.offset > 0 ? nullptr : &scene,
-                              grid.frame().min_spacing() * double(1u << std::min(std::max(0, octree_options.fine_levels), 30))};
-  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids,
-                                 seed_in ? &quad_of : nullptr, nearer);
-  bool updated = false;
   // The target cell, and its level: below it a tree built top-down refines only for
   // what its corners cannot see, and leaves there count as the grid's cells do.
   const int fine = std::max(0, octree_options.fine_levels);
   const double h = grid.frame().min_spacing() * double(1u << std::min(fine, 30));
   const int cell_level = std::max(0, tree.depth() - fine);
+  const NearerDiagonal nearer{options.offset > 0 ? nullptr : &scene, h};
+  TriangleMesh mesh = quads_mesh(tree, own ? regions.within(quads) : band ? shown : quads, spacing, stats, &ids,
+                                 seed_in ? &quad_of : nullptr, nearer);
+  bool updated = false;
   constexpr bool top_down = std::is_same_v<Grid, LazyHermite>;
   const Frame& frame = grid.frame();
   const double radius = options.max_error * h;

@@ -95,15 +95,16 @@ bool crossed_twice(const LazyHermite& g, int a, const std::array<std::uint32_t, 
   return last - first >= 2;
 }
 
-/// The input's corners within `margin` of a face of a node's box, in it or beside it
-/// (local coordinates; a corner on a grid plane): the vertices of its triangles whose
+/// The input's corners within `margin` of a face of a node's box, in it or beside it (a
+/// corner on a grid plane): the vertices of its triangles whose
 /// faces there (in the node's list, unweighted normals) face all three ways, the least
 /// eigenvalue of their normals' mean outer product at least 0.05 (a cube's corner 1/3; a
 /// sharp edge's points 0; a scan's noise of 10 degrees under 0.02). At most `most`.
-void corners_in(const LazyHermite& g, const Box& local, double margin, std::span<const std::uint32_t> triangles,
+void corners_in(const LazyHermite& g, const Box& box, double margin, std::span<const std::uint32_t> triangles,
                 std::vector<Vec3>& out, std::size_t most = 8) {
   out.clear();
   const Scene& scene = g.scene();
+  const Box local{box.lo - scene.centre(), box.hi - scene.centre()};
   for (const std::uint32_t t : triangles)
     for (int c = 0; c < 3; ++c) {
       const Vec3 p = scene.local_vertex(t, c);
@@ -111,7 +112,7 @@ void corners_in(const LazyHermite& g, const Box& local, double margin, std::span
       // Within the margin of a face of the box: a corner further in has all its faces'
       // pieces in the box, whose QEF holds it.
       if (!((p - local.lo).cwiseAbs().minCoeff() <= margin || (p - local.hi).cwiseAbs().minCoeff() <= margin)) continue;
-      if (std::find(out.begin(), out.end(), p) != out.end()) continue;
+      if (std::find(out.begin(), out.end(), p + scene.centre()) != out.end()) continue;
       const std::uint32_t index = scene.mesh().tri[3 * t + c];
       Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
       int k = 0;
@@ -129,7 +130,7 @@ void corners_in(const LazyHermite& g, const Box& local, double margin, std::span
       if (k < 3 || !spread) continue;
       const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m / k, Eigen::EigenvaluesOnly);
       if (es.eigenvalues()[0] >= 0.05) {
-        out.push_back(p);
+        out.push_back(p + scene.centre());
         if (out.size() >= most) return;
       }
     }
@@ -741,19 +742,20 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
   // some of its faces: a pyramid's apex was 0.65 cells off), and its vertex went to the
   // mass point instead.
   const double corner_margin = 2 * frame.perturbation();
+  // Whether a piece's plane passes farther than the tolerance from x.
+  auto off_plane = [&](const SurfacePiece& piece, const Vec3& x) { return std::abs(piece.normal.dot(x - piece.centroid)) > tol; };
+  // The vertex the pieces' QEF gives in the box.
+  auto pieces_vertex = [&](const std::vector<SurfacePiece>& pieces, const Box& box) {
+    Qef qef;
+    Vec3 normal_sum = Vec3::Zero();
+    LazyHermite::add_pieces(pieces, box, qef, normal_sum);
+    return qef.solve(box, options.qef).point;
+  };
   auto cuts_corner = [&](const Vec3& v, const std::vector<SurfacePiece>& pieces, const std::vector<Vec3>& corners) {
-    for (const Vec3& local : corners) {
-      const Vec3 p = local + frame.centre();
-      if ((p - v).norm() <= tol) continue;
-      bool on = true;
-      for (const SurfacePiece& piece : pieces)
-        if (std::abs(piece.normal.dot(p - piece.centroid)) > tol) {
-          on = false;
-          break;
-        }
-      if (on) return true;
-    }
-    return false;
+    return std::any_of(corners.begin(), corners.end(), [&](const Vec3& p) {
+      return (p - v).norm() > tol &&
+             std::none_of(pieces.begin(), pieces.end(), [&](const SurfacePiece& piece) { return off_plane(piece, p); });
+    });
   };
   auto decide = [&](int L, std::size_t n, const Candidate& c) -> State {
     Scratch& sc = scratch.local();
@@ -806,15 +808,10 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (L >= target) {
       if (triangles.size() <= kept_pieces && !grid.thickened(o, s)) {
         const Box box = grid.box(o, s);
-        corners_in(grid, {box.lo - frame.centre(), box.hi - frame.centre()}, corner_margin, triangles, sc.corners);
+        corners_in(grid, box, corner_margin, triangles, sc.corners);
         if (!sc.corners.empty()) {
           grid.pieces(o, s, triangles, sc.pieces);
-          if (!sc.pieces.empty()) {
-            Qef qef;
-            Vec3 normal_sum = Vec3::Zero();
-            LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
-            if (cuts_corner(qef.solve(box, options.qef).point, sc.pieces, sc.corners)) return split;
-          }
+          if (!sc.pieces.empty() && cuts_corner(pieces_vertex(sc.pieces, box), sc.pieces, sc.corners)) return split;
         }
       }
       return leaf;
@@ -833,21 +830,20 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     // The pieces fit a QEF, then are measured against its vertex. A short list's pieces
     // are kept for that; a long one's (near the root: the whole input) are found again
     // rather than stored, stopping at the first that is too far.
-    Qef qef;
-    Vec3 normal_sum = Vec3::Zero();
     const Box box = grid.box(o, s);
     const bool keep = triangles.size() <= kept_pieces;
     if (keep && !grid.winding()) grid.pieces(o, s, triangles, sc.pieces);
-    bool far = false;
     if (keep) {
       if (sc.pieces.empty()) return leaf;
-      LazyHermite::add_pieces(sc.pieces, box, qef, normal_sum);
-      const Vec3 v = qef.solve(box, options.qef).point;
+      const Vec3 v = pieces_vertex(sc.pieces, box);
       for (const SurfacePiece& piece : sc.pieces)
-        if (std::abs(piece.normal.dot(v - piece.centroid)) > tol) return split;
-      corners_in(grid, {box.lo - frame.centre(), box.hi - frame.centre()}, corner_margin, triangles, sc.corners);
+        if (off_plane(piece, v)) return split;
+      corners_in(grid, box, corner_margin, triangles, sc.corners);
       return cuts_corner(v, sc.pieces, sc.corners) ? split : leaf;
     }
+    Qef qef;
+    Vec3 normal_sum = Vec3::Zero();
+    bool far = false;
     bool any = false;
     grid.each_piece(o, s, triangles, [&](const SurfacePiece& piece) {
       LazyHermite::add_piece(piece, box, qef, normal_sum);
@@ -857,7 +853,7 @@ void Octree::grow(const LazyHermite& grid, const OctreeOptions& options, int lev
     if (!any) return leaf;
     const Vec3 v = qef.solve(box, options.qef).point;
     grid.each_piece(o, s, triangles,
-                    [&](const SurfacePiece& piece) { return far = std::abs(piece.normal.dot(v - piece.centroid)) > tol; });
+                    [&](const SurfacePiece& piece) { return far = off_plane(piece, v); });
     return far ? split : leaf;
   };
   if (decided_.size() < static_cast<std::size_t>(D + 1)) decided_.resize(D + 1);
